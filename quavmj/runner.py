@@ -32,6 +32,7 @@ from quavmj import loop as loop_mod
 from quavmj import trajectory
 from quavmj.controllers.interface import Controller, Observation
 from quavmj.files import check_out_dir, prepare_out_dir, write_atomic, write_npz_atomic
+from quavmj.memory import log_zeros
 from quavmj.mjlib import mj_step_c, pointers
 from quavmj.scenario import Scenario, dump_scenario, load_scenario
 from quavmj.schema import ConfigError
@@ -161,10 +162,10 @@ def _prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.
     rows = -(-steps // sc.output.log_every)
     S = ctrl.signals.shape[1]
     log = loop_mod.Log(
-        pos=np.zeros((rows, n, 3)), vel=np.zeros((rows, n, 3)), quat=np.zeros((rows, n, 4)),
-        euler=np.zeros((rows, n, 3)), omega=np.zeros((rows, n, 3)), thrust=np.zeros((rows, n)),
-        torque=np.zeros((rows, n, 3)), dist_true_p=np.zeros((rows, n, 3)), dist_true_att=np.zeros((rows, n, 3)),
-        clipped=np.zeros((rows, n), dtype=np.bool_), signals=np.zeros((rows, n, S)),
+        pos=log_zeros((rows, n, 3)), vel=log_zeros((rows, n, 3)), quat=log_zeros((rows, n, 4)),
+        euler=log_zeros((rows, n, 3)), omega=log_zeros((rows, n, 3)), thrust=log_zeros((rows, n)),
+        torque=log_zeros((rows, n, 3)), dist_true_p=log_zeros((rows, n, 3)), dist_true_att=log_zeros((rows, n, 3)),
+        clipped=log_zeros((rows, n), dtype=np.bool_), signals=log_zeros((rows, n, S)),
     )  # fmt: skip
     s = sc.safety
     env = loop_mod.Envelope(float(s.max_distance), float(s.max_speed), float(s.max_tilt), float(s.max_rate))

@@ -217,8 +217,8 @@ class Scene:
     ``model``/``data`` are raw ``mujoco.MjModel``/``MjData`` (not dm_control's Physics wrappers: the
     per-step path indexes their arrays directly). ``qpos_adr[i]`` is the first of agent i's 7 free-joint
     qpos entries (position, quaternion w,x,y,z), ``qvel_adr[i]`` the first of its 6 qvel entries (world
-    linear velocity, body angular velocity), ``body_id[i]`` the ``quad_i/core`` body that carries the
-    inertial (xfrc_applied there acts at the COM), ``ctrl_adr[i]`` the thrust actuator (tau_x, tau_y,
+    linear velocity, body angular velocity), ``body_id[i]`` the body ``quad_i/`` (the attachment frame,
+    one body per quad: see ``_flatten_core``) that carries the inertial (xfrc_applied there acts at the COM), ``ctrl_adr[i]`` the thrust actuator (tau_x, tau_y,
     tau_z follow; -1 in wrench mode, which has no actuators).
     """
 
@@ -255,6 +255,36 @@ def _load_part(name: str) -> mjcf.RootElement:
     return mjcf.from_xml_string((files("quavmj.assets") / name).read_text())
 
 
+def _flatten_core(quad: mjcf.RootElement) -> NDArray[np.float64]:
+    """Move the children of body ``core`` into the part's worldbody and remove the body.
+
+    Why: attached as it is, every quad would be two MuJoCo bodies, the attachment frame carrying
+    the free joint and ``core`` welded to it; MuJoCo's per-body passes (kinematics, composite
+    inertia, RNE) would then visit twice the bodies for nothing: 9.3 instead of 10.3 µs per RK4 step
+    at N = 4 and 93 instead of 103 µs at N = 64 (wrench mode, best of 5). The asset keeps ``core``
+    so that it loads and reads as one quadrotor on its own; the caller puts ``core``'s
+    ``<inertial>`` on the attachment frame (a worldbody has none). ``compiler fusestatic`` would do
+    the same but re-diagonalises the fused inertia into a permuted, rotated frame. Returns the
+    position of ``core``'s inertial (the COM).
+    """
+    core = quad.find("body", "core")
+    com = np.array(core.inertial.pos, dtype=float)
+    moved = []
+    for child in core.all_children():
+        if child.tag in ("geom", "site"):
+            moved.append((child.tag, child.get_attributes()))
+        elif child.tag != "inertial":
+            raise RuntimeError(f"quadrotor.xml: body core holds a <{child.tag}> that the scene cannot flatten")
+    users = [(el, attr, ref.tag, ref.name) for kind in ("actuator", "sensor") for el in quad.find_all(kind)
+             for attr in ("site", "objname") if isinstance(ref := getattr(el, attr, None), mjcf.Element)]  # fmt: skip
+    core.remove()  # first: the moved elements keep their names
+    for tag, attributes in moved:
+        quad.worldbody.add(tag, **attributes)
+    for el, attr, tag, name in users:  # the references pointed at the removed elements
+        setattr(el, attr, quad.find(tag, name))
+    return com
+
+
 def build_scene(config: SceneConfig | None = None) -> Scene:
     """Compose the arena and N quadrotors ``quad_0 .. quad_{N-1}``, compile once, index the agents."""
     config = SceneConfig() if config is None else config
@@ -273,9 +303,7 @@ def build_scene(config: SceneConfig | None = None) -> Scene:
     for i in range(n):
         quad = mjcf.from_xml_string(quad_xml)  # a fresh element tree per copy (dm_control rule)
         quad.model = f"quad_{i}"
-        core = quad.find("body", "core")
-        core.inertial.mass = config.mass[i]
-        core.inertial.diaginertia = config.inertia[i]
+        com = _flatten_core(quad)
         if wrench:
             for act in quad.find_all("actuator"):
                 act.remove()
@@ -293,6 +321,7 @@ def build_scene(config: SceneConfig | None = None) -> Scene:
         frame = arena.attach(quad)
         frame.pos = config.init_pos[i]
         frame.add("freejoint")
+        frame.add("inertial", pos=com, mass=config.mass[i], diaginertia=config.inertia[i])
 
     physics = mjcf.Physics.from_mjcf_model(arena)
     model = physics.model.ptr
@@ -302,10 +331,10 @@ def build_scene(config: SceneConfig | None = None) -> Scene:
     def ids(kind, fmt: str) -> NDArray[np.int64]:
         return np.array([mujoco.mj_name2id(model, kind, fmt.format(i)) for i in range(n)], dtype=np.int64)
 
-    body_id = ids(mujoco.mjtObj.mjOBJ_BODY, "quad_{}/core")
+    body_id = ids(mujoco.mjtObj.mjOBJ_BODY, "quad_{}/")
     joint_id = ids(mujoco.mjtObj.mjOBJ_JOINT, "quad_{}/")
     if (body_id < 0).any() or (joint_id < 0).any():
-        raise RuntimeError("scene compiled without the expected quad_i/core bodies or free joints")
+        raise RuntimeError("scene compiled without the expected quad_i/ bodies or free joints")
     qpos_adr = model.jnt_qposadr[joint_id].astype(np.int64)
     qvel_adr = model.jnt_dofadr[joint_id].astype(np.int64)
     if wrench:

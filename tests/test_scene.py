@@ -22,7 +22,8 @@ def test_quad_part_carries_exactly_the_paper_inertial_and_collides_with_nothing(
     np.testing.assert_array_equal(m.body_iquat[scene.body_id], [[1, 0, 0, 0]] * 2)
     assert m.body_mass.sum() == pytest.approx(2.8, abs=0)  # geoms and frames are massless
     assert (m.geom_contype == 0).all() and (m.geom_conaffinity == 0).all()
-    assert [m.body(int(b)).name for b in scene.body_id] == ["quad_0/core", "quad_1/core"]
+    assert [m.body(int(b)).name for b in scene.body_id] == ["quad_0/", "quad_1/"]
+    assert m.nbody == 3  # world + one body per quad: core is flattened into the attachment frame
     site = m.site("quad_0/com")
     assert site.bodyid[0] == scene.body_id[0]
     np.testing.assert_array_equal(site.pos, 0.0)
