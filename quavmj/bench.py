@@ -17,7 +17,7 @@ import time
 import mujoco
 import numpy as np
 
-from quavmj.actuation import apply_kernel, apply_kernel_midpoint
+from quavmj.actuation import apply_kernel
 from quavmj.disturbances import PAPER_A1, PAPER_A2, PAPER_W1, PAPER_W2, Disturbance, PaperSinusoids
 from quavmj.scene import SceneConfig, build_scene
 from quavmj.state import PlantState, read_state_kernel
@@ -79,8 +79,8 @@ def bench_physics(
     for _ in range(repeats):
         scene.reset()
         hover = scene.mass * scene.config.gravity
-        if scene.wrench_mode:
-            d.xfrc_applied[scene.body_id, 2] = hover
+        if scene.wrench_mode:  # level hover: a constant world z force, no per-stage callback needed
+            d.qfrc_applied[scene.qvel_adr + 2] = hover
         else:
             d.ctrl[scene.ctrl_adr] = hover
         if xfrc:
@@ -104,13 +104,11 @@ def bench_io(
     *,
     disturbance: Disturbance | None = None,
     wind: bool = False,
-    midpoint: bool = False,
 ) -> dict:
     """Row (b): ``mj_step`` + read_state + disturbance evaluation + apply (hover commands).
 
     ``disturbance`` defaults to the paper's sinusoids (repeated for ``n`` agents); ``wind=True`` adds
     seeded Dryden turbulence with drag (drag evaluated per step with :func:`drag_kernel`).
-    ``midpoint=True`` times :func:`apply_kernel_midpoint` instead of :func:`apply_kernel`.
     """
     steps = default_steps(n) if steps is None else steps
     scene = _scene(n, integrator, actuation)
@@ -125,11 +123,10 @@ def bench_io(
     thrust = scene.mass * scene.config.gravity
     torque = np.zeros((n, 3))
     clipped = np.zeros(n, dtype=np.bool_)
-    R_mid = np.empty((n, 3, 3))
     D1 = np.empty((n, 3))
     # Views of MjData's arrays fetched once: each attribute access builds a new ndarray object,
     # which costs ~1 us per kernel call in numba's argument dispatch.
-    qpos, qvel, ctrl, xfrc = d.qpos, d.qvel, d.ctrl, d.xfrc_applied
+    qpos, qvel, ctrl, xfrc, userdata = d.qpos, d.qvel, d.ctrl, d.xfrc_applied, d.userdata
     qpos_adr, qvel_adr, body_id, ctrl_adr = scene.qpos_adr, scene.qvel_adr, scene.body_id, scene.ctrl_adr
     mass, inertia, tmax, taumax = scene.mass, scene.inertia, scene.thrust_max, scene.torque_max
     pos, vel, quat, R, euler, omega = s.pos, s.vel, s.quat, s.R, s.euler, s.omega
@@ -152,21 +149,15 @@ def bench_io(
                 d1 = D1
             else:
                 d1 = D1s[j]
-            if midpoint:
-                apply_kernel_midpoint(
-                    ctrl, xfrc, body_id, ctrl_adr, R, omega, h, R_mid, mass, inertia, thrust, torque,
-                    tmax, taumax, d1, D2s[j], wrench, clipped,
-                )
-            else:
-                apply_kernel(
-                    ctrl, xfrc, body_id, ctrl_adr, R, mass, inertia, thrust, torque, tmax, taumax, d1,
-                    D2s[j], wrench, clipped,
-                )
+            apply_kernel(
+                ctrl, xfrc, userdata, body_id, qvel_adr, ctrl_adr, R, mass, inertia, thrust, torque, tmax,
+                taumax, d1, D2s[j], wrench, clipped,
+            )
             step(m, d)
         samples.append(time.perf_counter() - t0)
     return _summary(
         samples, steps, h, row="physics+io", n=n, integrator=integrator, actuation=actuation,
-        wind=wind, midpoint=midpoint,
+        wind=wind,
     )
 
 
@@ -180,7 +171,8 @@ def bench_startup(n: int = 4, integrator: str = "RK4", actuation: str = "actuato
     s = PlantState.empty(n)
     read_state_kernel(scene.data.qpos, scene.data.qvel, scene.qpos_adr, scene.qvel_adr,
                       s.pos, s.vel, s.quat, s.R, s.euler, s.omega)
-    apply_kernel(scene.data.ctrl, scene.data.xfrc_applied, scene.body_id, scene.ctrl_adr, s.R, scene.mass,
+    apply_kernel(scene.data.ctrl, scene.data.xfrc_applied, scene.data.userdata, scene.body_id, scene.qvel_adr,
+                 scene.ctrl_adr, s.R, scene.mass,
                  scene.inertia, np.zeros(n), np.zeros((n, 3)), scene.thrust_max, scene.torque_max,
                  np.zeros((n, 3)), np.zeros((n, 3)), scene.wrench_mode, np.zeros(n, dtype=np.bool_))
     t2 = time.perf_counter()

@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from quavmj.actuation import apply_kernel, apply_kernel_midpoint
+from quavmj.actuation import apply_kernel
 from quavmj.controllers.formation import formation_step
 from quavmj.state import read_state_kernel
 
@@ -62,7 +62,6 @@ class Buffers(NamedTuple):
     D1: np.ndarray  # (N,3) applied this step
     D2: np.ndarray
     clipped: np.ndarray  # (N,) bool
-    R_mid: np.ndarray  # (N,3,3) scratch: the attitude half a step ahead (wrench mode under RK4)
 
 
 class Log(NamedTuple):
@@ -146,25 +145,15 @@ def before_control(k, qpos, qvel, idx, buf, leader_pos, env):
 
 
 @numba.njit(cache=True)
-def after_control(k, j, h, ctrl, xfrc, idx, buf, D1_time, D2_time, wind, wrench_mode, midpoint, signals, log,
-                  log_every, sat_count):  # fmt: skip
-    """Spec 11 step 10: disturbances (precomputed row ``j`` + drag), actuation, log row.
-
-    ``midpoint``: in wrench mode under RK4, MuJoCo holds ``xfrc_applied`` fixed in the world
-    frame over the four stages while a site thrust would turn with the body; writing the
-    command with the attitude half a step ahead cuts the gap to the actuator path from
-    2e-3 m to 1.4e-6 m over 1 s (tests/test_actuation.py)."""
+def after_control(k, j, ctrl, xfrc, userdata, idx, buf, D1_time, D2_time, wind, wrench_mode, signals, log, log_every,
+                  sat_count):  # fmt: skip
+    """Spec 11 step 10: disturbances (precomputed row ``j`` + drag), actuation, log row."""
     buf.D1[:] = D1_time[j]
     buf.D2[:] = D2_time[j]
     add_drag(buf.D1, buf.vel, wind[j], idx.mass, idx.drag_lin, idx.drag_quad)
-    if midpoint:  # wrench mode under RK4: rotate the commands by the mid-step attitude
-        apply_kernel_midpoint(ctrl, xfrc, idx.body_id, idx.ctrl_adr, buf.R, buf.omega, h, buf.R_mid, idx.mass,
-                              idx.inertia, buf.thrust, buf.torque, idx.thrust_max, idx.torque_max, buf.D1, buf.D2,
-                              wrench_mode, buf.clipped)  # fmt: skip
-    else:
-        apply_kernel(ctrl, xfrc, idx.body_id, idx.ctrl_adr, buf.R, idx.mass, idx.inertia,
-                     buf.thrust, buf.torque, idx.thrust_max, idx.torque_max, buf.D1, buf.D2,
-                     wrench_mode, buf.clipped)  # fmt: skip
+    apply_kernel(ctrl, xfrc, userdata, idx.body_id, idx.qvel_adr, idx.ctrl_adr, buf.R, idx.mass, idx.inertia,
+                 buf.thrust, buf.torque, idx.thrust_max, idx.torque_max, buf.D1, buf.D2, wrench_mode,
+                 buf.clipped)  # fmt: skip
     for i in range(buf.clipped.shape[0]):
         if buf.clipped[i]:
             sat_count[i] += 1
@@ -188,8 +177,8 @@ def hover_kernel(k, t, pos, vel, euler, omega, leader_pos, leader_vel, thrust, t
 
 @numba.njit(cache=True)
 def run_chunk_builtin(
-    which, k0, k1, kc, h, mj_step, m_ptr, d_ptr, qpos, qvel, ctrl, xfrc, idx, buf,
-    leader_pos, leader_vel, D1_time, D2_time, wind, wrench_mode, midpoint,
+    which, k0, k1, kc, h, mj_step, m_ptr, d_ptr, qpos, qvel, ctrl, xfrc, userdata, idx, buf,
+    leader_pos, leader_vel, D1_time, D2_time, wind, wrench_mode,
     kparams, kstate, signals, log, log_every, env, sat_count,
 ):  # fmt: skip
     """Steps ``[k0, k1)`` with a built-in kernel (``FORMATION`` or ``HOVER``); chunk arrays are
@@ -211,7 +200,7 @@ def run_chunk_builtin(
         else:
             hover_kernel(k, k * h, buf.pos, buf.vel, buf.euler, buf.omega, leader_pos[k], leader_vel[k],
                          buf.thrust, buf.torque, signals, kparams, kstate)  # fmt: skip
-        after_control(k, k - kc, h, ctrl, xfrc, idx, buf, D1_time, D2_time, wind, wrench_mode, midpoint, signals, log,
+        after_control(k, k - kc, ctrl, xfrc, userdata, idx, buf, D1_time, D2_time, wind, wrench_mode, signals, log,
                       log_every, sat_count)  # fmt: skip
         mj_step(m_ptr, d_ptr)
     return k1, OK, -1, -1
@@ -219,8 +208,8 @@ def run_chunk_builtin(
 
 @numba.njit
 def run_chunk(
-    k0, k1, kc, h, mj_step, m_ptr, d_ptr, qpos, qvel, ctrl, xfrc, idx, buf,
-    leader_pos, leader_vel, D1_time, D2_time, wind, wrench_mode, midpoint,
+    k0, k1, kc, h, mj_step, m_ptr, d_ptr, qpos, qvel, ctrl, xfrc, userdata, idx, buf,
+    leader_pos, leader_vel, D1_time, D2_time, wind, wrench_mode,
     kernel, kparams, kstate, signals, log, log_every, env, sat_count,
 ):  # fmt: skip
     """:func:`run_chunk_builtin` for any other compiled controller ``kernel`` (compiled per process)."""
@@ -230,7 +219,7 @@ def run_chunk(
             return k, code, agent, what
         kernel(k, k * h, buf.pos, buf.vel, buf.euler, buf.omega, leader_pos[k], leader_vel[k],
                buf.thrust, buf.torque, signals, kparams, kstate)  # fmt: skip
-        after_control(k, k - kc, h, ctrl, xfrc, idx, buf, D1_time, D2_time, wind, wrench_mode, midpoint, signals, log,
+        after_control(k, k - kc, ctrl, xfrc, userdata, idx, buf, D1_time, D2_time, wind, wrench_mode, signals, log,
                       log_every, sat_count)  # fmt: skip
         mj_step(m_ptr, d_ptr)
     return k1, OK, -1, -1

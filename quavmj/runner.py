@@ -29,6 +29,7 @@ import numpy as np
 from quavmj import __version__
 from quavmj import disturbances as dist_mod
 from quavmj import loop as loop_mod
+from quavmj import stage_forces
 from quavmj import trajectory
 from quavmj.controllers.interface import Controller, Observation
 from quavmj.files import check_out_dir, prepare_out_dir, write_atomic, write_npz_atomic
@@ -123,7 +124,6 @@ class _Run:
     leader_vel: np.ndarray
     sat_count: np.ndarray  # (N,) int64
     compiled: bool
-    midpoint: bool  # wrench actuation under RK4 (see loop.after_control)
 
 
 def _prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.Disturbance | None) -> _Run:
@@ -157,7 +157,7 @@ def _prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.
     buf = loop_mod.Buffers(
         pos=np.zeros((n, 3)), vel=np.zeros((n, 3)), quat=np.zeros((n, 4)), R=np.zeros((n, 3, 3)),
         euler=np.zeros((n, 3)), omega=np.zeros((n, 3)), thrust=np.zeros(n), torque=np.zeros((n, 3)),
-        D1=np.zeros((n, 3)), D2=np.zeros((n, 3)), clipped=np.zeros(n, dtype=np.bool_), R_mid=np.zeros((n, 3, 3)),
+        D1=np.zeros((n, 3)), D2=np.zeros((n, 3)), clipped=np.zeros(n, dtype=np.bool_),
     )  # fmt: skip
     rows = -(-steps // sc.output.log_every)
     S = ctrl.signals.shape[1]
@@ -178,9 +178,7 @@ def _prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.
     except ValueError as err:
         raise ConfigError("initial state", str(err)) from None
     compiled = getattr(ctrl, "kernel", None) is not None and not getattr(dist, "python_only", False)
-    midpoint = scene.wrench_mode and sc.physics.integrator == "RK4"
-    return _Run(sc, scene, ctrl, dist, idx, buf, log, env, t, leader_pos, leader_vel, np.zeros(n, np.int64), compiled,
-                midpoint)  # fmt: skip
+    return _Run(sc, scene, ctrl, dist, idx, buf, log, env, t, leader_pos, leader_vel, np.zeros(n, np.int64), compiled)
 
 
 def _python_chunk(r: _Run, k0: int, k1: int, D1_time, D2_time, wind) -> tuple[int, int, int, int]:
@@ -201,8 +199,8 @@ def _python_chunk(r: _Run, k0: int, k1: int, D1_time, D2_time, wind) -> tuple[in
             D1_time, D2_time, wind, j = D1[None], D2[None], np.zeros((1, r.sc.n, 3)), 0
         else:
             j = k - k0
-        loop_mod.after_control(k, j, h, d.ctrl, d.xfrc_applied, idx, buf, D1_time, D2_time, wind,
-                               r.scene.wrench_mode, r.midpoint, r.controller.signals, r.log, every, r.sat_count)  # fmt: skip
+        loop_mod.after_control(k, j, d.ctrl, d.xfrc_applied, d.userdata, idx, buf, D1_time, D2_time, wind,
+                               r.scene.wrench_mode, r.controller.signals, r.log, every, r.sat_count)  # fmt: skip
         mujoco.mj_step(m, d)
     return k1, loop_mod.OK, -1, -1
 
@@ -210,6 +208,8 @@ def _python_chunk(r: _Run, k0: int, k1: int, D1_time, D2_time, wind) -> tuple[in
 def _step_all(r: _Run, progress: Callable[[int], None] | None) -> tuple[int, int, int, int]:
     """Run every step in chunks; returns (k_end, code, agent, quantity)."""
     steps = r.sc.steps
+    if r.scene.wrench_mode:  # the commands reach MuJoCo only through it (quavmj.stage_forces)
+        stage_forces.install()
     m_ptr, d_ptr = pointers(r.scene.model, r.scene.data)
     step_fn = mj_step_c()
     kernel = getattr(r.controller, "kernel", None)
@@ -240,8 +240,8 @@ def _one_chunk(r: _Run, k0: int, k1: int, step_fn, m_ptr: int, d_ptr: int, kerne
         D1_time, D2_time, wind = (np.ascontiguousarray(a, dtype=float) for a in (D1_time, D2_time, wind))
     if not r.compiled:
         return _python_chunk(r, k0, k1, D1_time, D2_time, wind)
-    common = (k0, k1, k0, h, step_fn, m_ptr, d_ptr, d.qpos, d.qvel, d.ctrl, d.xfrc_applied, r.idx, r.buf,
-              r.leader_pos, r.leader_vel, D1_time, D2_time, wind, r.scene.wrench_mode, r.midpoint)  # fmt: skip
+    common = (k0, k1, k0, h, step_fn, m_ptr, d_ptr, d.qpos, d.qvel, d.ctrl, d.xfrc_applied, d.userdata, r.idx,
+              r.buf, r.leader_pos, r.leader_vel, D1_time, D2_time, wind, r.scene.wrench_mode)  # fmt: skip
     tail = (kargs[0], kargs[1], r.controller.signals, r.log, sc.output.log_every, r.env, r.sat_count)
     builtin = _BUILTIN_KERNELS.get(kernel)
     if builtin is not None:

@@ -22,6 +22,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402
 from dm_control import mjcf  # noqa: E402
 
+from quavmj import stage_forces  # noqa: E402
+
 __all__ = [
     "PAPER_MASS",
     "PAPER_INERTIA",
@@ -323,6 +325,9 @@ def build_scene(config: SceneConfig | None = None) -> Scene:
         frame.add("freejoint")
         frame.add("inertial", pos=com, mass=config.mass[i], diaginertia=config.inertia[i])
 
+    if wrench:  # commands reach MuJoCo through the stage-force callback (quavmj.stage_forces)
+        stage_forces.install()
+        arena.size.nuserdata = stage_forces.userdata_size(n)
     physics = mjcf.Physics.from_mjcf_model(arena)
     model = physics.model.ptr
     # Own the MjData: the Physics wrapper is dropped, the model is kept alive by our reference.

@@ -6,7 +6,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from quavmj.actuation import apply, apply_kernel, apply_kernel_midpoint, midpoint_attitude_kernel
+from quavmj import stage_forces
+from quavmj.actuation import apply, apply_kernel
 from quavmj import model as ref
 from quavmj.scene import SceneConfig, build_scene
 from quavmj.state import PlantState, read_state
@@ -40,14 +41,44 @@ def test_actuator_mode_writes_ctrl_and_only_the_disturbance_into_xfrc():
     np.testing.assert_allclose(scene.data.xfrc_applied[scene.body_id], _disturbance_wrench(scene), atol=1e-15)
 
 
-def test_wrench_mode_writes_thrust_along_body_z_and_world_torque():
+def test_wrench_mode_leaves_xfrc_alone_and_the_callback_writes_the_generalized_force():
     scene, state = _scene("wrench")
     assert apply(scene, state, THRUST, TORQUE, D1, D2) == 0
+    assert stage_forces.installed()
+    np.testing.assert_array_equal(scene.data.xfrc_applied, 0.0)
+    mujoco.mj_forward(scene.model, scene.data)  # runs mjcb_control, as every RK4 stage does
     R = ref.rotation_matrix(EULER)
-    expected = _disturbance_wrench(scene)
-    expected[:, 0:3] += THRUST[:, None] * R[:, :, 2]
-    expected[:, 3:6] += np.einsum("nij,nj->ni", R, TORQUE)
-    np.testing.assert_allclose(scene.data.xfrc_applied[scene.body_id], expected, atol=1e-14)
+    wrench = _disturbance_wrench(scene)  # world force, world torque
+    force = wrench[:, 0:3] + THRUST[:, None] * R[:, :, 2]
+    body_torque = TORQUE + np.einsum("nji,nj->ni", R, wrench[:, 3:6])  # free-joint angular dofs: body frame
+    dof = scene.qvel_adr[:, None] + np.arange(6)
+    np.testing.assert_allclose(scene.data.qfrc_applied[dof], np.hstack([force, body_torque]), atol=1e-14)
+
+
+def test_the_callback_ignores_data_it_did_not_prepare():
+    scene, _ = _scene("wrench")
+    other = mujoco.MjModel.from_xml_string(
+        '<mujoco><size nuserdata="60"/><worldbody><body><freejoint/><geom size=".1"/></body></worldbody></mujoco>'
+    )
+    data = mujoco.MjData(other)
+    data.userdata[:] = 3.0  # plausible numbers, but no quavmj header
+    mujoco.mj_forward(other, data)
+    np.testing.assert_array_equal(data.qfrc_applied, 0.0)
+
+
+def test_another_mjcb_control_is_not_replaced_silently(monkeypatch):
+    monkeypatch.setattr(stage_forces, "_installed", None)
+    previous = mujoco.get_mjcb_control()
+
+    def theirs(m, d):
+        pass
+
+    mujoco.set_mjcb_control(theirs)
+    try:
+        with pytest.raises(RuntimeError, match="wrench actuation needs MuJoCo's mjcb_control"):
+            stage_forces.install()
+    finally:
+        mujoco.set_mjcb_control(previous)
 
 
 def test_both_modes_give_the_same_accelerations():
@@ -78,7 +109,10 @@ def test_saturation_is_clipped_and_flagged(actuation):
         np.testing.assert_array_equal(scene.data.ctrl.reshape(3, 4)[:, 0], applied_F)
     else:
         R = ref.rotation_matrix(EULER)
-        np.testing.assert_allclose(scene.data.xfrc_applied[scene.body_id, 0:3], applied_F[:, None] * R[:, :, 2])
+        force = scene.data.qfrc_applied[scene.qvel_adr[:, None] + np.arange(3)]
+        np.testing.assert_allclose(force, applied_F[:, None] * R[:, :, 2], atol=1e-14)
+        torque = scene.data.qfrc_applied[scene.qvel_adr[:, None] + np.arange(3, 6)]
+        np.testing.assert_allclose(torque, applied_tau, atol=1e-14)
     # In range again: flags drop.
     assert apply(scene, state, np.full(3, 10.0), np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3)), clipped) == 0
     assert not clipped.any()
@@ -100,34 +134,14 @@ def test_compiled_kernels_equal_the_python_reference_path():
         for kernel in (apply_kernel, getattr(apply_kernel, "py_func", apply_kernel)):
             scene, state = _scene(actuation)
             clipped = np.zeros(3, dtype=bool)
-            n = kernel(scene.data.ctrl, scene.data.xfrc_applied, scene.body_id, scene.ctrl_adr, state.R,
+            d = scene.data
+            n = kernel(d.ctrl, d.xfrc_applied, d.userdata, scene.body_id, scene.qvel_adr, scene.ctrl_adr, state.R,
                        scene.mass, scene.inertia, THRUST * 3, TORQUE, scene.thrust_max, scene.torque_max,
-                       D1, D2, scene.wrench_mode, clipped)
-            out.append((n, clipped.copy(), scene.data.ctrl.copy(), scene.data.xfrc_applied.copy()))
+                       D1, D2, scene.wrench_mode, clipped)  # fmt: skip
+            out.append((n, clipped.copy(), d.ctrl.copy(), d.xfrc_applied.copy(), d.userdata.copy()))
         assert out[0][0] == out[1][0] == 1
         for a, b in zip(out[0][1:], out[1][1:]):
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-15)
-
-
-def test_midpoint_attitude_is_the_half_step_rotation():
-    R = ref.rotation_matrix(EULER)
-    omega = np.array([[1.0, -2.0, 3.0], [0.0, 0.0, 0.0], [1e-5, 0.0, 0.0]])
-    h = 0.01
-    R_mid = np.empty_like(R)
-    midpoint_attitude_kernel(R, omega, h, R_mid)
-    for i in range(3):
-        w = omega[i] * h / 2
-        th = np.linalg.norm(w)
-        K = np.array([[0, -w[2], w[1]], [w[2], 0, -w[0]], [-w[1], w[0], 0]])
-        E = np.eye(3) + (np.sin(th) / th if th else 1.0) * K + ((1 - np.cos(th)) / th**2 if th else 0.5) * K @ K
-        np.testing.assert_allclose(R_mid[i], R[i] @ E, atol=1e-15)
-    # Actuator mode ignores the midpoint: the site motors already turn with the body.
-    scene, state = _scene()
-    args = (scene.mass, scene.inertia, THRUST, TORQUE, scene.thrust_max, scene.torque_max, D1, D2, False,
-            np.zeros(3, dtype=bool))
-    apply_kernel_midpoint(scene.data.ctrl, scene.data.xfrc_applied, scene.body_id, scene.ctrl_adr, state.R,
-                          omega, h, R_mid, *args)
-    np.testing.assert_allclose(scene.data.xfrc_applied[scene.body_id], _disturbance_wrench(scene), atol=1e-15)
 
 
 @pytest.mark.parametrize(

@@ -139,7 +139,7 @@ def test_agents_do_not_affect_each_other():
 @pytest.mark.parametrize("actuation", ["actuators", "wrench"])
 def test_n_agent_scenes_compile_and_step(n, actuation):
     scene = build_scene(SceneConfig(n_agents=n, actuation=actuation))
-    assert scene.n == n and scene.model.nbody == 1 + 2 * n and scene.model.nq == 7 * n
+    assert scene.n == n and scene.model.nbody == 1 + n and scene.model.nq == 7 * n
     assert scene.model.nu == (4 * n if actuation == "actuators" else 0)
     state = PlantState.empty(n)
     read_state(scene, state)

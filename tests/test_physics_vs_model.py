@@ -37,7 +37,7 @@ def _inputs(h: float, seed: int = 0, hold_s: float = 0.02):
     return init, thrust, torque, D1, D2
 
 
-def _replay(config: SceneConfig, thrust, torque, D1, D2, *, midpoint: bool = False):
+def _replay(config: SceneConfig, thrust, torque, D1, D2):
     scene = build_scene(config)
     state = PlantState.empty(config.n_agents)
     clipped = np.zeros(config.n_agents, dtype=bool)
@@ -51,7 +51,7 @@ def _replay(config: SceneConfig, thrust, torque, D1, D2, *, midpoint: bool = Fal
         pos[k], R[k], euler[k], omega[k] = state.pos, state.R, state.euler, state.omega
         if k == steps:
             break
-        assert apply(scene, state, thrust[k], torque[k], D1[k], D2[k], clipped, midpoint=midpoint) == 0
+        assert apply(scene, state, thrust[k], torque[k], D1[k], D2[k], clipped) == 0
         mujoco.mj_step(scene.model, scene.data)
         read_state(scene, state)
     return pos, R, euler, omega
@@ -102,45 +102,20 @@ def test_first_order_integrators_differ_from_model_by_order_h(integrator):
     assert 1.7 < datt1.max() / datt2.max() < 2.3
 
 
-def _paths(integrator: str, h: float, *, midpoint: bool = False):
+def _paths(integrator: str, h: float):
     init, thrust, torque, D1, D2 = _inputs(h)
     out = []
     for actuation in ("actuators", "wrench"):
         config = SceneConfig(n_agents=N, integrator=integrator, timestep=h, actuation=actuation, **init)
-        out.append(_replay(config, thrust, torque, D1, D2, midpoint=midpoint))
+        out.append(_replay(config, thrust, torque, D1, D2))
     (pa, Ra, _, wa), (pw, Rw, _, ww) = out
-    return np.abs(pa - pw).max(), _rotation_gap(Ra, Rw).max(), thrust, wa
+    return np.abs(pa - pw).max(), _rotation_gap(Ra, Rw).max(), np.abs(wa - ww).max()
 
 
-def test_wrench_path_equals_actuator_path_under_euler():
-    # Euler evaluates every force once, at the start of the step: the two paths are the same ODE step.
-    dp, datt, _, _ = _paths("Euler", 1e-3)
-    assert dp <= 1e-9 and datt <= 1e-9
-
-
-def test_wrench_path_under_rk4_lags_by_half_a_step():
-    """xfrc_applied is held in the world frame over the RK4 stages, the site thrust turns with the body.
-
-    Derived bound: the world-held thrust direction lags the body's by Omega h/2, an acceleration error
-    of at most (F/m) Omega_max h/2, hence a position gap of at most (F/m)_max Omega_max (h/2) T^2/2;
-    the world-held command torque lags the same way, an attitude gap of at most
-    (tau/J)_max Omega_max (h/2) T^2/2, which tilts the thrust: another (F/m)_max * that * T^2/2.
-    """
-    h = 1e-3
-    dp, datt, thrust, omega = _paths("RK4", h)
-    dp2, datt2, _, _ = _paths("RK4", h / 2)
-    f_over_m = thrust.max() / 1.4
-    w_max = np.linalg.norm(omega, axis=-1).max()
-    tau_over_J = 0.05 * np.sqrt(3) / 0.0211
-    att_bound = tau_over_J * w_max * (h / 2) * T**2 / 2
-    pos_bound = f_over_m * w_max * (h / 2) * T**2 / 2 + f_over_m * att_bound * T**2 / 2
-    assert dp <= pos_bound and datt <= att_bound
-    assert 1.8 < dp / dp2 < 2.2  # first order in h
-    assert dp > 1e-4  # and real: this is the gap the midpoint variant removes
-
-
-def test_wrench_path_with_midpoint_attitude_is_second_order_under_rk4():
-    dp, datt, _, _ = _paths("RK4", 1e-3, midpoint=True)
-    dp2, _, _, _ = _paths("RK4", 5e-4, midpoint=True)
-    assert dp <= 1e-5 and datt <= 1e-6
-    assert 3.5 < dp / dp2 < 4.5  # second order in h
+@pytest.mark.parametrize("integrator", ["RK4", "Euler", "implicitfast"])
+def test_wrench_path_equals_actuator_path(integrator):
+    """Issue 7 item 3: the scalable path (no actuators; the stage-force callback writes qfrc_applied
+    at every integrator stage) and the MJCF site motors give the same trajectory to 1e-9 m over 1 s,
+    random held commands plus the paper's disturbances, four agents."""
+    dp, datt, dw = _paths(integrator, 1e-3)
+    assert dp <= 1e-9 and datt <= 1e-9 and dw <= 1e-9, (dp, datt, dw)

@@ -191,21 +191,12 @@ def _path_gap(integrator: str, h: float) -> tuple[float, float]:
             float(np.abs(act.series["euler"] - wre.series["euler"]).max()))  # fmt: skip
 
 
-def test_wrench_and_actuator_paths_agree_exactly_under_euler():
-    """Euler evaluates every force at the start of the step, so the scalable path (the world wrench
-    in xfrc_applied) and the MJCF site actuators are the same computation."""
-    dp, da = _path_gap("Euler", 1e-3)
+@pytest.mark.parametrize("integrator", ["RK4", "Euler"])
+def test_wrench_and_actuator_paths_agree_in_closed_loop(integrator):
+    """The paper's first second (tilts near 28 deg, rates near 10 rad/s) flown through the runner
+    with the MJCF site actuators and with the scalable wrench path: the same trajectory to 1e-9."""
+    dp, da = _path_gap(integrator, 1e-3)
     assert dp < 1e-9 and da < 1e-9, (dp, da)
-
-
-def test_wrench_path_under_rk4_converges_at_second_order():
-    """RK4 holds xfrc_applied in the world frame over its stages while a site thrust turns with the
-    body; the midpoint attitude makes the remaining gap second order in h. Over the paper's first
-    second (tilts near 28 deg, rates near 10 rad/s) it stays far below the 4.4 mm tracking error."""
-    dp1, da1 = _path_gap("RK4", 1e-3)
-    dp2, da2 = _path_gap("RK4", 5e-4)
-    assert dp1 < 1e-4 and da1 < 1e-3, (dp1, da1)
-    assert dp1 / dp2 > 3.0, (dp1, dp2)  # second order: 4x for half the step
 
 
 def test_dropping_visual_geoms_changes_no_trajectory():
