@@ -67,6 +67,12 @@ def _prune(base: Path, keep_days: float) -> None:
             pass
 
 
+# Headless by default (ecosystem.md section 2), and set before anything imports mujoco: both
+# mujoco and dm_control pick their GL backend at import, and mujoco's default (GLFW) costs ~40 ms
+# of start-up for a window this project never opens. Linux only: elsewhere "egl" is invalid.
+if sys.platform.startswith("linux"):
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
 if "NUMBA_CACHE_DIR" not in os.environ:
     os.environ["NUMBA_CACHE_DIR"] = _numba_cache_dir()
     if "numba" in sys.modules:  # numba read its config already: tell it too

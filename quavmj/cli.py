@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import os
 import sys
 import tomllib
 from pathlib import Path
@@ -176,7 +175,6 @@ def _chosen_command(argv: Sequence[str] | None) -> str | None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    os.environ.setdefault("MUJOCO_GL", "egl")
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     from quavmj.files import OutputDirError

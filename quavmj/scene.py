@@ -8,21 +8,18 @@ array operations (see :mod:`quavmj.state`, :mod:`quavmj.actuation`) with no Pyth
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from importlib.resources import files
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-# dm_control pulls in GLFW when imported; without a display it warns (an error under the test suite's
-# filterwarnings = error). Headless EGL is what this project renders with (ecosystem.md section 2).
-os.environ.setdefault("MUJOCO_GL", "egl")
+# MUJOCO_GL is set to "egl" by quavmj/__init__.py before mujoco or dm_control are imported: with
+# GLFW and no display they warn (an error under the test suite's filterwarnings = error).
+import mujoco
+from dm_control import mjcf
 
-import mujoco  # noqa: E402
-from dm_control import mjcf  # noqa: E402
-
-from quavmj import stage_forces  # noqa: E402
+from quavmj import stage_forces
 
 __all__ = [
     "PAPER_MASS",
