@@ -60,8 +60,11 @@ def _agent_array(value: Any, n: int, tail: tuple[int, ...], name: str) -> np.nda
 
 @dataclass(frozen=True)
 class Physics:
-    """MuJoCo options. ``actuation = "auto"`` picks the site actuators up to ``auto_wrench_above``
-    agents and the xfrc wrench path above (site transmission makes ``mj_step`` O(N^2)).
+    """MuJoCo options. ``actuation = "auto"`` picks the MJCF site actuators up to
+    ``auto_wrench_above`` agents (the paper's four) and the wrench path above: site transmission
+    makes ``mj_step`` O(N^2), and the wrench path (quavmj.stage_forces) gives the same trajectory to
+    rounding while costing less at every size measured (closed loop, µs per step: N = 4 23.7 vs
+    15.7, N = 8 46.5 vs 24.2, N = 16 106 vs 42).
     ``visual_geoms``: the stepped model has no visual geoms unless asked for (they are massless
     and contact-free, so no trajectory changes; the recording draws the quads from the MJCF)."""
 
@@ -70,7 +73,7 @@ class Physics:
     gravity: float = 9.8
     fluid: bool = False
     actuation: Literal["auto", "actuators", "wrench"] = "auto"
-    auto_wrench_above: int = 8
+    auto_wrench_above: int = 4
     visual_geoms: bool = False  # keep the quads' visual geoms in the stepped model (for rendering)
 
     def __post_init__(self):
