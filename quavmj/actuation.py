@@ -8,7 +8,7 @@ One compiled kernel writes, for all agents,
   the model; issue 7 point 3);
 * the disturbance wrench of conventions.md / spec section 2: force ``m D1`` and world torque
   ``R (J D2)`` at the COM (``R`` at the start of the step, held in the world frame over it), through
-  ``data.xfrc_applied`` in actuator mode and ``userdata`` in wrench mode.
+  ``data.xfrc_applied`` in both modes.
 
 Commands outside ``[0, thrust_max]`` / ``[-torque_max, torque_max]`` are clipped to the limit (what
 MuJoCo's ``ctrlrange`` would do silently) and the agent is flagged, so saturation is reported.
@@ -95,6 +95,12 @@ def apply_kernel(
         twy = R[i, 1, 0] * bx + R[i, 1, 1] * by + R[i, 1, 2] * bz
         twz = R[i, 2, 0] * bx + R[i, 2, 1] * by + R[i, 2, 2] * bz
         b = body_id[i]
+        xfrc[b, 0] = fx
+        xfrc[b, 1] = fy
+        xfrc[b, 2] = fz
+        xfrc[b, 3] = twx
+        xfrc[b, 4] = twy
+        xfrc[b, 5] = twz
         if wrench_mode:  # the row quavmj.stage_forces reads at every stage
             r = SF_HEADER + SF_ROW * i
             userdata[r] = b
@@ -103,12 +109,6 @@ def apply_kernel(
             userdata[r + 3] = tx
             userdata[r + 4] = ty
             userdata[r + 5] = tz
-            userdata[r + 6] = fx
-            userdata[r + 7] = fy
-            userdata[r + 8] = fz
-            userdata[r + 9] = twx
-            userdata[r + 10] = twy
-            userdata[r + 11] = twz
             nbody = max(nbody, b + 1)
             nv = max(nv, dof_adr[i] + 6)
         else:
@@ -117,12 +117,6 @@ def apply_kernel(
             ctrl[c + 1] = tx
             ctrl[c + 2] = ty
             ctrl[c + 3] = tz
-            xfrc[b, 0] = fx
-            xfrc[b, 1] = fy
-            xfrc[b, 2] = fz
-            xfrc[b, 3] = twx
-            xfrc[b, 4] = twy
-            xfrc[b, 5] = twz
     if wrench_mode:  # written last: the callback acts only on a complete table
         userdata[1] = n
         userdata[2] = nbody

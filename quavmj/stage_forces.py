@@ -12,18 +12,16 @@ What it writes. For every quavmj agent of the ``MjData`` being stepped, into the
 entries of its free joint (linear part: world force at the body origin, which is the COM;
 angular part: torque in the body frame)::
 
-    f   = F R e3 + f_dist                 (world)
-    tau = tau_cmd + R^T tau_dist          (body)
+    f   = F R e3        (world)
+    tau = tau_cmd       (body)
 
-with ``R`` the stage's attitude (``xmat``), the command ``(F, tau_cmd)`` and the disturbance force
-``f_dist = m D1`` and world torque ``tau_dist = R0 (J D2)`` (``R0`` at the start of the step,
-conventions.md) written once per step by ``quavmj.actuation`` into ``userdata``. Writing
-``qfrc_applied`` directly also skips MuJoCo's per-body Jacobian for ``xfrc_applied``
-(~19 µs of the 149 µs RK4 step at N = 64).
+with ``R`` the stage's attitude (``xmat``) and the command ``(F, tau_cmd)`` written once per step by
+``quavmj.actuation`` into ``userdata``. The disturbance wrench stays in ``xfrc_applied`` (held in
+the world frame over the step, as conventions.md has it), in both actuation modes.
 
 ``userdata`` layout (``HEADER + ROW * n`` doubles, sized by ``quavmj.scene``)::
 
-    [MAGIC, n, nbody, nv,  then per agent: body, dof, F, tx, ty, tz, fx, fy, fz, twx, twy, twz]
+    [MAGIC, n, nbody, nv,  then per agent: body, dof, F, tx, ty, tz]
 
 The callback is process-wide (a C global of libmujoco); it does nothing for an ``MjData`` whose
 ``userdata`` does not start with ``MAGIC``, so other models in the process are untouched.
@@ -44,7 +42,7 @@ from numba.extending import intrinsic
 
 __all__ = ["HEADER", "ROW", "MAGIC", "userdata_size", "install", "installed", "field_offsets"]
 
-HEADER, ROW = 4, 12
+HEADER, ROW = 4, 6
 #: Marks an MjData prepared by quavmj (any value an unrelated model is unlikely to hold).
 MAGIC = 7.1517596e9
 
@@ -132,13 +130,12 @@ def _stage_forces(m, d):
         b, v = 9 * int(u[r]), int(u[r + 1])
         F = u[r + 2]
         # xmat is row-major: R[j, k] = xmat[b + 3 j + k]; R e3 is the third column.
-        qfrc[v] = F * xmat[b + 2] + u[r + 6]
-        qfrc[v + 1] = F * xmat[b + 5] + u[r + 7]
-        qfrc[v + 2] = F * xmat[b + 8] + u[r + 8]
-        twx, twy, twz = u[r + 9], u[r + 10], u[r + 11]
-        qfrc[v + 3] = u[r + 3] + xmat[b] * twx + xmat[b + 3] * twy + xmat[b + 6] * twz
-        qfrc[v + 4] = u[r + 4] + xmat[b + 1] * twx + xmat[b + 4] * twy + xmat[b + 7] * twz
-        qfrc[v + 5] = u[r + 5] + xmat[b + 2] * twx + xmat[b + 5] * twy + xmat[b + 8] * twz
+        qfrc[v] = F * xmat[b + 2]
+        qfrc[v + 1] = F * xmat[b + 5]
+        qfrc[v + 2] = F * xmat[b + 8]
+        qfrc[v + 3] = u[r + 3]
+        qfrc[v + 4] = u[r + 4]
+        qfrc[v + 5] = u[r + 5]
 
 
 _lock = threading.Lock()

@@ -41,18 +41,17 @@ def test_actuator_mode_writes_ctrl_and_only_the_disturbance_into_xfrc():
     np.testing.assert_allclose(scene.data.xfrc_applied[scene.body_id], _disturbance_wrench(scene), atol=1e-15)
 
 
-def test_wrench_mode_leaves_xfrc_alone_and_the_callback_writes_the_generalized_force():
+def test_wrench_mode_writes_the_disturbance_into_xfrc_and_the_callback_the_command():
     scene, state = _scene("wrench")
     assert apply(scene, state, THRUST, TORQUE, D1, D2) == 0
     assert stage_forces.installed()
-    np.testing.assert_array_equal(scene.data.xfrc_applied, 0.0)
+    np.testing.assert_allclose(scene.data.xfrc_applied[scene.body_id], _disturbance_wrench(scene), atol=1e-15)
     mujoco.mj_forward(scene.model, scene.data)  # runs mjcb_control, as every RK4 stage does
     R = ref.rotation_matrix(EULER)
-    wrench = _disturbance_wrench(scene)  # world force, world torque
-    force = wrench[:, 0:3] + THRUST[:, None] * R[:, :, 2]
-    body_torque = TORQUE + np.einsum("nji,nj->ni", R, wrench[:, 3:6])  # free-joint angular dofs: body frame
     dof = scene.qvel_adr[:, None] + np.arange(6)
-    np.testing.assert_allclose(scene.data.qfrc_applied[dof], np.hstack([force, body_torque]), atol=1e-14)
+    # free joint: world force at the COM, then the torque in the body frame
+    expected = np.hstack([THRUST[:, None] * R[:, :, 2], TORQUE])
+    np.testing.assert_allclose(scene.data.qfrc_applied[dof], expected, atol=1e-14)
 
 
 def test_the_callback_ignores_data_it_did_not_prepare():
