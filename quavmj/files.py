@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import tempfile
 import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -72,19 +73,40 @@ def write_atomic(path: str | Path, data: str | bytes) -> None:
     _replace_into(Path(path), lambda fh: fh.write(payload))
 
 
-def write_npz_atomic(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
-    """A compressed ``.npz`` (``np.load`` reads it) through a temporary file.
+#: A large member is deflated only if a sample of it shrinks below this fraction of its size.
+DEFLATE_BELOW = 0.8
+_SAMPLE = 1 << 15  # bytes, taken at the start, middle and end of a member
 
-    Deflate level 1, not ``np.savez_compressed``'s default: float64 mantissas barely compress at
-    any level (157 MB -> 100 MB for the paper run at both), but level 1 writes in 2.8 s instead
-    of 4.7 s.
+
+def _worth_deflating(a: np.ndarray) -> bool:
+    """Whether deflating ``a`` pays: small arrays always; large ones when a sample compresses well.
+
+    Why: float64 states and controller signals barely compress (a sample shrinks to 0.85-0.96)
+    while held commands, flags and bounds do; deflating everything (level 1) wrote the paper run
+    in 2.7 s for 100 MB, deflating only what shrinks below 0.8 in 0.8 s for 110 MB.
+    """
+    raw = a.reshape(-1).view(np.uint8)
+    if raw.size <= 1 << 20:
+        return True
+    k = _SAMPLE
+    sample = b"".join(raw[o : o + k].tobytes() for o in (0, raw.size // 2 - k // 2, raw.size - k))
+    return len(zlib.compress(sample, 1)) < DEFLATE_BELOW * len(sample)
+
+
+def write_npz_atomic(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
+    """An ``.npz`` (``np.load`` reads it) through a temporary file.
+
+    Each member is deflated at level 1 (not ``np.savez_compressed``'s 6: the same size here, 1.7x
+    slower) when :func:`_worth_deflating`, else stored.
     """
 
     def write(fh) -> None:
         with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1, allowZip64=True) as zf:
             for name, value in arrays.items():
+                a = np.ascontiguousarray(np.asanyarray(value))
+                zf.compression = zipfile.ZIP_DEFLATED if _worth_deflating(a) else zipfile.ZIP_STORED
                 with zf.open(f"{name}.npy", "w", force_zip64=True) as member:
-                    np.lib.format.write_array(member, np.asanyarray(value), allow_pickle=False)
+                    np.lib.format.write_array(member, a, allow_pickle=False)
 
     _replace_into(Path(path), write)
 
