@@ -62,7 +62,7 @@ def apply_kernel(
     """
     n_clipped = 0
     n = body_id.shape[0]
-    nbody, nv = 0, 0
+    nv = 0
     for i in range(n):
         F = thrust_cmd[i]
         flag = False
@@ -109,7 +109,6 @@ def apply_kernel(
             userdata[r + 3] = tx
             userdata[r + 4] = ty
             userdata[r + 5] = tz
-            nbody = max(nbody, b + 1)
             nv = max(nv, dof_adr[i] + 6)
         else:
             c = ctrl_adr[i]
@@ -117,9 +116,12 @@ def apply_kernel(
             ctrl[c + 1] = tx
             ctrl[c + 2] = ty
             ctrl[c + 3] = tz
-    if wrench_mode:  # written last: the callback acts only on a complete table
+    if wrench_mode:
+        # The whole table, header included, every step: mj_resetData zeroes userdata, and a table
+        # rewritten here can never be stale. The magic goes last: the callback acts only on a
+        # complete table.
         userdata[1] = n
-        userdata[2] = nbody
+        userdata[2] = xfrc.shape[0]  # nbody
         userdata[3] = nv
         userdata[0] = SF_MAGIC
     return n_clipped

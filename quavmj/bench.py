@@ -169,11 +169,10 @@ def bench_startup(n: int = 4, integrator: str = "RK4", actuation: str = "actuato
     mujoco.mj_step(scene.model, scene.data)
     t1 = time.perf_counter()
     s = PlantState.empty(n)
-    read_state_kernel(scene.data.qpos, scene.data.qvel, scene.qpos_adr, scene.qvel_adr,
-                      s.pos, s.vel, s.quat, s.R, s.euler, s.omega)
-    apply_kernel(scene.data.ctrl, scene.data.xfrc_applied, scene.data.userdata, scene.body_id, scene.qvel_adr,
-                 scene.ctrl_adr, s.R, scene.mass,
-                 scene.inertia, np.zeros(n), np.zeros((n, 3)), scene.thrust_max, scene.torque_max,
+    d = scene.data
+    read_state_kernel(d.qpos, d.qvel, scene.qpos_adr, scene.qvel_adr, s.pos, s.vel, s.quat, s.R, s.euler, s.omega)
+    apply_kernel(d.ctrl, d.xfrc_applied, d.userdata, scene.body_id, scene.qvel_adr, scene.ctrl_adr, s.R,
+                 scene.mass, scene.inertia, np.zeros(n), np.zeros((n, 3)), scene.thrust_max, scene.torque_max,
                  np.zeros((n, 3)), np.zeros((n, 3)), scene.wrench_mode, np.zeros(n, dtype=np.bool_))
     t2 = time.perf_counter()
     return {"row": "startup", "n": n, "build_compile_first_step_s": t1 - t0, "first_kernel_calls_s": t2 - t1}

@@ -217,8 +217,9 @@ class Scene:
     per-step path indexes their arrays directly). ``qpos_adr[i]`` is the first of agent i's 7 free-joint
     qpos entries (position, quaternion w,x,y,z), ``qvel_adr[i]`` the first of its 6 qvel entries (world
     linear velocity, body angular velocity), ``body_id[i]`` the body ``quad_i/`` (the attachment frame,
-    one body per quad: see ``_flatten_core``) that carries the inertial (xfrc_applied there acts at the COM), ``ctrl_adr[i]`` the thrust actuator (tau_x, tau_y,
-    tau_z follow; -1 in wrench mode, which has no actuators).
+    one body per quad: see ``_flatten_core``) that carries the inertial (xfrc_applied there acts at
+    the COM), ``ctrl_adr[i]`` the thrust actuator (tau_x, tau_y, tau_z follow; -1 in wrench mode,
+    which has no actuators).
     """
 
     config: SceneConfig
