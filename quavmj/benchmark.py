@@ -10,7 +10,8 @@ Rows, per number of agents N (issue 7):
     ``FormationController.step`` (what a Python loop would pay per step)
 (d) the full closed loop: ``quavmj.run`` of the paper scenario (TGESO, TBLF, AETM; RK4; logging
     every step), wall time of the stepping only
-(e) (d) plus writing the rerun recording with the default decimation
+(e) (d) with the rerun recording on (default decimation), written while the loop steps: the
+    stepping plus what is left to write when it ends
 
 Every figure is the median of ``repeats`` with its (min, max) spread, in µs per physics step, with
 the real-time factor ``h / (wall per step)``. A benchmark, never a timed test.
@@ -72,12 +73,18 @@ def _stats(samples_us: list[float], h: float, **info) -> dict:
 
 
 def bench_closed_loop(n: int, duration: float, repeats: int = 3, record: bool = False, **overrides) -> dict:
-    """Rows (d) and (e): ``quavmj.run`` wall time per step (and the recording's cost on top)."""
+    """Rows (d) and (e): ``quavmj.run`` wall time per step, and with the recording on.
+
+    (e) is the run as ``--record`` makes it: the recording is written while the loop steps
+    (``quavmj.recorder_thread``), so its cost is the slower stepping plus what is left to write
+    when the loop ends (``summary["recording_finish_s"]``). Runs with and without the recording
+    alternate, so that drifts of the machine fall on both.
+    """
     import quavmj
-    from quavmj.recording import write_recording
     from quavmj.scenario import load_scenario
 
     sc = load_scenario(scenario_for(n, duration, **overrides))
+    rec_sc = load_scenario(scenario_for(n, duration, **{**overrides, "output.record": True}))
     quavmj.run(load_scenario(scenario_for(n, 0.01, **overrides)))  # warm: compile or load the cache
     loop_us, rec_us, status = [], [], "ok"
     for _ in range(repeats):
@@ -87,16 +94,14 @@ def bench_closed_loop(n: int, duration: float, repeats: int = 3, record: bool = 
         loop_us.append(res.summary["wall_s"] / steps * 1e6)
         if record:
             with tempfile.TemporaryDirectory() as tmp:
-                t0 = time.perf_counter()
-                write_recording(Path(tmp) / "recording.rrd", res.series, decimation=sc.output.record_every)
-                rec_us.append((time.perf_counter() - t0) / steps * 1e6)
+                s = quavmj.run(rec_sc, out_dir=Path(tmp) / "run").summary
+                rec_us.append((s["wall_s"] + s["recording_finish_s"]) / s["steps"] * 1e6)
     h = sc.physics.timestep
     out = _stats(loop_us, h, row="closed_loop", n=n, status=status, steps=steps, loop=res.summary["loop"],
                  actuation=_actuation(sc))  # fmt: skip
     if record:
-        total = [a + b for a, b in zip(loop_us, rec_us)]
-        out["with_recording"] = _stats(total, h, row="closed_loop+recording", n=n)
-        out["recording_overhead"] = float(np.median(rec_us) / np.median(loop_us))
+        out["with_recording"] = _stats(rec_us, h, row="closed_loop+recording", n=n)
+        out["recording_overhead"] = float(np.median(rec_us) / np.median(loop_us) - 1.0)
     return out
 
 

@@ -175,7 +175,7 @@ def hover_kernel(k, t, pos, vel, euler, omega, leader_pos, leader_vel, thrust, t
     torque[:] = 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def run_chunk_builtin(
     which, k0, k1, kc, h, mj_step, m_ptr, d_ptr, qpos, qvel, ctrl, xfrc, userdata, idx, buf,
     leader_pos, leader_vel, D1_time, D2_time, wind, wrench_mode,
@@ -206,7 +206,7 @@ def run_chunk_builtin(
     return k1, OK, -1, -1
 
 
-@numba.njit
+@numba.njit(nogil=True)
 def run_chunk(
     k0, k1, kc, h, mj_step, m_ptr, d_ptr, qpos, qvel, ctrl, xfrc, userdata, idx, buf,
     leader_pos, leader_vel, D1_time, D2_time, wind, wrench_mode,

@@ -21,7 +21,7 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import mujoco
 import numpy as np
@@ -40,6 +40,9 @@ from quavmj.schema import ConfigError
 from quavmj.scene import Scene, SceneConfig, build_scene
 from quavmj.state import read_state_kernel
 from quavmj.compose import build_constraints, build_controller, build_disturbance
+
+if TYPE_CHECKING:  # rerun is imported only by a run that records (start-up time)
+    from quavmj.recorder_thread import BackgroundRecorder
 
 __all__ = ["Result", "run", "write_outputs", "CHUNK"]
 
@@ -205,9 +208,10 @@ def _python_chunk(r: _Run, k0: int, k1: int, D1_time, D2_time, wind) -> tuple[in
     return k1, loop_mod.OK, -1, -1
 
 
-def _step_all(r: _Run, progress: Callable[[int], None] | None) -> tuple[int, int, int, int]:
-    """Run every step in chunks; returns (k_end, code, agent, quantity)."""
-    steps = r.sc.steps
+def _step_all(r: _Run, progress: Callable[[int], None] | None, recorder: BackgroundRecorder | None = None) -> tuple[int, int, int, int]:
+    """Run every step in chunks; returns (k_end, code, agent, quantity). After each chunk the
+    rows it logged are handed to ``recorder``, which writes them while the next chunk steps."""
+    steps, every = r.sc.steps, r.sc.output.log_every
     if r.scene.wrench_mode:  # the commands reach MuJoCo only through it (quavmj.stage_forces)
         stage_forces.install()
     m_ptr, d_ptr = pointers(r.scene.model, r.scene.data)
@@ -217,8 +221,10 @@ def _step_all(r: _Run, progress: Callable[[int], None] | None) -> tuple[int, int
     done = 0
     try:
         for k0 in range(0, steps, CHUNK):
-            out = _one_chunk(r, k0, min(steps, k0 + CHUNK), step_fn, m_ptr, d_ptr, kernel, kargs)
+            out = _one_chunk(r, k0, min(steps, k0 + CHUNK), step_fn, m_ptr, d_ptr, kernel, kargs, recorder)
             done = out[0]
+            if recorder is not None:
+                recorder.feed(-(-done // every))
             if progress is not None:
                 progress(out[0] - k0)
             if out[1] != loop_mod.OK:
@@ -228,8 +234,10 @@ def _step_all(r: _Run, progress: Callable[[int], None] | None) -> tuple[int, int
     return steps, loop_mod.OK, -1, -1
 
 
-def _one_chunk(r: _Run, k0: int, k1: int, step_fn, m_ptr: int, d_ptr: int, kernel, kargs) -> tuple[int, int, int, int]:
-    """Steps ``[k0, k1)``: precompute the chunk's disturbances, then the compiled or Python loop."""
+def _one_chunk(r: _Run, k0: int, k1: int, step_fn, m_ptr: int, d_ptr: int, kernel, kargs,
+               recorder: BackgroundRecorder | None = None) -> tuple[int, int, int, int]:
+    """Steps ``[k0, k1)``: precompute the chunk's disturbances, then the compiled or Python loop
+    (the compiled one releases the GIL: ``recorder`` writes meanwhile)."""
     sc, d = r.sc, r.scene.data
     h = sc.physics.timestep
     D1_time = D2_time = wind = None
@@ -244,6 +252,8 @@ def _one_chunk(r: _Run, k0: int, k1: int, step_fn, m_ptr: int, d_ptr: int, kerne
               r.buf, r.leader_pos, r.leader_vel, D1_time, D2_time, wind, r.scene.wrench_mode)  # fmt: skip
     tail = (kargs[0], kargs[1], r.controller.signals, r.log, sc.output.log_every, r.env, r.sat_count)
     builtin = _BUILTIN_KERNELS.get(kernel)
+    if recorder is not None:
+        recorder.stepping()
     if builtin is not None:
         return loop_mod.run_chunk_builtin(builtin, *common, *tail)
     return loop_mod.run_chunk(*common, kernel, *tail)
@@ -255,26 +265,27 @@ _BUILTIN_KERNELS = {loop_mod.formation_step: loop_mod.FORMATION, loop_mod.hover_
 # --------------------------------------------------------------------------------------------
 
 
-def _series(r: _Run, rows: int) -> dict[str, np.ndarray]:
+def _series(r: _Run, r0: int, r1: int) -> dict[str, np.ndarray]:
+    """Rows ``[r0, r1)`` of the run's arrays (views of the log where they can be)."""
     sc, log = r.sc, r.log
     every = sc.output.log_every
-    ks = np.arange(rows) * every
+    ks = np.arange(r0, r1) * every
     t = ks * sc.physics.timestep
     leader = r.leader_pos[ks]
     offsets = r.idx.offsets
     out: dict[str, np.ndarray] = {
         "t": t,
-        "pos": log.pos[:rows], "vel": log.vel[:rows], "euler": log.euler[:rows], "omega": log.omega[:rows],
-        "quat": log.quat[:rows], "leader": leader, "leader_vel": r.leader_vel[ks],
+        "pos": log.pos[r0:r1], "vel": log.vel[r0:r1], "euler": log.euler[r0:r1], "omega": log.omega[r0:r1],
+        "quat": log.quat[r0:r1], "leader": leader, "leader_vel": r.leader_vel[ks],
         "ref_pos": leader[:, None, :] + offsets[None],
-        "thrust": log.thrust[:rows], "torque": log.torque[:rows],
-        "dist_true_p": log.dist_true_p[:rows], "dist_true_att": log.dist_true_att[:rows],
-        "dist_force": log.dist_true_p[:rows] * r.idx.mass[None, :, None],
-        "saturated": log.clipped[:rows],
+        "thrust": log.thrust[r0:r1], "torque": log.torque[r0:r1],
+        "dist_true_p": log.dist_true_p[r0:r1], "dist_true_att": log.dist_true_att[r0:r1],
+        "dist_force": log.dist_true_p[r0:r1] * r.idx.mass[None, :, None],
+        "saturated": log.clipped[r0:r1],
     }  # fmt: skip
     layout = r.controller.signal_layout
     for name, sl in layout.items():
-        block = log.signals[:rows, :, sl]
+        block = log.signals[r0:r1, :, sl]
         # a controller signal never replaces a state or command array of the run
         key = name if name not in out else f"signal_{name}"
         out[key] = block[..., 0] if block.shape[-1] == 1 else block
@@ -386,19 +397,34 @@ def run(
         check_out_dir(out_dir, force)
     r = _prepare(sc, controller, disturbance)
     out = prepare_out_dir(out_dir, force) if out_dir is not None else None
+    recorder = _recorder(r, out / "recording.rrd") if out is not None and sc.output.record else None
 
     start = time.perf_counter()
-    k_end, code, agent, what = _step_all(r, progress)
+    try:
+        k_end, code, agent, what = _step_all(r, progress, recorder)
+    except BaseException:
+        if recorder is not None:
+            recorder.abort()
+        raise
     wall = time.perf_counter() - start
     h = sc.physics.timestep
     rows = -(-k_end // sc.output.log_every)
-    series = _series(r, rows)
+    recording_error, recording_s = None, None
+    if recorder is not None:  # the rows of the last window and rerun's footer are left to write
+        try:
+            recorder.finish(rows)
+        except Exception as err:  # the run's results are still written below
+            recording_error = err
+        recording_s = time.perf_counter() - start - wall
+    series = _series(r, 0, rows)
     status, message = "ok", ""
     if code == INTERRUPTED:
         status, message = "interrupted", f"interrupted at t = {k_end * h:.3f} s"
     elif code != loop_mod.OK:
         status, message = "diverged", _divergence_message(k_end, code, agent, what, h)
     summary = _summary(r, series, status, message, wall, k_end)
+    if recording_s is not None:
+        summary["recording_finish_s"] = recording_s
     if status == "ok" and sc.safety.strict and not summary["constraints_held"]:
         first = min(
             ((a["first_violation_s"][g], a["agent"], g) for a in summary["agents"] for g in GROUP_STATE
@@ -409,15 +435,31 @@ def run(
         summary["status"], summary["message"] = status, message
     result = Result(sc, status, message, series, summary, out)
     if out is not None:
-        write_outputs(result)
+        write_outputs(result, recording=recorder is None)
+    if recording_error is not None:
+        raise RuntimeError(f"recording: {recording_error} (the run's other files are in {out})") from recording_error
     return result
 
 
-def write_outputs(result: Result) -> None:
+def _recorder(r: _Run, path: Path) -> BackgroundRecorder:
+    """The recording, written while the run steps (see quavmj.recorder_thread)."""
+    from quavmj.recorder_thread import BackgroundRecorder
+    from quavmj.recording import Recorder
+
+    sc = r.sc
+    every = sc.output.log_every
+    ref = r.leader_pos[:: max(1, 200 // every), None, :] + r.idx.offsets[None]  # the camera's extent
+    rec = Recorder(path, sc.n, decimation=sc.output.record_every, row_dt=every * sc.physics.timestep,
+                   camera_points=np.concatenate([ref.reshape(-1, 3), r.leader_pos[::200]]))
+    return BackgroundRecorder(rec, lambda r0, r1: _series(r, r0, r1), total_rows=-(-sc.steps // every))
+
+
+def write_outputs(result: Result, *, recording: bool = True) -> None:
     """Write a Result's files into ``result.out_dir``, each atomically.
 
-    The npz (zlib) and the recording (rerun's encoder) both spend most of their time outside the
-    GIL, so they are written side by side; summary.json comes last, as the mark of a complete run.
+    With ``recording`` (and ``output.record``) the recording is written from the series, beside
+    the npz (both spend most of their time outside the GIL); ``run`` writes it while it steps
+    instead. summary.json comes last, as the mark of a complete run.
     """
     from concurrent.futures import ThreadPoolExecutor
 
@@ -426,7 +468,7 @@ def write_outputs(result: Result) -> None:
     write_atomic(out / "scenario.toml", dump_scenario(sc))
     with ThreadPoolExecutor(max_workers=2) as pool:
         jobs = [pool.submit(write_npz_atomic, out / "timeseries.npz", result.series)]
-        if sc.output.record:
+        if sc.output.record and recording:
             from quavmj.recording import write_recording
 
             jobs.append(pool.submit(write_recording, out / "recording.rrd", result.series, decimation=sc.output.record_every))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -380,3 +381,134 @@ def test_rerun_cli_matches_pinned_minor():
         pytest.skip("no rerun CLI installed")
     out = subprocess.run([exe, "--version"], capture_output=True, text=True, timeout=30).stdout
     assert ".".join(recording.RERUN_VERSION.split(".")[:2]) in out
+
+
+# --------------------------------------------------------------------------------------------------
+# Window by window (the runner streams the rows while the loop steps)
+# --------------------------------------------------------------------------------------------------
+
+#: Entities whose rows depend on the windows by design: held signals are logged at their change
+#: rows and at each window's first row (values exact either way, checked separately).
+HELD = ("/commands/thrust", "/commands/torque", "/triggers/count/", "/controller/")
+
+
+def table(chunks: list) -> list[tuple]:
+    """An entity's rows (step, then every data column as Python values), sorted by step."""
+    rows = []
+    for c in chunks:
+        rb = c.to_record_batch()
+        names = [n for n in rb.schema.names if n not in ("rerun.controls.RowId", "sim_time")]
+        cols = [rb.column(n).to_pylist() for n in names]
+        rows += list(zip(*cols))
+    return sorted(rows, key=lambda r: r[0])
+
+
+def write_in_windows(path: Path, s: dict, geometry: QuadGeometry, ends, decimation: int = 10) -> Path:
+    T = len(s["t"])
+    camera = np.concatenate([s["pos"].reshape(-1, 3), s["leader"]])[::7]
+    rec = recording.Recorder(path, s["pos"].shape[1], decimation=decimation, geometry=geometry,
+                             camera_points=camera, row_dt=float(np.median(np.diff(s["t"]))),
+                             recording_id="test-run")
+    source = lambda r0, r1: {k: v[r0:r1] for k, v in s.items()}  # noqa: E731
+    for end in ends:
+        rec.write(source, end)
+    rec.write(source, T, final=True)
+    return rec.close()
+
+
+def assert_same_recording(one: dict, many: dict, s: dict,
+                          sparse=lambda e: "torque" not in e and "attitude" not in e) -> None:
+    """Every entity of ``one`` is in ``many``; the non-held ones row for row, value for value;
+    the held ones exact at every logged row, exact staircases where sparse, same final row."""
+    T = len(s["t"])
+    assert set(one) == set(many)
+    for e in one:
+        if not any(h in e and not e.endswith(("/sent", "/controller")) for h in HELD):
+            assert table(one[e]) == table(many[e]), e
+            continue
+        steps = column(many[e], "step").ravel()
+        vals = column(many[e], "Scalars:scalars")
+        i = int(e.split("/quad_")[1].split("/")[0])
+        if "/count/" in e:
+            loop = "p" if e.endswith("position") else "att"
+            truth = np.cumsum(s[f"trigger_{loop}"][:, i])
+        else:
+            truth = s[e.rsplit("/", 1)[1]][:, i]  # commands/<key> or controller/<key>
+        truth = truth.reshape(T, -1)
+        np.testing.assert_array_equal(vals, truth[steps], err_msg=e)
+        assert steps[-1] == T - 1, e
+        if sparse(e):  # the staircase held between the logged rows is exact
+            held = vals[np.searchsorted(steps, np.arange(T), side="right") - 1]
+            np.testing.assert_array_equal(held, truth, err_msg=e)
+
+
+def test_windows_give_the_same_recording(tmp_path, geometry, written):
+    s, _, _, one = written
+    # windows of 137 rows, of a single new row (held back: nothing to write), of 0 new rows
+    path = write_in_windows(tmp_path / "recording.rrd", s, geometry, ends=(137, 138, 138, 900, 1543))
+    reader, many = read_rows(path)
+    assert_same_recording(one, many, s)
+    assert len(reader.blueprints()) == 1
+
+
+def test_windows_cut_a_diverged_series(tmp_path, geometry):
+    s = synthetic_series(T=757, N=2)
+    s["pos"][700:] = np.nan
+    one = read_rows(write_recording(tmp_path / "one.rrd", s, geometry=geometry, decimation=10))[1]
+    # row 700 arrives first as the held-back row of the window ending at 701
+    path = write_in_windows(tmp_path / "many.rrd", s, geometry, ends=(300, 699, 701, 750))
+    _, many = read_rows(path)
+    assert column(many["/world/quad_0"], "step").max() == 699
+    assert "/log" in many
+    cut = {k: v[:700] for k, v in s.items()}
+    del one["/log"], many["/log"]
+    assert_same_recording(one, many, cut)
+
+
+def test_recorder_refuses_out_of_order_use(tmp_path, geometry):
+    s = synthetic_series(T=50, N=2)
+    source = lambda r0, r1: {k: v[r0:r1] for k, v in s.items()}  # noqa: E731
+    rec = recording.Recorder(tmp_path / "r.rrd", 2, geometry=geometry)
+    rec.write(source, 20)
+    with pytest.raises(RuntimeError, match="before the last row"):
+        rec.close()
+    with pytest.raises(ValueError, match="3 agents|expected 30 and 3"):
+        recording.Recorder(tmp_path / "q.rrd", 3, geometry=geometry).write(source, 30)
+    rec.abort()
+    assert not list(tmp_path.iterdir())  # no file, no temp file
+
+
+def test_background_recorder_writes_while_fed(tmp_path, geometry, written):
+    from quavmj.recorder_thread import BackgroundRecorder
+
+    s, _, _, one = written
+    T = len(s["t"])
+    rec = recording.Recorder(tmp_path / "recording.rrd", s["pos"].shape[1], decimation=10,
+                             geometry=geometry, row_dt=0.001, recording_id="test-run")
+    bg = BackgroundRecorder(rec, lambda r0, r1: {k: v[r0:r1] for k, v in s.items()}, total_rows=T,
+                            min_rows=300)
+    for end in range(250, T, 250):  # as the runner drives it: a chunk (GIL released), its rows
+        bg.stepping()
+        time.sleep(0.03)
+        bg.feed(end)
+    path = bg.finish(T)
+    assert rec.windows > 2  # written while "stepping", not all at the end
+    assert_same_recording(one, read_rows(path)[1], s)
+
+
+def test_background_recorder_failures_leave_no_file(tmp_path, geometry):
+    from quavmj.recorder_thread import BackgroundRecorder
+
+    s = synthetic_series(T=400, N=2)
+
+    def broken(r0, r1):
+        raise OSError("disk full")
+
+    bg = BackgroundRecorder(recording.Recorder(tmp_path / "a.rrd", 2, geometry=geometry), broken)
+    with pytest.raises(OSError, match="disk full"):
+        bg.finish(400)
+    bg = BackgroundRecorder(recording.Recorder(tmp_path / "b.rrd", 2, geometry=geometry),
+                            lambda r0, r1: {k: v[r0:r1] for k, v in s.items()}, min_rows=10)
+    bg.feed(200)
+    bg.abort()
+    assert not list(tmp_path.iterdir())

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import pyarrow as pa
 from rerun.chunk import RrdReader
 
@@ -40,3 +41,30 @@ def test_recording_of_a_diverged_run_is_valid(tmp_path):
     sent = _sent_steps(tmp_path / "d" / "recording.rrd", "/plots/quad_0/commands/thrust/sent")
     assert len(sent) == res.summary["agents"][0]["triggers_p"]
     assert sent.max() < res.summary["steps"]
+
+
+def test_recording_written_while_stepping_equals_the_one_written_after(tmp_path):
+    from test_recording import assert_same_recording, read_rows
+
+    from quavmj.recording import write_recording
+
+    res = quavmj.run("paper", overrides={"duration": 9.0, "output.record": True}, out_dir=tmp_path / "r")
+    assert res.summary["recording_finish_s"] >= 0.0
+    after = write_recording(tmp_path / "after.rrd", res.series, decimation=res.scenario.output.record_every)
+    one, many = read_rows(after)[1], read_rows(tmp_path / "r" / "recording.rrd")[1]
+    # held signals: exact values at every logged row, whichever rows each window chose
+    assert_same_recording(one, many, res.series, sparse=lambda e: False)
+
+
+def test_a_failed_recording_keeps_the_run_files(tmp_path, monkeypatch):
+    from quavmj import recording
+
+    def full_disk(self, source, end, final=False):
+        raise OSError("No space left on device")
+        yield
+
+    monkeypatch.setattr(recording.Recorder, "steps", full_disk)
+    out = tmp_path / "r"
+    with pytest.raises(RuntimeError, match="recording: No space left on device.*other files"):
+        quavmj.run("paper", overrides={"duration": 0.5, "output.record": True}, out_dir=out)
+    assert {p.name for p in out.iterdir()} == {"scenario.toml", "timeseries.npz", "summary.json"}
