@@ -11,7 +11,10 @@ chunk's end with a margin (:meth:`BackgroundRecorder.stepping`); after the run i
 left without pause (:meth:`BackgroundRecorder.finish`).
 
 It takes all the rows that are ready whenever it writes, at least ``min_rows`` at a time: each
-window costs a ``send_columns`` per entity (~0.25 ms each), whatever its length.
+window costs a ``send_columns`` per entity (~0.25 ms each, ~22 ms a window at N = 4), whatever
+its length. Measured on the paper run (2 cores): the chunks and the Python work between them take
+as long with the writer running as without it (984-988 vs 970-997 ms, 21-22 vs 20-21 ms); what
+the recording adds is the tail, the last window and rerun's footer (~45-60 ms).
 """
 
 from __future__ import annotations
@@ -24,8 +27,10 @@ from quavmj.recording import Recorder, Source
 
 __all__ = ["BackgroundRecorder"]
 
-#: Share of a chunk's stepping time the writer may use (the rest is margin for its last piece).
-BUDGET = 0.6
+#: Share of a chunk's stepping time the writer may use (the rest is margin for its last piece),
+#: and near the run's end, where every chunk is a window of its own: whatever the writer has
+#: not caught up with when the loop ends is added to the run's wall time.
+BUDGET, END_BUDGET = 0.4, 0.9
 
 
 class BackgroundRecorder:
@@ -35,7 +40,7 @@ class BackgroundRecorder:
     GIL) everything is written in :meth:`finish`."""
 
     def __init__(self, recorder: Recorder, source: Source, total_rows: int | None = None,
-                 min_rows: int = 4000) -> None:
+                 min_rows: int = 8000) -> None:
         self.recorder = recorder
         self._source = source
         self._min_rows = max(2, int(min_rows))
@@ -54,7 +59,8 @@ class BackgroundRecorder:
         """A compiled chunk starts now: the writer may run for a share of the last chunk's time."""
         with self._cv:
             now = time.perf_counter()
-            self._chunk_start, self._until = now, now + BUDGET * self._chunk_s
+            share = END_BUDGET if self._near_end() else BUDGET
+            self._chunk_start, self._until = now, now + share * self._chunk_s
             self._cv.notify()
 
     def feed(self, rows: int) -> None:
@@ -86,9 +92,16 @@ class BackgroundRecorder:
         self._thread.join()
 
     def _window_ready(self) -> bool:
+        """At least ``min_rows`` are ready; or, once a window was written (the writer keeps up)
+        and the run is within ``min_rows`` of its end, any new chunk: the last window is short.
+        (A run shorter than ``min_rows`` is written in one window, after the loop: at N = 64 a
+        window costs ~0.3 s of ``send_columns`` whatever its length.)"""
         ahead = self._ready - self.recorder.next_row
-        near_end = self._total is not None and self._total - self._ready < self._min_rows
-        return ahead >= self._min_rows or (near_end and ahead >= 2)
+        return ahead >= self._min_rows or (self._near_end() and ahead >= 2)
+
+    def _near_end(self) -> bool:
+        return (self._total is not None and self._total - self._ready < self._min_rows
+                and self.recorder.windows > 0)
 
     def _turn(self) -> bool:
         """Wait (GIL released) until a chunk is stepping or the run is over; False to stop."""

@@ -46,7 +46,8 @@ its bounds. Hidden series stay in the panel's legend, a click away (``quavmj.rec
 Held signals (commands, counts, piecewise-constant controller arrays) are drawn as staircases
 (step interpolation). Within each window they are logged at exactly their change rows (and the
 window's first row) when that is no more rows than decimating, else at the decimated rows: a
-command that changes every step is then a staircase sampled like the continuous signals.
+command that changes every step is then a staircase sampled like the continuous signals. Which
+generic controller arrays count as held is decided on the first window.
 """
 
 from __future__ import annotations
