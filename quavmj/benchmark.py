@@ -78,7 +78,7 @@ def bench_closed_loop(n: int, duration: float, repeats: int = 3, record: bool = 
     (e) is the run as ``--record`` makes it: the recording is written while the loop steps
     (``quavmj.recorder_thread``), so its cost is the slower stepping plus what is left to write
     when the loop ends (``summary["recording_finish_s"]``). Runs with and without the recording
-    alternate, so that drifts of the machine fall on both.
+    alternate; the overhead is the median over those pairs.
     """
     import quavmj
     from quavmj.scenario import load_scenario
@@ -101,7 +101,10 @@ def bench_closed_loop(n: int, duration: float, repeats: int = 3, record: bool = 
                  actuation=_actuation(sc))  # fmt: skip
     if record:
         out["with_recording"] = _stats(rec_us, h, row="closed_loop+recording", n=n)
-        out["recording_overhead"] = float(np.median(rec_us) / np.median(loop_us) - 1.0)
+        # each recorded run against the unrecorded run just before it: drifts of the VM cancel
+        pairs = np.asarray(rec_us) / np.asarray(loop_us) - 1.0
+        out["recording_overhead"] = float(np.median(pairs))
+        out["recording_overhead_pairs"] = pairs.tolist()
     return out
 
 

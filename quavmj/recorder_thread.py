@@ -71,12 +71,16 @@ class BackgroundRecorder:
             self._ready, self._until, self._chunk_start = rows, 0.0, None
             self._cv.notify()
 
-    def finish(self, rows: int) -> Path:
+    def finish(self, rows: int, source: Source | None = None) -> Path:
         """The run ended after ``rows`` rows: write what is left, close the file, return its path.
 
-        Raises whatever the writing raised (the file is then not created).
+        ``source`` replaces the source for what is left (the same rows, e.g. the run's assembled
+        series, so that they are not assembled twice). Raises whatever the writing raised (the
+        file is then not created).
         """
         with self._cv:
+            if source is not None:
+                self._source = source
             self._ready, self._final = rows, True
             self._cv.notify()
         self._thread.join()

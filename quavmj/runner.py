@@ -409,14 +409,15 @@ def run(
     wall = time.perf_counter() - start
     h = sc.physics.timestep
     rows = -(-k_end // sc.output.log_every)
+    series = _series(r, 0, rows)
     recording_error, recording_s = None, None
     if recorder is not None:  # the rows of the last window and rerun's footer are left to write
+        t0 = time.perf_counter()
         try:
-            recorder.finish(rows)
+            recorder.finish(rows, lambda r0, r1: {k: v[r0:r1] for k, v in series.items()})
         except Exception as err:  # the run's results are still written below
             recording_error = err
-        recording_s = time.perf_counter() - start - wall
-    series = _series(r, 0, rows)
+        recording_s = time.perf_counter() - t0
     status, message = "ok", ""
     if code == INTERRUPTED:
         status, message = "interrupted", f"interrupted at t = {k_end * h:.3f} s"

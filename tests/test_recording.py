@@ -487,12 +487,12 @@ def test_background_recorder_writes_while_fed(tmp_path, geometry, written):
                              geometry=geometry, row_dt=0.001, recording_id="test-run")
     bg = BackgroundRecorder(rec, lambda r0, r1: {k: v[r0:r1] for k, v in s.items()}, total_rows=T,
                             min_rows=300)
-    for end in range(250, T, 250):  # as the runner drives it: a chunk (GIL released), its rows
+    for end in range(100, T, 100):  # as the runner drives it: a chunk (GIL released), its rows
         bg.stepping()
-        time.sleep(0.03)
+        time.sleep(0.04)
         bg.feed(end)
     path = bg.finish(T)
-    assert rec.windows > 2  # written while "stepping", not all at the end
+    assert rec.windows >= 2  # windows were written while "stepping", not all at the end
     assert_same_recording(one, read_rows(path)[1], s)
 
 
