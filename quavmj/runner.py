@@ -382,8 +382,8 @@ def run(
         scenario: a Scenario, a built-in name (``"paper"``), a TOML path or a table.
         overrides: ``{"key.path": value}`` applied before validation (the CLI's ``--set``).
         out_dir: write ``scenario.toml``, ``timeseries.npz``, ``summary.json`` (and
-            ``recording.rrd`` when ``output.record``) there, each atomically. An existing
-            non-empty directory is refused unless ``force``.
+            ``recording.rrd`` when ``output.record``, written while the loop steps) there, each
+            atomically. An existing non-empty directory is refused unless ``force``.
         progress: called with the number of steps done after each chunk.
         controller: any object with the ``quavmj.controllers.interface.Controller`` protocol,
             instead of the scenario's formation controller.
@@ -449,9 +449,10 @@ def _recorder(r: _Run, path: Path) -> BackgroundRecorder:
 
     sc = r.sc
     every = sc.output.log_every
-    ref = r.leader_pos[:: max(1, 200 // every), None, :] + r.idx.offsets[None]  # the camera's extent
+    leader = r.leader_pos[::200]  # where the formation will be: all the camera needs
+    ref = leader[:, None, :] + r.idx.offsets[None]
     rec = Recorder(path, sc.n, decimation=sc.output.record_every, row_dt=every * sc.physics.timestep,
-                   camera_points=np.concatenate([ref.reshape(-1, 3), r.leader_pos[::200]]))
+                   camera_points=np.concatenate([ref.reshape(-1, 3), leader]))
     return BackgroundRecorder(rec, lambda r0, r1: _series(r, r0, r1), total_rows=-(-sc.steps // every))
 
 

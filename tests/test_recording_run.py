@@ -68,3 +68,16 @@ def test_a_failed_recording_keeps_the_run_files(tmp_path, monkeypatch):
     with pytest.raises(RuntimeError, match="recording: No space left on device.*other files"):
         quavmj.run("paper", overrides={"duration": 0.5, "output.record": True}, out_dir=out)
     assert {p.name for p in out.iterdir()} == {"scenario.toml", "timeseries.npz", "summary.json"}
+
+
+def test_python_loop_runs_record_after_the_loop(tmp_path):
+    """A per-step disturbance keeps the loop in Python (holding the GIL): the writer never gets a
+    turn while it steps and writes everything when the run ends."""
+    from quavmj.disturbances import CustomDisturbance
+
+    calm = CustomDisturbance(lambda t, state: (np.zeros((4, 3)), np.zeros((4, 3))), n=4)
+    res = quavmj.run("paper", overrides={"duration": 0.5, "output.record": True}, out_dir=tmp_path / "r",
+                     disturbance=calm)
+    assert res.summary["loop"] == "python"
+    sent = _sent_steps(tmp_path / "r" / "recording.rrd", "/plots/quad_3/commands/thrust/sent")
+    np.testing.assert_array_equal(sent, np.flatnonzero(res.series["trigger_p"][:, 3]))
