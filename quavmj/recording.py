@@ -316,6 +316,7 @@ class Recorder:
     # -- the first window: layout, blueprint, static entities ---------------------------------
 
     def _open(self, s: Mapping[str, NDArray], t: NDArray, n: int) -> None:
+        """The file, its saved blueprint and static entities, from the first window's arrays."""
         N, geometry = self.n, self.geometry
         budget = len(logged_rows(n, self.decimation))
         generic = sorted(k for k in s if not known(k) and per_agent(k, s[k], N))

@@ -402,14 +402,14 @@ def run(
     start = time.perf_counter()
     try:
         k_end, code, agent, what = _step_all(r, progress, recorder)
+        wall = time.perf_counter() - start
+        rows = -(-k_end // sc.output.log_every)
+        series = _series(r, 0, rows)
     except BaseException:
-        if recorder is not None:
+        if recorder is not None:  # no half-written recording left behind
             recorder.abort()
         raise
-    wall = time.perf_counter() - start
     h = sc.physics.timestep
-    rows = -(-k_end // sc.output.log_every)
-    series = _series(r, 0, rows)
     recording_error, recording_s = None, None
     if recorder is not None:  # the rows of the last window and rerun's footer are left to write
         t0 = time.perf_counter()
