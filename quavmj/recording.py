@@ -542,20 +542,12 @@ def write_recording(
     Continuous signals are logged every ``decimation``-th row (and the last); held commands at the
     rows where they change; trigger instants and counts at every row where ``trigger_p`` /
     ``trigger_att`` is true. A diverged run (non-finite state) is cut before its first non-finite
-    row, noted on the ``log`` entity. Everything is checked before a file is created. Headless:
-    no viewer, no network.
+    row, noted on the ``log`` entity. Everything is checked before a file is created (by the
+    :class:`Recorder`, whose one final window this is). Headless: no viewer, no network.
     """
-    if isinstance(decimation, bool) or not isinstance(decimation, (int, np.integer)) or decimation < 1:
-        raise ValueError(f"decimation: expected an integer >= 1, got {decimation!r}")
     s, T, N = _check_shapes(series)
-    T_ok = _first_bad_row(s, T)
-    if T_ok == 0:
-        raise ValueError("series: the first row already has a non-finite state (t/pos/quat/...)")
-    t = s["t"][:T_ok].astype(np.float64)
-    _check_time(t, 0, -np.inf)
-    camera = np.concatenate([s["pos"][:T_ok].reshape(-1, 3)] + ([s["leader"][:T_ok]] if "leader" in s else []))
-    rec = Recorder(path, N, decimation=decimation, geometry=geometry, camera_points=camera[::7],
-                   row_dt=float(np.median(np.diff(t))) if T_ok > 1 else 1.0,
+    # one window: the camera and the trails' time step come from the whole (finite) series
+    rec = Recorder(path, N, decimation=decimation, geometry=geometry,
                    application_id=application_id, recording_id=recording_id)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     try:

@@ -453,7 +453,7 @@ def _recorder(r: _Run, path: Path) -> BackgroundRecorder:
     ref = leader[:, None, :] + r.idx.offsets[None]
     rec = Recorder(path, sc.n, decimation=sc.output.record_every, row_dt=every * sc.physics.timestep,
                    camera_points=np.concatenate([ref.reshape(-1, 3), leader]))
-    return BackgroundRecorder(rec, lambda r0, r1: _series(r, r0, r1), total_rows=-(-sc.steps // every))
+    return BackgroundRecorder(rec, lambda r0, r1: _series(r, r0, r1), total_rows=r.log.pos.shape[0])
 
 
 def write_outputs(result: Result, *, recording: bool = True) -> None:
