@@ -1,0 +1,103 @@
+"""Record the reference runs that pin the simulation bit for bit (tests/test_reference_runs.py).
+
+Run it only on purpose: when a change is *meant* to alter results, after checking the diff.
+It writes ``reference_runs.json``: per case, the SHA-256 of every member of the run's series and,
+for a readable diagnostic when a hash differs, ``reference_rows.npz``: every 100th row of the
+state and command arrays.
+
+    python tests/data/make_reference.py [--quick]   # --quick: every case except the 40 s run
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import platform
+import sys
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+EVERY = 100
+#: arrays kept in reference_rows.npz (subsampled) for the diagnostic of a mismatch
+ROW_KEYS = ("pos", "vel", "quat", "omega", "thrust", "torque")
+
+
+def array_digest(a: np.ndarray) -> str:
+    """SHA-256 of an array's dtype, shape and bytes (C order)."""
+    a = np.ascontiguousarray(a)
+    h = hashlib.sha256(f"{a.dtype.str}{a.shape}".encode())
+    h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def cases() -> dict[str, dict]:
+    """name -> keyword arguments of ``quavmj.run`` (plus ``slow``)."""
+    from conftest import hover_pd, python_formation, wobble
+
+    return {
+        "paper_40s": {"scenario": "paper", "slow": True},
+        "paper_2s": {"scenario": "paper", "overrides": {"duration": 2.0}},
+        "paper_fixed_eso_cold_2s": {
+            "scenario": "paper",
+            "overrides": {"duration": 2.0, "controller.trigger": "fixed", "controller.observer": "eso",
+                          "controller.init": "cold"},
+        },
+        "paper_time_2s": {"scenario": "paper", "overrides": {"duration": 2.0, "controller.trigger": "time"}},
+        "paper_python_loop_1s": {"scenario": "paper", "overrides": {"duration": 1.0}, "controller": python_formation},
+        "hover_pd_custom_disturbance_1s": {
+            "scenario": "paper", "overrides": {"duration": 1.0}, "controller": hover_pd, "disturbance": wobble,
+        },
+        "hover_2s": {"scenario": "hover", "overrides": {"duration": 2.0}},
+        "swarm64_wrench_2s": {"scenario": str(HERE / "swarm64.toml")},
+    }
+
+
+def run_case(spec: dict):
+    import quavmj
+    from quavmj import load_scenario
+
+    sc = load_scenario(spec["scenario"], spec.get("overrides"))
+    kwargs = {}
+    if "controller" in spec:
+        kwargs["controller"] = spec["controller"](sc)
+    if "disturbance" in spec:
+        kwargs["disturbance"] = spec["disturbance"](sc)
+    return quavmj.run(sc, **kwargs)
+
+
+def main(quick: bool) -> None:
+    import mujoco
+    import numba
+
+    ref_path = HERE / "reference_runs.json"
+    old = json.loads(ref_path.read_text()) if ref_path.exists() else {"cases": {}}
+    rows_path = HERE / "reference_rows.npz"
+    rows = dict(np.load(rows_path)) if rows_path.exists() else {}
+    out = {
+        "versions": {"mujoco": mujoco.__version__, "numpy": np.__version__, "numba": numba.__version__,
+                     "python": platform.python_version(), "machine": platform.machine()},
+        "cases": dict(old["cases"]),
+    }
+    for name, spec in cases().items():
+        if quick and spec.get("slow"):
+            continue
+        res = run_case(spec)
+        assert res.status == "ok", (name, res.message)
+        out["cases"][name] = {
+            "slow": bool(spec.get("slow")),
+            "status": res.status,
+            "rows": int(res.series["t"].shape[0]),
+            "sha256": {k: array_digest(v) for k, v in sorted(res.series.items())},
+        }
+        for key in ROW_KEYS:
+            rows[f"{name}/{key}"] = res.series[key][::EVERY]
+        print(f"{name}: {len(res.series)} arrays, {res.series['t'].shape[0]} rows")
+    ref_path.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
+    np.savez_compressed(rows_path, **rows)
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(HERE.parent))  # tests/: conftest.py holds the test doubles
+    main(quick="--quick" in sys.argv)
