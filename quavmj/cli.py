@@ -85,8 +85,8 @@ def format_summary(summary: dict[str, Any], out_dir: Path | None) -> str:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from quavmj.runner import run
-    from quavmj.scenario import load_scenario
+    from quavmj.simulation.runner import run
+    from quavmj.config.scenario import load_scenario
 
     overrides = parse_set(args.set or [])
     for flag, key in (("trigger", "controller.trigger"), ("observer", "controller.observer"),
@@ -119,7 +119,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
-    from quavmj.recording import view
+    from quavmj.outputs.recording import view
 
     view(args.dir)
     return 0
@@ -163,9 +163,10 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
 
 #: Subcommands defined by other modules: name -> (module with add_cli(parser), help).
 _EXTRA_COMMANDS = {
-    "reproduce": ("quavmj.reproduce", "regenerate the paper's figures 3-19, Table 1 and the errata report"),
-    "sweep": ("quavmj.sweep", "run a Monte-Carlo or parameter sweep (local process pool or Ray)"),
-    "bench": ("quavmj.benchmark", "measure speed against bare MuJoCo"),
+    "reproduce": ("quavmj.studies.reproduce", "regenerate the paper's figures 3-19, Table 1 and the errata report"),
+    "sweep": ("quavmj.studies.sweep", "run a Monte-Carlo or parameter sweep (local process pool or Ray)"),
+    "bench": ("quavmj.studies.benchmark", "measure speed against bare MuJoCo"),
+    "cache": ("quavmj.cache", "show the compiled-kernel cache; --prune removes unused versions"),
 }
 
 
@@ -177,8 +178,8 @@ def _chosen_command(argv: Sequence[str] | None) -> str | None:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser(argv)
     args = parser.parse_args(argv)
-    from quavmj.files import OutputDirError
-    from quavmj.schema import ConfigError
+    from quavmj.outputs.files import OutputDirError
+    from quavmj.config.schema import ConfigError
 
     try:
         return args.func(args)

@@ -72,7 +72,7 @@ def _wobble(t, state):
 # Factories of a scenario (for make_reference.py's cases)
 def python_formation(sc):
     """The scenario's own controller, driven through the Python loop."""
-    from quavmj.compose import build_controller
+    from quavmj.simulation.compose import build_controller
 
     return NoKernel(build_controller(sc))
 
@@ -82,7 +82,7 @@ def hover_pd(sc):
 
 
 def wobble(sc):
-    from quavmj.disturbances import CustomDisturbance
+    from quavmj.physics.disturbances import CustomDisturbance
 
     return CustomDisturbance(_wobble, name="wobble")
 

@@ -6,11 +6,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from quavmj import stage_forces
-from quavmj.actuation import apply, apply_kernel
-from quavmj import model as ref
-from quavmj.scene import SceneConfig, build_scene
-from quavmj.state import PlantState, read_state
+from quavmj.physics import wrench_callback as stage_forces
+from quavmj.physics.actuation import apply, apply_kernel
+from quavmj.physics import reference_model as ref
+from quavmj.physics.scene import SceneConfig, build_scene
+from quavmj.physics.state import PlantState, read_state
 
 EULER = np.array([[0.3, -0.2, 0.7], [-0.4, 0.25, -2.0], [0.0, 0.0, 0.0]])
 THRUST = np.array([10.0, 20.0, 13.72])

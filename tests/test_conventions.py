@@ -1,4 +1,4 @@
-"""Focused tests, each able to fail on one frame or sign convention (conventions.md, spec 1-2, 12)."""
+"""Focused tests, each able to fail on one frame or sign convention (controllers/README.md §1–§2)."""
 
 from __future__ import annotations
 
@@ -6,10 +6,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from quavmj import model as ref
-from quavmj.actuation import apply
-from quavmj.scene import SceneConfig, build_scene
-from quavmj.state import PlantState, read_state
+from quavmj.physics import reference_model as ref
+from quavmj.physics.actuation import apply
+from quavmj.physics.scene import SceneConfig, build_scene
+from quavmj.physics.state import PlantState, read_state
 
 EULER = np.array([[0.3, -0.2, 0.7], [-0.4, 0.25, -2.0]])
 J = np.array([0.0211, 0.0219, 0.0366])

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quavmj.disturbances import (
+from quavmj.physics.disturbances import (
     CustomDisturbance,
     DisturbanceSum,
     NoDisturbance,
@@ -13,8 +13,8 @@ from quavmj.disturbances import (
     Sinusoids,
     StrongDisturbance,
 )
-from quavmj.state import PlantState
-from quavmj.wind import ConstantWind, DragModel, DrydenWind, drag_kernel
+from quavmj.physics.state import PlantState
+from quavmj.physics.wind import ConstantWind, DragModel, DrydenWind, drag_kernel
 
 T = np.array([0.0, 0.37, 1.0, 12.5, 39.999])
 

@@ -6,7 +6,7 @@ import zipfile
 
 import numpy as np
 
-from quavmj.files import write_npz_atomic
+from quavmj.outputs.files import write_npz_atomic
 
 
 def test_npz_members_read_back_exactly_and_only_compressible_ones_are_deflated(tmp_path):

@@ -1,4 +1,4 @@
-"""MuJoCo scene vs the eq. (1) reference model (issue 2 item 8, spec section 15).
+"""MuJoCo scene vs the eq. (1) reference model (controllers/README.md §14).
 
 Open-loop replays of random-but-bounded zero-order-hold thrust/torque sequences with the paper's
 disturbances, through the real per-step path (read_state -> apply -> mj_step).
@@ -10,11 +10,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from quavmj import model as ref
-from quavmj.actuation import apply
-from quavmj.disturbances import PaperSinusoids
-from quavmj.scene import SceneConfig, build_scene
-from quavmj.state import PlantState, read_state
+from quavmj.physics import reference_model as ref
+from quavmj.physics.actuation import apply
+from quavmj.physics.disturbances import PaperSinusoids
+from quavmj.physics.scene import SceneConfig, build_scene
+from quavmj.physics.state import PlantState, read_state
 
 N = 4
 T = 1.0
@@ -84,7 +84,7 @@ def _gaps(integrator: str, h: float):
 
 def test_rk4_matches_reference_model_for_every_agent():
     dp, datt, deul, dw = _gaps("RK4", 1e-3)
-    # Issue 2 item 8: <= 1e-6 m and <= 1e-6 rad over 1 s (a correct setup reaches ~1e-9 or better).
+    # Required: <= 1e-6 m and <= 1e-6 rad over 1 s (a correct setup reaches ~1e-9 or better).
     assert (dp <= 1e-6).all(), dp
     assert (datt <= 1e-6).all(), datt
     assert (deul <= 1e-6).all(), deul
@@ -114,7 +114,7 @@ def _paths(integrator: str, h: float):
 
 @pytest.mark.parametrize("integrator", ["RK4", "Euler", "implicitfast"])
 def test_wrench_path_equals_actuator_path(integrator):
-    """Issue 7 item 3: the scalable path (no actuators; the stage-force callback writes qfrc_applied
+    """The scalable path (no actuators; the stage-force callback writes qfrc_applied
     at every integrator stage) and the MJCF site motors give the same trajectory to 1e-9 m over 1 s,
     random held commands plus the paper's disturbances, four agents."""
     dp, datt, dw = _paths(integrator, 1e-3)

@@ -1,4 +1,4 @@
-"""Tests of quavmj.recording: the .rrd read back with rerun's own reader (issue 5, item 6)."""
+"""Tests of quavmj.outputs.recording: the .rrd read back with rerun's own reader."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
 
-from quavmj import recording
-from quavmj.recording import QuadGeometry, held_rows, logged_rows, write_recording
+from quavmj.outputs import recording
+from quavmj.outputs.recording import QuadGeometry, held_rows, logged_rows, write_recording
 
 STAND_IN_XML = """
 <mujoco model="stand_in">
@@ -36,7 +36,7 @@ STAND_IN_XML = """
 
 def synthetic_series(T: int = 2001, N: int = 3, h: float = 0.001, seed: int = 0,
                      p_trigger: float = 0.03, att_trigger: float = 0.2) -> dict[str, np.ndarray]:
-    """A run-shaped series (names and shapes of conventions.md plus paper-controller signals)."""
+    """A run-shaped series (names and shapes of README.md, section "Running", plus paper-controller signals)."""
     rng = np.random.default_rng(seed)
     t = np.arange(T) * h
     tt = t[:, None, None]
@@ -479,7 +479,7 @@ def test_recorder_refuses_out_of_order_use(tmp_path, geometry):
 
 
 def test_background_recorder_writes_while_fed(tmp_path, geometry, written):
-    from quavmj.recorder_thread import BackgroundRecorder
+    from quavmj.outputs.recorder_thread import BackgroundRecorder
 
     s, _, _, one = written
     T = len(s["t"])
@@ -497,7 +497,7 @@ def test_background_recorder_writes_while_fed(tmp_path, geometry, written):
 
 
 def test_background_recorder_failures_leave_no_file(tmp_path, geometry):
-    from quavmj.recorder_thread import BackgroundRecorder
+    from quavmj.outputs.recorder_thread import BackgroundRecorder
 
     s = synthetic_series(T=400, N=2)
 

@@ -46,7 +46,7 @@ def test_recording_of_a_diverged_run_is_valid(tmp_path):
 def test_recording_written_while_stepping_equals_the_one_written_after(tmp_path):
     from test_recording import assert_same_recording, read_rows
 
-    from quavmj.recording import write_recording
+    from quavmj.outputs.recording import write_recording
 
     res = quavmj.run("paper", overrides={"duration": 9.0, "output.record": True}, out_dir=tmp_path / "r")
     assert res.summary["recording_finish_s"] >= 0.0
@@ -57,7 +57,7 @@ def test_recording_written_while_stepping_equals_the_one_written_after(tmp_path)
 
 
 def test_a_failed_recording_keeps_the_run_files(tmp_path, monkeypatch):
-    from quavmj import recording
+    from quavmj.outputs import recording
 
     def full_disk(self, source, end, final=False):
         raise OSError("No space left on device")
@@ -73,7 +73,7 @@ def test_a_failed_recording_keeps_the_run_files(tmp_path, monkeypatch):
 def test_python_loop_runs_record_after_the_loop(tmp_path):
     """A per-step disturbance keeps the loop in Python (holding the GIL): the writer never gets a
     turn while it steps and writes everything when the run ends."""
-    from quavmj.disturbances import CustomDisturbance
+    from quavmj.physics.disturbances import CustomDisturbance
 
     calm = CustomDisturbance(lambda t, state: (np.zeros((4, 3)), np.zeros((4, 3))), n=4)
     res = quavmj.run("paper", overrides={"duration": 0.5, "output.record": True}, out_dir=tmp_path / "r",

@@ -9,7 +9,7 @@ import pytest
 
 import quavmj
 from quavmj.controllers.formation import FormationController
-from quavmj.disturbances import CustomDisturbance
+from quavmj.physics.disturbances import CustomDisturbance
 
 SHORT = {"duration": 0.3}
 
@@ -70,8 +70,8 @@ class _NoKernel:
 
 
 def test_compiled_and_python_loops_agree():
-    from quavmj.compose import build_controller
-    from quavmj.scenario import load_scenario
+    from quavmj.simulation.compose import build_controller
+    from quavmj.config.scenario import load_scenario
 
     sc = load_scenario("paper", SHORT)
     fast = quavmj.run(sc)
@@ -110,7 +110,7 @@ class HoverPD:
 
 
 def test_a_users_controller_runs_unchanged():
-    from quavmj.scenario import load_scenario
+    from quavmj.config.scenario import load_scenario
 
     sc = load_scenario("hover", {"duration": 4.0, "disturbance": []})
     res = quavmj.run(sc, controller=HoverPD(4, offsets=sc.agents.offsets))
@@ -129,7 +129,7 @@ def test_per_step_disturbance_takes_the_python_loop_and_acts():
 
 
 def test_divergence_stops_the_run_and_keeps_what_was_computed(tmp_path):
-    # spec 13 #5: the printed signs of (44)/(65) blow up within a quarter second.
+    # correction #5 (controllers/README.md §13): the printed signs of (44)/(65) blow up within a quarter second.
     res = quavmj.run("paper", overrides={"duration": 2.0, "controller.literal_signs": True}, out_dir=tmp_path / "d")
     assert res.status == "diverged"
     assert "diverged at t = " in res.message and "agent" in res.message
@@ -207,8 +207,8 @@ def test_dropping_visual_geoms_changes_no_trajectory():
 
 
 def test_controller_signals_never_replace_the_runs_arrays():
-    from quavmj.compose import build_controller
-    from quavmj.scenario import load_scenario
+    from quavmj.simulation.compose import build_controller
+    from quavmj.config.scenario import load_scenario
 
     class Clash(_NoKernel):
         """Names a signal after a state array; its values (zeros) must not overwrite `pos`."""

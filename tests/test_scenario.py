@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from quavmj.scenario import dump_scenario, load_scenario, parse_scenario, read_toml, scenario_hash
-from quavmj.schema import ConfigError
+from quavmj.config.scenario import dump_scenario, load_scenario, parse_scenario, read_toml, scenario_hash
+from quavmj.config.schema import ConfigError
 import tomllib
 
 
@@ -15,7 +15,7 @@ def test_paper_defaults_follow_the_spec():
     sc = load_scenario("paper")
     assert (sc.n, sc.steps, sc.physics.timestep, sc.physics.integrator) == (4, 40_000, 0.001, "RK4")
     assert sc.agents.offsets[1] == (-1.0, 1.0, 0.0)
-    assert sc.controller.observer_p.gamma == (1.0, 3.0, 1.5)  # spec 13 #14, not the paper's (1, 1, 1.5)
+    assert sc.controller.observer_p.gamma == (1.0, 3.0, 1.5)  # correction #14 (controllers/README.md §13), not the paper's (1, 1, 1.5)
     assert sc.controller.trigger_p.mode == sc.controller.trigger_att.mode == "aetm"
     assert sc.constraints.attitude.upper.const[0] == pytest.approx(math.pi / 6)
 
@@ -29,7 +29,7 @@ def test_resolved_file_round_trips_exactly():
 
 
 def test_shipped_paper_file_is_the_builtin():
-    from quavmj.scenario import paper_file
+    from quavmj.config.scenario import paper_file
 
     assert parse_scenario(read_toml(paper_file())) == load_scenario("paper")
 
@@ -83,7 +83,7 @@ def test_unknown_builtin():
 def test_leader_kinds_are_expression_free_and_differentiated():
     import numpy as np
 
-    from quavmj.trajectory import evaluate
+    from quavmj.physics.leader import evaluate
 
     t = np.linspace(0.0, 10.0, 2001)
     for table in ({"kind": "paper"}, {"kind": "hover"}, {"kind": "line"},

@@ -1,4 +1,4 @@
-"""Scene composition, options, initial state, reset and input validation (issue 2 items 3, 4, 9)."""
+"""Scene composition, options, initial state, reset and input validation."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from quavmj import model as ref
-from quavmj.scene import SceneConfig, build_scene, euler_to_quat
-from quavmj.state import PlantState, read_state
+from quavmj.physics import reference_model as ref
+from quavmj.physics.scene import SceneConfig, build_scene, euler_to_quat
+from quavmj.physics.state import PlantState, read_state
 
 
 def test_quad_part_carries_exactly_the_paper_inertial_and_collides_with_nothing():

@@ -5,9 +5,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from quavmj import model as ref
-from quavmj.scene import SceneConfig, build_scene, euler_to_quat
-from quavmj.state import PlantState, read_state, read_state_kernel
+from quavmj.physics import reference_model as ref
+from quavmj.physics.scene import SceneConfig, build_scene, euler_to_quat
+from quavmj.physics.state import PlantState, read_state, read_state_kernel
 
 
 def _random_scene(n=6, seed=0, integrator="Euler"):

@@ -13,11 +13,11 @@ import pyarrow.parquet as pq
 import pytest
 
 import quavmj
-from quavmj.disturbances import PAPER_A1
-from quavmj.scenario import PAPER_OFFSETS
-from quavmj.schema import ConfigError
-from quavmj.sweep import sweep
-from quavmj.sweep_spec import flatten_summary, load_sweep, parse_sweep, plan_runs
+from quavmj.physics.disturbances import PAPER_A1
+from quavmj.config.scenario import PAPER_OFFSETS
+from quavmj.config.schema import ConfigError
+from quavmj.studies.sweep import sweep
+from quavmj.studies.sweep_spec import flatten_summary, load_sweep, parse_sweep, plan_runs
 
 REPO = Path(__file__).resolve().parent.parent
 

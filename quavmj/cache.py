@@ -1,0 +1,113 @@
+"""Where numba keeps quavmj's compiled kernels, and the explicit command that prunes old ones.
+
+numba invalidates a cached function only when *its own* file changes; the compiled closed loop
+inlines kernels from a dozen files, so an edit elsewhere would silently run stale machine code.
+:func:`numba_cache_dir` therefore keys the directory on the sources of every module that compiles
+kernels (all of ``controllers/``, and the testbed's modules that import numba), and
+``quavmj/__init__`` points ``NUMBA_CACHE_DIR`` there before numba is imported.
+
+Importing quavmj never deletes anything. Each source version leaves a folder of tens of MB:
+``quavmj cache --prune`` removes those not used for a week (a folder is marked as used each time
+a process selects it), and only folders named ``numba-*`` inside quavmj's own cache root.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+__all__ = ["cache_root", "numba_cache_dir", "prune", "add_cli"]
+
+_PACKAGE = Path(__file__).resolve().parent
+#: Folders whose modules are hashed: the testbed (recursively) and the controllers.
+_SOURCES = (_PACKAGE, _PACKAGE / "controllers", _PACKAGE.parent / "controllers")
+KEEP_DAYS = 7.0
+
+
+def cache_root() -> Path:
+    """``$XDG_CACHE_HOME/quavmj`` (default ``~/.cache/quavmj``), or a temp folder if unwritable."""
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quavmj"
+    try:
+        base.mkdir(parents=True, exist_ok=True)
+        if not os.access(base, os.W_OK):
+            raise OSError
+    except OSError:
+        base = Path(tempfile.gettempdir()) / "quavmj-cache"
+    return base
+
+
+def _source_digest(version: str) -> str:
+    digest = hashlib.sha256(version.encode())
+    seen: set[Path] = set()
+    for folder in _SOURCES:
+        if not folder.is_dir():
+            continue
+        for path in sorted(folder.rglob("*.py")):
+            path = path.resolve()
+            if path in seen or ".venv" in path.parts:
+                continue
+            seen.add(path)
+            source = path.read_bytes()
+            # every controllers module (kernels and the constants they read); of the testbed, the
+            # modules that compile kernels (editing the CLI recompiles nothing)
+            if "controllers" in path.parts or b"numba" in source:
+                digest.update(str(path.relative_to(folder)).encode() + source)
+    return digest.hexdigest()[:16]
+
+
+def numba_cache_dir(version: str) -> Path:
+    """The cache folder of this source version (created lazily by numba), marked as used."""
+    here = cache_root() / f"numba-{_source_digest(version)}"
+    if here.is_dir():
+        os.utime(here)  # mark as used, so that pruning keeps it
+    return here
+
+
+def prune(keep_days: float = KEEP_DAYS, *, now: float | None = None) -> list[Path]:
+    """Remove the ``numba-*`` folders of quavmj's cache root unused for ``keep_days``; returns them.
+
+    The folder the running sources use is always kept.
+    """
+    root = cache_root()
+    current = Path(os.environ.get("NUMBA_CACHE_DIR", "")).resolve()
+    cutoff = (time.time() if now is None else now) - keep_days * 86400
+    removed = []
+    for old in sorted(root.glob("numba-*")):
+        try:
+            if old.resolve() != current and old.is_dir() and old.stat().st_mtime < cutoff:
+                shutil.rmtree(old)
+                removed.append(old)
+        except OSError:
+            pass
+    return removed
+
+
+def _size(path: Path) -> int:
+    return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+
+
+def add_cli(parser) -> None:
+    parser.add_argument("--prune", action="store_true",
+                        help=f"remove compiled kernels of source versions unused for {KEEP_DAYS:g} days")
+    parser.set_defaults(func=_cli)
+
+
+def _cli(args) -> int:
+    root = cache_root()
+    if args.prune:
+        removed = prune()
+        print(f"removed {len(removed)} folder(s) from {root}")
+        for path in removed:
+            print(f"  {path.name}")
+        return 0
+    current = Path(os.environ.get("NUMBA_CACHE_DIR", ""))
+    print(f"{root} (this version: {current.name})")
+    for path in sorted(root.glob("numba-*")):
+        age = (time.time() - path.stat().st_mtime) / 86400
+        mark = "*" if path.resolve() == current.resolve() else " "
+        print(f" {mark} {path.name}  {_size(path) / 1e6:7.1f} MB  last used {age:5.1f} days ago")
+    return 0

@@ -1,0 +1,1 @@
+"""Scenarios: the dataclasses a TOML file maps onto, and the typed TOML conversion."""

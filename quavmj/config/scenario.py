@@ -1,0 +1,412 @@
+"""Scenarios: one TOML file fixes a run (with its seed), validated before anything runs.
+
+The schema is the dataclass tree below; the TOML key path is the field path
+(``physics.timestep``, ``controller.params.observer_p.gamma``). Every table and
+key is optional: what is left out takes the paper scenario's value (controllers/README.md
+§3 and §12). :func:`dump_scenario` writes the fully resolved tree, so
+``quavmj run DIR/scenario.toml`` repeats a run bit for bit.
+
+Built-in scenarios (``quavmj run NAME``): ``paper`` (the default), ``hover``.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import hashlib
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib.resources import files
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import tomli_w
+
+from quavmj.controllers.constraints import PAPER_HALF_WIDTH, Bound, ConstraintGroup
+from quavmj.controllers.params import ControllerGains
+from quavmj.controllers.graph import LeaderGraph
+from quavmj.physics.scene import PAPER_INERTIA, PAPER_MASS, THRUST_MAX, TORQUE_MAX
+from quavmj.config.schema import Array, ConfigError, from_dict, replace_path, to_dict
+from quavmj.physics.leader import Circle, Hover, LeaderSpec, Line, PaperLeader, Parametric
+
+__all__ = [
+    "Scenario",
+    "load_scenario",
+    "parse_scenario",
+    "dump_scenario",
+    "scenario_hash",
+    "BUILTINS",
+]
+
+PAPER_OFFSETS = ((1.0, -1.0, 0.0), (-1.0, 1.0, 0.0), (2.0, -2.0, 0.0), (-2.0, 2.0, 0.0))
+
+
+def _agent_array(value: Any, n: int, tail: tuple[int, ...], name: str) -> np.ndarray:
+    """Broadcast a scenario value to ``(N, *tail)``; the error names the field and the shape."""
+    arr = np.asarray(value, dtype=float)
+    want = (n, *tail)
+    if arr.shape == tail:
+        arr = np.broadcast_to(arr, want)
+    if arr.shape != want:
+        raise ConfigError(name, f"expected shape {list(want)} (or {list(tail)} for all agents), got {list(arr.shape)}")
+    return np.array(arr)
+
+
+# --------------------------------------------------------------------------------------------
+# Plant side
+
+
+@dataclass(frozen=True)
+class Physics:
+    """MuJoCo options. ``actuation = "auto"`` picks the MJCF site actuators up to
+    ``auto_wrench_above`` agents (the paper's four) and the wrench path above: site transmission
+    makes ``mj_step`` O(N^2), and the wrench path (quavmj.physics.wrench_callback) gives the same trajectory to
+    rounding while costing less at every size measured (closed loop, µs per step: N = 4 23.7 vs
+    15.7, N = 8 46.5 vs 24.2, N = 16 106 vs 42).
+    ``visual_geoms``: the stepped model has no visual geoms unless asked for (they are massless
+    and contact-free, so no trajectory changes; the recording draws the quads from the MJCF)."""
+
+    integrator: Literal["RK4", "Euler", "implicit", "implicitfast"] = "RK4"
+    timestep: float = 0.001
+    gravity: float = 9.8
+    fluid: bool = False
+    actuation: Literal["auto", "actuators", "wrench"] = "auto"
+    auto_wrench_above: int = 4
+    visual_geoms: bool = False  # keep the quads' visual geoms in the stepped model (for rendering)
+
+    def __post_init__(self):
+        if not self.timestep > 0:
+            raise ConfigError("timestep", f"must be > 0 s, got {self.timestep}")
+        if not self.gravity >= 0:
+            raise ConfigError("gravity", f"must be >= 0 m/s^2, got {self.gravity}")
+
+
+@dataclass(frozen=True)
+class Airframe:
+    """Shared by all agents unless ``agents.mass`` / ``agents.inertia`` override per agent.
+
+    ``drag_lin`` [N s/m] and ``drag_quad`` [N s^2/m^2] act on the airspeed ``v - wind``
+    (zero in the paper, which has no drag; a wind term needs them > 0 to act).
+    """
+
+    mass: float = PAPER_MASS
+    inertia: Array = PAPER_INERTIA
+    thrust_max: float = THRUST_MAX  # the ctrlrange of assets/quadrotor.xml (reasons given there)
+    torque_max: Array = TORQUE_MAX
+    drag_lin: Array = (0.0, 0.0, 0.0)
+    drag_quad: Array = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        if not self.mass > 0:
+            raise ConfigError("mass", f"must be > 0 kg, got {self.mass}")
+        if not self.thrust_max > 0:
+            raise ConfigError("thrust_max", f"must be > 0 N, got {self.thrust_max}")
+        for name, unit, strict in (("inertia", "kg m^2", True), ("torque_max", "N m", True),
+                                   ("drag_lin", "N s/m", False), ("drag_quad", "N s^2/m^2", False)):  # fmt: skip
+            arr = np.asarray(getattr(self, name), dtype=float)
+            if arr.shape != (3,):
+                raise ConfigError(name, f"expected 3 numbers, got shape {list(arr.shape)}")
+            bad = ~(arr > 0) if strict else ~(arr >= 0)
+            if bad.any():
+                raise ConfigError(name, f"must be {'>' if strict else '>='} 0 {unit}, got {arr.tolist()}")
+
+
+@dataclass(frozen=True)
+class Agents:
+    """N agents: formation offsets chi_i and initial states (default p_i(0) = chi_i, at rest)."""
+
+    n: int = 4
+    offsets: Array = PAPER_OFFSETS
+    init_pos: Array | None = None
+    init_vel: Array | None = None
+    init_euler: Array | None = None
+    init_omega: Array | None = None
+    mass: Array | None = None
+    inertia: Array | None = None
+
+    def __post_init__(self):
+        if self.n < 1:
+            raise ConfigError("n", f"must be >= 1, got {self.n}")
+        _agent_array(self.offsets, self.n, (3,), "offsets")
+        for name in ("init_pos", "init_vel", "init_euler", "init_omega", "inertia"):
+            if getattr(self, name) is not None:
+                _agent_array(getattr(self, name), self.n, (3,), name)
+        if self.mass is not None:
+            mass = _agent_array(self.mass, self.n, (), "mass")
+            if not (mass > 0).all():
+                i = int(np.argmax(~(mass > 0)))
+                raise ConfigError(f"mass[{i}]", f"must be > 0 kg, got {mass[i]}")
+        if self.inertia is not None:
+            inertia = _agent_array(self.inertia, self.n, (3,), "inertia")
+            if not (inertia > 0).all():
+                i = int(np.argwhere(~(inertia > 0))[0][0])
+                raise ConfigError(f"inertia[{i}]", f"must be > 0 kg m^2, got {inertia[i].tolist()}")
+
+
+# --------------------------------------------------------------------------------------------
+# Disturbances (paper section 4, plus wind); each maps onto a quavmj.physics.disturbances object
+
+
+@dataclass(frozen=True)
+class PaperDisturbance:
+    """The nominal sinusoids of controllers/README.md §3 (four agents), scaled by ``scale``."""
+
+    kind: Literal["paper"] = "paper"
+    scale: float = 1.0
+
+
+@dataclass(frozen=True)
+class Sinusoids:
+    """``D1 = a1 sin(w1 t + ph1)``, ``D2 = a2 cos(w2 t + ph2)``, each (3,) or (N,3)."""
+
+    kind: Literal["sinusoids"] = "sinusoids"
+    a1: Array = (0.0, 0.0, 0.0)
+    w1: Array = (0.0, 0.0, 0.0)
+    a2: Array = (0.0, 0.0, 0.0)
+    w2: Array = (0.0, 0.0, 0.0)
+    ph1: Array = (0.0, 0.0, 0.0)
+    ph2: Array = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class StrongDisturbance:
+    """The paper's strong case (controllers/README.md §3): amplitude ``scale`` on D1 and/or D2."""
+
+    kind: Literal["strong"] = "strong"
+    d1: bool = True
+    d2: bool = True
+    scale: float = 100.0
+
+
+@dataclass(frozen=True)
+class ConstantWind:
+    kind: Literal["constant_wind"] = "constant_wind"
+    velocity: Array = (2.0, 0.0, 0.0)  # m/s, (3,) or (N,3)
+
+
+@dataclass(frozen=True)
+class DrydenWind:
+    """Seeded Dryden turbulence on top of a mean wind (uses the scenario seed)."""
+
+    kind: Literal["dryden"] = "dryden"
+    mean: Array = (0.0, 0.0, 0.0)  # m/s
+    sigma: Array = (1.0, 1.0, 0.5)  # m/s
+    length_scale: Array = (200.0, 200.0, 50.0)  # m
+    airspeed: float = 5.0  # m/s, the frozen-turbulence convection speed
+
+
+DisturbanceSpec = PaperDisturbance | Sinusoids | StrongDisturbance | ConstantWind | DrydenWind
+
+
+# --------------------------------------------------------------------------------------------
+# Graph, constraints, controller
+
+
+@dataclass(frozen=True)
+class Graph:
+    """Communication graph: ``adjacency[i][j] > 0`` means agent i receives agent j's state,
+    ``pinning[i] > 0`` that i receives the leader. ``kind = "paper"`` is controllers/README.md §4;
+    ``"chain"`` is L -> 0 -> 1 -> ... ; ``"tree"`` a directed binary tree rooted at agent 0
+    (depth log2 N, for large formations); ``"custom"`` takes the two arrays."""
+
+    kind: Literal["paper", "chain", "tree", "custom"] = "paper"
+    adjacency: Array | None = None
+    pinning: Array | None = None
+    allow_cycles: bool = False
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """State constraints (controllers/README.md §3). ``position`` bounds are *relative to each agent's
+    reference* y_i^d = y0 + chi_i (so a box centred on it is symmetric); the others are absolute."""
+
+    position: ConstraintGroup = ConstraintGroup(
+        upper=Bound(const=PAPER_HALF_WIDTH), lower=Bound(const=tuple(-v for v in PAPER_HALF_WIDTH))
+    )
+    velocity: ConstraintGroup = ConstraintGroup(
+        upper=Bound(const=4.0, sin_amp=1.0, sin_freq=0.4), lower=Bound(const=-4.0, sin_amp=-1.0, sin_freq=0.4)
+    )
+    attitude: ConstraintGroup = ConstraintGroup(
+        upper=Bound(const=(math.pi / 6, math.pi / 6, math.pi)),
+        lower=Bound(const=(-math.pi / 6, -math.pi / 6, -math.pi)),
+    )
+    rate: ConstraintGroup = ConstraintGroup(
+        upper=Bound(const=4.0, exp_amp=10.0, exp_rate=1.0), lower=Bound(const=-4.0, exp_amp=-10.0, exp_rate=1.0)
+    )
+
+
+@dataclass(frozen=True)
+class Controller(ControllerGains):
+    """The paper's formation controller (controllers/README.md §5–§11): every gain of
+    ``quavmj.controllers.params.ControllerGains`` (controllers/README.md §12 defaults) plus switches.
+
+    ``observer``, ``init`` and ``trigger`` are shortcuts that set both loops at once
+    (``observer = "eso"`` is the fixed-gain comparison ESO); once applied they are folded
+    into ``observer_p`` / ``observer_att`` / ``trigger_p`` / ``trigger_att`` and cleared, so
+    the resolved file states every loop's setting exactly once.
+    """
+
+    kind: Literal["formation"] = "formation"
+    observer: Literal["tgeso", "eso"] | None = None
+    init: Literal["warm", "cold"] | None = None
+    trigger: Literal["aetm", "fixed", "time"] | None = None
+
+    def __post_init__(self):
+        fold = {}
+        if self.observer is not None:
+            mode = "fixed" if self.observer == "eso" else "tgeso"
+            fold["observer_p"] = dataclasses.replace(fold.get("observer_p", self.observer_p), mode=mode)
+            fold["observer_att"] = dataclasses.replace(fold.get("observer_att", self.observer_att), mode=mode)
+        if self.init is not None:
+            fold["observer_p"] = dataclasses.replace(fold.get("observer_p", self.observer_p), init=self.init)
+            fold["observer_att"] = dataclasses.replace(fold.get("observer_att", self.observer_att), init=self.init)
+        if self.trigger is not None:
+            fold["trigger_p"] = dataclasses.replace(self.trigger_p, mode=self.trigger)
+            fold["trigger_att"] = dataclasses.replace(self.trigger_att, mode=self.trigger)
+        for name, value in fold.items():
+            object.__setattr__(self, name, value)
+        for name in ("observer", "init", "trigger"):
+            object.__setattr__(self, name, None)
+
+
+@dataclass(frozen=True)
+class Output:
+    """What is logged and written. ``log_every`` decimates the npz log (1 = every physics step);
+    ``record_every`` decimates the rerun recording (trigger instants are always kept)."""
+
+    log_every: int = 1
+    record: bool = False
+    record_every: int = 20
+    settle_s: float = 10.0
+
+    def __post_init__(self):
+        for name in ("log_every", "record_every"):
+            if getattr(self, name) < 1:
+                raise ConfigError(name, f"must be >= 1, got {getattr(self, name)}")
+        if self.settle_s < 0:
+            raise ConfigError("settle_s", f"must be >= 0 s, got {self.settle_s}")
+
+
+@dataclass(frozen=True)
+class Safety:
+    """Divergence envelope: leaving it stops the run (status "diverged")."""
+
+    max_distance: float = 100.0  # m from the agent's reference
+    max_speed: float = 100.0  # m/s
+    max_tilt: float = 1.5  # rad (|roll|, |pitch|); ZYX angles are singular at pi/2
+    max_rate: float = 200.0  # rad/s
+    strict: bool = False  # a constraint violation is fatal
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A whole run. Every field has the paper scenario's value by default."""
+
+    name: str = "paper"
+    seed: int = 0
+    duration: float = 40.0
+    physics: Physics = field(default_factory=Physics)
+    airframe: Airframe = field(default_factory=Airframe)
+    agents: Agents = field(default_factory=Agents)
+    leader: LeaderSpec = field(default_factory=PaperLeader)
+    graph: Graph = field(default_factory=Graph)
+    constraints: Constraints = field(default_factory=Constraints)
+    disturbance: tuple[DisturbanceSpec, ...] = (PaperDisturbance(),)
+    controller: Controller = field(default_factory=Controller)
+    output: Output = field(default_factory=Output)
+    safety: Safety = field(default_factory=Safety)
+
+    def __post_init__(self):
+        if not self.duration > 0:
+            raise ConfigError("duration", f"must be > 0 s, got {self.duration}")
+        steps = self.duration / self.physics.timestep
+        if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+            raise ConfigError(
+                "duration", f"{self.duration} s is not a multiple of physics.timestep = {self.physics.timestep} s"
+            )
+
+    @property
+    def steps(self) -> int:
+        return int(round(self.duration / self.physics.timestep))
+
+    @property
+    def n(self) -> int:
+        return self.agents.n
+
+
+BUILTINS = ("paper", "hover")
+
+
+def _builtin(name: str) -> dict:
+    if name == "paper":
+        return {}
+    if name == "hover":
+        return {
+            "name": "hover",
+            "duration": 5.0,
+            "leader": {"kind": "hover", "position": [0.0, 0.0, 1.0]},
+            "agents": {"init_pos": [[1.0, -1.0, 1.0], [-1.0, 1.0, 1.0], [2.0, -2.0, 1.0], [-2.0, 2.0, 1.0]]},
+        }
+    raise ConfigError("scenario", f"unknown built-in {name!r} (built-ins: {', '.join(BUILTINS)})")
+
+
+def parse_scenario(data: dict, overrides: dict[str, Any] | None = None) -> Scenario:
+    """Validate a TOML table (plus ``--set`` style overrides ``{"a.b": value}``) into a Scenario."""
+    data = copy.deepcopy(data)
+    for path, value in (overrides or {}).items():
+        replace_path(data, path, value)
+    if "disturbance" in data and isinstance(data["disturbance"], list):
+        data["disturbance"] = list(data["disturbance"])
+    return from_dict(Scenario, data)
+
+
+def read_toml(path: str | Path) -> dict:
+    """Read a TOML file; a syntax error names the file, line and column."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError("scenario", f"no such file: {path}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError("scenario", f"{path}: malformed TOML: {err}") from None
+
+
+def load_scenario(source: str | Path | dict | Scenario = "paper", overrides: dict[str, Any] | None = None) -> Scenario:
+    """A Scenario from a built-in name, a TOML path, a table or a Scenario (then overrides apply)."""
+    if isinstance(source, Scenario):
+        if not overrides:
+            return source
+        source = to_dict(source)
+    if isinstance(source, dict):
+        return parse_scenario(source, overrides)
+    text = str(source)
+    if text in BUILTINS and not Path(text).exists():
+        return parse_scenario(_builtin(text), overrides)
+    return parse_scenario(read_toml(text), overrides)
+
+
+def dump_scenario(scenario: Scenario) -> str:
+    """The fully resolved scenario as TOML text (every default filled in)."""
+    header = (
+        "# quavmj scenario, fully resolved: `quavmj run` on this file repeats the run exactly.\n"
+        "# Schema: quavmj/scenario.py (TOML key path = dataclass field path).\n"
+    )
+    return header + tomli_w.dumps(to_dict(scenario))
+
+
+def scenario_hash(scenario: Scenario) -> str:
+    """A short stable key of the resolved scenario (sweeps use it to skip finished runs)."""
+    return hashlib.sha256(tomli_w.dumps(to_dict(scenario)).encode()).hexdigest()[:16]
+
+
+def paper_file() -> Path:
+    """The shipped ``experiments/paper.toml``."""
+    return Path(str(files("quavmj.experiments") / "paper.toml"))
+
+
+__all__ += ["read_toml", "paper_file", "Physics", "Airframe", "Agents", "Graph", "Constraints", "Controller",
+            "Output", "Safety", "PaperDisturbance", "Sinusoids", "StrongDisturbance", "ConstantWind", "DrydenWind",
+            "Circle", "Hover", "Line", "PaperLeader", "Parametric", "LeaderGraph"]

@@ -1,0 +1,1 @@
+"""What a run leaves behind: the run directory's files, the rerun recording, the figures."""

@@ -1,0 +1,135 @@
+"""A :class:`~quavmj.outputs.recording.Recorder` fed from a background thread while the loop steps.
+
+The compiled loop releases the GIL (``nogil``) for each 1000-step chunk (~25 ms at N = 4), so
+on the second core the rows already simulated can be recorded while the next rows are. The two
+threads take turns at the GIL: the stepping thread needs it between chunks (to precompute the
+next chunk's disturbances), and a thread that holds the GIL makes every one of those re-entries
+wait for Python's switch interval (5 ms): measured, a Python thread busy beside the paper run
+made it 2.9x slower, a thread busy without the GIL not slower at all. So the writer works only
+while a chunk is inside compiled code, in pieces of one agent's entities, and stops for the
+chunk's end with a margin (:meth:`BackgroundRecorder.stepping`); after the run it writes what is
+left without pause (:meth:`BackgroundRecorder.finish`).
+
+It takes all the rows that are ready whenever it writes, at least ``min_rows`` at a time: each
+window costs a ``send_columns`` per entity (~0.25 ms each, ~22 ms a window at N = 4), whatever
+its length. Measured on the paper run (2 cores): the chunks and the Python work between them take
+as long with the writer running as without it (984-988 vs 970-997 ms, 21-22 vs 20-21 ms); what
+the recording adds is the tail, the last window and rerun's footer (~45-60 ms).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+from quavmj.outputs.recording import Recorder, Source
+
+__all__ = ["BackgroundRecorder"]
+
+#: Share of a chunk's stepping time the writer may use (the rest is margin for its last piece),
+#: and near the run's end, where every chunk is a window of its own: whatever the writer has
+#: not caught up with when the loop ends is added to the run's wall time.
+BUDGET, END_BUDGET = 0.4, 0.9
+
+
+class BackgroundRecorder:
+    """Writes ``recorder`` from ``source`` in a thread. The stepping thread calls
+    :meth:`stepping` before each compiled chunk and :meth:`feed` after it, then :meth:`finish`
+    (or :meth:`abort` if the run raised). Without :meth:`stepping` calls (a loop that holds the
+    GIL) everything is written in :meth:`finish`."""
+
+    def __init__(self, recorder: Recorder, source: Source, total_rows: int | None = None,
+                 min_rows: int = 8000) -> None:
+        self.recorder = recorder
+        self._source = source
+        self._min_rows = max(2, int(min_rows))
+        self._total = total_rows  # near the end, every chunk is written: the last window is short
+        self._ready = 0
+        self._final = self._stop = False
+        self._until = 0.0  # perf_counter time until which the writer may hold the GIL
+        self._chunk_start: float | None = None
+        self._chunk_s = 0.0  # how long the last compiled chunk took
+        self._error: BaseException | None = None
+        self._cv = threading.Condition()
+        self._thread = threading.Thread(target=self._work, name="quavmj-recorder", daemon=True)
+        self._thread.start()
+
+    def stepping(self) -> None:
+        """A compiled chunk starts now: the writer may run for a share of the last chunk's time."""
+        with self._cv:
+            now = time.perf_counter()
+            share = END_BUDGET if self._near_end() else BUDGET
+            self._chunk_start, self._until = now, now + share * self._chunk_s
+            self._cv.notify()
+
+    def feed(self, rows: int) -> None:
+        """The chunk ended; rows ``[0, rows)`` of the source are final and may be written."""
+        with self._cv:
+            if self._chunk_start is not None:
+                self._chunk_s = time.perf_counter() - self._chunk_start
+            self._ready, self._until, self._chunk_start = rows, 0.0, None
+            self._cv.notify()
+
+    def finish(self, rows: int, source: Source | None = None) -> Path:
+        """The run ended after ``rows`` rows: write what is left, close the file, return its path.
+
+        ``source`` replaces the source for what is left (the same rows, e.g. the run's assembled
+        series, so that they are not assembled twice). Raises whatever the writing raised (the
+        file is then not created).
+        """
+        with self._cv:
+            if source is not None:
+                self._source = source
+            self._ready, self._final = rows, True
+            self._cv.notify()
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self.recorder.path
+
+    def abort(self) -> None:
+        """Stop without a file (the run raised)."""
+        with self._cv:
+            self._stop = True
+            self._cv.notify()
+        self._thread.join()
+
+    def _window_ready(self) -> bool:
+        """At least ``min_rows`` are ready; or, once a window was written (the writer keeps up)
+        and the run is within ``min_rows`` of its end, any new chunk: the last window is short.
+        (A run shorter than ``min_rows`` is written in one window, after the loop: at N = 64 a
+        window costs ~0.3 s of ``send_columns`` whatever its length.)"""
+        ahead = self._ready - self.recorder.next_row
+        return ahead >= self._min_rows or (self._near_end() and ahead >= 2)
+
+    def _near_end(self) -> bool:
+        return (self._total is not None and self._total - self._ready < self._min_rows
+                and self.recorder.windows > 0)
+
+    def _turn(self) -> bool:
+        """Wait (GIL released) until a chunk is stepping or the run is over; False to stop."""
+        with self._cv:
+            self._cv.wait_for(lambda: self._stop or self._final or time.perf_counter() < self._until)
+            return not self._stop
+
+    def _work(self) -> None:
+        rec = self.recorder
+        try:
+            while True:
+                with self._cv:
+                    self._cv.wait_for(lambda: self._stop or self._final or self._window_ready())
+                    ready, final = self._ready, self._final
+                pieces = rec.steps(self._source, ready, final)
+                while self._turn():
+                    if next(pieces, StopIteration) is StopIteration:
+                        break
+                else:  # stopped
+                    rec.abort()
+                    return
+                if final:
+                    rec.close()
+                    return
+        except BaseException as err:  # re-raised by finish()
+            self._error = err
+            rec.abort()

@@ -1,0 +1,379 @@
+"""The N-agent MuJoCo scene: arena + N copies of the quadrotor part (controllers/README.md §2).
+
+The scene is composed with ``dm_control.mjcf`` and compiled once; everything the per-step path needs
+(qpos/qvel addresses, the body that carries each quad's inertial, the actuator addresses, the limits)
+is gathered here into index arrays, so that reading state and writing commands for all agents is a few
+array operations (see :mod:`quavmj.physics.state`, :mod:`quavmj.physics.actuation`) with no Python loop over agents.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib.resources import files
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+# MUJOCO_GL is set to "egl" by quavmj/__init__.py before mujoco or dm_control are imported: with
+# GLFW and no display they warn (an error under the test suite's filterwarnings = error).
+import mujoco
+from dm_control import mjcf
+
+from quavmj.physics import wrench_callback as stage_forces
+
+__all__ = [
+    "PAPER_MASS",
+    "PAPER_INERTIA",
+    "THRUST_MAX",
+    "TORQUE_MAX",
+    "INTEGRATORS",
+    "ACTUATIONS",
+    "SceneConfig",
+    "Scene",
+    "build_scene",
+    "euler_to_quat",
+]
+
+#: Paper airframe (controllers/README.md §2): m [kg] and diag(J) [kg m^2].
+PAPER_MASS = 1.4
+PAPER_INERTIA = (0.0211, 0.0219, 0.0366)
+#: Default actuator limits = the ctrlrange of assets/quadrotor.xml (reasons are given there).
+THRUST_MAX = 48.0
+TORQUE_MAX = (100.0, 100.0, 100.0)
+
+INTEGRATORS = {
+    "RK4": mujoco.mjtIntegrator.mjINT_RK4,
+    "Euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+}
+#: "actuators": the MJCF site motors; "wrench": no actuators, thrust and torque go to xfrc_applied.
+ACTUATIONS = ("actuators", "wrench")
+#: Air at sea level, used when ``SceneConfig.fluid`` is on.
+AIR_DENSITY = 1.225  # kg/m^3
+AIR_VISCOSITY = 1.8e-5  # Pa s
+
+
+def _paper_offsets(n: int) -> NDArray[np.float64]:
+    """Initial positions: the paper's offsets chi_i for n <= 4 (controllers/README.md §3), else a 2 m grid."""
+    paper = np.array([[1.0, -1.0, 0.0], [-1.0, 1.0, 0.0], [2.0, -2.0, 0.0], [-2.0, 2.0, 0.0]])
+    if n <= 4:
+        return paper[:n].copy()
+    side = int(np.ceil(np.sqrt(n)))
+    k = np.arange(n)
+    return np.stack([2.0 * (k % side), 2.0 * (k // side), np.zeros(n)], axis=1)
+
+
+def _per_agent(name: str, value, n: int, tail: tuple[int, ...]) -> NDArray[np.float64]:
+    """Convert to float and check the shape ``(n, *tail)``: per-agent fields are never broadcast, so a
+    forgotten agent axis is an error, not a silent copy."""
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: cannot be read as a float array ({exc})") from None
+    if arr.shape != (n, *tail):
+        raise ValueError(f"{name}: expected shape {(n, *tail)} (one row per agent), got {arr.shape}")
+    return arr
+
+
+def _first_bad(arr: NDArray[np.float64], bad: NDArray[np.bool_]) -> tuple[str, float] | None:
+    idx = np.argwhere(bad)
+    if idx.size == 0:
+        return None
+    i = tuple(int(j) for j in idx[0])
+    return "[" + ", ".join(map(str, i)) + "]", float(arr[i])
+
+
+@dataclass(frozen=True, eq=False)
+class SceneConfig:
+    """What the scene is built from. Every per-agent array has the agent axis first.
+
+    Compared by identity (``eq=False``: array fields). Array fields default to ``None`` and are
+    filled in by ``__post_init__`` (paper values for
+    ``n_agents <= 4``); any array-like is accepted and converted to float arrays, then validated.
+    Bad input raises ``ValueError`` naming the field and the agent, before anything is compiled.
+
+    Attributes:
+        n_agents: N >= 1.
+        init_pos: ``(N,3)`` initial COM positions [m] (default: the paper's offsets chi_i).
+        init_euler: ``(N,3)`` initial ZYX Euler angles (phi, theta, psi) [rad].
+        init_vel: ``(N,3)`` initial world velocity [m/s].
+        init_omega: ``(N,3)`` initial body rates [rad/s].
+        mass: ``(N,)`` [kg], default 1.4.
+        inertia: ``(N,3)`` principal inertia diag(J) [kg m^2], default the paper's.
+        thrust_max: ``(N,)`` upper thrust limit [N] (lower is 0).
+        torque_max: ``(N,3)`` symmetric body-torque limits [N m].
+        integrator: "RK4" (default, controllers/README.md §2), "Euler", "implicit" or "implicitfast".
+        timestep: h [s].
+        gravity: g [m/s^2], gravity is (0, 0, -g).
+        fluid: switch MuJoCo's inertia-box fluid model on (air: density 1.225, viscosity 1.8e-5).
+        actuation: "actuators" (MJCF site motors, default) or "wrench" (no actuators: thrust R e3 F and
+            world torque R tau go into xfrc_applied; scales linearly in N).
+        sensors: keep the IMU sensors of the quad part (gyro, accelerometer, framequat). Off by
+            default: nothing in the loop reads them and the accelerometer costs an extra pass.
+        visuals: keep the visual geoms (frame, arms, rotor discs). They are massless and collide
+            with nothing, so they change no trajectory, but MuJoCo poses every geom in every RK4
+            stage: dropping them saves ~12 % of the step at N = 64. Headless runs drop them
+            (``physics.visual_geoms``); recordings draw the quads from the MJCF file itself.
+    """
+
+    n_agents: int = 4
+    init_pos: ArrayLike | None = None
+    init_euler: ArrayLike | None = None
+    init_vel: ArrayLike | None = None
+    init_omega: ArrayLike | None = None
+    mass: ArrayLike | None = None
+    inertia: ArrayLike | None = None
+    thrust_max: ArrayLike | None = None
+    torque_max: ArrayLike | None = None
+    integrator: str = "RK4"
+    timestep: float = 0.001
+    gravity: float = 9.8
+    fluid: bool = False
+    actuation: str = "actuators"
+    sensors: bool = False
+    visuals: bool = True
+
+    def __post_init__(self) -> None:
+        n = self.n_agents
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"n_agents: must be an integer >= 1, got {n!r}")
+        n = int(n)
+        object.__setattr__(self, "n_agents", n)
+        defaults = {
+            "init_pos": (lambda: _paper_offsets(n), (3,)),
+            "init_euler": (lambda: np.zeros((n, 3)), (3,)),
+            "init_vel": (lambda: np.zeros((n, 3)), (3,)),
+            "init_omega": (lambda: np.zeros((n, 3)), (3,)),
+            "mass": (lambda: np.full(n, PAPER_MASS), ()),
+            "inertia": (lambda: np.tile(PAPER_INERTIA, (n, 1)), (3,)),
+            "thrust_max": (lambda: np.full(n, THRUST_MAX), ()),
+            "torque_max": (lambda: np.tile(TORQUE_MAX, (n, 1)), (3,)),
+        }
+        for name, (default, tail) in defaults.items():
+            value = getattr(self, name)
+            arr = default() if value is None else _per_agent(name, value, n, tail)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+        for name in ("init_pos", "init_euler", "init_vel", "init_omega"):
+            arr = getattr(self, name)
+            bad = _first_bad(arr, ~np.isfinite(arr))
+            if bad:
+                raise ValueError(f"{name}{bad[0]}: initial state must be finite, got {bad[1]}")
+        for name in ("mass", "inertia", "thrust_max", "torque_max"):
+            arr = getattr(self, name)
+            bad = _first_bad(arr, ~(np.isfinite(arr) & (arr > 0)))
+            if bad:
+                raise ValueError(f"{name}{bad[0]}: must be > 0 and finite, got {bad[1]}")
+        J = self.inertia
+        tri = (J[:, 0] + J[:, 1] < J[:, 2]) | (J[:, 1] + J[:, 2] < J[:, 0]) | (J[:, 0] + J[:, 2] < J[:, 1])
+        if tri.any():
+            i = int(np.argmax(tri))
+            raise ValueError(
+                f"inertia[{i}]: principal moments {J[i].tolist()} violate the triangle inequality"
+            )
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(
+                f"integrator: unknown {self.integrator!r}, expected one of {sorted(INTEGRATORS)}"
+            )
+        if self.actuation not in ACTUATIONS:
+            raise ValueError(f"actuation: unknown {self.actuation!r}, expected one of {list(ACTUATIONS)}")
+        for name in ("timestep", "gravity"):
+            value = getattr(self, name)
+            try:
+                number = float(value)
+            except (TypeError, ValueError):
+                number = float("nan")
+            if isinstance(value, bool) or not np.isfinite(number):
+                raise ValueError(f"{name}: must be a finite number, got {value!r}")
+            object.__setattr__(self, name, number)
+        if self.timestep <= 0:
+            raise ValueError(f"timestep: must be > 0, got {self.timestep}")
+
+
+def euler_to_quat(euler: ArrayLike) -> NDArray[np.float64]:
+    """ZYX Euler ``(..., 3)`` -> quaternion ``(..., 4)`` (w, x, y, z) of ``R = Rz(psi) Ry(theta) Rx(phi)``."""
+    e = np.asarray(euler, dtype=float) * 0.5
+    cr, sr = np.cos(e[..., 0]), np.sin(e[..., 0])
+    cp, sp = np.cos(e[..., 1]), np.sin(e[..., 1])
+    cy, sy = np.cos(e[..., 2]), np.sin(e[..., 2])
+    return np.stack(
+        [
+            cy * cp * cr + sy * sp * sr,
+            cy * cp * sr - sy * sp * cr,
+            cy * sp * cr + sy * cp * sr,
+            sy * cp * cr - cy * sp * sr,
+        ],
+        axis=-1,
+    )
+
+
+@dataclass(eq=False)
+class Scene:
+    """A compiled scene and the index arrays of its agents.
+
+    ``model``/``data`` are raw ``mujoco.MjModel``/``MjData`` (not dm_control's Physics wrappers: the
+    per-step path indexes their arrays directly). ``qpos_adr[i]`` is the first of agent i's 7 free-joint
+    qpos entries (position, quaternion w,x,y,z), ``qvel_adr[i]`` the first of its 6 qvel entries (world
+    linear velocity, body angular velocity), ``body_id[i]`` the body ``quad_i/`` (the attachment frame,
+    one body per quad: see ``_flatten_core``) that carries the inertial (xfrc_applied there acts at
+    the COM), ``ctrl_adr[i]`` the thrust actuator (tau_x, tau_y, tau_z follow; -1 in wrench mode,
+    which has no actuators).
+    """
+
+    config: SceneConfig
+    mjcf_model: mjcf.RootElement
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    n: int
+    mass: NDArray[np.float64]
+    inertia: NDArray[np.float64]
+    body_id: NDArray[np.int64]
+    qpos_adr: NDArray[np.int64]
+    qvel_adr: NDArray[np.int64]
+    ctrl_adr: NDArray[np.int64]
+    thrust_max: NDArray[np.float64]
+    torque_max: NDArray[np.float64]
+    h: float
+    qpos0: NDArray[np.float64] = field(repr=False)
+    qvel0: NDArray[np.float64] = field(repr=False)
+
+    @property
+    def wrench_mode(self) -> bool:
+        return self.config.actuation == "wrench"
+
+    def reset(self) -> None:
+        """Back to the configured initial state (mj_resetData clears ctrl and xfrc_applied too)."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = self.qpos0
+        self.data.qvel[:] = self.qvel0
+        mujoco.mj_forward(self.model, self.data)
+
+
+def _load_part(name: str) -> mjcf.RootElement:
+    return mjcf.from_xml_string((files("quavmj.assets") / name).read_text())
+
+
+def _flatten_core(quad: mjcf.RootElement) -> NDArray[np.float64]:
+    """Move the children of body ``core`` into the part's worldbody and remove the body.
+
+    Why: attached as it is, every quad would be two MuJoCo bodies, the attachment frame carrying
+    the free joint and ``core`` welded to it; MuJoCo's per-body passes (kinematics, composite
+    inertia, RNE) would then visit twice the bodies for nothing: 9.3 instead of 10.3 µs per RK4 step
+    at N = 4 and 93 instead of 103 µs at N = 64 (wrench mode, best of 5). The asset keeps ``core``
+    so that it loads and reads as one quadrotor on its own; the caller puts ``core``'s
+    ``<inertial>`` on the attachment frame (a worldbody has none). ``compiler fusestatic`` would do
+    the same but re-diagonalises the fused inertia into a permuted, rotated frame. Returns the
+    position of ``core``'s inertial (the COM).
+    """
+    core = quad.find("body", "core")
+    com = np.array(core.inertial.pos, dtype=float)
+    moved = []
+    for child in core.all_children():
+        if child.tag in ("geom", "site"):
+            moved.append((child.tag, child.get_attributes()))
+        elif child.tag != "inertial":
+            raise RuntimeError(f"quadrotor.xml: body core holds a <{child.tag}> that the scene cannot flatten")
+    users = [(el, attr, ref.tag, ref.name) for kind in ("actuator", "sensor") for el in quad.find_all(kind)
+             for attr in ("site", "objname") if isinstance(ref := getattr(el, attr, None), mjcf.Element)]  # fmt: skip
+    core.remove()  # first: the moved elements keep their names
+    for tag, attributes in moved:
+        quad.worldbody.add(tag, **attributes)
+    for el, attr, tag, name in users:  # the references pointed at the removed elements
+        setattr(el, attr, quad.find(tag, name))
+    return com
+
+
+def build_scene(config: SceneConfig | None = None) -> Scene:
+    """Compose the arena and N quadrotors ``quad_0 .. quad_{N-1}``, compile once, index the agents."""
+    config = SceneConfig() if config is None else config
+    n = config.n_agents
+    arena = _load_part("arena.xml")
+    arena.model = "formation"
+    arena.option.timestep = config.timestep
+    arena.option.integrator = config.integrator
+    arena.option.gravity = [0.0, 0.0, -config.gravity]
+    if config.fluid:
+        arena.option.density = AIR_DENSITY
+        arena.option.viscosity = AIR_VISCOSITY
+
+    quad_xml = (files("quavmj.assets") / "quadrotor.xml").read_text()
+    wrench = config.actuation == "wrench"
+    for i in range(n):
+        quad = mjcf.from_xml_string(quad_xml)  # a fresh element tree per copy (dm_control rule)
+        quad.model = f"quad_{i}"
+        com = _flatten_core(quad)
+        if wrench:
+            for act in quad.find_all("actuator"):
+                act.remove()
+        else:
+            quad.find("actuator", "thrust").ctrlrange = [0.0, config.thrust_max[i]]
+            for k, axis in enumerate("xyz"):
+                tmax = config.torque_max[i, k]
+                quad.find("actuator", f"tau_{axis}").ctrlrange = [-tmax, tmax]
+        if not config.sensors:
+            for sensor in quad.find_all("sensor"):
+                sensor.remove()
+        if not config.visuals:
+            for geom in quad.find_all("geom"):
+                geom.remove()
+        frame = arena.attach(quad)
+        frame.pos = config.init_pos[i]
+        frame.add("freejoint")
+        frame.add("inertial", pos=com, mass=config.mass[i], diaginertia=config.inertia[i])
+
+    if wrench:  # commands reach MuJoCo through the stage-force callback (quavmj.physics.wrench_callback)
+        stage_forces.install()
+        arena.size.nuserdata = stage_forces.userdata_size(n)
+    physics = mjcf.Physics.from_mjcf_model(arena)
+    model = physics.model.ptr
+    # Own the MjData: the Physics wrapper is dropped, the model is kept alive by our reference.
+    data = mujoco.MjData(model)
+
+    def ids(kind, fmt: str) -> NDArray[np.int64]:
+        return np.array([mujoco.mj_name2id(model, kind, fmt.format(i)) for i in range(n)], dtype=np.int64)
+
+    body_id = ids(mujoco.mjtObj.mjOBJ_BODY, "quad_{}/")
+    joint_id = ids(mujoco.mjtObj.mjOBJ_JOINT, "quad_{}/")
+    if (body_id < 0).any() or (joint_id < 0).any():
+        raise RuntimeError("scene compiled without the expected quad_i/ bodies or free joints")
+    qpos_adr = model.jnt_qposadr[joint_id].astype(np.int64)
+    qvel_adr = model.jnt_dofadr[joint_id].astype(np.int64)
+    if wrench:
+        ctrl_adr = np.full(n, -1, dtype=np.int64)
+    else:
+        ctrl_adr = ids(mujoco.mjtObj.mjOBJ_ACTUATOR, "quad_{}/thrust")
+        for k, axis in enumerate("xyz"):
+            if not np.array_equal(ids(mujoco.mjtObj.mjOBJ_ACTUATOR, f"quad_{{}}/tau_{axis}"), ctrl_adr + k + 1):
+                raise RuntimeError("actuators of a quad are not contiguous thrust, tau_x, tau_y, tau_z")
+
+    qpos0 = model.qpos0.copy()
+    qvel0 = np.zeros(model.nv)
+    idx = qpos_adr[:, None] + np.arange(7)
+    qpos0[idx[:, :3]] = config.init_pos
+    qpos0[idx[:, 3:]] = euler_to_quat(config.init_euler)
+    idv = qvel_adr[:, None] + np.arange(6)
+    qvel0[idv[:, :3]] = config.init_vel
+    qvel0[idv[:, 3:]] = config.init_omega
+
+    scene = Scene(
+        config=config,
+        mjcf_model=arena,
+        model=model,
+        data=data,
+        n=n,
+        mass=np.asarray(model.body_mass[body_id], dtype=float).copy(),
+        inertia=np.asarray(model.body_inertia[body_id], dtype=float).copy(),
+        body_id=body_id,
+        qpos_adr=qpos_adr,
+        qvel_adr=qvel_adr,
+        ctrl_adr=ctrl_adr,
+        thrust_max=np.array(config.thrust_max, dtype=float),
+        torque_max=np.array(config.torque_max, dtype=float),
+        h=float(model.opt.timestep),
+        qpos0=qpos0,
+        qvel0=qvel0,
+    )
+    scene.reset()
+    return scene

@@ -1,0 +1,132 @@
+"""The arrays one run allocates before its first step, grouped as the stages see them.
+
+Every stage of the pipeline (``quavmj.simulation.pipeline``) is called as ``stage(k, w)`` with
+``w`` a :class:`StepData`: the MuJoCo arrays, where each agent lives in them, the per-step
+buffers, the leader, the chunk's precomputed disturbances, the log. All of it is allocated by
+the runner before the first step; no stage allocates. NamedTuples of arrays, so that the same
+record is an argument of compiled (numba) and Python code alike.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from quavmj.simulation.memory import log_zeros
+
+__all__ = ["PlantIndex", "Buffers", "Log", "Envelope", "MjArrays", "ChunkInputs", "StepData", "make_buffers",
+           "make_log"]
+
+
+class PlantIndex(NamedTuple):
+    """Where each agent lives in MuJoCo's arrays, and its physical parameters."""
+
+    qpos_adr: np.ndarray  # (N,) int
+    qvel_adr: np.ndarray  # (N,) int
+    body_id: np.ndarray  # (N,) int
+    ctrl_adr: np.ndarray  # (N,) int, thrust; torques follow
+    mass: np.ndarray  # (N,) kg
+    inertia: np.ndarray  # (N,3) kg m^2
+    thrust_max: np.ndarray  # (N,) N
+    torque_max: np.ndarray  # (N,3) N m
+    offsets: np.ndarray  # (N,3) m, formation offsets chi_i, for the envelope check
+    drag_lin: np.ndarray  # (N,3) N s/m
+    drag_quad: np.ndarray  # (N,3) N s^2/m^2
+
+
+class Buffers(NamedTuple):
+    """The state read this step and the commands and disturbances applied over it."""
+
+    pos: np.ndarray  # (N,3) m, world
+    vel: np.ndarray  # (N,3) m/s, world
+    quat: np.ndarray  # (N,4) w x y z
+    R: np.ndarray  # (N,3,3) body to world
+    euler: np.ndarray  # (N,3) rad, ZYX (phi, theta, psi)
+    omega: np.ndarray  # (N,3) rad/s, body
+    thrust: np.ndarray  # (N,) N, commanded
+    torque: np.ndarray  # (N,3) N m, commanded
+    D1: np.ndarray  # (N,3) m/s^2, world, applied this step
+    D2: np.ndarray  # (N,3) rad/s^2, body, applied this step
+    clipped: np.ndarray  # (N,) bool, the command was clipped to the actuator limits
+
+
+class Log(NamedTuple):
+    """Logged rows; row r holds step ``r * log_every``."""
+
+    pos: np.ndarray  # (T,N,3)
+    vel: np.ndarray
+    quat: np.ndarray  # (T,N,4)
+    euler: np.ndarray
+    omega: np.ndarray
+    thrust: np.ndarray  # (T,N)
+    torque: np.ndarray  # (T,N,3)
+    dist_true_p: np.ndarray  # (T,N,3)
+    dist_true_att: np.ndarray
+    clipped: np.ndarray  # (T,N) bool
+    signals: np.ndarray  # (T,N,S) controller signals
+
+
+class Envelope(NamedTuple):
+    """Plausibility limits; leaving them means the simulation has diverged."""
+
+    max_distance: float  # m from the agent's formation reference
+    max_speed: float  # m/s
+    max_tilt: float  # rad, |roll| and |pitch|
+    max_rate: float  # rad/s
+
+
+class MjArrays(NamedTuple):
+    """The ``MjData`` arrays the stages read and write (views: no copy)."""
+
+    qpos: np.ndarray
+    qvel: np.ndarray
+    ctrl: np.ndarray
+    xfrc_applied: np.ndarray
+    userdata: np.ndarray
+
+
+class ChunkInputs(NamedTuple):
+    """Inputs precomputed for one chunk of steps; row ``k - first[0]`` belongs to step k."""
+
+    first: np.ndarray  # (1,) int64, the chunk's first step
+    D1: np.ndarray  # (K,N,3) m/s^2
+    D2: np.ndarray  # (K,N,3) rad/s^2
+    wind: np.ndarray  # (K,N,3) m/s
+
+
+class StepData(NamedTuple):
+    """Everything a stage may read or write in one step (see the module docstring)."""
+
+    h: float  # s, the physics step
+    mj: MjArrays
+    wrench_mode: bool
+    idx: PlantIndex
+    buf: Buffers
+    leader_pos: np.ndarray  # (steps+1,3) m, y0(t_k)
+    leader_vel: np.ndarray  # (steps+1,3) m/s
+    chunk: ChunkInputs
+    signals: np.ndarray  # (N,S) the controller's signals, rewritten every step
+    log: Log
+    log_every: int
+    env: Envelope
+    sat_count: np.ndarray  # (N,) int64, steps on which an agent's command was clipped
+    stop: np.ndarray  # (2,) int64, (agent, quantity) of a stage that stopped the run
+
+
+def make_buffers(n: int) -> Buffers:
+    return Buffers(
+        pos=np.zeros((n, 3)), vel=np.zeros((n, 3)), quat=np.zeros((n, 4)), R=np.zeros((n, 3, 3)),
+        euler=np.zeros((n, 3)), omega=np.zeros((n, 3)), thrust=np.zeros(n), torque=np.zeros((n, 3)),
+        D1=np.zeros((n, 3)), D2=np.zeros((n, 3)), clipped=np.zeros(n, dtype=np.bool_),
+    )  # fmt: skip
+
+
+def make_log(rows: int, n: int, n_signals: int) -> Log:
+    """A log of ``rows`` rows, in memory faulted in as it is written (``quavmj.simulation.memory``)."""
+    return Log(
+        pos=log_zeros((rows, n, 3)), vel=log_zeros((rows, n, 3)), quat=log_zeros((rows, n, 4)),
+        euler=log_zeros((rows, n, 3)), omega=log_zeros((rows, n, 3)), thrust=log_zeros((rows, n)),
+        torque=log_zeros((rows, n, 3)), dist_true_p=log_zeros((rows, n, 3)), dist_true_att=log_zeros((rows, n, 3)),
+        clipped=log_zeros((rows, n), dtype=np.bool_), signals=log_zeros((rows, n, n_signals)),
+    )  # fmt: skip

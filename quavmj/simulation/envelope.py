@@ -1,0 +1,52 @@
+"""The plausibility envelope: the stage that stops a run whose simulation has diverged.
+
+A state that becomes non-finite, or leaves generous bounds on distance from its formation
+reference, speed, tilt and body rate (``[safety]`` of the scenario), stops the run at that step
+with a message naming the time, the agent and the quantity; what was computed before is kept.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = ["OK", "NONFINITE", "OUTSIDE", "QUANTITIES", "check_envelope", "envelope_stage", "divergence_message"]
+
+#: Stop codes of a stage (0 = go on).
+OK, NONFINITE, OUTSIDE = 0, 1, 2
+QUANTITIES = ("position", "velocity", "attitude", "body rate")
+
+
+@numba.njit(cache=True)
+def check_envelope(buf, leader_pos, offsets, env):
+    """(code, agent, quantity) of the first implausible value, code 0 if none."""
+    n = buf.pos.shape[0]
+    for i in range(n):
+        for a in range(3):
+            if not (np.isfinite(buf.pos[i, a]) and np.isfinite(buf.vel[i, a])):
+                return NONFINITE, i, 0 if not np.isfinite(buf.pos[i, a]) else 1
+            if not (np.isfinite(buf.euler[i, a]) and np.isfinite(buf.omega[i, a])):
+                return NONFINITE, i, 2 if not np.isfinite(buf.euler[i, a]) else 3
+            if abs(buf.pos[i, a] - leader_pos[a] - offsets[i, a]) > env.max_distance:
+                return OUTSIDE, i, 0
+            if abs(buf.vel[i, a]) > env.max_speed:
+                return OUTSIDE, i, 1
+            if abs(buf.omega[i, a]) > env.max_rate:
+                return OUTSIDE, i, 3
+        if abs(buf.euler[i, 0]) > env.max_tilt or abs(buf.euler[i, 1]) > env.max_tilt:
+            return OUTSIDE, i, 2
+    return OK, -1, -1
+
+
+@numba.njit(cache=True)
+def envelope_stage(k, w):
+    """Stage: check the state just read; a nonzero code stops the run, ``w.stop`` says where."""
+    code, agent, what = check_envelope(w.buf, w.leader_pos[k], w.idx.offsets, w.env)
+    w.stop[0] = agent
+    w.stop[1] = what
+    return code
+
+
+def divergence_message(k: int, code: int, agent: int, what: int, h: float) -> str:
+    kind = "became non-finite" if code == NONFINITE else "left the plausibility envelope"
+    return f"diverged at t = {k * h:.3f} s: agent {agent} {QUANTITIES[what]} {kind}"

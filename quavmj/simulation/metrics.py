@@ -1,0 +1,117 @@
+"""A run's arrays and metrics from its log: the ``timeseries.npz`` members and ``summary.json``.
+
+``series`` turns log rows into the arrays of the run-directory contract (README "Running");
+``summary`` computes the per-agent metrics: tracking error after ``settle_s``, the tightest margin
+and first violation of each constraint group, transmissions, saturated steps.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from quavmj import __version__
+from quavmj.simulation.compose import build_constraints
+
+__all__ = ["GROUP_STATE", "series", "first_violation", "summary"]
+
+#: The state array each constraint group bounds.
+GROUP_STATE = {"p1": "pos", "p2": "vel", "att1": "euler", "att2": "omega"}
+
+
+def series(r, r0: int, r1: int) -> dict[str, np.ndarray]:
+    """Rows ``[r0, r1)`` of the run's arrays (views of the log where they can be)."""
+    sc, log = r.sc, r.log
+    every = sc.output.log_every
+    ks = np.arange(r0, r1) * every
+    t = ks * sc.physics.timestep
+    leader = r.leader_pos[ks]
+    offsets = r.idx.offsets
+    out: dict[str, np.ndarray] = {
+        "t": t,
+        "pos": log.pos[r0:r1], "vel": log.vel[r0:r1], "euler": log.euler[r0:r1], "omega": log.omega[r0:r1],
+        "quat": log.quat[r0:r1], "leader": leader, "leader_vel": r.leader_vel[ks],
+        "ref_pos": leader[:, None, :] + offsets[None],
+        "thrust": log.thrust[r0:r1], "torque": log.torque[r0:r1],
+        "dist_true_p": log.dist_true_p[r0:r1], "dist_true_att": log.dist_true_att[r0:r1],
+        "dist_force": log.dist_true_p[r0:r1] * r.idx.mass[None, :, None],
+        "saturated": log.clipped[r0:r1],
+    }  # fmt: skip
+    layout = r.controller.signal_layout
+    for name, sl in layout.items():
+        block = log.signals[r0:r1, :, sl]
+        # a controller signal never replaces a state or command array of the run
+        key = name if name not in out else f"signal_{name}"
+        out[key] = block[..., 0] if block.shape[-1] == 1 else block
+    for name in ("trigger_p", "trigger_att"):
+        if name in out:
+            out[name] = out[name] > 0.5
+    for name in ("dist_est_p", "dist_est_att"):  # a controller without observers
+        out.setdefault(name, np.full_like(out["dist_true_p"], np.nan))
+    bounds = build_constraints(sc).evaluate(t, leader, sc.n)
+    for group, (lo, hi) in bounds.items():
+        out[f"lo_{group}"] = lo
+        out[f"hi_{group}"] = hi
+    return {k: np.ascontiguousarray(v) for k, v in out.items()}
+
+
+def first_violation(series: dict[str, np.ndarray], group: str) -> tuple[np.ndarray, np.ndarray]:
+    """Per agent: worst margin (min over time and axes) and the first time it is negative (NaN if never)."""
+    x = series[GROUP_STATE[group]]
+    margin = np.minimum(series[f"hi_{group}"] - x, x - series[f"lo_{group}"]).min(axis=2)  # (T, N)
+    if margin.shape[0] == 0:
+        n = x.shape[1]
+        return np.full(n, np.nan), np.full(n, np.nan)
+    bad = margin < 0
+    first = np.where(bad.any(axis=0), series["t"][bad.argmax(axis=0)], np.nan)
+    return margin.min(axis=0), first
+
+
+def summary(r, series, status: str, message: str, wall: float, k_end: int) -> dict[str, Any]:
+    sc = r.sc
+    n, h = sc.n, sc.physics.timestep
+    t = series["t"]
+    err = np.linalg.norm(series["pos"] - series["ref_pos"], axis=2)  # (T, N)
+    late = t >= sc.output.settle_s
+    counts = r.controller.counts() if hasattr(r.controller, "counts") else {}
+    agents = []
+    margins = {g: first_violation(series, g) for g in GROUP_STATE}
+    for i in range(n):
+        e = err[late, i]
+        agent = {
+            "agent": i,
+            "rms_track_err": float(np.sqrt(np.mean(e**2))) if e.size else None,
+            "max_track_err": float(e.max()) if e.size else None,
+            "min_margin": {g: _num(margins[g][0][i]) for g in GROUP_STATE},
+            "first_violation_s": {g: _num(margins[g][1][i]) for g in GROUP_STATE},
+            "triggers_p": int(counts["p"][i]) if "p" in counts else None,
+            "triggers_att": int(counts["att"][i]) if "att" in counts else None,
+            "saturated_steps": int(r.sat_count[i]),
+            "steps": int(k_end),
+        }
+        agents.append(agent)
+    violated = [(g, i) for g in GROUP_STATE for i in range(n) if not math.isnan(margins[g][1][i])]
+    return {
+        "status": status,
+        "message": message,
+        "scenario": sc.name,
+        "n_agents": n,
+        "steps": int(k_end),
+        "sim_s": k_end * h,
+        "wall_s": wall,
+        "real_time_factor": (k_end * h / wall) if wall > 0 else None,
+        "settle_s": sc.output.settle_s,
+        "constraints_held": not violated,
+        "saturated": bool(r.sat_count.any()),
+        "seed": sc.seed,
+        "loop": "compiled" if r.compiled else "python",
+        "actuation": "wrench" if r.scene.wrench_mode else "actuators",
+        "quavmj_version": __version__,
+        "agents": agents,
+    }
+
+
+def _num(x: float) -> float | None:
+    return None if (x is None or not np.isfinite(x)) else float(x)

@@ -1,0 +1,251 @@
+"""One step of a run, declared once: :data:`PIPELINE`.
+
+A step is an ordered list of small stages (crazyflow's step pipeline, here compiled): each is a
+numba function ``stage(k, w)`` of the step index and the run's
+:class:`~quavmj.simulation.buffers.StepData`, returning 0 to go on (a stage declared ``stops``
+may return a nonzero code that ends the run at step k). Two stages are placeholders filled per
+run: ``control`` (the controller's compiled kernel, or its Python ``step``) and ``mj_step``
+(MuJoCo's integrator, called through its C entry point).
+
+Both loops are produced from this one declaration by :func:`compile_plan`:
+
+* the **compiled loop**: the source of one numba function that runs the stages in order for the
+  steps of a chunk is generated from :data:`PIPELINE`, written to quavmj's numba cache folder
+  (keyed by its hash) and imported, so that numba caches it like any other module;
+* the **Python loop**, for runs where some stage must run in Python (a controller without a
+  kernel, a user's per-step disturbance): the stages between those are generated the same way
+  as compiled *segments*, and :func:`run_python` calls segments and Python stages in the
+  declared order.
+
+Adding a stage: write its function (``f(k, w)``, or ``f(k, w, state)`` with a ``state`` factory
+``make(run) -> NamedTuple of arrays`` called once per run) in its own module and insert one
+:class:`Stage` line below. Nothing else changes.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import importlib
+import importlib.util
+import os
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+__all__ = ["Stage", "PIPELINE", "CONTROL", "MJ_STEP", "Plan", "compile_plan", "run_python", "describe"]
+
+#: Placeholder kernels of the two stages filled per run.
+CONTROL, MJ_STEP = "<controller>", "<mj_step>"
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One stage of a step.
+
+    Attributes:
+        name: identifier (also the name of a Python-hosted stage, see :func:`compile_plan`).
+        kernel: ``"module:function"`` of a numba function ``f(k, w)`` (``f(k, w, state)`` with a
+            ``state``), or :data:`CONTROL` / :data:`MJ_STEP`.
+        state: ``"module:function"`` of a factory ``make(run) -> state`` called once per run with
+            the runner's run record; ``None`` for a stage without state of its own.
+        stops: the loop checks the stage's return code and ends the run on a nonzero one.
+        doc: one line for the README and :func:`describe`.
+    """
+
+    name: str
+    kernel: str
+    state: str | None = None
+    stops: bool = False
+    doc: str = ""
+
+
+#: The step, in order (controllers/README.md "One step, in order" for what ``control`` does inside).
+PIPELINE: tuple[Stage, ...] = (
+    Stage("read_state", "quavmj.simulation.stages:read_state",
+          doc="MuJoCo qpos/qvel -> position, velocity, quaternion, R, ZYX Euler, body rates"),
+    Stage("check_envelope", "quavmj.simulation.envelope:envelope_stage", stops=True,
+          doc="stop the run if a state is non-finite or outside the plausibility envelope"),
+    Stage("control", CONTROL, doc="the controller: thrust (N,) and body torque (N,3) from the state"),
+    Stage("disturbances", "quavmj.simulation.stages:disturbances",
+          doc="D1, D2 of this step (precomputed per chunk) plus drag on the airspeed"),
+    Stage("actuation", "quavmj.simulation.stages:actuation",
+          doc="clip the commands to the limits; commands and disturbance wrench into MjData"),
+    Stage("log", "quavmj.simulation.stages:log", doc="every log_every-th step: one row of the run log"),
+    Stage("mj_step", MJ_STEP, doc="MuJoCo advances the physics by h"),
+)
+
+
+def describe(pipeline: tuple[Stage, ...] = PIPELINE) -> str:
+    """The pipeline as a numbered list (``quavmj run --explain``-style help and the README)."""
+    return "\n".join(f"{i}. {s.name}: {s.doc}" for i, s in enumerate(pipeline, 1))
+
+
+def _resolve(ref: str) -> Any:
+    module, name = ref.split(":")
+    return getattr(importlib.import_module(module), name)
+
+
+# ---------------------------------------------------------------------------------------------
+# Code generation
+
+
+def _kernel_ref(kernel) -> tuple[str, str] | None:
+    """``(module, name)`` under which ``kernel`` can be imported by a generated module, if any."""
+    py = getattr(kernel, "py_func", None)
+    if py is None:
+        return None
+    module, name = py.__module__, py.__name__
+    mod = sys.modules.get(module)
+    if module == "__main__" or mod is None or not getattr(mod, "__file__", None):
+        return None
+    return (module, name) if getattr(mod, name, None) is kernel else None
+
+
+def _stage_call(stage: Stage, index: int, n_kargs: int) -> list[str]:
+    """The lines of one stage inside a generated step (indented by the caller)."""
+    if stage.kernel == MJ_STEP:
+        return ["mj_step(m_ptr, d_ptr)"]
+    if stage.kernel == CONTROL:
+        kargs = "".join(f", ka{i}" for i in range(n_kargs))
+        return ["b = w.buf",
+                "control(k, k * w.h, b.pos, b.vel, b.euler, b.omega, w.leader_pos[k], w.leader_vel[k], "
+                f"b.thrust, b.torque, w.signals{kargs})"]
+    args = f"k, w, st{index}" if stage.state else "k, w"
+    if stage.stops:
+        return [f"code = stage{index}({args})", "if code != 0:", "    return {stop}"]
+    return [f"stage{index}({args})"]
+
+
+def _source(pipeline: tuple[Stage, ...], segments: list[list[int]], kernel_ref, n_kargs: int,
+            cache: bool) -> str:
+    """Source of a module defining ``run_chunk`` (one segment: every stage) or ``segment_<i>``."""
+    used = sorted({i for seg in segments for i in seg})
+    lines = ['"""Generated by quavmj.simulation.pipeline from PIPELINE: do not edit."""', "", "import numba", ""]
+    for i in used:
+        s = pipeline[i]
+        if s.kernel not in (CONTROL, MJ_STEP):
+            module, name = s.kernel.split(":")
+            lines.append(f"from {module} import {name} as stage{i}  # {s.name}")
+    if kernel_ref is not None:
+        lines.append(f"from {kernel_ref[0]} import {kernel_ref[1]} as control")
+    states = "".join(f", st{i}" for i in used if pipeline[i].state)
+    kargs = "".join(f", ka{i}" for i in range(n_kargs))
+    flags = f"cache={cache}, nogil=True"
+    whole = segments == [list(range(len(pipeline)))]
+    for n, seg in enumerate(segments):
+        lines += ["", "", f"@numba.njit({flags})"]
+        if whole:
+            lines += [f"def run_chunk(k0, k1, w, mj_step, m_ptr, d_ptr{states}{kargs}):",
+                      "    for k in range(k0, k1):"]
+            body, stop, indent = [], "k, code", " " * 8
+        else:
+            lines += [f"def segment_{n}(k, w, mj_step, m_ptr, d_ptr{states}{kargs}):"]
+            body, stop, indent = [], "code", " " * 4
+        for i in seg:
+            body += [ln.replace("{stop}", stop) for ln in _stage_call(pipeline[i], i, n_kargs)]
+        lines += [indent + ln for ln in body]
+        lines.append("    return k1, 0" if whole else "    return 0")
+    return "\n".join(lines) + "\n"
+
+
+def _generated_dir() -> Path:
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(tempfile.gettempdir(), "quavmj-cache")
+    folder = Path(base) / "pipelines"
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+@functools.lru_cache(maxsize=None)
+def _load(source: str, kernel=None):
+    """Import a generated module: from a file in the cache folder (numba caches it) when it can
+    import everything by name, else compiled from the string with ``kernel`` as a global."""
+    key = hashlib.sha256(source.encode()).hexdigest()[:20]
+    name = f"quavmj_pipeline_{key}"
+    if kernel is None:
+        path = _generated_dir() / f"{name}.py"
+        if not path.exists() or path.read_text() != source:
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text(source)
+            os.replace(tmp, path)  # atomic: a concurrent process sees the whole file or none
+        spec = importlib.util.spec_from_file_location(name, path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+        return module
+    namespace: dict[str, Any] = {"__name__": name, "control": kernel}
+    exec(compile(source, f"<{name}>", "exec"), namespace)  # noqa: S102 (our own generated source)
+    return type(sys)(name), namespace
+
+
+# ---------------------------------------------------------------------------------------------
+# Plans: what one run executes
+
+
+@dataclass
+class Plan:
+    """The executable form of the pipeline for one run.
+
+    ``run_chunk`` is set when every stage is compiled (the compiled loop); otherwise ``parts``
+    lists, in the declared order, the compiled segments and the Python-hosted stages, each as a
+    ``part(k, bound) -> code`` with ``bound`` the run's arguments (see :meth:`bind`).
+    """
+
+    pipeline: tuple[Stage, ...]
+    run_chunk: Callable | None
+    parts: list[tuple[str, Any]]  # ("compiled", segment function) or ("python", stage name)
+    state_factories: list[Callable]
+
+    @property
+    def compiled(self) -> bool:
+        return self.run_chunk is not None
+
+
+def compile_plan(kernel, n_kernel_args: int, python: frozenset[str] = frozenset(),
+                 pipeline: tuple[Stage, ...] | None = None) -> Plan:
+    """The run's plan: ``kernel`` is the controller's compiled kernel (``None``: ``control`` runs in
+    Python), ``python`` the names of the other stages the run hosts in Python; ``pipeline``
+    defaults to :data:`PIPELINE` as it is when called."""
+    pipeline = PIPELINE if pipeline is None else pipeline
+    names = {s.name for s in pipeline}
+    unknown = set(python) - names
+    if unknown:
+        raise ValueError(f"pipeline: no stage named {sorted(unknown)}")
+    hosted = set(python) | ({"control"} if kernel is None else set())
+    ref = None if kernel is None else _kernel_ref(kernel)
+    cache = kernel is None or ref is not None
+    segments: list[list[int]] = []
+    parts: list[tuple[str, Any]] = []
+    for i, s in enumerate(pipeline):
+        if s.name in hosted:
+            parts.append(("python", s.name))
+        elif parts and parts[-1][0] == "compiled":
+            segments[-1].append(i)
+        else:
+            segments.append([i])
+            parts.append(("compiled", len(segments) - 1))
+    source = _source(pipeline, segments, ref, n_kernel_args, cache)
+    loaded = _load(source) if cache else _load(source, kernel)
+    namespace = vars(loaded) if cache else loaded[1]
+    factories = [_resolve(s.state) for s in pipeline if s.state]
+    if not hosted:
+        return Plan(pipeline, namespace["run_chunk"], [], factories)
+    parts = [(kind, namespace[f"segment_{x}"] if kind == "compiled" else x) for kind, x in parts]
+    return Plan(pipeline, None, parts, factories)
+
+
+def run_python(plan: Plan, k0: int, k1: int, args: tuple, hosted: dict[str, Callable[[int], int | None]]) -> tuple[int, int]:
+    """Steps ``[k0, k1)`` of a plan with Python-hosted stages: ``(k, code)`` as ``run_chunk``.
+
+    ``args`` are the compiled segments' arguments after ``k`` (``w, mj_step, m_ptr, d_ptr``, the
+    stage states, the kernel arguments); ``hosted[name](k)`` runs a Python-hosted stage.
+    """
+    calls = [(fn, True) if kind == "compiled" else (hosted[fn], False) for kind, fn in plan.parts]
+    for k in range(k0, k1):
+        for fn, compiled in calls:
+            code = fn(k, *args) if compiled else fn(k)
+            if code:
+                return k, int(code)
+    return k1, 0

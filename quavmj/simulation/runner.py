@@ -1,0 +1,388 @@
+"""Closed-loop runs: a Scenario in, a Result (and optionally a run directory) out.
+
+``run`` is the one Python entry point that the CLI, the tests, the paper reproduction and the
+sweeps all use. It builds the MuJoCo scene, the disturbances and the controller from the
+scenario, compiles the step pipeline (``quavmj.simulation.pipeline``) for this run, steps it in
+chunks at the physics rate, and turns the log into the arrays and metrics of the run directory
+(``quavmj.simulation.metrics``).
+
+Whether the run takes the compiled loop or the Python loop is decided here, once: a stage runs
+in Python when it must (a controller without a compiled ``kernel``; a user's per-step
+disturbance callable); everything else stays compiled, in the declared order either way.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable
+
+import mujoco
+import numpy as np
+
+from quavmj.config.scenario import Scenario, dump_scenario, load_scenario
+from quavmj.config.schema import ConfigError
+from quavmj.controllers.interface import Controller, Observation
+from quavmj.outputs.files import check_out_dir, prepare_out_dir, write_atomic, write_npz_atomic
+from quavmj.physics import disturbances as dist_mod
+from quavmj.physics import leader as leader_mod
+from quavmj.physics import wrench_callback
+from quavmj.physics.mjlib import mj_step_c, pointers
+from quavmj.physics.scene import Scene, SceneConfig, build_scene
+from quavmj.simulation import envelope, metrics, pipeline, stages
+from quavmj.simulation.buffers import (
+    ChunkInputs, Envelope, MjArrays, PlantIndex, StepData, make_buffers, make_log)
+from quavmj.simulation.compose import build_controller, build_disturbance
+
+if TYPE_CHECKING:  # rerun is imported only by a run that records (start-up time)
+    from quavmj.outputs.recorder_thread import BackgroundRecorder
+
+__all__ = ["Result", "run", "write_outputs", "CHUNK"]
+
+#: Steps per call of the loop: progress, Ctrl-C and disturbance refills happen between chunks.
+CHUNK = 1000
+
+INTERRUPTED = -1  # _step_all's code for Ctrl-C between chunks
+
+GROUP_STATE = metrics.GROUP_STATE
+
+
+@dataclass
+class Result:
+    """What a run produced.
+
+    Attributes:
+        scenario: the resolved scenario.
+        status: ``"ok"``, ``"diverged"`` (the state left the plausibility envelope or became
+            non-finite: the series stop there) or ``"violated"`` (a constraint was crossed and
+            ``safety.strict`` asked for that to be fatal).
+        message: one line saying what happened (empty when ok).
+        series: the arrays of ``timeseries.npz``.
+        summary: the content of ``summary.json``.
+        out_dir: where the files were written, if anywhere.
+    """
+
+    scenario: Scenario
+    status: str
+    message: str
+    series: dict[str, np.ndarray]
+    summary: dict[str, Any]
+    out_dir: Path | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+# --------------------------------------------------------------------------------------------
+
+
+def _scene_config(sc: Scenario) -> SceneConfig:
+    n = sc.n
+    ag, af = sc.agents, sc.airframe
+    actuation = sc.physics.actuation
+    if actuation == "auto":
+        actuation = "wrench" if n > sc.physics.auto_wrench_above else "actuators"
+    offsets = np.asarray(ag.offsets, dtype=float)
+    return SceneConfig(
+        n_agents=n,
+        init_pos=offsets if ag.init_pos is None else np.broadcast_to(np.asarray(ag.init_pos, float), (n, 3)),
+        init_euler=None if ag.init_euler is None else np.broadcast_to(np.asarray(ag.init_euler, float), (n, 3)),
+        init_vel=None if ag.init_vel is None else np.broadcast_to(np.asarray(ag.init_vel, float), (n, 3)),
+        init_omega=None if ag.init_omega is None else np.broadcast_to(np.asarray(ag.init_omega, float), (n, 3)),
+        mass=np.full(n, af.mass) if ag.mass is None else np.broadcast_to(np.asarray(ag.mass, float), (n,)),
+        inertia=np.broadcast_to(np.asarray(af.inertia if ag.inertia is None else ag.inertia, float), (n, 3)),
+        thrust_max=np.full(n, af.thrust_max),
+        torque_max=np.broadcast_to(np.asarray(af.torque_max, float), (n, 3)),
+        integrator=sc.physics.integrator,
+        timestep=sc.physics.timestep,
+        gravity=sc.physics.gravity,
+        fluid=sc.physics.fluid,
+        actuation=actuation,
+        visuals=sc.physics.visual_geoms,
+    )
+
+
+@dataclass
+class _Run:
+    """Everything one run allocates, built and validated before the first step."""
+
+    sc: Scenario
+    scene: Scene
+    controller: Controller
+    disturbance: dist_mod.Disturbance
+    w: StepData  # what every stage sees (its ``chunk`` is replaced per chunk)
+    plan: pipeline.Plan
+    states: tuple  # the stage states of the plan, in declared order
+    kernel_args: tuple  # the controller kernel's arguments (empty when it runs in Python)
+    t: np.ndarray  # (steps,) step start times
+    per_step_disturbance: bool
+
+    # views the metrics and the recorder read
+    @property
+    def idx(self) -> PlantIndex:
+        return self.w.idx
+
+    @property
+    def log(self):
+        return self.w.log
+
+    @property
+    def leader_pos(self) -> np.ndarray:
+        return self.w.leader_pos
+
+    @property
+    def leader_vel(self) -> np.ndarray:
+        return self.w.leader_vel
+
+    @property
+    def sat_count(self) -> np.ndarray:
+        return self.w.sat_count
+
+    @property
+    def compiled(self) -> bool:
+        return self.plan.compiled
+
+
+def _prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.Disturbance | None) -> _Run:
+    n, steps, h = sc.n, sc.steps, sc.physics.timestep
+    scene = build_scene(_scene_config(sc))
+    # Let non-finite accelerations reach our envelope check instead of MuJoCo's silent reset.
+    scene.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    dist = disturbance if disturbance is not None else build_disturbance(sc)
+    ctrl = controller if controller is not None else build_controller(sc)
+    if ctrl.n != n:
+        raise ValueError(f"controller: built for {ctrl.n} agents, the scenario has {n}")
+
+    t = np.arange(steps) * h
+    leader_pos, leader_vel = leader_mod.evaluate(sc.leader, np.arange(steps + 1) * h)
+    per_step = bool(getattr(dist, "python_only", False))
+    # A per-step disturbance's __call__ already includes its drag: the loop must not add it again.
+    drag = None if per_step else getattr(dist, "drag", None)
+    zeros = np.zeros((n, 3))
+    idx = PlantIndex(
+        qpos_adr=scene.qpos_adr.astype(np.int64),
+        qvel_adr=scene.qvel_adr.astype(np.int64),
+        body_id=scene.body_id.astype(np.int64),
+        ctrl_adr=scene.ctrl_adr.astype(np.int64),
+        mass=np.ascontiguousarray(scene.mass, dtype=float),
+        inertia=np.ascontiguousarray(scene.inertia, dtype=float),
+        thrust_max=np.ascontiguousarray(scene.thrust_max, dtype=float),
+        torque_max=np.ascontiguousarray(scene.torque_max, dtype=float),
+        offsets=np.ascontiguousarray(np.asarray(sc.agents.offsets, dtype=float)),
+        drag_lin=zeros if drag is None else np.ascontiguousarray(drag.c1, dtype=float),
+        drag_quad=zeros.copy() if drag is None else np.ascontiguousarray(drag.c2, dtype=float),
+    )
+    s = sc.safety
+    d = scene.data
+    no_chunk = np.zeros((0, n, 3))
+    w = StepData(
+        h=float(h), mj=MjArrays(d.qpos, d.qvel, d.ctrl, d.xfrc_applied, d.userdata),
+        wrench_mode=bool(scene.wrench_mode), idx=idx, buf=make_buffers(n),
+        leader_pos=leader_pos, leader_vel=leader_vel,
+        chunk=ChunkInputs(np.zeros(1, np.int64), no_chunk, no_chunk, no_chunk),
+        signals=ctrl.signals, log=make_log(-(-steps // sc.output.log_every), n, ctrl.signals.shape[1]),
+        log_every=int(sc.output.log_every),
+        env=Envelope(float(s.max_distance), float(s.max_speed), float(s.max_tilt), float(s.max_rate)),
+        sat_count=np.zeros(n, np.int64), stop=np.full(2, -1, np.int64),
+    )  # fmt: skip
+
+    # Initial state, then the controller's own checks (constraints at t = 0, Sigma_d(0)).
+    stages.read_state(0, w)
+    try:
+        ctrl.reset(0.0, _observation(w, 0))
+    except ValueError as err:
+        raise ConfigError("initial state", str(err)) from None
+    kernel = None if per_step else getattr(ctrl, "kernel", None)
+    kargs = tuple(getattr(ctrl, "kernel_args", ())) if kernel is not None else ()
+    plan = pipeline.compile_plan(kernel, len(kargs), frozenset({"disturbances"} if per_step else ()))
+    run = _Run(sc, scene, ctrl, dist, w, plan, (), kargs, t, per_step)
+    run.states = tuple(make(run) for make in plan.state_factories)
+    return run
+
+
+def _observation(w: StepData, k: int) -> Observation:
+    b = w.buf
+    return Observation(b.pos, b.vel, b.euler, b.omega, w.leader_pos[k], w.leader_vel[k])
+
+
+def _hosted(r: _Run, w: StepData) -> dict[str, Callable[[int], int | None]]:
+    """The stages a run hosts in Python (``pipeline.run_python``)."""
+    out: dict[str, Callable[[int], int | None]] = {}
+    ctrl, b, h = r.controller, w.buf, r.sc.physics.timestep
+    if r.plan.compiled:
+        return out
+    out["control"] = lambda k: ctrl.step(k, k * h, _observation(w, k), b.thrust, b.torque)
+    if r.per_step_disturbance:
+        def disturbances(k: int) -> int:
+            # a user's callable: evaluated now, into this step's row, then the compiled stage
+            D1, D2 = r.disturbance(k * h, b)
+            j = k - w.chunk.first[0]
+            w.chunk.D1[j], w.chunk.D2[j] = D1, D2
+            return stages.disturbances(k, w)
+
+        out["disturbances"] = disturbances
+    return out
+
+
+def _chunk_inputs(r: _Run, k0: int, k1: int) -> ChunkInputs:
+    """The chunk's disturbances and wind, precomputed (a per-step disturbance fills its rows later)."""
+    first = np.array([k0], np.int64)
+    if r.per_step_disturbance:
+        rows = np.zeros((k1 - k0, r.sc.n, 3))
+        return ChunkInputs(first, rows, rows.copy(), rows.copy())
+    tk = r.t[k0:k1]
+    D1, D2 = r.disturbance.time_series(tk)
+    wind = r.disturbance.wind_velocity(tk)
+    D1, D2, wind = (np.ascontiguousarray(a, dtype=float) for a in (D1, D2, wind))
+    return ChunkInputs(first, D1, D2, wind)
+
+
+def _step_all(r: _Run, progress: Callable[[int], None] | None, recorder: BackgroundRecorder | None = None) -> tuple[int, int]:
+    """Run every step in chunks; returns ``(k_end, code)``. After each chunk the rows it logged are
+    handed to ``recorder``, which writes them while the next chunk steps (the compiled loop
+    releases the GIL)."""
+    steps, every = r.sc.steps, r.sc.output.log_every
+    if r.scene.wrench_mode:  # the commands reach MuJoCo only through it (quavmj.physics.wrench_callback)
+        wrench_callback.install()
+    m_ptr, d_ptr = pointers(r.scene.model, r.scene.data)
+    done = 0
+    try:
+        for k0 in range(0, steps, CHUNK):
+            k1 = min(steps, k0 + CHUNK)
+            r.w = r.w._replace(chunk=_chunk_inputs(r, k0, k1))
+            args = (r.w, mj_step_c(), m_ptr, d_ptr, *r.states, *r.kernel_args)
+            if recorder is not None:
+                recorder.stepping()
+            if r.plan.compiled:
+                done, code = r.plan.run_chunk(k0, k1, *args)
+            else:
+                done, code = pipeline.run_python(r.plan, k0, k1, args, _hosted(r, r.w))
+            if recorder is not None:
+                recorder.feed(-(-done // every))
+            if progress is not None:
+                progress(done - k0)
+            if code != envelope.OK:
+                return done, code
+    except KeyboardInterrupt:  # between chunks: keep what is computed, say so
+        return done, INTERRUPTED
+    return steps, envelope.OK
+
+
+# --------------------------------------------------------------------------------------------
+
+
+def run(
+    scenario: Scenario | str | Path | dict = "paper",
+    *,
+    overrides: dict[str, Any] | None = None,
+    out_dir: str | Path | None = None,
+    force: bool = False,
+    progress: Callable[[int], None] | None = None,
+    controller: Controller | None = None,
+    disturbance: dist_mod.Disturbance | None = None,
+) -> Result:
+    """Run one scenario headless and return its Result (and write DIR/ files if ``out_dir``).
+
+    Args:
+        scenario: a Scenario, a built-in name (``"paper"``), a TOML path or a table.
+        overrides: ``{"key.path": value}`` applied before validation (the CLI's ``--set``).
+        out_dir: write ``scenario.toml``, ``timeseries.npz``, ``summary.json`` (and
+            ``recording.rrd`` when ``output.record``, written while the loop steps) there, each
+            atomically. An existing non-empty directory is refused unless ``force``.
+        progress: called with the number of steps done after each chunk.
+        controller: any object with the ``quavmj.controllers.interface.Controller`` protocol,
+            instead of the scenario's formation controller.
+        disturbance: a ``quavmj.physics.disturbances.Disturbance`` instead of the scenario's terms.
+
+    Raises:
+        ConfigError / ValueError: bad input, before anything runs or is written.
+    """
+    sc = load_scenario(scenario, overrides)
+    if out_dir is not None:
+        check_out_dir(out_dir, force)
+    r = _prepare(sc, controller, disturbance)
+    out = prepare_out_dir(out_dir, force) if out_dir is not None else None
+    recorder = _recorder(r, out / "recording.rrd") if out is not None and sc.output.record else None
+
+    start = time.perf_counter()
+    try:
+        k_end, code = _step_all(r, progress, recorder)
+        wall = time.perf_counter() - start
+        rows = -(-k_end // sc.output.log_every)
+        series = metrics.series(r, 0, rows)
+    except BaseException:
+        if recorder is not None:  # no half-written recording left behind
+            recorder.abort()
+        raise
+    h = sc.physics.timestep
+    recording_error, recording_s = None, None
+    if recorder is not None:  # the rows of the last window and rerun's footer are left to write
+        t0 = time.perf_counter()
+        try:
+            recorder.finish(rows, lambda r0, r1: {k: v[r0:r1] for k, v in series.items()})
+        except Exception as err:  # the run's results are still written below
+            recording_error = err
+        recording_s = time.perf_counter() - t0
+    status, message = "ok", ""
+    if code == INTERRUPTED:
+        status, message = "interrupted", f"interrupted at t = {k_end * h:.3f} s"
+    elif code != envelope.OK:
+        agent, what = (int(x) for x in r.w.stop)
+        status, message = "diverged", envelope.divergence_message(k_end, code, agent, what, h)
+    summary = metrics.summary(r, series, status, message, wall, k_end)
+    if recording_s is not None:
+        summary["recording_finish_s"] = recording_s
+    if status == "ok" and sc.safety.strict and not summary["constraints_held"]:
+        first = min(
+            ((a["first_violation_s"][g], a["agent"], g) for a in summary["agents"] for g in GROUP_STATE
+             if a["first_violation_s"][g] is not None),
+        )  # fmt: skip
+        status = "violated"
+        message = f"constraint violated at t = {first[0]:.3f} s: agent {first[1]} group {first[2]}"
+        summary["status"], summary["message"] = status, message
+    result = Result(sc, status, message, series, summary, out)
+    if out is not None:
+        write_outputs(result, recording=recorder is None)
+    if recording_error is not None:
+        raise RuntimeError(f"recording: {recording_error} (the run's other files are in {out})") from recording_error
+    return result
+
+
+def _recorder(r: _Run, path: Path) -> BackgroundRecorder:
+    """The recording, written while the run steps (see quavmj.outputs.recorder_thread)."""
+    from quavmj.outputs.recorder_thread import BackgroundRecorder
+    from quavmj.outputs.recording import Recorder
+
+    sc = r.sc
+    every = sc.output.log_every
+    leader = r.leader_pos[::200]  # where the formation will be: all the camera needs
+    ref = leader[:, None, :] + r.idx.offsets[None]
+    rec = Recorder(path, sc.n, decimation=sc.output.record_every, row_dt=every * sc.physics.timestep,
+                   camera_points=np.concatenate([ref.reshape(-1, 3), leader]))
+    return BackgroundRecorder(rec, lambda r0, r1: metrics.series(r, r0, r1), total_rows=r.log.pos.shape[0])
+
+
+def write_outputs(result: Result, *, recording: bool = True) -> None:
+    """Write a Result's files into ``result.out_dir``, each atomically.
+
+    With ``recording`` (and ``output.record``) the recording is written from the series, beside
+    the npz (both spend most of their time outside the GIL); ``run`` writes it while it steps
+    instead. summary.json comes last, as the mark of a complete run.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    out = result.out_dir
+    sc = result.scenario
+    write_atomic(out / "scenario.toml", dump_scenario(sc))
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        jobs = [pool.submit(write_npz_atomic, out / "timeseries.npz", result.series)]
+        if sc.output.record and recording:
+            from quavmj.outputs.recording import write_recording
+
+            jobs.append(pool.submit(write_recording, out / "recording.rrd", result.series, decimation=sc.output.record_every))
+        for job in jobs:
+            job.result()
+    write_atomic(out / "summary.json", json.dumps(result.summary, indent=2, allow_nan=False) + "\n")

@@ -1,0 +1,1 @@
+"""Many runs: the paper's reproduction and its claims, sweeps and their backends, benchmarks."""

@@ -1,0 +1,40 @@
+"""A stand-in controller for the physics-plus-I/O floor of ``quavmj bench`` row (b).
+
+It commands the thrust in ``signals[:, 0]`` and no torque, through exactly the pipeline the real
+controllers use (the compiled loop, every stage but the controller's work), so that row (b)
+measures what a step costs around the controller.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from quavmj.controllers.interface import Observation
+
+__all__ = ["hover_kernel", "HoverFloor"]
+
+
+@numba.njit(cache=True)
+def hover_kernel(k, t, pos, vel, euler, omega, leader_pos, leader_vel, thrust, torque, signals):
+    """Thrust ``signals[:, 0]``, torque 0 (no kernel arguments)."""
+    thrust[:] = signals[:, 0]
+    torque[:] = 0.0
+
+
+class HoverFloor:
+    """The controller protocol around :func:`hover_kernel`, for ``n`` agents of ``mass`` kg."""
+
+    kernel = hover_kernel
+    kernel_args = ()
+
+    def __init__(self, n: int, dt: float, mass: float = 1.4, g: float = 9.8) -> None:
+        self.n, self.dt = n, dt
+        self.signals = np.full((n, 1), mass * g)
+        self.signal_layout = {"hover_thrust": slice(0, 1)}
+
+    def reset(self, t: float, obs: Observation) -> None:
+        pass
+
+    def step(self, k, t, obs, thrust, torque):
+        hover_kernel(k, t, *obs[:4], obs.leader_pos, obs.leader_vel, thrust, torque, self.signals)

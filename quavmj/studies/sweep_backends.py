@@ -1,0 +1,190 @@
+"""Where sweep runs execute: a local process pool (default) or Ray (``quavmj[ray]``).
+
+Both call the same module-level :func:`run_row` on a fully resolved scenario table,
+so a row depends only on the scenario, never on the backend. Each backend is an
+iterator of finished rows in completion order; the sweep writes each row to its
+journal before asking for the next, so a crash or a killed worker loses no
+finished row. ``close(cancel=True)`` drops what has not started (Ctrl-C).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing as mp
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Iterator, Sequence
+
+__all__ = ["run_row", "LocalBackend", "RayBackend", "make_backend", "BACKENDS"]
+
+BACKENDS = ("local", "ray")
+
+
+def run_row(scenario: dict, key: str, keep_dir: str | None = None) -> dict[str, Any]:
+    """Run one resolved scenario and return its row (never raises for a failing run).
+
+    Builds its own model in the worker. ``status`` is the run's (ok / diverged / violated) or
+    ``failed`` with the exception's one-line message when the run raised.
+    """
+    from quavmj.simulation.runner import run
+    from quavmj.config.scenario import parse_scenario
+    from quavmj.studies.sweep_spec import flatten_summary
+
+    start = time.perf_counter()
+    try:
+        sc = parse_scenario(scenario)
+        result = run(sc, out_dir=keep_dir, force=True)
+    except Exception as err:  # noqa: BLE001 - a failing run is a row, the sweep goes on
+        text = str(err).splitlines()[0] if str(err) else ""
+        if keep_dir is not None and Path(keep_dir).is_dir() and not any(Path(keep_dir).iterdir()):
+            Path(keep_dir).rmdir()  # no half-made run directory for a run that raised
+        return {"key": key, "status": "failed", "message": f"{type(err).__name__}: {text}",
+                "metrics": {}, "worker_wall_s": time.perf_counter() - start}  # fmt: skip
+    return {"key": key, "status": result.status, "message": result.message,
+            "metrics": flatten_summary(result.summary, sc.n), "worker_wall_s": time.perf_counter() - start}  # fmt: skip
+
+
+def _ignore_sigint() -> None:
+    """Pool workers leave Ctrl-C to the parent, which cancels cleanly and keeps the rows."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+Task = tuple[dict, str, "str | None"]  # (scenario table, key, keep_dir)
+
+
+class LocalBackend:
+    """``concurrent.futures.ProcessPoolExecutor`` (spawn) over ``workers`` processes.
+
+    A worker that dies (killed, segfault) breaks the pool: the pool is rebuilt and the
+    runs that were in flight are retried once; a run that kills its worker twice becomes
+    a ``failed`` row.
+    """
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None):
+        self.workers = max(1, workers or os.cpu_count() or 1)
+        self._ctx = mp.get_context("spawn")
+        self._pool: cf.ProcessPoolExecutor | None = None
+
+    def _new_pool(self) -> cf.ProcessPoolExecutor:
+        return cf.ProcessPoolExecutor(self.workers, mp_context=self._ctx, initializer=_ignore_sigint)
+
+    def run(self, tasks: Sequence[Task]) -> Iterator[dict]:
+        pending = list(tasks)
+        attempts: dict[str, int] = {}
+        while pending:
+            self._pool = self._new_pool()
+            futures = {self._pool.submit(run_row, *t): t for t in pending}
+            pending = []
+            broken = False
+            for fut in cf.as_completed(futures):
+                task = futures[fut]
+                try:
+                    yield fut.result()
+                except cf.process.BrokenProcessPool:
+                    broken = True
+                    attempts[task[1]] = attempts.get(task[1], 0) + 1
+                    if attempts[task[1]] >= 2:
+                        yield {"key": task[1], "status": "failed", "message": "worker process died (twice)", "metrics": {}}
+                    else:
+                        pending.append(task)
+            self._pool.shutdown(wait=True)
+            self._pool = None
+            if not broken:
+                break
+
+    def close(self, cancel: bool = False) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=cancel)
+            self._pool = None
+
+
+def _project_wheel(tmp: Path) -> str | None:
+    """Build a wheel of this checkout (editable installs) so Ray can ship the code to a cluster."""
+    root = Path(__file__).resolve().parent.parent
+    if not (root / "pyproject.toml").exists():
+        return None
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(tmp), str(root)],
+                   check=True, capture_output=True)  # fmt: skip
+    wheels = sorted(tmp.glob("quavmj-*.whl"))
+    return str(wheels[-1]) if wheels else None
+
+
+class RayBackend:
+    """Ray tasks (``num_cpus=1`` each).
+
+    ``address=None`` starts a local Ray (``num_cpus=workers``, no dashboard) and shuts it down
+    at the end. With an address (``"auto"``, ``"HOST:6379"``, ``"ray://HOST:10001"``) the code
+    goes to the cluster as Ray's docs recommend for a development package: a wheel of this
+    package in ``runtime_env["py_modules"]`` (its dependencies - mujoco, numba, ... - must be
+    installed on the nodes, e.g. in the cluster image); pass ``runtime_env`` to override.
+    """
+
+    name = "ray"
+
+    def __init__(self, workers: int | None = None, address: str | None = None, runtime_env: dict | None = None):
+        try:
+            import ray
+        except ImportError:
+            raise ValueError("--backend ray: ray is not installed (pip install 'quavmj[ray]')") from None
+        self.ray = ray
+        self._started = False
+        self._refs: list = []
+        self.startup_s = 0.0
+        start = time.perf_counter()
+        if ray.is_initialized():
+            pass
+        elif address:
+            env = runtime_env
+            if env is None:
+                self._tmp = tempfile.TemporaryDirectory(prefix="quavmj-wheel-")
+                wheel = _project_wheel(Path(self._tmp.name))
+                env = {"py_modules": [wheel]} if wheel else {}
+            ray.init(address=address, runtime_env=env or None, log_to_driver=False)
+            self._started = True
+        else:
+            ray.init(num_cpus=workers or os.cpu_count(), include_dashboard=False, log_to_driver=False)
+            self._started = True
+        self.startup_s = time.perf_counter() - start
+        self._remote = ray.remote(num_cpus=1, max_retries=1)(run_row)
+
+    def run(self, tasks: Sequence[Task]) -> Iterator[dict]:
+        ray = self.ray
+        by_ref = {self._remote.remote(*t): t for t in tasks}
+        self._refs = list(by_ref)
+        waiting = list(by_ref)
+        while waiting:
+            done, waiting = ray.wait(waiting, num_returns=1)
+            self._refs = waiting
+            for ref in done:
+                try:
+                    yield ray.get(ref)
+                except (ray.exceptions.WorkerCrashedError, ray.exceptions.RayTaskError) as err:
+                    text = str(err).strip().splitlines()
+                    yield {"key": by_ref[ref][1], "status": "failed",
+                           "message": f"{type(err).__name__}: {text[0] if text else ''}", "metrics": {}}  # fmt: skip
+
+    def close(self, cancel: bool = False) -> None:
+        if cancel:
+            for ref in self._refs:
+                self.ray.cancel(ref, force=True)
+        self._refs = []
+        if self._started:
+            self.ray.shutdown()
+            self._started = False
+
+
+def make_backend(name: str, workers: int | None = None, address: str | None = None, runtime_env: dict | None = None):
+    if name == "local":
+        if address:
+            raise ValueError("--address: only for --backend ray")
+        return LocalBackend(workers)
+    if name == "ray":
+        return RayBackend(workers, address, runtime_env)
+    raise ValueError(f"--backend: expected one of {', '.join(BACKENDS)}, got {name!r}")

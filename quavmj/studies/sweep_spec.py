@@ -1,0 +1,480 @@
+"""Sweep files: what varies around a base scenario, validated and expanded into a run plan.
+
+A sweep is a TOML table (schema in :data:`SWEEP_KEYS`)::
+
+    name = "sensitivity"
+    base = "paper"                 # built-in name or a scenario TOML, relative to the sweep file
+    duration = 20.0                # optional: overrides every run's duration
+    seeds = [0]                    # optional: scenario seeds (default: the base's seed)
+    count = 1                      # random realisations per grid point (with [[random]])
+    sample_seed = 1                # seed of the random draws
+    metrics = ["max_track_err.max", "rate_att.agent1"]   # default: every summary metric
+
+    [base_overrides]               # {"key.path" = value} applied to the base first
+    "controller.trigger" = "aetm"
+
+    [[grid]]                       # grids combine as a product
+    path = "controller.filters.eta_p"
+    values = [0.02, 0.05]
+    [[grid]]                       # several paths varied together (zipped)
+    path = ["controller.trigger_att.chi", "controller.trigger_att.threshold"]
+    values = [[0.03, 0.03], [0.3, 0.3]]
+
+    [[random]]                     # drawn per realisation, per element of `shape`
+    path = "disturbance.0.a1"
+    dist = "uniform"               # uniform (low, high) | normal (mean, std) | lognormal (mean, std of log)
+    low = 0.7
+    high = 1.3
+    shape = [4, 3]
+    mode = "scale"                 # set (default) | scale (x base value) | add (+ base value)
+
+Realisation ``j`` draws from ``default_rng([sample_seed, j])``, so the first ``k`` of a
+larger ``count`` are the same runs (``--limit`` and resume agree). Every run is a fully
+resolved Scenario keyed by :func:`quavmj.config.scenario.scenario_hash`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quavmj.config.scenario import BUILTINS, Scenario, parse_scenario, read_toml, scenario_hash
+from quavmj.config.schema import ConfigError, replace_path, to_dict
+
+__all__ = ["SweepSpec", "PlannedRun", "load_sweep", "parse_sweep", "plan_runs", "metric_names", "flatten_summary"]
+
+SWEEP_KEYS = {"name", "base", "base_overrides", "duration", "seeds", "count", "sample_seed", "grid", "random", "metrics"}
+GRID_KEYS = {"path", "values", "name"}
+RANDOM_KEYS = {"path", "dist", "low", "high", "mean", "std", "shape", "mode"}
+DISTS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "lognormal": ("mean", "std")}
+MODES = ("set", "scale", "add")
+GROUPS = ("p1", "p2", "att1", "att2")
+
+
+@dataclass(frozen=True)
+class GridAxis:
+    """One ``[[grid]]`` entry: ``paths`` varied together through ``values`` (one tuple per point)."""
+
+    name: str
+    paths: tuple[str, ...]
+    values: tuple[tuple[Any, ...], ...]
+
+
+@dataclass(frozen=True)
+class RandomDraw:
+    """One ``[[random]]`` entry (see the module docstring)."""
+
+    path: str
+    dist: str
+    a: float  # low or mean
+    b: float  # high or std
+    shape: tuple[int, ...]
+    mode: str
+
+    def draw(self, rng: np.random.Generator) -> np.ndarray:
+        if self.dist == "uniform":
+            return rng.uniform(self.a, self.b, self.shape)
+        if self.dist == "normal":
+            return rng.normal(self.a, self.b, self.shape)
+        return rng.lognormal(self.a, self.b, self.shape)
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A validated sweep (the resolved form is written to ``DIR/sweep.toml``)."""
+
+    name: str
+    base: dict  # the base scenario table with base_overrides applied (not yet resolved)
+    base_label: str
+    base_overrides: dict
+    duration: float | None
+    seeds: tuple[int, ...] | None
+    count: int
+    sample_seed: int
+    grid: tuple[GridAxis, ...]
+    random: tuple[RandomDraw, ...]
+    metrics: tuple[str, ...] | None
+
+    def to_table(self) -> dict:
+        """The sweep as a TOML-ready table (``DIR/sweep.toml``)."""
+        out: dict[str, Any] = {"name": self.name, "base": self.base_label, "count": self.count,
+                               "sample_seed": self.sample_seed}  # fmt: skip
+        if self.duration is not None:
+            out["duration"] = self.duration
+        if self.seeds is not None:
+            out["seeds"] = list(self.seeds)
+        if self.metrics is not None:
+            out["metrics"] = list(self.metrics)
+        if self.base_overrides:
+            out["base_overrides"] = to_dict(self.base_overrides)
+        out["grid"] = [
+            {"name": g.name, "path": list(g.paths) if len(g.paths) > 1 else g.paths[0],
+             "values": [list(v) if len(g.paths) > 1 else v[0] for v in g.values]}
+            for g in self.grid
+        ]  # fmt: skip
+        ab = {"uniform": ("low", "high"), "normal": ("mean", "std"), "lognormal": ("mean", "std")}
+        out["random"] = [
+            {"path": r.path, "dist": r.dist, ab[r.dist][0]: r.a, ab[r.dist][1]: r.b, "shape": list(r.shape), "mode": r.mode}
+            for r in self.random
+        ]  # fmt: skip
+        for k in ("grid", "random"):
+            if not out[k]:
+                del out[k]
+        return out
+
+    @property
+    def n_runs(self) -> int:
+        points = math.prod(len(g.values) for g in self.grid)
+        return points * (self.count if self.random else 1) * len(self.seeds or (0,))
+
+
+@dataclass(frozen=True)
+class PlannedRun:
+    """One run of the plan: its key, the varied values (column -> value) and the scenario table."""
+
+    key: str
+    params: dict[str, Any]
+    seed: int
+    sample: int
+    scenario: dict  # fully resolved (to_dict of the Scenario)
+
+
+# --------------------------------------------------------------------------------------------
+# Validation
+
+
+def _type_name(value: Any) -> str:
+    return {dict: "table", list: "array", str: "string", bool: "boolean", int: "integer", float: "float"}.get(
+        type(value), type(value).__name__
+    )
+
+
+def _number(value: Any, key: str, integer: bool = False) -> float | int:
+    ok = isinstance(value, int) if integer else isinstance(value, (int, float))
+    if isinstance(value, bool) or not ok:
+        raise ConfigError(key, f"expected {'an integer' if integer else 'a number'}, got {_type_name(value)}")
+    if not integer and not math.isfinite(value):
+        raise ConfigError(key, f"must be finite, got {value}")
+    return value
+
+
+def _unknown(table: dict, allowed: set[str], where: str) -> None:
+    for key in table:
+        if key not in allowed:
+            path = f"{where}.{key}" if where else key
+            raise ConfigError(path, f"unknown key (allowed: {', '.join(sorted(allowed))})")
+
+
+def _paths(value: Any, key: str) -> tuple[str, ...]:
+    if isinstance(value, str):
+        value = [value]
+    if not isinstance(value, list) or not value or not all(isinstance(p, str) and p for p in value):
+        raise ConfigError(key, "expected a key path string or a non-empty array of them")
+    return tuple(value)
+
+
+def _grid(entry: Any, i: int) -> GridAxis:
+    where = f"grid[{i}]"
+    if not isinstance(entry, dict):
+        raise ConfigError(where, f"expected a table, got {_type_name(entry)}")
+    _unknown(entry, GRID_KEYS, where)
+    if "path" not in entry:
+        raise ConfigError(f"{where}.path", "missing")
+    paths = _paths(entry["path"], f"{where}.path")
+    values = entry.get("values")
+    if not isinstance(values, list):
+        raise ConfigError(f"{where}.values", "missing" if values is None else f"expected an array, got {_type_name(values)}")
+    if not values:
+        raise ConfigError(f"{where}.values", "empty")
+    points = []
+    for j, v in enumerate(values):
+        if len(paths) == 1:
+            points.append((v,))
+        elif not isinstance(v, list) or len(v) != len(paths):
+            raise ConfigError(f"{where}.values[{j}]", f"expected an array of {len(paths)} values (one per path)")
+        else:
+            points.append(tuple(v))
+    name = entry.get("name", "+".join(paths))
+    if not isinstance(name, str):
+        raise ConfigError(f"{where}.name", f"expected a string, got {_type_name(name)}")
+    return GridAxis(name, paths, tuple(points))
+
+
+def _random(entry: Any, i: int) -> RandomDraw:
+    where = f"random[{i}]"
+    if not isinstance(entry, dict):
+        raise ConfigError(where, f"expected a table, got {_type_name(entry)}")
+    _unknown(entry, RANDOM_KEYS, where)
+    if not isinstance(entry.get("path"), str) or not entry["path"]:
+        raise ConfigError(f"{where}.path", "missing" if "path" not in entry else "expected a key path string")
+    dist = entry.get("dist", "uniform")
+    if dist not in DISTS:
+        raise ConfigError(f"{where}.dist", f"expected one of {', '.join(DISTS)}, got {dist!r}")
+    a_key, b_key = DISTS[dist]
+    for other in ("low", "high", "mean", "std"):
+        if other in (a_key, b_key):
+            continue
+        if other in entry:
+            raise ConfigError(f"{where}.{other}", f"not a parameter of dist = {dist!r} (use {a_key}, {b_key})")
+    for k in (a_key, b_key):
+        if k not in entry:
+            raise ConfigError(f"{where}.{k}", f"missing (dist = {dist!r} needs {a_key} and {b_key})")
+    a, b = _number(entry[a_key], f"{where}.{a_key}"), _number(entry[b_key], f"{where}.{b_key}")
+    if dist == "uniform" and not b >= a:
+        raise ConfigError(f"{where}.high", f"must be >= low = {a}, got {b}")
+    if dist != "uniform" and not b >= 0:
+        raise ConfigError(f"{where}.std", f"must be >= 0, got {b}")
+    shape = entry.get("shape", [])
+    if not isinstance(shape, list) or not all(isinstance(s, int) and not isinstance(s, bool) and s > 0 for s in shape):
+        raise ConfigError(f"{where}.shape", "expected an array of positive integers (e.g. [4, 3]; [] for a scalar)")
+    mode = entry.get("mode", "set")
+    if mode not in MODES:
+        raise ConfigError(f"{where}.mode", f"expected one of {', '.join(MODES)}, got {mode!r}")
+    return RandomDraw(entry["path"], dist, float(a), float(b), tuple(shape), mode)
+
+
+def _base_table(base: Any, root: Path | None) -> tuple[dict, str]:
+    if not isinstance(base, str) or not base:
+        raise ConfigError("base", f"expected a built-in name or a scenario path, got {_type_name(base)}")
+    if base in BUILTINS:
+        from quavmj.config.scenario import _builtin
+
+        return _builtin(base), base
+    path = Path(base)
+    if not path.is_absolute() and root is not None:
+        path = root / path
+    if not path.exists():
+        raise ConfigError("base", f"no such scenario file: {path} (built-ins: {', '.join(BUILTINS)})")
+    return read_toml(path), str(path)
+
+
+def parse_sweep(data: dict, root: str | Path | None = None) -> SweepSpec:
+    """Validate a sweep table; ``root`` is the folder a relative ``base`` path is read from.
+
+    Every parameter path is checked by resolving one scenario per grid value and one draw
+    per random entry, so a typo fails here, naming the sweep key, before anything runs.
+    """
+    if not isinstance(data, dict):
+        raise ConfigError("sweep", f"expected a table, got {_type_name(data)}")
+    _unknown(data, SWEEP_KEYS, "")
+    root = Path(root) if root is not None else None
+    base, label = _base_table(data.get("base", "paper"), root)
+    overrides = data.get("base_overrides", {})
+    if not isinstance(overrides, dict):
+        raise ConfigError("base_overrides", f"expected a table of key paths, got {_type_name(overrides)}")
+    overrides = _flatten_overrides(overrides)
+    try:
+        base_sc = parse_scenario(base, overrides)
+    except ConfigError as err:
+        raise ConfigError(f"base_overrides: {err.path}", err.detail) from None
+    name = data.get("name", "sweep")
+    if not isinstance(name, str):
+        raise ConfigError("name", f"expected a string, got {_type_name(name)}")
+    duration = data.get("duration")
+    if duration is not None:
+        duration = float(_number(duration, "duration"))
+        if not duration > 0:
+            raise ConfigError("duration", f"must be > 0 s, got {duration}")
+    seeds = data.get("seeds")
+    if seeds is not None:
+        if not isinstance(seeds, list):
+            raise ConfigError("seeds", f"expected an array of integers, got {_type_name(seeds)}")
+        if not seeds:
+            raise ConfigError("seeds", "empty")
+        seeds = tuple(int(_number(s, f"seeds[{i}]", integer=True)) for i, s in enumerate(seeds))
+    count = int(_number(data.get("count", 1), "count", integer=True))
+    if count < 1:
+        raise ConfigError("count", f"must be >= 1, got {count}")
+    sample_seed = int(_number(data.get("sample_seed", 0), "sample_seed", integer=True))
+    for key in ("grid", "random"):
+        if key in data and not isinstance(data[key], list):
+            raise ConfigError(key, f"expected an array of tables ([[{key}]]), got {_type_name(data[key])}")
+    grid = tuple(_grid(e, i) for i, e in enumerate(data.get("grid", [])))
+    rand = tuple(_random(e, i) for i, e in enumerate(data.get("random", [])))
+    metrics = data.get("metrics")
+    if metrics is not None:
+        if not isinstance(metrics, list) or not all(isinstance(m, str) for m in metrics):
+            raise ConfigError("metrics", "expected an array of metric names")
+        if not metrics:
+            raise ConfigError("metrics", "empty")
+        known = metric_names(base_sc.n)
+        for i, m in enumerate(metrics):
+            if m not in known:
+                raise ConfigError(f"metrics[{i}]", f"unknown metric {m!r} (e.g. {', '.join(known[:4])}, ...)")
+        metrics = tuple(metrics)
+    spec = SweepSpec(name, base, label, overrides, duration, seeds, count, sample_seed, grid, rand, metrics)
+    _check_paths(spec)
+    return spec
+
+
+def _flatten_overrides(table: dict, prefix: str = "") -> dict:
+    """``{"a.b" = 1}`` and ``[base_overrides.a] b = 1`` both mean ``{"a.b": 1}`` (tables merge)."""
+    out = {}
+    for k, v in table.items():
+        path = f"{prefix}.{k}" if prefix else k
+        if isinstance(v, dict):
+            out.update(_flatten_overrides(v, path))
+        else:
+            out[path] = v
+    return out
+
+
+def _check_paths(spec: SweepSpec) -> None:
+    """Resolve one scenario per grid value and one per random entry; errors name the sweep key."""
+    for i, g in enumerate(spec.grid):
+        for j, point in enumerate(g.values):
+            try:
+                _scenario(spec, dict(zip(g.paths, point)), {}, spec.seeds[0] if spec.seeds else None)
+            except ConfigError as err:
+                raise ConfigError(f"grid[{i}].values[{j}]", f"{err}") from None
+    for i, r in enumerate(spec.random):
+        rng = np.random.default_rng([spec.sample_seed, 0])
+        try:
+            _scenario(spec, {}, {r.path: (r, r.draw(rng))}, None)
+        except ConfigError as err:
+            raise ConfigError(f"random[{i}].path", f"{err}") from None
+
+
+def _get_path(table: dict, path: str) -> Any:
+    node: Any = table
+    for key in path.split("."):
+        if isinstance(node, list) and key.isdigit() and int(key) < len(node):
+            node = node[int(key)]
+        elif isinstance(node, dict) and key in node:
+            node = node[key]
+        else:
+            raise ConfigError(path, "no such key in the base scenario (mode = scale/add needs a value to act on)")
+    return node
+
+
+def _scenario(spec: SweepSpec, fixed: dict[str, Any], drawn: dict[str, tuple[RandomDraw, np.ndarray]],
+              seed: int | None) -> Scenario:  # fmt: skip
+    overrides = dict(spec.base_overrides)
+    overrides.update(fixed)
+    if spec.duration is not None:
+        overrides["duration"] = spec.duration
+    if seed is not None:
+        overrides["seed"] = seed
+    if drawn:
+        resolved = to_dict(parse_scenario(spec.base, overrides))
+        for path, (r, x) in drawn.items():
+            value = x
+            if r.mode != "set":
+                base_value = np.asarray(_get_path(resolved, path), dtype=float)
+                try:
+                    value = base_value * x if r.mode == "scale" else base_value + x
+                except ValueError:
+                    raise ConfigError(path, f"shape {list(x.shape)} does not fit the base value's {list(base_value.shape)}") from None
+            value = value.tolist() if isinstance(value, np.ndarray) else value
+            replace_path(resolved, path, value)
+        return parse_scenario(resolved)
+    return parse_scenario(spec.base, overrides)
+
+
+def plan_runs(spec: SweepSpec, limit: int | None = None) -> list[PlannedRun]:
+    """Expand the sweep: realisations x grid product x seeds (in that nesting), first ``limit`` only."""
+    runs: list[PlannedRun] = []
+    seen: set[str] = set()
+    seeds = spec.seeds or (None,)
+    points = list(itertools.product(*(g.values for g in spec.grid)))
+    samples = range(spec.count) if spec.random else (None,)
+    for j in samples:  # realisations outermost: the first `limit` runs cover every grid point
+        drawn: dict[str, tuple[RandomDraw, np.ndarray]] = {}
+        if j is not None:
+            rng = np.random.default_rng([spec.sample_seed, j])
+            drawn = {r.path: (r, r.draw(rng)) for r in spec.random}
+        for point in points:
+            fixed: dict[str, Any] = {}
+            for g, values in zip(spec.grid, point):
+                fixed.update(zip(g.paths, values))
+            for seed in seeds:
+                if limit is not None and len(runs) >= limit:
+                    return runs
+                sc = _scenario(spec, fixed, drawn, seed)
+                key = scenario_hash(sc)
+                if key in seen:
+                    continue
+                seen.add(key)
+                table = to_dict(sc)
+                params = {p: _scalar(v) for p, v in fixed.items()}
+                for path in drawn:  # the applied value (after mode = scale / add), not the raw draw
+                    params.update(_flat(path, np.asarray(_get_path(table, path), dtype=float)))
+                runs.append(PlannedRun(key, params, sc.seed, -1 if j is None else j, table))
+    return runs
+
+
+def _scalar(v: Any) -> Any:
+    return v if isinstance(v, (bool, int, float, str)) else str(v)
+
+
+def _flat(path: str, x: np.ndarray) -> dict[str, float]:
+    if x.ndim == 0:
+        return {path: float(x)}
+    return {f"{path}[{','.join(map(str, idx))}]": float(x[idx]) for idx in np.ndindex(x.shape)}
+
+
+def load_sweep(source: str | Path | dict) -> SweepSpec:
+    """A SweepSpec from a TOML path or a table (a relative ``base`` is read from the cwd then)."""
+    if isinstance(source, dict):
+        return parse_sweep(source, Path.cwd())
+    path = Path(source)
+    if not path.exists():
+        raise ConfigError("sweep", f"no such file: {path}")
+    try:
+        data = read_toml(path)
+    except ConfigError as err:
+        raise ConfigError("sweep", err.detail) from None
+    return parse_sweep(data, path.parent)
+
+
+# --------------------------------------------------------------------------------------------
+# Metrics: a run's summary.json flattened into scalar columns
+
+
+def metric_names(n: int) -> list[str]:
+    """Every metric a row carries for ``n`` agents (``summary.json`` of README.md, section "Running", flattened)."""
+    names = ["constraints_held", "saturated", "sim_s", "wall_s"]
+    per_agent = ["rms_track_err", "max_track_err"]
+    per_agent += [f"min_margin.{g}" for g in GROUPS] + [f"first_violation_s.{g}" for g in GROUPS]
+    per_agent += ["triggers_p", "triggers_att", "rate_p", "rate_att", "saturated_steps"]
+    for m in per_agent:
+        names += [f"{m}.agent{i}" for i in range(n)]
+    names += ["rms_track_err.max", "max_track_err.max", "rate_p.mean", "rate_att.mean"]
+    names += [f"min_margin.{g}.min" for g in GROUPS]
+    return names
+
+
+def flatten_summary(summary: dict, n: int) -> dict[str, Any]:
+    """``summary.json`` -> ``{metric: scalar}``; missing values are None. ``rate_* = triggers / steps``."""
+    out: dict[str, Any] = {k: summary.get(k) for k in ("constraints_held", "saturated", "sim_s", "wall_s")}
+    agents = summary.get("agents", [])
+    for a in agents:
+        i = a["agent"]
+        for m in ("rms_track_err", "max_track_err", "triggers_p", "triggers_att", "saturated_steps"):
+            out[f"{m}.agent{i}"] = a.get(m)
+        for g in GROUPS:
+            out[f"min_margin.{g}.agent{i}"] = a["min_margin"].get(g)
+            out[f"first_violation_s.{g}.agent{i}"] = a["first_violation_s"].get(g)
+        steps = a.get("steps") or 0
+        for loop in ("p", "att"):
+            c = a.get(f"triggers_{loop}")
+            out[f"rate_{loop}.agent{i}"] = (c / steps) if (c is not None and steps) else None
+
+    def agg(fn, key):
+        vals = [out.get(f"{key}.agent{i}") for i in range(n)]
+        vals = [v for v in vals if v is not None]
+        return fn(vals) if vals else None
+
+    out["rms_track_err.max"] = agg(max, "rms_track_err")
+    out["max_track_err.max"] = agg(max, "max_track_err")
+    out["rate_p.mean"] = agg(lambda v: sum(v) / len(v), "rate_p")
+    out["rate_att.mean"] = agg(lambda v: sum(v) / len(v), "rate_att")
+    for g in GROUPS:
+        out[f"min_margin.{g}.min"] = agg(min, f"min_margin.{g}")
+    return {k: out.get(k) for k in metric_names(n)}
+

@@ -1,0 +1,60 @@
+"""The declared step pipeline: one list, both loops generated from it, a stage added in one line."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import quavmj
+from quavmj.simulation import pipeline
+from quavmj.simulation.pipeline import PIPELINE, Stage
+
+import dummy_stage
+from conftest import HoverPD
+
+
+def test_the_pipeline_is_the_documented_order():
+    assert [s.name for s in PIPELINE] == [
+        "read_state", "check_envelope", "control", "disturbances", "actuation", "log", "mj_step"]
+    text = pipeline.describe()
+    assert text.splitlines()[2].startswith("3. control: ")
+
+
+def test_generated_loop_calls_the_stages_in_declared_order():
+    from quavmj.controllers.formation import formation_step
+
+    plan = pipeline.compile_plan(formation_step, 2)
+    source = Path(plan.run_chunk.py_func.__code__.co_filename).read_text()
+    body = source[source.index("def run_chunk"):]
+    calls = [body.index(f"stage{i}(") for i, s in enumerate(PIPELINE) if ":" in s.kernel]
+    assert calls == sorted(calls)
+    assert body.index("stage1(") < body.index("control(") < body.index("stage3(") < body.index("mj_step(")
+
+
+def test_python_hosted_stages_split_the_pipeline_into_compiled_segments():
+    plan = pipeline.compile_plan(None, 0, frozenset({"disturbances"}))
+    kinds = [(kind, x if kind == "python" else "seg") for kind, x in plan.parts]
+    assert kinds == [("compiled", "seg"), ("python", "control"), ("python", "disturbances"), ("compiled", "seg")]
+    with pytest.raises(ValueError, match="no stage named"):
+        pipeline.compile_plan(None, 0, frozenset({"sensing"}))
+
+
+@pytest.mark.parametrize("loop", ["compiled", "python"])
+def test_a_new_stage_is_one_line_and_runs_where_declared(monkeypatch, loop):
+    """A stage with its own state, inserted after `control`: it sees this step's command (the one
+    the log stage records) in the compiled and in the Python loop, and changes nothing else."""
+    sc = quavmj.load_scenario("paper", {"duration": 0.2})
+    ctrl = HoverPD(4, offsets=sc.agents.offsets) if loop == "python" else None
+    ref = quavmj.run(sc, controller=ctrl)
+    i = [s.name for s in PIPELINE].index("control") + 1
+    tapped = (*PIPELINE[:i], Stage("tap", "dummy_stage:tap", state="dummy_stage:make"), *PIPELINE[i:])
+    monkeypatch.setattr(pipeline, "PIPELINE", tapped)
+    dummy_stage.CREATED.clear()
+    res = quavmj.run(sc, controller=HoverPD(4, offsets=sc.agents.offsets) if loop == "python" else None)
+    assert res.summary["loop"] == loop
+    (state,) = dummy_stage.CREATED
+    np.testing.assert_array_equal(state.seen, res.series["thrust"])
+    for key in ("pos", "quat", "thrust", "torque"):
+        np.testing.assert_array_equal(res.series[key], ref.series[key], err_msg=key)
