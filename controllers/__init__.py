@@ -3,7 +3,7 @@
 Modules: ``kinematics`` (R, H, H⁻¹), ``graph`` (LeaderGraph), ``constraints`` (bounds),
 ``observer`` (TGESO / ESO), ``barrier``, ``position``, ``extraction``, ``attitude``,
 ``filters``, ``trigger``, ``params`` (parameter tree), ``formation`` (the composed controller),
-``interface`` (Observation, Controller), ``bench``. Names below are imported lazily so that
+``interface`` (Observation, Controller). Names below are imported lazily so that
 ``import quavmj.controllers`` stays cheap (numba is loaded on first use).
 """
 
@@ -28,7 +28,6 @@ _EXPORTS = {
     "StateConstraints": "constraints",
     "Observation": "interface",
     "Controller": "interface",
-    "bench": "bench",
 }
 
 __all__ = sorted(_EXPORTS)
@@ -37,5 +36,5 @@ __all__ = sorted(_EXPORTS)
 def __getattr__(name: str):
     if name in _EXPORTS:
         mod = importlib.import_module(f"quavmj.controllers.{_EXPORTS[name]}")
-        return getattr(mod, name) if name != "bench" else mod.bench
+        return getattr(mod, name)
     raise AttributeError(f"module 'quavmj.controllers' has no attribute {name!r}")

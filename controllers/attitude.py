@@ -1,5 +1,9 @@
-"""Attitude loop (53)–(66) as corrected in spec §8: virtual rate (57) with G3, and the
-angular-acceleration law (65) with the robust term (66)."""
+"""Attitude loop (spec §8): attitude error and virtual rate (57) with G3, and the corrected
+angular-acceleration law (65) with the robust term (66).
+
+:func:`attitude_law` is the stage the compiled controller runs (spec §11 step 6); the scalar
+functions below are its equations on one agent and axis.
+"""
 
 from __future__ import annotations
 
@@ -7,14 +11,13 @@ import numpy as np
 from numba import njit
 
 from quavmj.controllers.barrier import barrier_scalar
+from quavmj.controllers.filters import filter_rate
 from quavmj.controllers.kinematics import (
-    CPHI, CTH, SPHI, STH, TTH, h_apply3, h_inv_apply3, h_t_apply3, wrap_angle)
+    CPHI, CPSI, CTH, SPHI, SPSI, STH, TTH, h_apply3, h_inv_apply3, h_t_apply3, wrap_angle)
+from quavmj.controllers.signals import C_AA1, C_AA2, C_EA1, C_EA2, C_M3, C_M4, C_SD, C_WA
 
-__all__ = ["virtual_rate", "angular_acceleration", "gyro_term", "attitude_error1",
-           "virtual_rate_pre1", "gyro_term3", "angular_acceleration1"]
+__all__ = ["attitude_law", "attitude_error1", "virtual_rate_pre1", "gyro_term3", "angular_acceleration1"]
 
-
-# ---- scalar forms (one agent and axis; the fused kernel calls these) ---------------------
 
 @njit(cache=True)
 def attitude_error1(euler_c, sigma_d_c, c):
@@ -26,7 +29,8 @@ def attitude_error1(euler_c, sigma_d_c, c):
 @njit(cache=True)
 def virtual_rate_pre1(e, sigma_d, s_dot, a_lo, a_hi, a_lo_dot, a_hi_dot, k3, beta3, delta_k,
                       delta_c, delta_d, clip):
-    """The bracket of (57) on one axis, −(k₃+k̄₃)e_Θ1 + ς̇_Θ1 − 3μ₃ (before H⁻¹), and margin₃."""
+    """The bracket of (57) on one axis, −(k₃+k̄₃)e_Θ1 + ς̇_Θ1 − 3μ₃ (before H⁻¹), and margin₃;
+    widths k_a3 = π̄^{Θ1} − Σ_d, k_b3 = Σ_d − π̲^{Θ1}."""
     _, kbar, _, _, mu, margin = barrier_scalar(
         e, a_hi - sigma_d, sigma_d - a_lo, a_hi_dot - s_dot, s_dot - a_lo_dot, beta3, delta_k,
         delta_c, delta_d, clip)
@@ -44,8 +48,10 @@ def gyro_term3(w0, w1, w2, j0, j1, j2):
 @njit(cache=True)
 def angular_acceleration1(e2, hth_e, a1, s_dot, r_lo, r_hi, r_lo_dot, r_hi_dot, f_theta, d_hat,
                           k4, beta3, beta4, delta_k, delta_c, delta_d, clip, chibar, rho, sign):
-    """(65) corrected and (66) on one axis, given e_Θ2 and (HᵀH e_Θ2) on that axis;
-    ``sign`` = −1 (corrected) or +1 (literal). Returns ``(α_Θ2, ω_Θ, margin₄)``."""
+    """(65) corrected and (66) on one axis, given e_Θ2 and (HᵀH e_Θ2) on that axis:
+    α_Θ2 = −(k₄+k̄₄)e_Θ2 + ς̇_Θ2 − f_Θ − D̂_Θ + sign·(3μ₄ + (β₃/2)N₄⁻¹(HᵀH e_Θ2)),
+    ω_Θ = α_Θ2 − χ̄_Θ tanh(χ̄_Θ e_Θ2/ρ_Θ) [rad/s²]; ``sign`` = −1 (corrected) or +1 (literal).
+    Returns ``(α_Θ2, ω_Θ, margin₄)``."""
     _, kbar, n_inv, _, mu, margin = barrier_scalar(
         e2, r_hi - a1, a1 - r_lo, r_hi_dot - s_dot, s_dot - r_lo_dot, beta4, delta_k, delta_c,
         delta_d, clip)
@@ -53,66 +59,62 @@ def angular_acceleration1(e2, hth_e, a1, s_dot, r_lo, r_hi, r_lo_dot, r_hi_dot, 
     return a2, a2 - chibar * np.tanh(chibar * e2 / rho), margin
 
 
-# ---- array forms ---------------------------------------------------------------------------
-
 @njit(cache=True)
-def virtual_rate(euler, tr, sigma_d, s_dot, a_lo, a_hi, a_lo_dot, a_hi_dot, k3, beta3, delta_k,
-                 delta_c, delta_d, clip, r_lo, r_hi, ref_clip):
-    """``tr = euler_trig(Σ)``. e_Θ1 = Σ − Σ_d (yaw wrapped, G4) and α_Θ1 = H(Σ)⁻¹[−(k₃+k̄₃)e_Θ1 + ς̇_Θ1 − 3μ₃] (57),
-    clipped to ref_clip·[π̲^{Θ2}, π̄^{Θ2}] (G3). Widths k_a3 = π̄^{Θ1} − Σ_d, k_b3 = Σ_d − π̲^{Θ1}.
+def attitude_law(first, euler, omega, A, inertia, ref_clip, clip, sign, S, signals):
+    """Spec §11 step 6 for every agent: trig(Σ_k) (kept in ``S.trig``), e_Θ1 and the virtual rate
+    α_Θ1 = H⁻¹[…] of (57) clipped to ref_clip·[π̲^{Θ2}, π̄^{Θ2}] (G3), e_Θ2 = Ω − α_Θ1, f_Θ (kept
+    in ``S.f_att``), α_Θ2 and ω_Θ of (65), (66) with D̂_Θ = x̂₃ of this step; the DSC filter rates
+    of (55), (62) into ``S.sd_a1``, ``S.sd_a2`` (the states advance in the filters stage).
 
-    Returns ``(e_Θ1, α_Θ1, margin₃)``.
+    ``A`` is the :class:`~quavmj.controllers.records.AttitudeRecord`; Σ_d is read from the
+    sigma_d columns of ``signals`` (the extraction stage). Writes e_att1, alpha_att1, margin_att1,
+    e_att2, alpha_att2, omega_att, margin_att2.
     """
-    e = np.empty_like(euler)
-    v = np.empty_like(euler)
-    margin = np.empty_like(euler)
-    a1 = np.empty_like(euler)
+    k3, k4, beta3, beta4, dk, dc, dd = A.k3, A.k4, A.beta3, A.beta4, A.delta_k, A.delta_c, A.delta_d
+    chibar, rho, eta1, eta2 = A.chibar, A.rho, A.eta1, A.eta2
+    bnd, xa3, s_a1, s_a2, sd_a1, sd_a2, tr, ft = S.bnd, S.xa3, S.s_a1, S.s_a2, S.sd_a1, S.sd_a2, S.trig, S.f_att
+    rhi, rhi_d, rlo, rlo_d = bnd[3, 0, 0], bnd[3, 0, 1], bnd[3, 1, 0], bnd[3, 1, 1]
+    ahi, ahi_d, alo, alo_d = bnd[2, 0, 0], bnd[2, 0, 1], bnd[2, 1, 0], bnd[2, 1, 1]
     for i in range(euler.shape[0]):
+        # trig of Σ_k, shared by H, H⁻¹, Hᵀ here and R e₃ in the store stage
+        cphi, sphi = np.cos(euler[i, 0]), np.sin(euler[i, 0])
+        cth, sth = np.cos(euler[i, 1]), np.sin(euler[i, 1])
+        tth = sth / cth
+        tr[CPHI, i], tr[SPHI, i], tr[CTH, i], tr[STH, i], tr[TTH, i] = cphi, sphi, cth, sth, tth
+        tr[CPSI, i], tr[SPSI, i] = np.cos(euler[i, 2]), np.sin(euler[i, 2])
         for c in range(3):
-            e[i, c] = attitude_error1(euler[i, c], sigma_d[i, c], c)
-            v[i, c], margin[i, c] = virtual_rate_pre1(
-                e[i, c], sigma_d[i, c], s_dot[i, c], a_lo[i, c], a_hi[i, c], a_lo_dot[i, c],
-                a_hi_dot[i, c], k3[i, c], beta3[i, c], delta_k[i, c], delta_c[i, c],
-                delta_d[i, c], clip)
-        a1[i, 0], a1[i, 1], a1[i, 2] = h_inv_apply3(tr[CPHI, i], tr[SPHI, i], tr[CTH, i],
-                                                    tr[STH, i], v[i, 0], v[i, 1], v[i, 2])
+            sgd = signals[i, C_SD + c]
+            if first:
+                s_a1[i, c] = sgd
+            sd = filter_rate(sgd, s_a1[i, c], eta1[i, c])
+            sd_a1[i, c] = sd
+            e = attitude_error1(euler[i, c], sgd, c)
+            v, m3 = virtual_rate_pre1(e, sgd, sd, alo[i, c], ahi[i, c], alo_d[i, c], ahi_d[i, c],
+                                      k3[i, c], beta3[i, c], dk[i, c], dc[i, c], dd[i, c], clip)
+            signals[i, C_EA1 + c] = e
+            signals[i, C_AA1 + c] = v  # the bracket of (57); H⁻¹ and G3 below
+            signals[i, C_M3 + c] = m3
+        aa = h_inv_apply3(cphi, sphi, cth, sth, signals[i, C_AA1], signals[i, C_AA1 + 1],
+                          signals[i, C_AA1 + 2])
+        f = gyro_term3(omega[i, 0], omega[i, 1], omega[i, 2], inertia[i, 0], inertia[i, 1], inertia[i, 2])
         for c in range(3):
-            a1[i, c] = np.minimum(np.maximum(a1[i, c], ref_clip * r_lo[i, c]), ref_clip * r_hi[i, c])
-    return e, a1, margin
-
-
-@njit(cache=True)
-def gyro_term(omega, inertia):
-    """f_Θ = −J⁻¹(Ω × JΩ) for diagonal J ``(N, 3)``, by component."""
-    f = np.empty_like(omega)
-    for i in range(omega.shape[0]):
-        f[i, 0], f[i, 1], f[i, 2] = gyro_term3(omega[i, 0], omega[i, 1], omega[i, 2],
-                                               inertia[i, 0], inertia[i, 1], inertia[i, 2])
-    return f
-
-
-@njit(cache=True)
-def angular_acceleration(omega, tr, a1, s_dot, r_lo, r_hi, r_lo_dot, r_hi_dot, f_theta, d_hat,
-                         k4, beta3, beta4, delta_k, delta_c, delta_d, clip, chibar, rho, literal):
-    """(65) corrected and (66): e_Θ2 = Ω − α_Θ1,
-    α_Θ2 = −(k₄+k̄₄)e_Θ2 + ς̇_Θ2 − f_Θ − D̂_Θ − 3μ₄ − (β₃/2)N₄⁻¹⊙(HᵀH e_Θ2),
-    ω_Θ = α_Θ2 − χ̄_Θ tanh(χ̄_Θ e_Θ2/ρ_Θ) [rad/s²]. ``literal`` restores the paper's + signs.
-
-    Returns ``(e_Θ2, α_Θ2, ω_Θ, margin₄)``.
-    """
-    sign = 1.0 if literal else -1.0
-    e2 = omega - a1
-    a2 = np.empty_like(omega)
-    w = np.empty_like(omega)
-    margin = np.empty_like(omega)
-    for i in range(omega.shape[0]):
-        cphi, sphi, cth, tth = tr[CPHI, i], tr[SPHI, i], tr[CTH, i], tr[TTH, i]
-        he = h_apply3(cphi, sphi, cth, tth, e2[i, 0], e2[i, 1], e2[i, 2])
+            ft[i, c] = f[c]
+            aa1 = np.minimum(np.maximum(aa[c], ref_clip * rlo[i, c]), ref_clip * rhi[i, c])
+            signals[i, C_AA1 + c] = aa1
+            signals[i, C_EA2 + c] = omega[i, c] - aa1
+        e20, e21, e22 = signals[i, C_EA2], signals[i, C_EA2 + 1], signals[i, C_EA2 + 2]
+        he = h_apply3(cphi, sphi, cth, tth, e20, e21, e22)
         hth_e = h_t_apply3(cphi, sphi, cth, tth, he[0], he[1], he[2])
         for c in range(3):
-            a2[i, c], w[i, c], margin[i, c] = angular_acceleration1(
-                e2[i, c], hth_e[c], a1[i, c], s_dot[i, c], r_lo[i, c], r_hi[i, c],
-                r_lo_dot[i, c], r_hi_dot[i, c], f_theta[i, c], d_hat[i, c], k4[i, c],
-                beta3[i, c], beta4[i, c], delta_k[i, c], delta_c[i, c], delta_d[i, c], clip,
-                chibar[i, c], rho[i, c], sign)
-    return e2, a2, w, margin
+            aa1 = signals[i, C_AA1 + c]
+            if first:
+                s_a2[i, c] = aa1
+            sd = filter_rate(aa1, s_a2[i, c], eta2[i, c])
+            sd_a2[i, c] = sd
+            aa2, w, m4 = angular_acceleration1(
+                signals[i, C_EA2 + c], hth_e[c], aa1, sd, rlo[i, c], rhi[i, c], rlo_d[i, c],
+                rhi_d[i, c], f[c], xa3[i, c], k4[i, c], beta3[i, c], beta4[i, c], dk[i, c], dc[i, c],
+                dd[i, c], clip, chibar[i, c], rho[i, c], sign)
+            signals[i, C_AA2 + c] = aa2
+            signals[i, C_WA + c] = w
+            signals[i, C_M4 + c] = m4

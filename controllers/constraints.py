@@ -1,4 +1,4 @@
-"""State constraints of spec §3: time-varying upper and lower bounds per agent and axis.
+"""State constraints of README §3: time-varying upper and lower bounds per agent and axis.
 
 Each bound is ``b(t) = const + sin_amp·sin(sin_freq·t + sin_phase) + exp_amp·exp(−exp_rate·t)``
 with its analytic derivative. Groups: ``p1`` position (relative to the leader:
@@ -32,7 +32,7 @@ AXES = {"p1": ("x", "y", "z"), "p2": ("vx", "vy", "vz"), "att1": ("roll", "pitch
         "att2": ("p", "q", "r")}
 _FIELDS = ("const", "sin_amp", "sin_freq", "sin_phase", "exp_amp", "exp_rate")
 
-#: Half widths of the paper's position boxes around y_i^d (spec §3): |x−x^d|,|y−y^d| < 4, |z−z^d| < 2.
+#: Half widths of the paper's position boxes around y_i^d (README §3): |x−x^d|,|y−y^d| < 4, |z−z^d| < 2.
 PAPER_HALF_WIDTH = (4.0, 4.0, 2.0)
 
 Num = Union[float, Sequence[float], Sequence[Sequence[float]]]
@@ -107,7 +107,7 @@ def _sym(upper: Bound) -> ConstraintGroup:
 
 @dataclass(frozen=True)
 class StateConstraints:
-    """The four constraint groups of spec §3 (p1 relative to the leader y₀)."""
+    """The four constraint groups of README §3 (p1 relative to the leader y₀)."""
 
     p1: ConstraintGroup
     p2: ConstraintGroup
@@ -116,7 +116,7 @@ class StateConstraints:
 
     @classmethod
     def paper(cls, offsets) -> "StateConstraints":
-        """Spec §3: boxes ±(4,4,2) around y_i^d = y₀ + χ_i, |v| < 4 + sin 0.4t,
+        """README §3: boxes ±(4,4,2) around y_i^d = y₀ + χ_i, |v| < 4 + sin 0.4t,
         |φ|,|θ| < π/6, |ψ| < π, |Ω| < 4 + 10e^{−t}."""
         chi = np.asarray(offsets, dtype=float)
         if chi.ndim != 2 or chi.shape[1] != 3:
@@ -164,7 +164,7 @@ class StateConstraints:
 def bound_value(cons: np.ndarray, group: int, side: int, t: float):
     """Kernel form: b(t), ḃ(t) ``(N, 3)`` for ``group`` (0 p1 … 3 att2) and ``side`` (0 upper, 1 lower).
 
-    p1 values are relative to the leader (U_i, L_i of spec §3).
+    p1 values are relative to the leader (U_i, L_i of README §3).
     """
     c = cons[group, side]
     arg = c[2] * t + c[3]

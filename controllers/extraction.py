@@ -1,18 +1,28 @@
 """Thrust and desired attitude from the held thrust-acceleration vector u_p: eq. (52) in the
-z-up frame with guards G1 (tilt clamp) and G2 (minimum vertical demand), spec §7."""
+z-up frame with guards G1 (tilt clamp) and G2 (minimum vertical demand), spec §7.
+
+:func:`extraction_stage` is the stage of the compiled controller (spec §11 step 5);
+:func:`extract1` its equation for one agent.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
 
-__all__ = ["extract_thrust_attitude", "extract1"]
+from quavmj.controllers.signals import C_F, C_SD
+
+__all__ = ["extraction_stage", "extract1"]
 
 
 @njit(cache=True)
 def extract1(u0, u1, u2, c, s, mass, u3_min, tilt_max, tilt_clamp):
-    """(52) with G1, G2 for one agent (see :func:`extract_thrust_attitude`), given
-    c = cos ψ_d, s = sin ψ_d: ``(F, φ_d, θ_d)``."""
+    """(52) with G1, G2 for one agent, given c = cos ψ_d, s = sin ψ_d: ``(F, φ_d, θ_d)``.
+
+    u₃' = max(u₃, u3_min) (G2); θ_d = atan((u₁c + u₂s)/u₃'); φ_d = atan((u₁s − u₂c)cosθ_d/u₃');
+    both clipped to ±tilt_max if ``tilt_clamp`` (G1); F = m u₃'/(cosφ_d cosθ_d) > 0. With no
+    guard active, (F/m)R(Σ_d)e₃ = u exactly.
+    """
     u3 = np.maximum(u2, u3_min)
     theta = np.arctan((u0 * c + u1 * s) / u3)
     cth = np.cos(theta)
@@ -27,17 +37,20 @@ def extract1(u0, u1, u2, c, s, mass, u3_min, tilt_max, tilt_clamp):
 
 
 @njit(cache=True)
-def extract_thrust_attitude(u, psi_d, mass, u3_min, tilt_max, tilt_clamp, sigma_d):
-    """(52) z-up: F (returned, ``(N,)``) and Σ_d written into ``sigma_d`` ``(N, 3)``.
-
-    u₃' = max(u₃, u3_min) (G2); θ_d = atan((u₁c + u₂s)/u₃'); φ_d = atan((u₁s − u₂c)cosθ_d/u₃');
-    both clipped to ±tilt_max if ``tilt_clamp`` (G1); F = m u₃'/(cosφ_d cosθ_d) > 0.
-    With no guard active, (F/m)R(Σ_d)e₃ = u exactly.
-    """
-    F = np.empty(u.shape[0])
-    for i in range(u.shape[0]):
-        F[i], sigma_d[i, 0], sigma_d[i, 1] = extract1(
-            u[i, 0], u[i, 1], u[i, 2], np.cos(psi_d[i]), np.sin(psi_d[i]), mass[i], u3_min[i],
-            tilt_max[i], tilt_clamp)
-        sigma_d[i, 2] = psi_d[i]
-    return F
+def extraction_stage(X, u_p, thrust, signals):
+    """F and Σ_d = (φ_d, θ_d, ψ_d) of every agent from its held u_p ``(N,3)``: F into ``thrust (N,)``
+    and the thrust column, Σ_d into the sigma_d columns of ``signals``. ``X`` is the
+    :class:`~quavmj.controllers.records.ExtractionRecord`."""
+    mass, psi_d, u3_min, tilt_max = X.mass, X.psi_d, X.u3_min, X.tilt_max
+    last_psi = np.nan
+    cpsi = spsi = 0.0
+    for i in range(u_p.shape[0]):
+        if psi_d[i] != last_psi:  # agents usually share ψ_d: reuse its cos/sin
+            cpsi, spsi, last_psi = np.cos(psi_d[i]), np.sin(psi_d[i]), psi_d[i]
+        F, phi_d, theta_d = extract1(u_p[i, 0], u_p[i, 1], u_p[i, 2], cpsi, spsi, mass[i], u3_min[i],
+                                     tilt_max[i], X.tilt_clamp)
+        thrust[i] = F
+        signals[i, C_F] = F
+        signals[i, C_SD] = phi_d
+        signals[i, C_SD + 1] = theta_d
+        signals[i, C_SD + 2] = psi_d[i]

@@ -1,30 +1,35 @@
 """First-order dynamic-surface (DSC) command filters (41), (55), (62).
 
-ς̇ = (α − ς)/η gives the derivative of a virtual control without differentiating it; the
-state is advanced by one explicit step at the end of the controller step (spec §11 step 8).
+ς̇ = (α − ς)/η gives the derivative of a virtual control without differentiating it. The laws
+compute ς̇ (:func:`filter_rate`, stored in the state); :func:`filters_stage` advances the three
+filter states by one explicit step at the end of the controller step (spec §11 step 8).
 """
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
-__all__ = ["filter_rate", "filter_advance", "filter_advance1"]
+__all__ = ["filter_rate", "filter_advance1", "filters_stage"]
 
 
 @njit(cache=True)
-def filter_rate(target: np.ndarray, state: np.ndarray, eta: np.ndarray) -> np.ndarray:
-    """ς̇ = (α − ς)/η of (41), (55), (62) (arrays or scalars)."""
+def filter_rate(target, state, eta):
+    """ς̇ = (α − ς)/η of (41), (55), (62) (scalars or arrays)."""
     return (target - state) / eta
 
 
 @njit(cache=True)
-def filter_advance(state: np.ndarray, rate: np.ndarray, h: float) -> None:
-    """ς ← ς + h ς̇ in place (spec §11 step 8)."""
-    state += h * rate
+def filter_advance1(state: float, rate: float, h: float) -> float:
+    """ς + h ς̇ for one agent and axis."""
+    return state + h * rate
 
 
 @njit(cache=True)
-def filter_advance1(state: float, rate: float, h: float) -> float:
-    """ς + h ς̇ for one agent and axis (the scalar form of :func:`filter_advance`)."""
-    return state + h * rate
+def filters_stage(S, h):
+    """ς ← ς + h ς̇ for the position filter (41) and both attitude filters (55), (62)."""
+    s_p, s_a1, s_a2, sd_p, sd_a1, sd_a2 = S.s_p, S.s_a1, S.s_a2, S.sd_p, S.sd_a1, S.sd_a2
+    for i in range(s_p.shape[0]):
+        for c in range(3):
+            s_p[i, c] = filter_advance1(s_p[i, c], sd_p[i, c], h)
+            s_a1[i, c] = filter_advance1(s_a1[i, c], sd_a1[i, c], h)
+            s_a2[i, c] = filter_advance1(s_a2[i, c], sd_a2[i, c], h)

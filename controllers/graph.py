@@ -1,4 +1,4 @@
-"""The leader–follower communication graph (spec §4, Assumption 3).
+"""The leader–follower communication graph (README §4, Assumption 3).
 
 ``a_ij > 0``: agent i receives agent j's state; ``b_i > 0``: agent i receives the leader.
 Γ_i = Σ_j a_ij + b_i. The per-step path uses the CSR neighbour lists (indptr, indices,
@@ -17,7 +17,7 @@ __all__ = ["LeaderGraph", "GraphCycleWarning"]
 
 
 class GraphCycleWarning(UserWarning):
-    """A graph with cycles was allowed; spec §4 shows such graphs oscillate."""
+    """A graph with cycles was allowed; README §4 shows such graphs oscillate."""
 
 
 @dataclass(frozen=True)
@@ -99,14 +99,14 @@ class LeaderGraph:
     # ---- constructors -------------------------------------------------------------------
     @classmethod
     def paper(cls) -> "LeaderGraph":
-        """Spec §4: Leader → Q1 → {Q2, Q3} → Q4; Γ = (1, 1, 1, 2)."""
+        """README §4: Leader → Q1 → {Q2, Q3} → Q4; Γ = (1, 1, 1, 2)."""
         a = np.zeros((4, 4))
         a[1, 0] = a[2, 0] = a[3, 1] = a[3, 2] = 1.0
         return cls(adjacency=a.tolist(), pinning=[1.0, 0.0, 0.0, 0.0])
 
     @classmethod
     def chain(cls, n: int) -> "LeaderGraph":
-        """Directed chain L → 0 → 1 → … → N−1 (spec §4: also works)."""
+        """Directed chain L → 0 → 1 → … → N−1 (README §4: also works)."""
         a = np.zeros((n, n))
         a[np.arange(1, n), np.arange(n - 1)] = 1.0
         return cls(adjacency=a.tolist(), pinning=[1.0] + [0.0] * (n - 1))
@@ -129,7 +129,7 @@ class LeaderGraph:
 
     @classmethod
     def ring(cls, n: int) -> "LeaderGraph":
-        """Undirected ring, leader pins agent 0 (errata study of spec §4; oscillates)."""
+        """Undirected ring, leader pins agent 0 (errata study of README §4; oscillates)."""
         a = np.zeros((n, n))
         i = np.arange(n)
         a[i, (i + 1) % n] = 1.0

@@ -1,4 +1,4 @@
-"""Attitude kinematics of spec section 1: R(Σ), H(Σ), H(Σ)⁻¹ and the yaw wrap.
+"""Attitude kinematics of README §1: R(Σ), H(Σ), H(Σ)⁻¹ and the yaw wrap.
 
 Everything acts on ``(N, 3)`` Euler angles ``(φ, θ, ψ)`` (ZYX, z-up) and is written out by
 component so that the per-step kernel compiles with numba (no batched matmul there).
@@ -34,7 +34,7 @@ CPHI, SPHI, CTH, STH, TTH, CPSI, SPSI = 0, 1, 2, 3, 4, 5, 6
 
 @njit(cache=True)
 def thrust_axis3(cphi, sphi, cth, sth, cpsi, spsi):
-    """R(Σ)e₃ for one agent (spec §1), as a 3-tuple."""
+    """R(Σ)e₃ for one agent (README §1), as a 3-tuple."""
     return (cpsi * sth * cphi + spsi * sphi, spsi * sth * cphi - cpsi * sphi, cth * cphi)
 
 
@@ -60,7 +60,7 @@ def h_t_apply3(cphi, sphi, cth, tth, w0, w1, w2):
 
 @njit(cache=True)
 def thrust_axis(tr: np.ndarray) -> np.ndarray:
-    """Third column of R(Σ) (spec §1): world direction of body +z, ``(N, 3)``, from ``euler_trig``."""
+    """Third column of R(Σ) (README §1): world direction of body +z, ``(N, 3)``, from ``euler_trig``."""
     out = np.empty((tr.shape[1], 3))
     for i in range(tr.shape[1]):
         out[i, 0], out[i, 1], out[i, 2] = thrust_axis3(tr[CPHI, i], tr[SPHI, i], tr[CTH, i],
@@ -70,7 +70,7 @@ def thrust_axis(tr: np.ndarray) -> np.ndarray:
 
 @njit(cache=True)
 def rotation_matrix(euler: np.ndarray) -> np.ndarray:
-    """R = R_z(ψ) R_y(θ) R_x(φ), body → world (spec §1), ``(N, 3)`` → ``(N, 3, 3)``."""
+    """R = R_z(ψ) R_y(θ) R_x(φ), body → world (README §1), ``(N, 3)`` → ``(N, 3, 3)``."""
     n = euler.shape[0]
     cphi, sphi = np.cos(euler[:, 0]), np.sin(euler[:, 0])
     cth, sth = np.cos(euler[:, 1]), np.sin(euler[:, 1])
@@ -90,7 +90,7 @@ def rotation_matrix(euler: np.ndarray) -> np.ndarray:
 
 @njit(cache=True)
 def euler_rate_matrix(euler: np.ndarray) -> np.ndarray:
-    """H(Σ) with Σ̇ = H Ω (spec §1), ``(N, 3, 3)``; used by tests and diagnostics."""
+    """H(Σ) with Σ̇ = H Ω (README §1), ``(N, 3, 3)``; used by tests and diagnostics."""
     n = euler.shape[0]
     cphi, sphi = np.cos(euler[:, 0]), np.sin(euler[:, 0])
     cth, tth = np.cos(euler[:, 1]), np.tan(euler[:, 1])
@@ -107,7 +107,7 @@ def euler_rate_matrix(euler: np.ndarray) -> np.ndarray:
 
 @njit(cache=True)
 def euler_rate_matrix_inv(euler: np.ndarray) -> np.ndarray:
-    """H(Σ)⁻¹ (spec §1), ``(N, 3, 3)``."""
+    """H(Σ)⁻¹ (README §1), ``(N, 3, 3)``."""
     n = euler.shape[0]
     cphi, sphi = np.cos(euler[:, 0]), np.sin(euler[:, 0])
     cth, sth = np.cos(euler[:, 1]), np.sin(euler[:, 1])
@@ -148,7 +148,7 @@ def h_apply(tr: np.ndarray, w: np.ndarray) -> np.ndarray:
 
 @njit(cache=True)
 def h_inv_apply(tr: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """H(Σ)⁻¹ w per agent (eq. 57 and the attitude-observer innovation, register #16)."""
+    """H(Σ)⁻¹ w per agent (eq. 57 and the attitude-observer innovation, correction #16 in README §13)."""
     out = np.empty_like(w)
     for i in range(w.shape[0]):
         out[i, 0], out[i, 1], out[i, 2] = h_inv_apply3(tr[CPHI, i], tr[SPHI, i], tr[CTH, i],

@@ -18,12 +18,12 @@ import numpy as np
 from numba import njit
 
 from quavmj.controllers.kinematics import CPHI, CTH, SPHI, STH, TTH, h_apply3, h_inv_apply3, wrap_angle
+from quavmj.controllers.signals import C_DA, C_DP, C_XA, C_XP, N_SIGNALS
 
 __all__ = [
     "DISC_TRAP", "DISC_SEMI", "DISC_EULER", "DISCRETISATIONS",
-    "switch_time", "epsilon", "observer_gains", "is_hurwitz", "check_hurwitz",
-    "eso_update_position", "eso_update_attitude", "simulate_observer",
-    "epsilon1", "observer_gains1", "eso_position_axis", "eso_attitude1",
+    "switch_time", "is_hurwitz", "check_hurwitz", "epsilon1", "observer_gains1", "eso_position_axis",
+    "eso_attitude1", "observe_position", "observe_attitude", "simulate_observer",
 ]
 
 DISC_TRAP, DISC_SEMI, DISC_EULER = 0, 1, 2
@@ -44,31 +44,11 @@ def epsilon1(t: float, kappa: float, eps0: float, ts: float, fixed: int) -> floa
 
 
 @njit(cache=True)
-def epsilon(t: float, kappa: np.ndarray, eps0: np.ndarray, ts: np.ndarray, fixed: int) -> np.ndarray:
-    """ε(t) of eq. (14) ``(N, 1)``: (1+κ)^{κt} for t < t_s, ε₀ after; ε ≡ ε₀ for the fixed-gain ESO."""
-    out = np.empty_like(eps0)
-    for i in range(eps0.shape[0]):
-        out[i, 0] = epsilon1(t, kappa[i, 0], eps0[i, 0], ts[i, 0], fixed)
-    return out
-
-
-@njit(cache=True)
 def observer_gains1(eps: float, g1: float, g2: float, g3: float, linear: int):
     """(L₁, L₂, L₃) for one agent: γ_j ε^j, or γ_j ε if ``linear``."""
     if linear:
         return g1 * eps, g2 * eps, g3 * eps
     return g1 * eps, g2 * eps * eps, g3 * eps * eps * eps
-
-
-@njit(cache=True)
-def observer_gains(eps: np.ndarray, gamma: np.ndarray, linear: int):
-    """L₁, L₂, L₃ ``(N, 1)`` from ε ``(N, 1)`` and γ ``(N, 3)``: γ_j ε^j, or γ_j ε if ``linear``."""
-    n = eps.shape[0]
-    L1, L2, L3 = np.empty((n, 1)), np.empty((n, 1)), np.empty((n, 1))
-    for i in range(n):
-        L1[i, 0], L2[i, 0], L3[i, 0] = observer_gains1(eps[i, 0], gamma[i, 0], gamma[i, 1],
-                                                       gamma[i, 2], linear)
-    return L1, L2, L3
 
 
 def is_hurwitz(gamma, eps: float = 1.0, linear: bool = False) -> bool:
@@ -100,7 +80,10 @@ def check_hurwitz(name: str, gamma: np.ndarray, eps_values, linear: bool) -> Non
 
 @njit(cache=True)
 def eso_position_axis(x1, x2, x3, y, drive, L1, L2, L3, h: float, disc: int):
-    """One position-observer step on one agent and axis (scalars): the new (x̂₁, x̂₂, x̂₃)."""
+    """One position-observer step on one agent and axis (spec §5, M = I, K(x̂₂) = x̂₂): the new
+    (x̂₁, x̂₂, x̂₃) from the sample ``y``, the drive b = (F/m)R(Σ)e₃ − g e₃ with the applied F and
+    gains at ε: x̂₂⁺ = x̂₂ + h(b + x̂₃ + L₂ỹ), x̂₃⁺ = x̂₃ + hL₃ỹ, x̂₁⁺ = x̂₁ + h(K + L₁ỹ) with
+    K = ½(x̂₂ + x̂₂⁺) ("trap"), x̂₂⁺ ("semi") or x̂₂ ("euler")."""
     yt = y - x1
     x2n = x2 + h * (drive + x3 + L2 * yt)
     x3n = x3 + h * L3 * yt
@@ -114,26 +97,11 @@ def eso_position_axis(x1, x2, x3, y, drive, L1, L2, L3, h: float, disc: int):
 
 
 @njit(cache=True)
-def eso_update_position(x1, x2, x3, y, drive, L1, L2, L3, h: float, disc: int) -> None:
-    """One position-observer step (spec §5 discretisation, M = I, K(x̂₂) = x̂₂), in place.
-
-    ``y`` is the sample y_k, ``drive`` b_k = (F/m)R(Σ_k)e₃ − g e₃ with the applied F,
-    gains at ε(t_k). Updates x̂ from t_k to t_{k+1}:
-    x̂₂⁺ = x̂₂ + h(b + x̂₃ + L₂ỹ), x̂₃⁺ = x̂₃ + hL₃ỹ, x̂₁⁺ = x̂₁ + h(K + L₁ỹ) with
-    K = ½(x̂₂ + x̂₂⁺) ("trap"), x̂₂⁺ ("semi") or x̂₂ ("euler").
-    """
-    for i in range(x1.shape[0]):
-        for c in range(3):
-            x1[i, c], x2[i, c], x3[i, c] = eso_position_axis(
-                x1[i, c], x2[i, c], x3[i, c], y[i, c], drive[i, c], L1[i, 0], L2[i, 0],
-                L3[i, 0], h, disc)
-
-
-@njit(cache=True)
 def eso_attitude1(x1, x2, x3, y, trig, drive, L1, L2, L3, h: float, disc: int, hinv: int):
-    """:func:`eso_update_attitude` for one agent on 3-tuples (no arrays, so no reference
-    counting in the fused kernel): ``trig = (cφ, sφ, cθ, sθ, tθ)`` of Σ_k. Returns the new
-    ``(x̂₁, x̂₂, x̂₃)`` as three 3-tuples."""
+    """One attitude-observer step for one agent on 3-tuples (spec §5, K(x̂₂) = H(Σ)x̂₂):
+    ``trig = (cφ, sφ, cθ, sθ, tθ)`` of the stored sample Σ. The yaw innovation is wrapped (G4);
+    ``hinv``: M = H(Σ)⁻¹ (correction #16, default) or M = I (literal eq. 30); ``drive``
+    b = J⁻¹τ − J⁻¹(Ω × JΩ). Returns the new ``(x̂₁, x̂₂, x̂₃)`` as three 3-tuples."""
     cphi, sphi, cth, sth, tth = trig
     yt0 = y[0] - x1[0]
     yt1 = y[1] - x1[1]
@@ -157,21 +125,73 @@ def eso_attitude1(x1, x2, x3, y, trig, drive, L1, L2, L3, h: float, disc: int, h
     return x1n, (n0, n1, n2), x3n
 
 
-@njit(cache=True)
-def eso_update_attitude(x1, x2, x3, y, tr, drive, L1, L2, L3, h: float, disc: int, hinv: int) -> None:
-    """One attitude-observer step (spec §5, K(x̂₂) = H(Σ_k) x̂₂), in place.
 
-    ``tr = euler_trig(y)``. The yaw innovation is wrapped (G4). ``hinv``: M = H(Σ_k)⁻¹
-    (register #16, default) or M = I (literal eq. 30). ``drive`` b_k = J⁻¹τ_k − J⁻¹(Ω_k × JΩ_k).
+
+@njit(cache=True)
+def observe_position(first, t, pos, vel, O, h, S, signals):
+    """Spec §11 step 2, position loop, every agent: advance x̂ from t_{k−1} to t_k with the stored
+    sample y_{k−1}, drive b_{k−1} and ε(t_{k−1}); at k = 0 initialise it instead (warm: x̂₁ = p,
+    x̂₂ = v; cold: zero). ``O`` is the loop's :class:`~quavmj.controllers.records.ObserverRecord`,
+    ``S`` the state (t_prev, xp1..xp3, y_p, b_p). Writes ε(t_k) and D̂_p = x̂₃ into ``signals``.
     """
-    for i in range(x1.shape[0]):
-        x1n, x2n, x3n = eso_attitude1(
-            (x1[i, 0], x1[i, 1], x1[i, 2]), (x2[i, 0], x2[i, 1], x2[i, 2]),
-            (x3[i, 0], x3[i, 1], x3[i, 2]), (y[i, 0], y[i, 1], y[i, 2]),
-            (tr[CPHI, i], tr[SPHI, i], tr[CTH, i], tr[STH, i], tr[TTH, i]),
-            (drive[i, 0], drive[i, 1], drive[i, 2]), L1[i, 0], L2[i, 0], L3[i, 0], h, disc, hinv)
+    x1, x2, x3, y, b, tp = S.xp1, S.xp2, S.xp3, S.y_p, S.b_p, S.t_prev[0]
+    gamma, kappa, eps0, ts = O.gamma, O.kappa, O.eps0, O.ts
+    # ε(t_{k−1}) and ε(t_k) are the same for agents with the same (κ, ε₀): computed once per run of them
+    last_k = last_e = last_ts = np.nan
+    eps_prev = eps_now = 0.0
+    for i in range(pos.shape[0]):
+        if not (kappa[i] == last_k and eps0[i] == last_e and ts[i] == last_ts):
+            last_k, last_e, last_ts = kappa[i], eps0[i], ts[i]
+            eps_prev = epsilon1(tp, kappa[i], eps0[i], ts[i], O.fixed)
+            eps_now = epsilon1(t, kappa[i], eps0[i], ts[i], O.fixed)
+        if first:
+            for c in range(3):
+                x1[i, c] = x2[i, c] = x3[i, c] = 0.0
+                if not O.cold:
+                    x1[i, c] = pos[i, c]
+                    x2[i, c] = vel[i, c]
+        else:
+            L1, L2, L3 = observer_gains1(eps_prev, gamma[i, 0], gamma[i, 1], gamma[i, 2], O.linear)
+            for c in range(3):
+                x1[i, c], x2[i, c], x3[i, c] = eso_position_axis(
+                    x1[i, c], x2[i, c], x3[i, c], y[i, c], b[i, c], L1, L2, L3, h, O.disc)
+        signals[i, C_XP] = eps_now
         for c in range(3):
-            x1[i, c], x2[i, c], x3[i, c] = x1n[c], x2n[c], x3n[c]
+            signals[i, C_DP + c] = x3[i, c]
+
+
+@njit(cache=True)
+def observe_attitude(first, t, euler, omega, O, h, S, signals):
+    """Spec §11 step 2, attitude loop: as :func:`observe_position` on (Σ, Ω) with K(x̂₂) = H(Σ)x̂₂
+    and the innovation through M = H⁻¹ (``O.hinv``), H at the stored sample (``S.trig_prev``).
+    Writes ε(t_k) and D̂_Θ = x̂₃ into ``signals``."""
+    x1, x2, x3, y, b, tr, tp = S.xa1, S.xa2, S.xa3, S.y_a, S.b_a, S.trig_prev, S.t_prev[0]
+    gamma, kappa, eps0, ts = O.gamma, O.kappa, O.eps0, O.ts
+    last_k = last_e = last_ts = np.nan
+    eps_prev = eps_now = 0.0
+    for i in range(euler.shape[0]):
+        if not (kappa[i] == last_k and eps0[i] == last_e and ts[i] == last_ts):
+            last_k, last_e, last_ts = kappa[i], eps0[i], ts[i]
+            eps_prev = epsilon1(tp, kappa[i], eps0[i], ts[i], O.fixed)
+            eps_now = epsilon1(t, kappa[i], eps0[i], ts[i], O.fixed)
+        if first:
+            for c in range(3):
+                x1[i, c] = x2[i, c] = x3[i, c] = 0.0
+                if not O.cold:
+                    x1[i, c] = euler[i, c]
+                    x2[i, c] = omega[i, c]
+        else:
+            L1, L2, L3 = observer_gains1(eps_prev, gamma[i, 0], gamma[i, 1], gamma[i, 2], O.linear)
+            x1n, x2n, x3n = eso_attitude1(
+                (x1[i, 0], x1[i, 1], x1[i, 2]), (x2[i, 0], x2[i, 1], x2[i, 2]),
+                (x3[i, 0], x3[i, 1], x3[i, 2]), (y[i, 0], y[i, 1], y[i, 2]),
+                (tr[CPHI, i], tr[SPHI, i], tr[CTH, i], tr[STH, i], tr[TTH, i]),
+                (b[i, 0], b[i, 1], b[i, 2]), L1, L2, L3, h, O.disc, O.hinv)
+            for c in range(3):
+                x1[i, c], x2[i, c], x3[i, c] = x1n[c], x2n[c], x3n[c]
+        signals[i, C_XA] = eps_now
+        for c in range(3):
+            signals[i, C_DA + c] = x3[i, c]
 
 
 def simulate_observer(
@@ -197,18 +217,21 @@ def simulate_observer(
     Returns:
         estimates ``(K, 3, N, 3)``: row k is (x̂₁, x̂₂, x̂₃) at t_k.
     """
+    from quavmj.controllers.records import FormationState, ObserverRecord
+
     K, n = y.shape[0], y.shape[1]
     h = float(t[1] - t[0])
-    x = np.zeros((3, n, 3)) if x0 is None else np.array(x0, dtype=float)
-    g = np.broadcast_to(np.asarray(gamma, float), (n, 3)).copy()
-    kap = np.full((n, 1), float(kappa))
-    e0 = np.full((n, 1), float(eps0))
-    ts = np.full((n, 1), switch_time(kappa, eps0))
+    O = ObserverRecord(np.broadcast_to(np.asarray(gamma, float), (n, 3)).copy(), np.full(n, float(kappa)),
+                       np.full(n, float(eps0)), np.full(n, switch_time(kappa, eps0)), int(fixed), int(linear),
+                       1, DISCRETISATIONS[disc], 0)
+    S = FormationState.zeros(n)
+    if x0 is not None:
+        S.xp1[:], S.xp2[:], S.xp3[:] = np.asarray(x0, dtype=float)
+    signals = np.zeros((n, N_SIGNALS))
     out = np.empty((K, 3, n, 3))
-    for k in range(K):
-        out[k] = x
-        eps = epsilon(float(t[k]), kap, e0, ts, int(fixed))
-        L1, L2, L3 = observer_gains(eps, g, int(linear))
-        eso_update_position(x[0], x[1], x[2], np.ascontiguousarray(y[k]),
-                            np.ascontiguousarray(drive[k]), L1, L2, L3, h, DISCRETISATIONS[disc])
+    out[0] = S.xp1, S.xp2, S.xp3
+    for k in range(1, K):  # the stage as the controller runs it, fed the previous sample
+        S.y_p[:], S.b_p[:], S.t_prev[0] = y[k - 1], drive[k - 1], t[k - 1]
+        observe_position(False, float(t[k]), y[k], y[k], O, h, S, signals)
+        out[k] = S.xp1, S.xp2, S.xp3
     return out

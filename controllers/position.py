@@ -1,5 +1,9 @@
-"""Position loop: consensus error (34), virtual control (36) with guard G3, and the
-corrected thrust-acceleration law (44) with the robust term (45) (spec §6)."""
+"""Position loop (spec §6): consensus error (34), virtual velocity (36) with guard G3, and the
+corrected thrust-acceleration law (44) with the robust term (45).
+
+:func:`position_law` is the stage the compiled controller runs (spec §11 step 3); the two
+scalar laws below are its equations on one agent and axis.
+"""
 
 from __future__ import annotations
 
@@ -7,28 +11,17 @@ import numpy as np
 from numba import njit
 
 from quavmj.controllers.barrier import barrier_scalar
+from quavmj.controllers.filters import filter_rate
+from quavmj.controllers.signals import C_A1, C_AP2, C_E1, C_E2, C_M1, C_M2, C_WP
 
-__all__ = ["consensus_terms", "virtual_velocity", "thrust_acceleration", "consensus_axis",
-           "virtual_velocity1", "thrust_acceleration1"]
-
-
-@njit(cache=True)
-def consensus_axis(i, c, pos, vel, offsets, leader_pos, leader_vel, indptr, indices, weights, pin):
-    """(e₁, f) of (34) for agent ``i``, axis ``c`` (see :func:`consensus_terms`)."""
-    qi = pos[i, c] - offsets[i, c]
-    acc = pin[i] * (qi - leader_pos[c])
-    ff = pin[i] * leader_vel[c]
-    for e in range(indptr[i], indptr[i + 1]):
-        j = indices[e]
-        acc += weights[e] * (qi - (pos[j, c] - offsets[j, c]))
-        ff += weights[e] * vel[j, c]
-    return acc, ff
+__all__ = ["position_law", "virtual_velocity1", "thrust_acceleration1"]
 
 
 @njit(cache=True)
 def virtual_velocity1(e1, f, ka1, kb1, ka1_dot, kb1_dot, k1, beta1, delta_k, delta_c, delta_d,
                       clip, gamma_deg, v_lo, v_hi, ref_clip):
-    """(36) + G3 for one agent and axis (scalars, see :func:`virtual_velocity`): ``(α₁, margin₁)``."""
+    """α₁ = [−(k₁ + k̄₁)e₁ + f − μ₁]/Γ_i (36), clipped to ref_clip·[π̲^{p2}, π̄^{p2}] (G3), for one
+    agent and axis. Returns ``(α₁, margin₁)`` with margin₁ = k − |e₁| of the p1 barrier."""
     _, kbar, _, _, mu, margin = barrier_scalar(e1, ka1, kb1, ka1_dot, kb1_dot, beta1, delta_k,
                                                delta_c, delta_d, clip)
     a1 = (-(k1 + kbar) * e1 + f - mu) / gamma_deg
@@ -39,9 +32,11 @@ def virtual_velocity1(e1, f, ka1, kb1, ka1_dot, kb1_dot, k1, beta1, delta_k, del
 def thrust_acceleration1(vel, a1, s_dot, e1, v_lo, v_hi, v_lo_dot, v_hi_dot, d_hat, g_c, k2,
                          beta1, beta2, delta_k, delta_c, delta_d, clip, gamma_deg, chibar, rho,
                          sign):
-    """(44) corrected and (45) for one agent and axis (scalars, see :func:`thrust_acceleration`).
-
-    ``g_c`` is the axis's component of g e₃; ``sign`` = −1 (corrected) or +1 (literal).
+    """(44) corrected and (45) for one agent and axis: e₂ = v − α₁ with widths from the velocity
+    bounds around α₁ (correction #12),
+    α_p2 = −(k₂+k̄₂)e₂ + ς̇_p + g e₃ − D̂_p + sign·(3μ₂ + (β₁/2)N₂⁻¹e₂) − Γ_i e₁ and
+    ω_p = α_p2 − χ̄ tanh(χ̄e₂/ρ). ``g_c`` is the axis's component of g e₃; ``sign`` = −1
+    (corrected) or +1 (the paper's literal signs, correction #5).
     Returns ``(e₂, α_p2, ω_p, margin₂)``.
     """
     e2 = vel - a1
@@ -55,61 +50,49 @@ def thrust_acceleration1(vel, a1, s_dot, e1, v_lo, v_hi, v_lo_dot, v_hi_dot, d_h
 
 
 @njit(cache=True)
-def consensus_terms(pos, vel, offsets, leader_pos, leader_vel, indptr, indices, weights, pin):
-    """e₁ of (34) and the feed-forward f = Σ_j a_ij v_j + b_i ẏ₀, both ``(N, 3)``.
+def position_law(first, pos, vel, leader_pos, leader_vel, P, G, g, ref_clip, clip, sign, S, signals):
+    """Spec §11 step 3 for every agent: e₁ and f of (34) over the CSR in-neighbour lists, α₁ (36),
+    the DSC filter rate ς̇_p of (41) (its state advances in the filters stage), e₂, α_p2 and
+    ω_p (44), (45) with D̂_p = x̂₃ of this step.
 
-    e₁ᵢ = Σ_j a_ij[(p_i − χ_i) − (p_j − χ_j)] + b_i(p_i − χ_i − y₀), summed over the CSR
-    in-neighbour lists (O(edges)).
+    ``P`` is the :class:`~quavmj.controllers.records.PositionRecord`, ``G`` the
+    :class:`~quavmj.controllers.records.GraphRecord`, ``S`` the state (reads ``bnd``, ``xp3``,
+    ``s_p``; writes ``sd_p``, and ``s_p = α₁`` at k = 0). Writes e1, alpha1, margin_p1, e2,
+    alpha_p2, omega_p, margin_p2 into ``signals``.
     """
-    n = pos.shape[0]
-    e1 = np.empty_like(pos)
-    f = np.empty_like(pos)
-    for i in range(n):
+    # Views taken once, outside the loop: an array passed to (or viewed inside) the loop costs
+    # an atomic reference-count pair per use.
+    offsets, indptr, indices, weights, pin, gam = G.offsets, G.indptr, G.indices, G.weights, G.pin, G.gamma_deg
+    k1, k2, beta1, beta2, dk, dc, dd = P.k1, P.k2, P.beta1, P.beta2, P.delta_k, P.delta_c, P.delta_d
+    chibar, rho, eta = P.chibar, P.rho, P.eta
+    bnd, xp3, s_p, sd_p = S.bnd, S.xp3, S.s_p, S.sd_p
+    vhi, vhi_d, vlo, vlo_d = bnd[1, 0, 0], bnd[1, 0, 1], bnd[1, 1, 0], bnd[1, 1, 1]
+    for i in range(pos.shape[0]):
         for c in range(3):
-            e1[i, c], f[i, c] = consensus_axis(i, c, pos, vel, offsets, leader_pos, leader_vel,
-                                               indptr, indices, weights, pin)
-    return e1, f
-
-
-@njit(cache=True)
-def virtual_velocity(e1, f, ka1, kb1, ka1_dot, kb1_dot, k1, beta1, delta_k, delta_c, delta_d,
-                     clip, gamma_deg, v_lo, v_hi, ref_clip):
-    """α₁ = [−(k₁ + k̄₁)e₁ + f − μ₁]/Γ_i (36), then clipped to ref_clip·[π̲^{p2}, π̄^{p2}] (G3).
-
-    Returns ``(α₁, margin₁)`` with margin₁ = k − |e₁| of the p1 barrier.
-    """
-    a1 = np.empty_like(e1)
-    margin = np.empty_like(e1)
-    for i in range(e1.shape[0]):
-        for c in range(3):
-            a1[i, c], margin[i, c] = virtual_velocity1(
-                e1[i, c], f[i, c], ka1[i, c], kb1[i, c], ka1_dot[i, c], kb1_dot[i, c], k1[i, c],
-                beta1[i, c], delta_k[i, c], delta_c[i, c], delta_d[i, c], clip, gamma_deg[i, 0],
-                v_lo[i, c], v_hi[i, c], ref_clip)
-    return a1, margin
-
-
-@njit(cache=True)
-def thrust_acceleration(vel, a1, s_dot, e1, v_lo, v_hi, v_lo_dot, v_hi_dot, d_hat, g, k2, beta1,
-                        beta2, delta_k, delta_c, delta_d, clip, gamma_deg, chibar, rho, literal):
-    """(44) corrected and (45): the desired thrust acceleration (F/m)Re₃ before the trigger.
-
-    e₂ = v − α₁ with widths from the velocity bounds around α₁ (register #12):
-    α_p2 = −(k₂+k̄₂)e₂ + ς̇_p + g e₃ − D̂_p − 3μ₂ − (β₁/2)N₂⁻¹e₂ − Γ_i e₁; ω_p = α_p2 − χ̄ tanh(χ̄e₂/ρ).
-    ``literal`` flips the signs of 3μ₂ and (β₁/2)N₂⁻¹e₂ back to the paper's + (register #5).
-
-    Returns ``(e₂, α_p2, ω_p, margin₂)``.
-    """
-    sign = 1.0 if literal else -1.0
-    e2 = np.empty_like(vel)
-    ap2 = np.empty_like(vel)
-    omega = np.empty_like(vel)
-    margin = np.empty_like(vel)
-    for i in range(vel.shape[0]):
-        for c in range(3):
-            e2[i, c], ap2[i, c], omega[i, c], margin[i, c] = thrust_acceleration1(
-                vel[i, c], a1[i, c], s_dot[i, c], e1[i, c], v_lo[i, c], v_hi[i, c],
-                v_lo_dot[i, c], v_hi_dot[i, c], d_hat[i, c], g if c == 2 else 0.0, k2[i, c],
-                beta1[i, c], beta2[i, c], delta_k[i, c], delta_c[i, c], delta_d[i, c], clip,
-                gamma_deg[i, 0], chibar[i, c], rho[i, c], sign)
-    return e2, ap2, omega, margin
+            # (34): e₁ = Σ_j a_ij[(p_i − χ_i) − (p_j − χ_j)] + b_i(p_i − χ_i − y₀)
+            qi = pos[i, c] - offsets[i, c]
+            e1 = pin[i] * (qi - leader_pos[c])
+            f = pin[i] * leader_vel[c]
+            for ed in range(indptr[i], indptr[i + 1]):
+                j = indices[ed]
+                e1 += weights[ed] * (qi - (pos[j, c] - offsets[j, c]))
+                f += weights[ed] * vel[j, c]
+            al1, m1 = virtual_velocity1(
+                e1, f, bnd[0, 0, 0, i, c] - offsets[i, c], offsets[i, c] - bnd[0, 1, 0, i, c],
+                bnd[0, 0, 1, i, c], -bnd[0, 1, 1, i, c], k1[i, c], beta1[i, c], dk[i, c], dc[i, c],
+                dd[i, c], clip, gam[i], vlo[i, c], vhi[i, c], ref_clip)
+            if first:
+                s_p[i, c] = al1
+            sd = filter_rate(al1, s_p[i, c], eta[i, c])
+            sd_p[i, c] = sd
+            e2, ap2, w, m2 = thrust_acceleration1(
+                vel[i, c], al1, sd, e1, vlo[i, c], vhi[i, c], vlo_d[i, c], vhi_d[i, c], xp3[i, c],
+                g if c == 2 else 0.0, k2[i, c], beta1[i, c], beta2[i, c], dk[i, c], dc[i, c], dd[i, c],
+                clip, gam[i], chibar[i, c], rho[i, c], sign)
+            signals[i, C_E1 + c] = e1
+            signals[i, C_A1 + c] = al1
+            signals[i, C_M1 + c] = m1
+            signals[i, C_E2 + c] = e2
+            signals[i, C_AP2 + c] = ap2
+            signals[i, C_WP + c] = w
+            signals[i, C_M2 + c] = m2

@@ -1,7 +1,8 @@
 """Event triggers of (45), (66) and spec §9: adaptive (AETM), fixed threshold, time-driven.
 
-One transmission = one update of one agent's held 3-vector (u_p or u_Θ); the first step
-always transmits. Counts are kept per agent in the caller's int array.
+One transmission = one update of one agent's held 3-vector (u_p or u_Θ); the first step always
+transmits. :func:`trigger_stage` is the stage both loops of the compiled controller run (spec
+§11 steps 4 and 7), on the columns of their own signals; :func:`trigger_decide` is its rule.
 """
 
 from __future__ import annotations
@@ -9,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["MODE_AETM", "MODE_FIXED", "MODE_TIME", "TRIGGER_MODES", "trigger_update",
-           "trigger_decide", "error_norm"]
+__all__ = ["MODE_AETM", "MODE_FIXED", "MODE_TIME", "TRIGGER_MODES", "trigger_stage", "trigger_decide",
+           "error_norm"]
 
 MODE_AETM, MODE_FIXED, MODE_TIME = 0, 1, 2
 TRIGGER_MODES = {"aetm": MODE_AETM, "fixed": MODE_FIXED, "time": MODE_TIME}
@@ -18,8 +19,9 @@ TRIGGER_MODES = {"aetm": MODE_AETM, "fixed": MODE_FIXED, "time": MODE_TIME}
 
 @njit(cache=True)
 def trigger_decide(d0, d1, d2, en, mode, chi, sigma1, sigma2, alpha, threshold, first):
-    """The rule of :func:`trigger_update` for one agent (scalars): given ω − u = (d0, d1, d2)
-    and ‖e₁‖₂ = ``en``, returns ``(fire, ‖ω − u‖₂, threshold)``."""
+    """The rule for one agent: given ω − u = (d0, d1, d2) and ‖e₁‖₂ = ``en``, returns
+    ``(fire, ‖ω − u‖₂, threshold)``. AETM: ‖ω − u‖₂ ≥ χ + σ₁/(α‖e₁‖₂ + σ₂); fixed:
+    ‖ω − u‖₂ ≥ threshold; time-driven and the first step: always."""
     err = np.sqrt(d0 ** 2 + d1 ** 2 + d2 ** 2)
     if mode == 0:
         thr = chi + sigma1 / (alpha * en + sigma2)
@@ -37,24 +39,25 @@ def error_norm(e0, e1, e2):
 
 
 @njit(cache=True)
-def trigger_update(omega, u, e1, mode, chi, sigma1, sigma2, alpha, threshold, first, counts):
-    """Decide, per agent, whether to transmit ω → u (in place) and count it.
+def trigger_stage(first, T, signals, col_e, col_w, u, counts, col_fired, col_err, col_thr, col_count):
+    """Decide, per agent, whether to transmit ω → u (in place) and count it (``counts (N,)``).
 
-    AETM: ‖ω − u‖₂ ≥ χ + σ₁/(α‖e₁‖₂ + σ₂); fixed: ‖ω − u‖₂ ≥ threshold; time: always.
-    Returns ``(fired (N,) float 0/1, ‖ω − u‖₂ before the update, threshold (N,))``.
+    ``T`` is the loop's :class:`~quavmj.controllers.records.TriggerRecord`; the loop's error e
+    (for the AETM threshold) and its continuous command ω are the 3 columns of ``signals`` from
+    ``col_e`` and ``col_w``. Writes 1/0 transmitted, ‖ω − u‖₂ before the update, the threshold
+    and the running count into the columns ``col_fired``, ``col_err``, ``col_thr``, ``col_count``.
     """
-    n = omega.shape[0]
-    fired = np.zeros(n)
-    err = np.empty(n)
-    thr = np.empty(n)
-    for i in range(n):
-        en = error_norm(e1[i, 0], e1[i, 1], e1[i, 2]) if mode == 0 else 0.0
-        fire, err[i], thr[i] = trigger_decide(
-            omega[i, 0] - u[i, 0], omega[i, 1] - u[i, 1], omega[i, 2] - u[i, 2], en, mode,
-            chi[i], sigma1[i], sigma2[i], alpha[i], threshold[i], first)
+    chi, sigma1, sigma2, alpha, threshold = T.chi, T.sigma1, T.sigma2, T.alpha, T.threshold
+    for i in range(u.shape[0]):
+        en = error_norm(signals[i, col_e], signals[i, col_e + 1], signals[i, col_e + 2])
+        fire, err, thr = trigger_decide(
+            signals[i, col_w] - u[i, 0], signals[i, col_w + 1] - u[i, 1], signals[i, col_w + 2] - u[i, 2],
+            en, T.mode, chi[i], sigma1[i], sigma2[i], alpha[i], threshold[i], first)
         if fire:
-            fired[i] = 1.0
             counts[i] += 1
             for c in range(3):
-                u[i, c] = omega[i, c]
-    return fired, err, thr
+                u[i, c] = signals[i, col_w + c]
+        signals[i, col_fired] = 1.0 if fire else 0.0
+        signals[i, col_err] = err
+        signals[i, col_thr] = thr
+        signals[i, col_count] = counts[i]

@@ -1,16 +1,14 @@
-"""The barrier helper of spec §6 at hand-chosen e, k."""
+"""The barrier helper of controllers/README.md §6 at hand-chosen e, k."""
 
 import math
 
 import numpy as np
 
-from quavmj.controllers.barrier import barrier_terms
+from quavmj.controllers.barrier import barrier_scalar
 
 
 def _terms(e, ka, kb, kad, kbd, beta=0.5, dk=0.01, dc=1.5, dd=1.5, clip=0.999):
-    f = lambda v: np.array([[float(v)]])  # noqa: E731
-    out = barrier_terms(f(e), f(ka), f(kb), f(kad), f(kbd), f(beta), f(dk), f(dc), f(dd), clip)
-    return [float(o[0, 0]) for o in out]
+    return [float(o) for o in barrier_scalar(e, ka, kb, kad, kbd, beta, dk, dc, dd, clip)]
 
 
 def test_positive_error_uses_upper_width():

@@ -1,5 +1,5 @@
 """Closed loop of the formation controller on the eq.-(1) reference model (RK4, MuJoCo-free),
-paper scenario of spec §3."""
+paper scenario of controllers/README.md §3."""
 
 from __future__ import annotations
 
@@ -8,12 +8,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from quavmj import model
+from quavmj.physics import reference_model as model
 from quavmj.controllers.formation import FormationController
 from quavmj.controllers.interface import Observation
 from quavmj.controllers.params import FormationParams, TriggerParams
 
-# Spec §3 nominal disturbance table (agents 0..3).
+# controllers/README.md §3 nominal disturbance table (agents 0..3).
 A1 = np.array([[0.3, 1.2, 1.3], [1.2, 1.3, 1.1], [1.2, 1.1, 1.2], [1.1, 1.3, 1.2]])
 W1 = np.array([[0.4, 0.3, 0.5], [0.1, 0.2, 0.4], [0.3, 0.3, 0.3], [0.4, 0.3, 0.5]])
 A2 = np.array([[1.1, 1.2, 1.2], [1.1, 1.1, 1.1], [1.3, 1.1, 1.2], [1.4, 1.2, 1.3]])
@@ -21,14 +21,14 @@ W2 = np.array([[0.5, 0.1, 0.4], [0.2, 0.3, 0.1], [0.3, 0.1, 0.4], [0.5, 0.2, 0.1
 
 
 def leader(t: float) -> tuple[np.ndarray, np.ndarray]:
-    """y₀(t) and its analytic derivative (spec §3)."""
+    """y₀(t) and its analytic derivative (controllers/README.md §3)."""
     w = np.pi / 8
     return (np.array([0.5 * np.sin(w * t), 0.5 * np.cos(w * t), 0.1 * t]),
             np.array([0.5 * w * np.cos(w * t), -0.5 * w * np.sin(w * t), 0.1]))
 
 
 def run_paper(params: FormationParams, duration: float) -> dict[str, np.ndarray]:
-    """Spec §11 loop on eq. (1) with RK4; D₂ torque held in the world frame over the step."""
+    """controllers/README.md §11 loop on eq. (1) with RK4; D₂ torque held in the world frame over the step."""
     ctrl = FormationController(params)
     n, h = ctrl.n, ctrl.dt
     steps = int(round(duration / h))
@@ -143,7 +143,7 @@ def test_plain_numpy_path_matches_jitted_kernel(tmp_path):
 
 
 def test_literal_signs_of_44_65_cross_a_barrier_within_a_quarter_second():
-    """Register #5: the paper's + signs on 3μ and (β/2)N⁻¹ diverge at about 0.22 s."""
+    """Correction #5 (controllers/README.md §13): the paper's + signs on 3μ and (β/2)N⁻¹ diverge at about 0.22 s."""
     p = dataclasses.replace(_params(), literal_signs=True)
     with np.errstate(all="ignore"):
         log = run_paper(p, 0.3)

@@ -1,4 +1,4 @@
-"""State constraints of spec §3: the bound form, its derivative and the paper values."""
+"""State constraints of controllers/README.md §3: the bound form, its derivative and the paper values."""
 
 import numpy as np
 
@@ -12,7 +12,7 @@ def test_paper_bounds_at_hand_times():
     leader = np.array([[0.0, 0.5, 0.0], [1.0, 2.0, 3.0]])
     b = sc.evaluate(t, leader)
     lo, hi = b["p1"]
-    np.testing.assert_allclose(hi[0, 0], [5, 3, 2] + leader[0])  # U_1 of spec §3
+    np.testing.assert_allclose(hi[0, 0], [5, 3, 2] + leader[0])  # U_1 of controllers/README.md §3
     np.testing.assert_allclose(lo[1, 3], [-6, -2, -2] + leader[1])  # L_4
     lo, hi = b["p2"]
     np.testing.assert_allclose(hi[1], 4 + np.sin(0.8))

@@ -1,17 +1,20 @@
-"""Eq. (52) z-up with guards G1, G2 (spec §7)."""
+"""Eq. (52) z-up with guards G1, G2 (controllers/README.md §7), through the extraction stage the loop runs."""
 
 import numpy as np
 
-from quavmj import model
-from quavmj.controllers.extraction import extract_thrust_attitude
+from quavmj.controllers.extraction import extraction_stage
+from quavmj.controllers.records import ExtractionRecord
+from quavmj.controllers.signals import C_F, C_SD, N_SIGNALS
+from quavmj.physics import reference_model as model
 
 
 def _extract(u, psi, tilt_clamp=True, tilt_max=0.9 * np.pi / 6, u3_min=0.2 * 9.8, m=1.4):
     n = u.shape[0]
-    sd = np.empty((n, 3))
-    F = extract_thrust_attitude(u, np.full(n, psi), np.full(n, m), np.full(n, u3_min),
-                                np.full(n, tilt_max), int(tilt_clamp), sd)
-    return F, sd
+    X = ExtractionRecord(np.full(n, m), np.full(n, psi), np.full(n, u3_min), np.full(n, tilt_max), int(tilt_clamp))
+    F, sig = np.zeros(n), np.zeros((n, N_SIGNALS))
+    extraction_stage(X, np.ascontiguousarray(u, dtype=float), F, sig)
+    np.testing.assert_array_equal(sig[:, C_F], F)
+    return F, sig[:, C_SD:C_SD + 3]
 
 
 def test_round_trip_reproduces_u_when_no_guard_is_active():

@@ -1,4 +1,4 @@
-"""Leader graph of spec §4 and its Assumption-3 validation."""
+"""Leader graph of controllers/README.md §4 and its Assumption-3 validation."""
 
 import numpy as np
 import pytest

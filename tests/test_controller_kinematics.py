@@ -1,8 +1,8 @@
-"""Kinematics of spec §1: R, H, H⁻¹, the component-wise products and the yaw wrap."""
+"""Kinematics of controllers/README.md §1: R, H, H⁻¹, the component-wise products and the yaw wrap."""
 
 import numpy as np
 
-from quavmj import model
+from quavmj.physics import reference_model as model
 from quavmj.controllers import kinematics as kin
 
 RNG = np.random.default_rng(3)

@@ -1,4 +1,4 @@
-"""Observers of spec §5 on exact double-integrator data with a known disturbance."""
+"""Observers of controllers/README.md §5 on exact double-integrator data with a known disturbance."""
 
 import math
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from quavmj.controllers.observer import (
-    check_hurwitz, epsilon, is_hurwitz, simulate_observer, switch_time)
+    check_hurwitz, epsilon1, is_hurwitz, simulate_observer, switch_time)
 from quavmj.controllers.params import FormationParams, ObserverParams
 
 H = 1e-3
@@ -25,8 +25,7 @@ def test_epsilon_schedule_eq14():
     ts = switch_time(2.0, 80.0)
     assert math.isclose(ts, math.log(80) / (2 * math.log(3)), rel_tol=1e-15)
     assert math.isclose(ts, 1.9943, abs_tol=1e-4)
-    one = np.ones((1, 1))
-    e = lambda t, fixed=0: float(epsilon(t, 2 * one, 80 * one, ts * one, fixed)[0, 0])  # noqa: E731
+    e = lambda t, fixed=0: epsilon1(t, 2.0, 80.0, ts, fixed)  # noqa: E731
     assert e(0.0) == 1.0
     assert math.isclose(e(1.0), 9.0, rel_tol=1e-13)  # 3^(2·1)
     assert math.isclose(e(ts - 1e-12), 80.0, rel_tol=1e-9)  # continuous at t_s
@@ -50,7 +49,7 @@ def test_tgeso_cold_start_peak_two_orders_below_fixed_gain_eso():
     for fixed in (False, True):
         x = simulate_observer(t, y, drive, fixed=fixed)  # cold: x̂(0) = 0
         peak[fixed] = np.abs(x[:, 2, 0] - D).max()
-    assert peak[True] > 1000.0  # thousands of m/s² (spec §15)
+    assert peak[True] > 1000.0  # thousands of m/s² (controllers/README.md §14)
     assert peak[False] < 100.0  # tens
     assert peak[True] / peak[False] >= 100.0
 
@@ -77,7 +76,7 @@ def test_paper_literal_gains_are_rejected_as_not_hurwitz(gamma):
 
 def test_corrected_and_linear_readings_are_hurwitz():
     assert is_hurwitz((1, 3, 1.5))
-    assert is_hurwitz((1, 3, 25), eps=80.0, linear=True)  # spec §5: linear reading is Hurwitz
+    assert is_hurwitz((1, 3, 25), eps=80.0, linear=True)  # controllers/README.md §5: linear reading is Hurwitz
     check_hurwitz("g", np.array([[1.0, 3.0, 1.5]]), [[1.0, 80.0]], linear=False)
 
 

@@ -23,17 +23,17 @@ def _obs(pos=None, **kw):
 def test_defaults_are_spec_table_and_broadcast_per_agent_and_axis():
     p = FormationParams(position=PositionGains(k1=[2, 2, 3, 2], k2=[[5, 5, 5]] * 3 + [[5, 5, 6]]))
     kp = p.pack()
-    get = kp.get
-    assert kp.n == 4 and kp.h == 0.001 and get("g") == 9.8
-    np.testing.assert_array_equal(get("k1")[:, 0], [2, 2, 3, 2])
-    assert get("k2")[3, 2] == 6 and get("k3")[0, 0] == 10 and get("k4")[0, 0] == 15
-    np.testing.assert_allclose(get("op_gamma")[0], [1, 3, 1.5])
-    np.testing.assert_allclose(get("op_ts"), math.log(80) / (2 * math.log(3)))
-    np.testing.assert_array_equal(get("gamma_deg"), [1, 1, 1, 2])
-    np.testing.assert_allclose(get("tilt_max"), 0.9 * math.pi / 6)
-    np.testing.assert_allclose(get("u3_min"), 0.2 * 9.8)
-    assert (get("eta_p")[0, 0], get("eta_a1")[0, 0], get("eta_a2")[0, 0]) == (0.02, 0.02, 0.01)
-    assert get("oa_hinv") == 1 and get("literal") == 0 and get("tp_mode") == 0
+    assert kp.n == 4 and kp.h == 0.001 and kp.g == 9.8
+    np.testing.assert_array_equal(kp.position.k1[:, 0], [2, 2, 3, 2])
+    assert kp.position.k2[3, 2] == 6 and kp.attitude.k3[0, 0] == 10 and kp.attitude.k4[0, 0] == 15
+    np.testing.assert_allclose(kp.observer_p.gamma[0], [1, 3, 1.5])
+    np.testing.assert_allclose(kp.observer_p.ts, math.log(80) / (2 * math.log(3)))
+    np.testing.assert_array_equal(kp.graph.gamma_deg, [1, 1, 1, 2])
+    np.testing.assert_allclose(kp.extraction.tilt_max, 0.9 * math.pi / 6)
+    np.testing.assert_allclose(kp.extraction.u3_min, 0.2 * 9.8)
+    assert (kp.position.eta[0, 0], kp.attitude.eta1[0, 0], kp.attitude.eta2[0, 0]) == (0.02, 0.02, 0.01)
+    assert kp.observer_att.hinv == 1 and kp.observer_p.hinv == 0 and kp.sign == -1.0
+    assert kp.trigger_p.mode == 0
     assert isinstance(FormationController(p), Controller)
 
 
@@ -89,7 +89,7 @@ def test_initial_state_outside_constraints_names_agent_group_axis():
 
 
 def test_desired_attitude_outside_bounds_without_tilt_clamp():
-    # Spec §16.6: without G1, Q1's initial demand is a 45° tilt > π/6.
+    # controllers/README.md §10 (G1): without G1, Q1's initial demand is a 45° tilt > π/6.
     c = FormationController(FormationParams(guards=GuardParams(tilt_clamp=False)))
     with pytest.raises(ValueError, match=r"Σ_d\(0\) outside constraint group att1 for agent 0, axis"):
         c.reset(0.0, _obs())

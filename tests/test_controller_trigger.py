@@ -1,37 +1,45 @@
-"""Event triggers of spec §9 at hand-chosen errors."""
+"""Event triggers of controllers/README.md §9 at hand-chosen errors, through the stage both loops run."""
 
 import numpy as np
 
-from quavmj.controllers.trigger import MODE_AETM, MODE_FIXED, MODE_TIME, trigger_update
+from quavmj.controllers.records import TriggerRecord
+from quavmj.controllers.signals import C_E1, C_EP, C_HP, C_NP, C_TP, C_WP, N_SIGNALS
+from quavmj.controllers.trigger import MODE_AETM, MODE_FIXED, MODE_TIME, trigger_stage
 
 
 def _run(mode, omega, u, e1, first=False):
     n = omega.shape[0]
     counts = np.zeros(n, dtype=np.int64)
     f = lambda v: np.full(n, v)  # noqa: E731
-    fired, err, thr = trigger_update(omega, u, e1, mode, f(0.03), f(0.001), f(0.1), f(1.0), f(0.03),
-                                     first, counts)
-    return fired, err, thr, counts
+    T = TriggerRecord(mode, f(0.03), f(0.001), f(0.1), f(1.0), f(0.03))
+    sig = np.zeros((n, N_SIGNALS))
+    sig[:, C_E1:C_E1 + 3], sig[:, C_WP:C_WP + 3] = e1, omega
+    trigger_stage(first, T, sig, C_E1, C_WP, u, counts, C_TP, C_EP, C_HP, C_NP)
+    return sig[:, C_TP], sig[:, C_EP], sig[:, C_HP], counts, sig[:, C_NP]
 
 
 def test_aetm_threshold_and_update():
     u = np.zeros((3, 3))
     omega = np.array([[0.036, 0, 0], [0.02, 0.0, 0.0], [0.0, 0.05, 0.0]])
     e1 = np.array([[0.0, 0, 0], [0, 0, 0], [0.3, 0.4, 0.0]])  # ‖e₁‖ = 0, 0, 0.5
-    fired, err, thr, counts = _run(MODE_AETM, omega, u, e1)
+    fired, err, thr, counts, logged = _run(MODE_AETM, omega, u, e1)
     np.testing.assert_allclose(thr, [0.04, 0.04, 0.03 + 0.001 / 0.6])
     np.testing.assert_allclose(err, [0.036, 0.02, 0.05])
     np.testing.assert_array_equal(fired, [0, 0, 1])
     np.testing.assert_array_equal(counts, [0, 0, 1])
+    np.testing.assert_array_equal(logged, counts)
     np.testing.assert_allclose(u[2], omega[2])
     np.testing.assert_allclose(u[:2], 0.0)
 
 
 def test_fixed_time_and_first_step():
     omega = np.array([[0.036, 0, 0], [0.02, 0, 0]])
-    fired, _, thr, _ = _run(MODE_FIXED, omega, np.zeros((2, 3)), np.zeros((2, 3)))
+    fired, _, thr, _, _ = _run(MODE_FIXED, omega, np.zeros((2, 3)), np.zeros((2, 3)))
     np.testing.assert_array_equal(fired, [1, 0])
-    fired, *_ , counts = _run(MODE_TIME, np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)))
+    np.testing.assert_array_equal(thr, [0.03, 0.03])
+    *_, counts, _ = _run(MODE_TIME, np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)))
     np.testing.assert_array_equal(counts, [1, 1])
-    fired, *_ , counts = _run(MODE_AETM, np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)), first=True)
+    *_, counts, _ = _run(MODE_AETM, np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)), first=True)
     np.testing.assert_array_equal(counts, [1, 1])
+    *_, counts, _ = _run(MODE_AETM, np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)))
+    np.testing.assert_array_equal(counts, [0, 0])  # no drift, not the first step: silent
