@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 
@@ -23,15 +24,17 @@ def one_error_line(proc: subprocess.CompletedProcess) -> str:
 @pytest.mark.parametrize(
     "args, key",
     [
-        (["--set", "physics.timestep=0"], "physics.timestep"),
-        (["--set", "airframe.mass=-1.4"], "airframe.mass"),
-        (["--set", "agents.mass=[1.4, 1.4, 1.4]"], "agents.mass"),
+        (["--set", "physics.timestep=0"], "physics.timestep: must be > 0 s"),
+        (["--set", "airframe.mass=-1.4"], "airframe.mass: must be > 0 kg"),
+        (["--set", "agents.mass=[1.4, 1.4, 1.4]"], "agents.mass: expected shape [4]"),
         (["--set", "nonsense.key=1"], "nonsense: unknown key"),
-        (["--duration", "1.0001"], "duration"),
-        (["--set", "controller.observer_p.gamma=[1, 1, 1.5]"], "Hurwitz"),
+        (["--duration", "1.0001"], "duration: 1.0001 s is not a multiple of physics.timestep"),
+        (["--set", "controller.observer_p.gamma=[1, 1, 1.5]"],
+         "observer_p.gamma: gains (1.0, 1.0, 1.5) for agent 0 are not Hurwitz"),
         (["--set", "graph.kind='custom'", "--set", "graph.adjacency=[[0,0,0,0],[0,0,0,0],[0,0,0,0],[0,0,0,0]]",
-          "--set", "graph.pinning=[1,1,1,0]"], "[3]"),
-        (["--set", "agents.init_pos=[[1,-1,0],[-1,1,0],[2,-2,0],[-2,2,5]]"], "initial state"),
+          "--set", "graph.pinning=[1,1,1,0]"], "agents [3] cannot receive the leader's state"),
+        (["--set", "agents.init_pos=[[1,-1,0],[-1,1,0],[2,-2,0],[-2,2,5]]"],
+         "initial state outside constraint group p1 for agent 3, axis z"),
     ],
 )
 def test_bad_input_is_one_line_and_writes_nothing(tmp_path, args, key):
@@ -64,8 +67,32 @@ def test_unwritable_output_directory(tmp_path):
     assert "not a directory" in one_error_line(proc)
 
 
+#: The subcommands of quavmj/cli.py, in the order ``quavmj --help`` lists them.
+SUBCOMMANDS = ("run", "view", "reproduce", "sweep", "bench", "cache")
+#: The options of ``quavmj run`` that the README's "Running" section documents.
+RUN_OPTIONS = ("--out", "--trigger", "--observer", "--init", "--duration", "--seed", "--record", "--strict", "--set",
+               "--force", "--quiet")  # fmt: skip
+
+
 def test_help_lists_the_subcommands():
     proc = quavmj("--help")
-    assert proc.returncode == 0
-    for name in ("run", "view"):
-        assert name in proc.stdout
+    assert proc.returncode == 0, proc.stderr
+    # The COMMAND block: one line per subcommand, its name indented by four spaces.
+    block = proc.stdout.split("\n  COMMAND\n", 1)[1].split("\n\n", 1)[0]
+    listed = tuple(line.split()[0] for line in block.splitlines() if re.match(r"    \S", line))
+    assert listed == SUBCOMMANDS, proc.stdout
+
+
+def test_run_help_lists_every_documented_option():
+    proc = quavmj("run", "--help")
+    assert proc.returncode == 0, proc.stderr
+    listed = set(re.findall(r"^  (?:-[a-z], )?(--[a-z][a-z-]*)", proc.stdout, flags=re.MULTILINE))
+    assert listed == {"--help", *RUN_OPTIONS}, proc.stdout
+
+
+@pytest.mark.parametrize("name", SUBCOMMANDS)
+def test_each_subcommand_help_exits_0(name):
+    proc = quavmj(name, "--help")
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith(f"usage: quavmj {name} "), proc.stdout
+    assert proc.stderr == ""

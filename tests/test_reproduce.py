@@ -11,12 +11,16 @@ import sys
 import numpy as np
 import pytest
 
-from quavmj.figures import FIGURES
-from quavmj.paper_experiments import ERRATA, MAIN
-from quavmj.reproduce import reproduce, run_set, write_outputs
-from quavmj.run_data import RunData
+from quavmj.outputs.figures import FIGURES
+from quavmj.studies.paper_experiments import ERRATA, MAIN
+from quavmj.studies.reproduce import reproduce, run_set, write_outputs
+from quavmj.outputs.run_data import RunData
 
 DURATION = 1.5  # > t_s would be nicer, but the files and their provenance are what is tested here
+# What each run does in DURATION s: the paper's set flies (strong D1 + D2 too: it has not diverged yet),
+# two literal readings diverge at these instants [s] and one is refused by the t = 0 checks.
+SHORT_DIVERGED = {"errata_eso_gains": 0.461, "errata_signs": 0.219}
+SHORT_REJECTED = {"errata_no_tilt_clamp"}
 
 
 def cli(*args: str) -> subprocess.CompletedProcess:
@@ -40,15 +44,34 @@ def test_short_command_writes_every_file(short_dir):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     for name in ("table1.md", "table1.csv", "report.md", "errata.md"):
         assert (short_dir / name).stat().st_size > 0, name
-    for e in (*MAIN, *ERRATA):
-        summary = json.loads((short_dir / "runs" / e.name / "summary.json").read_text())
-        assert summary["status"] in ("ok", "diverged", "rejected"), e.name
-        if summary["status"] != "rejected":
-            assert summary["sim_s"] <= DURATION + 1e-9
+    names = [e.name for e in (*MAIN, *ERRATA)]
+    assert set(SHORT_DIVERGED) | SHORT_REJECTED <= set(names)
+    for name in names:
+        summary = json.loads((short_dir / "runs" / name / "summary.json").read_text())
+        if name in SHORT_REJECTED:
+            assert (summary["status"], summary["sim_s"]) == ("rejected", 0.0), name
+            assert summary["message"].startswith("rejected before running: initial state: "), name
+        elif name in SHORT_DIVERGED:
+            assert summary["status"] == "diverged", name
+            assert summary["sim_s"] == pytest.approx(SHORT_DIVERGED[name]), name
+        else:
+            assert summary["status"] == "ok", name
+            assert summary["sim_s"] == pytest.approx(DURATION), name
     report = (short_dir / "report.md").read_text()
     assert "## Errata" in report and "errata_signs" in report
-    # The not-flyable case is reported, with the instant it goes wrong, not a crash.
-    assert "strong D₁ and D₂ both strong" in report or "D₁ and D₂ both strong" in report
+    # The not-flyable case is reported, with the instant it goes wrong, not a crash: in 1.5 s QUAV 4
+    # crosses its velocity constraint first, then leaves its position box (instants from its summary.json).
+    both = json.loads((short_dir / "runs" / "strong_d1d2" / "summary.json").read_text())
+    crossed = sorted((t, a["agent"], g) for a in both["agents"] for g, t in a["first_violation_s"].items()
+                     if t is not None)  # fmt: skip
+    t_first, agent, group = crossed[0]
+    t_box, box_agent = min((t, i) for t, i, g in crossed if g == "p1")
+    assert both["status"] == "ok"
+    assert (group, agent, round(t_first, 3), box_agent, round(t_box, 3)) == ("p2", 3, 0.509, 3, 0.966)
+    row = (f"| … with D₁ and D₂ both strong | status ok: first crosses the velocity constraint at t = {t_first:.3f} s "
+           f"(QUAV {agent + 1}), leaves its position box at t = {t_box:.3f} s (QUAV {box_agent + 1}) "
+           "| qualitative ('good tracking performance') | **does not hold** |")
+    assert row in report.splitlines(), report
 
 
 @pytest.mark.slow
@@ -81,8 +104,9 @@ def test_report_numbers_are_computed_from_the_run_files(short_dir, tmp_path):
     assert f"fixed n = {old + 12345}" in claim.measured
 
 
-@pytest.mark.parametrize("args, key", [(["--duration", "-1"], "duration"), (["--workers", "0"], "workers"),
-                                       (["--duration", "1.0001"], "duration")])  # fmt: skip
+@pytest.mark.parametrize("args, key", [(["--duration", "-1"], "duration: must be > 0 s, got -1.0"),
+                                       (["--workers", "0"], "workers: must be an integer >= 1, got 0"),
+                                       (["--duration", "1.0001"], "duration: 1.0001 s is not a multiple")])  # fmt: skip
 def test_bad_arguments_are_one_line_and_write_nothing(tmp_path, args, key):
     out = tmp_path / "out"
     proc = cli("--out", str(out), "--quiet", *args)
@@ -101,7 +125,7 @@ def test_existing_directory_needs_force(tmp_path):
 
 @pytest.mark.slow
 def test_full_duration_table1_ordering_quav2(tmp_path):
-    from quavmj.claims import table1_rows
+    from quavmj.studies.claims import table1_rows
 
     trig = [e for e in MAIN if e.name in ("nominal_aetm", "nominal_fixed", "nominal_time")]
     run_set(trig, tmp_path / "runs", workers=2, force=False)

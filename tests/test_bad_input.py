@@ -1,0 +1,485 @@
+"""Bad input, catalogued: ``quavmj`` exits 2, prints ONE pinned line on stderr and writes nothing.
+
+Every kind of rejection the code had when this catalogue was written (scenario schema and
+physics checks, the composition layer's graph / observer / constraint checks, the initial state,
+``--set`` paths, CLI values, output directories, sweep files, reproduce and bench arguments), each
+with the exact line it printed then. A refactor that changes a message fails here; a deliberate
+improvement of a message updates its entry.
+
+A case is ``(id, input, message)``; ``message`` is the stderr line after ``quavmj: error: ``. The
+input is an argv list (after ``quavmj``), a :class:`ScenarioFile` (``quavmj run FILE ...``) or a
+:class:`SweepFile` (``quavmj sweep FILE ...``). Placeholders in argv and messages:
+
+* ``{tmp}``          the test's directory (also the working directory);
+* ``{out}``          an output directory that does not exist yet;
+* ``{existing_dir}`` an empty directory, ``{nonempty_dir}`` one holding ``keep.txt``, ``{a_file}``
+  an empty file.
+
+The cases run in-process through ``quavmj.cli.main``, the function the console script calls
+(``test_console_script_prints_the_same`` checks a few through a real process).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+from typing import NamedTuple
+
+import pytest
+
+import quavmj.cli
+
+PREFIX = "quavmj: error: "
+
+
+class ScenarioFile(NamedTuple):
+    """``quavmj run {tmp}/bad.toml --out {out} --quiet *args`` with the file holding ``text``."""
+
+    text: str
+    args: tuple[str, ...] = ()
+
+
+class SweepFile(NamedTuple):
+    """``quavmj sweep {tmp}/sweep.toml --out OUT --quiet *args`` with the file holding ``text``."""
+
+    text: str
+    args: tuple[str, ...] = ()
+    out: str = "{out}"
+
+
+def run(*args: str) -> list[str]:
+    return ["run", "--out", "{out}", "--quiet", *args]
+
+
+def sets(*pairs: str) -> list[str]:
+    """``quavmj run`` with one ``--set`` per pair."""
+    return run(*(x for pair in pairs for x in ("--set", pair)))
+
+
+CUSTOM = "graph.kind='custom'"
+N3 = ("agents.n=3", "agents.offsets=[[1,-1,0],[-1,1,0],[2,-2,0]]")  # three agents, valid offsets
+ONE_DISTURBANCE = '[[disturbance]]\nkind = "paper"\n'
+GRID = '[[grid]]\npath = "controller.filters.eta_p"\nvalues = [0.02]\n'  # a valid sweep
+RHO = '[[random]]\npath = "controller.position.rho"\n'
+
+CASES = [
+    # --- scenario values: types ---------------------------------------------------------
+    ("timestep-zero", sets("physics.timestep=0"),
+     "physics.timestep: must be > 0 s, got 0.0"),
+    ("timestep-not-a-number", sets("physics.timestep=fast"),
+     "physics.timestep: expected a number, got str 'fast'"),
+    ("timestep-infinite", sets("physics.timestep=inf"),
+     "physics.timestep: must be finite, got inf"),
+    ("gain-is-a-bool", sets("controller.position.k1=true"),
+     "controller.position.k1: expected a number, got bool True"),
+    ("seed-not-an-integer", sets("seed=1.5"),
+     "seed: expected an integer, got 1.5"),
+    ("agents-n-not-an-integer", sets("agents.n=2.5"),
+     "agents.n: expected an integer, got 2.5"),
+    ("name-not-a-string", sets("name=5"),
+     "name: expected a string, got int 5"),
+    ("strict-not-a-bool", sets("safety.strict='yes'"),
+     "safety.strict: expected true or false, got str 'yes'"),
+    ("integrator-unknown", sets("physics.integrator=RK45"),
+     "physics.integrator: expected one of ['RK4', 'Euler', 'implicit', 'implicitfast'], got 'RK45'"),
+    ("trigger-unknown-via-set", sets("controller.trigger=sometimes"),
+     "controller.trigger: expected one of ['aetm', 'fixed', 'time'], got 'sometimes'"),
+    ("observer-not-a-table", sets("controller.observer_p=3"),
+     "controller.observer_p: expected a table, got int 3"),
+    ("offsets-not-finite", sets("agents.offsets=nan"),
+     "agents.offsets: must be finite, got nan"),
+    # --- scenario values: unknown keys ----------------------------------------------------
+    ("unknown-top-level-key", sets("nonsense.key=1"),
+     "nonsense: unknown key (known: agents, airframe, constraints, controller, disturbance, duration, graph, "
+     "leader, name, output, physics, safety, seed)"),
+    ("unknown-nested-key", sets("physics.timestepp=0.001"),
+     "physics.timestepp: unknown key (known: actuation, auto_wrench_above, fluid, gravity, integrator, timestep, "
+     "visual_geoms)"),
+    ("leader-key-of-another-kind", sets("leader.radius=2.0"),
+     "leader.radius: unknown key (known: kind)"),
+    # --- scenario values: shapes ------------------------------------------------------------
+    ("inertia-wrong-shape", sets("airframe.inertia=[0.02, 0.02]"),
+     "airframe.inertia: expected 3 numbers, got shape [2]"),
+    ("agent-mass-wrong-shape", sets("agents.mass=[1.4, 1.4, 1.4]"),
+     "agents.mass: expected shape [4] (or [] for all agents), got [3]"),
+    ("agents-n-offsets-mismatch", sets("agents.n=3"),
+     "agents.offsets: expected shape [3, 3] (or [3] for all agents), got [4, 3]"),
+    ("init-pos-wrong-shape", sets("agents.init_pos=[[0,0,0],[0,0,0],[0,0,0],[0,0,0],[0,0,0]]"),
+     "agents.init_pos: expected shape [4, 3] (or [3] for all agents), got [5, 3]"),
+    ("offsets-ragged", sets("agents.offsets=[[1,2],[3]]"),
+     "agents: setting an array element with a sequence. The requested array has an inhomogeneous shape after 1 "
+     "dimensions. The detected shape was (2,) + inhomogeneous part."),
+    ("leader-position-wrong-shape", sets("leader={kind='hover', position=[0,0]}"),
+     "leader: position: expected 3 numbers [x, y, z], got shape (2,)"),
+    # --- scenario values: physical nonsense -------------------------------------------------
+    ("timestep-negative", sets("physics.timestep=-0.001"),
+     "physics.timestep: must be > 0 s, got -0.001"),
+    ("gravity-negative", sets("physics.gravity=-9.8"),
+     "physics.gravity: must be >= 0 m/s^2, got -9.8"),
+    ("mass-zero", sets("airframe.mass=0"),
+     "airframe.mass: must be > 0 kg, got 0.0"),
+    ("inertia-negative", sets("airframe.inertia=[0.02, -0.02, 0.03]"),
+     "airframe.inertia: must be > 0 kg m^2, got [0.02, -0.02, 0.03]"),
+    ("thrust-max-zero", sets("airframe.thrust_max=0"),
+     "airframe.thrust_max: must be > 0 N, got 0.0"),
+    ("drag-negative", sets("airframe.drag_lin=[0.1, -0.1, 0.1]"),
+     "airframe.drag_lin: must be >= 0 N s/m, got [0.1, -0.1, 0.1]"),
+    ("agent-mass-negative", sets("agents.mass=[1.4, 1.4, -1.0, 1.4]"),
+     "agents.mass[2]: must be > 0 kg, got -1.0"),
+    ("agent-inertia-zero", sets("agents.inertia=[[0.02,0.02,0.03],[0.02,0,0.03],[0.02,0.02,0.03],[0.02,0.02,0.03]]"),
+     "agents.inertia[1]: must be > 0 kg m^2, got [0.02, 0.0, 0.03]"),
+    ("agents-n-zero", sets("agents.n=0"),
+     "agents.n: must be >= 1, got 0"),
+    ("log-every-zero", sets("output.log_every=0"),
+     "output.log_every: must be >= 1, got 0"),
+    ("settle-negative", sets("output.settle_s=-1"),
+     "output.settle_s: must be >= 0 s, got -1.0"),
+    ("leader-circle-radius-zero", sets("leader.kind=circle", "leader.radius=0"),
+     "leader: radius: must be > 0 m, got 0.0"),
+    ("leader-negative-frequency", sets("leader={kind='parametric', const=[0,0,1], terms=[{amp=[1,0,0], freq=-1.0}]}"),
+     "leader.terms[0]: freq: must be >= 0 rad/s, got -1.0"),
+    ("strong-disturbance-not-finite", sets("disturbance=[{kind='strong', scale=nan}]"),
+     "disturbance[0].scale: must be finite, got nan"),
+    # --- duration and timestep --------------------------------------------------------------
+    ("duration-not-a-multiple-of-timestep", run("--duration", "1.0001"),
+     "duration: 1.0001 s is not a multiple of physics.timestep = 0.001 s"),
+    ("duration-zero", run("--duration", "0"),
+     "duration: must be > 0 s, got 0.0"),
+    ("duration-negative", run("--duration", "-1"),
+     "duration: must be > 0 s, got -1.0"),
+    ("duration-nan", run("--duration", "nan"),
+     "duration: must be finite, got nan"),
+    # --- disturbances -----------------------------------------------------------------------
+    ("disturbance-not-an-array", sets("disturbance.kind=paper"),
+     "disturbance: expected an array, got table {'kind': 'paper'}"),
+    ("disturbance-kind-unknown", sets("disturbance=[{kind='tornado'}]"),
+     "disturbance[0].kind: expected one of ['constant_wind', 'dryden', 'paper', 'sinusoids', 'strong'], got "
+     "'tornado'"),
+    ("wind-without-drag", sets("disturbance=[{kind='constant_wind'}]"),
+     "disturbance[0]: wind acts through drag, but airframe.drag_lin and airframe.drag_quad are zero"),
+    ("sinusoid-wrong-shape", sets("disturbance=[{kind='sinusoids', a1=[1, 2]}]"),
+     "disturbance[0]: Sinusoids.a1: expected shape (4, 3), got (2,)"),
+    ("paper-disturbance-with-3-agents", sets(*N3, "graph.kind=chain"),
+     "disturbance[0]: the paper's table has 4 agents, the scenario has 3: use kind = \"sinusoids\""),
+    # --- graph ------------------------------------------------------------------------------
+    ("paper-graph-with-3-agents", sets(*N3, "disturbance=[]"),
+     'graph.kind: the paper graph has 4 agents, the scenario has 3: use "chain" or "custom"'),
+    ("custom-graph-without-arrays", sets(CUSTOM),
+     'graph: kind = "custom" needs adjacency and pinning'),
+    ("graph-no-spanning-tree", sets(CUSTOM, "graph.adjacency=[[0,0,0,0],[0,0,0,0],[0,0,0,0],[0,0,0,0]]",
+                                    "graph.pinning=[1,1,1,0]"),
+     "graph: graph: no spanning tree rooted at the leader (Assumption 3); agents [3] cannot receive the leader's "
+     "state"),
+    ("graph-cycle", sets(CUSTOM, "graph.adjacency=[[0,1,0,0],[1,0,0,0],[0,0,0,0],[0,0,0,0]]",
+                         "graph.pinning=[1,1,1,1]"),
+     "graph: graph: cycle through agents [0, 1]; spec §4: graphs with cycles make the formation oscillate (use a "
+     "directed acyclic graph) or set allow_cycles=True"),
+    ("graph-self-loop", sets(CUSTOM, "graph.adjacency=[[1,0,0,0],[0,0,0,0],[0,0,0,0],[0,0,0,0]]",
+                             "graph.pinning=[1,1,1,1]"),
+     "graph: graph.adjacency: self-loop a_ii for agent 0"),
+    ("graph-negative-weight", sets(CUSTOM, "graph.adjacency=[[0,0,0,0],[-1,0,0,0],[0,0,0,0],[0,0,0,0]]",
+                                   "graph.pinning=[1,1,1,1]"),
+     "graph: graph.adjacency: entry for agent 1 must be finite and ≥ 0"),
+    ("graph-adjacency-wrong-shape", sets(CUSTOM, "graph.adjacency=[[0,0],[0,0]]", "graph.pinning=[1,1,1,1]"),
+     "graph.adjacency: expected shape [4, 4], got [2, 2]"),
+    ("graph-pinning-wrong-shape", sets(CUSTOM, "graph.adjacency=[[0,0,0,0],[1,0,0,0],[0,1,0,0],[0,0,1,0]]",
+                                       "graph.pinning=[1,0]"),
+     "graph.pinning: expected shape [4], got [2]"),
+    # --- controller -------------------------------------------------------------------------
+    ("observer-p-not-hurwitz", sets("controller.observer_p.gamma=[1, 1, 1.5]"),
+     "controller: observer_p.gamma: gains (1.0, 1.0, 1.5) for agent 0 are not Hurwitz (s³+γ₁s²+γ₂s+γ₃ needs γ₁γ₂ > "
+     "γ₃; roots [(-1.204+0j), (0.102+1.111j), (0.102-1.111j)] at ε=1); set allow_non_hurwitz=True to run them anyway"),
+    ("observer-att-not-hurwitz", sets("controller.observer_att.gamma=[1, 1, 5]"),
+     "controller: observer_att.gamma: gains (1.0, 1.0, 5.0) for agent 0 are not Hurwitz (s³+γ₁s²+γ₂s+γ₃ needs γ₁γ₂ "
+     "> γ₃; roots [(-1.881+0j), (0.441+1.57j), (0.441-1.57j)] at ε=1); set allow_non_hurwitz=True to run them anyway"),
+    ("trigger-chi-zero", sets("controller.trigger_p.chi=0"),
+     "controller: trigger_p.chi: value np.float64(0.0) for agent 0 must be > 0"),
+    ("filter-faster-than-timestep", sets("controller.filters.eta_p=0.0001"),
+     "controller: filters.eta_p: value np.float64(0.0001) for agent 0, axis 0 must be ≥ 0.001"),
+    ("tilt-max-too-large", sets("controller.guards.tilt_max=1.6"),
+     "controller: guards.tilt_max: agent 0 must be < π/2"),
+    # --- constraints and the initial state --------------------------------------------------
+    ("constraint-wrong-shape", sets("constraints.velocity.upper.const=[1, 2]"),
+     "constraints: constraints.p2.upper.const: shape (2,) does not broadcast to (4, 3)"),
+    ("constraint-bounds-inverted", sets("constraints.attitude.upper.const=[-0.1,-0.1,-0.1]"),
+     "initial state: initial state outside constraint group att1 for agent 0, axis roll: 0 not in (0, -0.1)"),
+    ("init-pos-outside-constraint", sets("agents.init_pos=[[1,-1,0],[-1,1,0],[2,-2,0],[-2,2,5]]"),
+     "initial state: initial state outside constraint group p1 for agent 3, axis z: 5 not in (-2, 2)"),
+    ("init-vel-outside-constraint", sets("agents.init_vel=[[0,0,0],[6,0,0],[0,0,0],[0,0,0]]"),
+     "initial state: initial state outside constraint group p2 for agent 1, axis vx: 6 not in (-4, 4)"),
+    ("init-euler-outside-constraint", sets("agents.init_euler=[[0,0,0],[0,0,0],[0.7,0,0],[0,0,0]]"),
+     "initial state: initial state outside constraint group att1 for agent 2, axis roll: 0.7 not in (-0.523599, "
+     "0.523599)"),
+    # --- --set ------------------------------------------------------------------------------
+    ("set-without-equals", sets("physics.timestep"),
+     "--set 'physics.timestep': expected key.path=value"),
+    ("set-empty-key", sets("=1"),
+     "--set '=1': expected key.path=value"),
+    ("set-through-a-number", sets("physics.timestep=0.001", "physics.timestep.x=1"),
+     "physics.timestep.x: parent is not a table"),
+    ("set-list-index-out-of-range", ScenarioFile(ONE_DISTURBANCE, ("--set", "disturbance.3.scale=2")),
+     "disturbance.3: no such list entry (length 1)"),
+    ("set-list-index-not-a-number", ScenarioFile(ONE_DISTURBANCE, ("--set", "disturbance.first.scale=2")),
+     "disturbance.first: no such list entry (length 1)"),
+    # --- scenario files ---------------------------------------------------------------------
+    ("scenario-file-missing", run("{tmp}/nosuch.toml"),
+     "scenario: no such file: {tmp}/nosuch.toml"),
+    ("builtin-unknown", run("nosuch"),
+     "scenario: no such file: nosuch"),
+    ("scenario-malformed-toml", ScenarioFile("[physics\ntimestep = 0.001\n"),
+     "scenario: {tmp}/bad.toml: malformed TOML: Expected ']' at the end of a table declaration (at line 1, column 9)"),
+    ("scenario-not-utf8", ScenarioFile("\udcff\udcfe bad"),
+     "'utf-8' codec can't decode byte 0xff in position 0: invalid start byte"),
+    ("scenario-table-is-a-number", ScenarioFile("physics = 3\n"),
+     "physics: expected a table, got int 3"),
+    ("scenario-unknown-key", ScenarioFile("[physics]\ntimestep = 0.001\nsubsteps = 4\n"),
+     "physics.substeps: unknown key (known: actuation, auto_wrench_above, fluid, gravity, integrator, timestep, "
+     "visual_geoms)"),
+    # --- output directory -------------------------------------------------------------------
+    ("out-exists-without-force", ["run", "--out", "{existing_dir}", "--quiet", "--duration", "0.01"],
+     "--out {tmp}/existing: directory exists (use --force to write into it)"),
+    ("out-is-a-file", ["run", "--out", "{a_file}", "--quiet", "--duration", "0.01"],
+     "--out {tmp}/file: exists and is not a directory"),
+    ("out-under-a-file", ["run", "--out", "{a_file}/run", "--quiet", "--duration", "0.01"],
+     "--out {tmp}/file/run: {tmp}/file is not a directory"),
+    # --- quavmj sweep: the file -------------------------------------------------------------
+    ("sweep-malformed-toml", SweepFile("[[grid]\n"),
+     "sweep: {tmp}/sweep.toml: malformed TOML: Expected ']]' at the end of an array declaration (at line 1, column "
+     "7)"),
+    ("sweep-file-missing", ["sweep", "{tmp}/nosuch.toml", "--out", "{out}", "--quiet"],
+     "sweep: no such file: {tmp}/nosuch.toml"),
+    ("sweep-unknown-key", SweepFile("gird = []\n"),
+     "gird: unknown key (allowed: base, base_overrides, count, duration, grid, metrics, name, random, sample_seed, "
+     "seeds)"),
+    ("sweep-name-not-a-string", SweepFile("name = 3\n"),
+     "name: expected a string, got integer"),
+    ("sweep-base-missing", SweepFile('base = "no_such.toml"\n'),
+     "base: no such scenario file: {tmp}/no_such.toml (built-ins: paper, hover)"),
+    ("sweep-base-not-a-string", SweepFile("base = 3\n"),
+     "base: expected a built-in name or a scenario path, got integer"),
+    ("sweep-base-overrides-not-a-table", SweepFile("base_overrides = 3\n"),
+     "base_overrides: expected a table of key paths, got integer"),
+    ("sweep-base-overrides-unknown-key", SweepFile('[base_overrides]\n"controller.filters.eta_x" = 1.0\n'),
+     "base_overrides: controller.filters.eta_x: unknown key (known: eta_att1, eta_att2, eta_p)"),
+    ("sweep-duration-negative", SweepFile("duration = -1.0\n"),
+     "duration: must be > 0 s, got -1.0"),
+    ("sweep-seeds-not-an-array", SweepFile("seeds = 3\n"),
+     "seeds: expected an array of integers, got integer"),
+    ("sweep-seeds-empty", SweepFile("seeds = []\n"),
+     "seeds: empty"),
+    ("sweep-seed-not-an-integer", SweepFile("seeds = [0, 1.5]\n"),
+     "seeds[1]: expected an integer, got float"),
+    ("sweep-count-a-string", SweepFile('count = "3"\n'),
+     "count: expected an integer, got string"),
+    ("sweep-count-zero", SweepFile("count = 0\n"),
+     "count: must be >= 1, got 0"),
+    ("sweep-sample-seed-negative", SweepFile("sample_seed = -1\n" + RHO + "low = 0\nhigh = 1\n"),
+     "expected non-negative integer"),
+    ("sweep-metrics-not-strings", SweepFile("metrics = [1]\n"),
+     "metrics: expected an array of metric names"),
+    ("sweep-metrics-empty", SweepFile("metrics = []\n"),
+     "metrics: empty"),
+    ("sweep-metric-unknown", SweepFile('metrics = ["max_track_err.agent9"]\n'),
+     "metrics[0]: unknown metric 'max_track_err.agent9' (e.g. constraints_held, saturated, sim_s, wall_s, ...)"),
+    # --- quavmj sweep: [[grid]] -------------------------------------------------------------
+    ("sweep-grid-not-tables", SweepFile("grid = 3\n"),
+     "grid: expected an array of tables ([[grid]]), got integer"),
+    ("sweep-grid-entry-not-a-table", SweepFile("grid = [3]\n"),
+     "grid[0]: expected a table, got integer"),
+    ("sweep-grid-unknown-key", SweepFile('[[grid]]\npath = "seed"\nvalues = [1]\nstep = 2\n'),
+     "grid[0].step: unknown key (allowed: name, path, values)"),
+    ("sweep-grid-path-missing", SweepFile("[[grid]]\nvalues = [1]\n"),
+     "grid[0].path: missing"),
+    ("sweep-grid-path-empty", SweepFile("[[grid]]\npath = []\nvalues = [1]\n"),
+     "grid[0].path: expected a key path string or a non-empty array of them"),
+    ("sweep-grid-name-not-a-string", SweepFile('[[grid]]\npath = "seed"\nvalues = [1]\nname = 3\n'),
+     "grid[0].name: expected a string, got integer"),
+    ("sweep-grid-values-empty", SweepFile('[[grid]]\npath = "controller.filters.eta_p"\nvalues = []\n'),
+     "grid[0].values: empty"),
+    ("sweep-grid-values-not-an-array", SweepFile('[[grid]]\npath = "controller.filters.eta_p"\nvalues = 0.1\n'),
+     "grid[0].values: expected an array, got float"),
+    ("sweep-grid-unknown-path", SweepFile('[[grid]]\npath = "controller.filters.eta_q"\nvalues = [0.1]\n'),
+     "grid[0].values[0]: controller.filters.eta_q: unknown key (known: eta_att1, eta_att2, eta_p)"),
+    ("sweep-grid-bad-value", SweepFile('[[grid]]\npath = "controller.filters.eta_p"\nvalues = [0.1, "fast"]\n'),
+     "grid[0].values[1]: controller.filters.eta_p: expected a number, got str 'fast'"),
+    ("sweep-grid-zip-arity", SweepFile('[[grid]]\npath = ["seed", "duration"]\nvalues = [[1, 2.0], [3]]\n'),
+     "grid[0].values[1]: expected an array of 2 values (one per path)"),
+    # --- quavmj sweep: [[random]] -----------------------------------------------------------
+    ("sweep-random-unknown-key", SweepFile(RHO + "low = 0\nhigh = 1\nsize = 3\n"),
+     "random[0].size: unknown key (allowed: dist, high, low, mean, mode, path, shape, std)"),
+    ("sweep-random-path-missing", SweepFile("[[random]]\nlow = 0\nhigh = 1\n"),
+     "random[0].path: missing"),
+    ("sweep-random-unknown-path", SweepFile('[[random]]\npath = "controller.position.rhoo"\nlow = 0\nhigh = 1\n'),
+     "random[0].path: controller.position.rhoo: unknown key (known: beta1, beta2, chibar, delta_c, delta_d, "
+     "delta_k, k1, k2, rho)"),
+    ("sweep-random-dist-unknown", SweepFile(RHO + 'dist = "cauchy"\nlow = 0\nhigh = 1\n'),
+     "random[0].dist: expected one of uniform, normal, lognormal, got 'cauchy'"),
+    ("sweep-random-parameter-of-another-dist", SweepFile(RHO + 'dist = "normal"\nlow = 0\nhigh = 1\n'),
+     "random[0].low: not a parameter of dist = 'normal' (use mean, std)"),
+    ("sweep-random-high-missing", SweepFile(RHO + "low = 0\n"),
+     "random[0].high: missing (dist = 'uniform' needs low and high)"),
+    ("sweep-random-high-below-low", SweepFile(RHO + "low = 1\nhigh = 0\n"),
+     "random[0].high: must be >= low = 1, got 0"),
+    ("sweep-random-std-negative", SweepFile(RHO + 'dist = "normal"\nmean = 0\nstd = -1\n'),
+     "random[0].std: must be >= 0, got -1"),
+    ("sweep-random-shape-not-positive", SweepFile(RHO + "low = 0\nhigh = 1\nshape = [0]\n"),
+     "random[0].shape: expected an array of positive integers (e.g. [4, 3]; [] for a scalar)"),
+    ("sweep-random-mode-unknown", SweepFile(RHO + 'low = 0\nhigh = 1\nmode = "times"\n'),
+     "random[0].mode: expected one of set, scale, add, got 'times'"),
+    ("sweep-random-scale-of-a-missing-key",
+     SweepFile('[[random]]\npath = "agents.init_pos"\nlow = 0\nhigh = 1\nmode = "scale"\n'),
+     "random[0].path: agents.init_pos: no such key in the base scenario (mode = scale/add needs a value to act on)"),
+    ("sweep-random-scale-shape-mismatch",
+     SweepFile('[[random]]\npath = "airframe.inertia"\nlow = 0.9\nhigh = 1.1\nshape = [2]\nmode = "scale"\n'),
+     "random[0].path: airframe.inertia: shape [2] does not fit the base value's [3]"),
+    # --- quavmj sweep: options and the output directory -------------------------------------
+    ("sweep-workers-zero", SweepFile(GRID, ("--workers", "0")),
+     "--workers: must be >= 1, got 0"),
+    ("sweep-limit-zero", SweepFile(GRID, ("--limit", "0")),
+     "--limit: must be >= 1, got 0"),
+    ("sweep-duration-option-negative", SweepFile(GRID, ("--duration", "-1")),
+     "duration: must be > 0 s, got -1.0"),
+    ("sweep-out-not-a-sweep-directory", SweepFile(GRID, out="{nonempty_dir}"),
+     "--out {tmp}/nonempty: not empty and not a sweep directory (no sweep.toml)"),
+    ("sweep-out-is-a-file", SweepFile(GRID, out="{a_file}"),
+     "--out {tmp}/file: exists and is not a directory"),
+    # --- quavmj reproduce / bench -----------------------------------------------------------
+    ("reproduce-duration-negative", ["reproduce", "--out", "{out}", "--quiet", "--duration", "-1"],
+     "duration: must be > 0 s, got -1.0"),
+    ("reproduce-duration-not-a-multiple", ["reproduce", "--out", "{out}", "--quiet", "--duration", "1.0001"],
+     "duration: 1.0001 s is not a multiple of physics.timestep = 0.001 s"),
+    ("reproduce-workers-zero", ["reproduce", "--out", "{out}", "--quiet", "--workers", "0"],
+     "workers: must be an integer >= 1, got 0"),
+    ("reproduce-out-exists-without-force", ["reproduce", "--out", "{nonempty_dir}", "--quiet", "--duration", "0.01"],
+     "--out {tmp}/nonempty: directory exists (use --force to write into it)"),
+    ("bench-sizes-zero", ["bench", "--sizes", "0", "--quiet"],
+     "--sizes: every N must be >= 1, got [0]"),
+    ("bench-repeats-zero", ["bench", "--repeats", "0", "--quiet"],
+     "--repeats: must be >= 1, got 0"),
+]
+
+BY_ID = {case_id: (case_input, message) for case_id, case_input, message in CASES}
+
+
+# --------------------------------------------------------------------------------------------
+
+
+def _setup(tmp_path: Path, case_input) -> list[str]:
+    """Create the placeholder files and the input file; the argv with every placeholder filled."""
+    (tmp_path / "existing").mkdir()
+    (tmp_path / "nonempty").mkdir()
+    (tmp_path / "nonempty" / "keep.txt").write_text("keep")
+    (tmp_path / "file").write_text("")
+    if isinstance(case_input, ScenarioFile):
+        (tmp_path / "bad.toml").write_bytes(case_input.text.encode("utf-8", "surrogateescape"))
+        argv = ["run", "{tmp}/bad.toml", "--out", "{out}", "--quiet", *case_input.args]
+    elif isinstance(case_input, SweepFile):
+        (tmp_path / "sweep.toml").write_bytes(case_input.text.encode("utf-8", "surrogateescape"))
+        argv = ["sweep", "{tmp}/sweep.toml", "--out", case_input.out, "--quiet", *case_input.args]
+    else:
+        argv = list(case_input)
+    places = {"{out}": "{tmp}/out", "{existing_dir}": "{tmp}/existing", "{nonempty_dir}": "{tmp}/nonempty",
+              "{a_file}": "{tmp}/file"}  # fmt: skip
+    filled = []
+    for arg in argv:
+        for key, value in places.items():
+            arg = arg.replace(key, value)
+        filled.append(arg.replace("{tmp}", str(tmp_path)))
+    return filled
+
+
+def _tree(root: Path) -> dict[str, bytes | None]:
+    """Every path under ``root`` with its content (None for a directory)."""
+    return {str(p.relative_to(root)): (p.read_bytes() if p.is_file() else None) for p in sorted(root.rglob("*"))}
+
+
+def _assert_nothing_written(tmp_path: Path, before: dict[str, bytes | None]) -> None:
+    after = _tree(tmp_path)
+    if after.get("out", b"") is None and not any(k.startswith("out/") for k in after):
+        del after["out"]  # an empty output directory is allowed
+    assert after == before, sorted(set(after) ^ set(before))
+
+
+def _main(argv: list[str]) -> int:
+    try:
+        return quavmj.cli.main(argv)
+    except SystemExit as exc:  # argparse's own errors
+        return exc.code
+
+
+def test_catalogue_ids_are_unique():
+    assert len(BY_ID) == len(CASES)
+
+
+@pytest.mark.parametrize("case_input, message", [c[1:] for c in CASES], ids=[c[0] for c in CASES])
+def test_bad_input_exits_2_with_its_pinned_line_and_writes_nothing(case_input, message, tmp_path, monkeypatch, capfd):
+    monkeypatch.chdir(tmp_path)
+    argv = _setup(tmp_path, case_input)
+    before = _tree(tmp_path)
+    code = _main(argv)
+    out, err = capfd.readouterr()
+    assert code == 2, err
+    assert err.replace(str(tmp_path), "{tmp}") == PREFIX + message + "\n"
+    assert out == ""
+    _assert_nothing_written(tmp_path, before)
+
+
+@pytest.mark.parametrize("case_id", ["unknown-top-level-key", "graph-no-spanning-tree", "sweep-grid-values-empty"])
+def test_console_script_prints_the_same(case_id, tmp_path):
+    """The in-process calls above see what a user sees: the same line from a real process."""
+    case_input, message = BY_ID[case_id]
+    argv = _setup(tmp_path, case_input)
+    before = _tree(tmp_path)
+    proc = subprocess.run([sys.executable, "-m", "quavmj.cli", *argv], capture_output=True, text=True, cwd=tmp_path,
+                          timeout=600)  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.replace(str(tmp_path), "{tmp}") == PREFIX + message + "\n"
+    assert proc.stdout == ""
+    _assert_nothing_written(tmp_path, before)
+
+
+# Bad input that does NOT get the clean treatment today (found while writing the catalogue). Each
+# is a strict xfail on the contract (exit 2, one "quavmj: error:" line, nothing written): when one
+# is fixed it XPASSes, and its case moves into CASES with its message.
+GAPS = [
+    pytest.param(run("--trigger", "sometimes"), id="argparse-bad-choice",
+                 marks=pytest.mark.xfail(strict=True, reason="exit 2, but argparse's usage precedes the error")),
+    pytest.param(run("--duration", "abc"), id="argparse-bad-float",
+                 marks=pytest.mark.xfail(strict=True, reason="exit 2, but argparse's usage precedes the error")),
+    pytest.param(run("--seed", "abc"), id="argparse-bad-int",
+                 marks=pytest.mark.xfail(strict=True, reason="exit 2, but argparse's usage precedes the error")),
+    pytest.param(run("--nonsense"), id="argparse-unknown-option",
+                 marks=pytest.mark.xfail(strict=True, reason="exit 2, but argparse's usage precedes the error")),
+    pytest.param(["sweep", "{tmp}/sweep.toml"], id="argparse-missing-required-option",
+                 marks=pytest.mark.xfail(strict=True, reason="exit 2, but argparse's usage precedes the error")),
+    pytest.param(run("{tmp}"), id="scenario-is-a-directory",
+                 marks=pytest.mark.xfail(strict=True, reason="IsADirectoryError escapes: exit 1 with a traceback")),
+    pytest.param(["sweep", "{tmp}", "--out", "{out}", "--quiet"], id="sweep-file-is-a-directory",
+                 marks=pytest.mark.xfail(strict=True, reason="IsADirectoryError escapes: exit 1 with a traceback")),
+    pytest.param(SweepFile('base = "{tmp}"\n'), id="sweep-base-is-a-directory",
+                 marks=pytest.mark.xfail(strict=True, reason="IsADirectoryError escapes: exit 1 with a traceback")),
+    pytest.param(["view", "{tmp}/nosuch"], id="view-missing-directory",
+                 marks=pytest.mark.xfail(strict=True, reason="FileNotFoundError escapes: exit 1 with a traceback")),
+    pytest.param(["view", "{existing_dir}"], id="view-directory-without-recording",
+                 marks=pytest.mark.xfail(strict=True, reason="FileNotFoundError escapes: exit 1 with a traceback")),
+    pytest.param(sets("safety.max_speed=0", "duration=0.01"), id="safety-envelope-zero",
+                 marks=pytest.mark.xfail(strict=True, reason="not validated: the run starts, diverges at once (exit 3) "
+                                                              "and writes its partial results")),
+    pytest.param(sets("safety.max_distance=-1", "duration=0.01"), id="safety-envelope-negative",
+                 marks=pytest.mark.xfail(strict=True, reason="not validated: diverges at t = 0, exit 3, writes files")),
+]
+
+
+@pytest.mark.parametrize("case_input", GAPS)
+def test_known_gaps_in_the_bad_input_contract(case_input, tmp_path, monkeypatch, capfd):
+    monkeypatch.chdir(tmp_path)
+    if isinstance(case_input, SweepFile):
+        case_input = case_input._replace(text=case_input.text.replace("{tmp}", str(tmp_path)))
+    argv = _setup(tmp_path, case_input)
+    before = _tree(tmp_path)
+    code = _main(argv)
+    _, err = capfd.readouterr()
+    assert code == 2
+    assert len(err.splitlines()) == 1 and err.startswith(PREFIX), err
+    _assert_nothing_written(tmp_path, before)
