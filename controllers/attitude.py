@@ -1,7 +1,7 @@
-"""Attitude loop (spec §8): attitude error and virtual rate (57) with G3, and the corrected
+"""Attitude loop (README §8): attitude error and virtual rate (57) with G3, and the corrected
 angular-acceleration law (65) with the robust term (66).
 
-:func:`attitude_law` is the stage the compiled controller runs (spec §11 step 6); the scalar
+:func:`attitude_law` is the stage the compiled controller runs (README §11 step 8); the scalar
 functions below are its equations on one agent and axis.
 """
 
@@ -61,7 +61,7 @@ def angular_acceleration1(e2, hth_e, a1, s_dot, r_lo, r_hi, r_lo_dot, r_hi_dot, 
 
 @njit(cache=True)
 def attitude_law(first, euler, omega, A, inertia, ref_clip, clip, sign, S, signals):
-    """Spec §11 step 6 for every agent: trig(Σ_k) (kept in ``S.trig``), e_Θ1 and the virtual rate
+    """README §11 step 8 for every agent: trig(Σ_k) (kept in ``S.trig``), e_Θ1 and the virtual rate
     α_Θ1 = H⁻¹[…] of (57) clipped to ref_clip·[π̲^{Θ2}, π̄^{Θ2}] (G3), e_Θ2 = Ω − α_Θ1, f_Θ (kept
     in ``S.f_att``), α_Θ2 and ω_Θ of (65), (66) with D̂_Θ = x̂₃ of this step; the DSC filter rates
     of (55), (62) into ``S.sd_a1``, ``S.sd_a2`` (the states advance in the filters stage).

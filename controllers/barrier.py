@@ -1,4 +1,4 @@
-"""The one time-varying barrier (TBLF) helper shared by all four barriers (spec §6).
+"""The one time-varying barrier (TBLF) helper shared by all four barriers (README §6).
 
 Inputs are per agent and axis: the error e, the upper/lower widths k_a, k_b (> 0 while the
 constraint holds) and their time derivatives. The outputs are the terms the laws

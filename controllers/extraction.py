@@ -1,7 +1,7 @@
 """Thrust and desired attitude from the held thrust-acceleration vector u_p: eq. (52) in the
-z-up frame with guards G1 (tilt clamp) and G2 (minimum vertical demand), spec §7.
+z-up frame with guards G1 (tilt clamp) and G2 (minimum vertical demand), README §7.
 
-:func:`extraction_stage` is the stage of the compiled controller (spec §11 step 5);
+:func:`extraction_stage` is the stage of the compiled controller (README §11 step 7);
 :func:`extract1` its equation for one agent.
 """
 

@@ -2,7 +2,7 @@
 
 ς̇ = (α − ς)/η gives the derivative of a virtual control without differentiating it. The laws
 compute ς̇ (:func:`filter_rate`, stored in the state); :func:`filters_stage` advances the three
-filter states by one explicit step at the end of the controller step (spec §11 step 8).
+filter states by one explicit step at the end of the controller step (README §11 step 10).
 """
 
 from __future__ import annotations

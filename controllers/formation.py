@@ -1,6 +1,6 @@
 """The paper's formation controller: TGESO + TBLF backstepping + AETM, all agents at once.
 
-:func:`formation_step` is one controller step, written as the sequence of spec §11
+:func:`formation_step` is one controller step, written as the sequence of README §11 steps 3–11
 (controllers/README.md "One step, in order"); each stage is a compiled function of its own
 module taking the record of its loop (``quavmj.controllers.records``):
 
@@ -40,7 +40,7 @@ __all__ = ["FormationController", "formation_step", "store_stage", "SIGNAL_LAYOU
 
 @njit(cache=True)
 def store_stage(t, pos, euler, thrust, torque, inertia, mass, g, S, signals):
-    """Step 9: the torque τ = J u_Θ, and for the next observer step the sample y_k = (p, Σ), the
+    """README §11 step 11: the torque τ = J u_Θ, and for the next observer step the sample y_k = (p, Σ), the
     drives b_p = (F/m)R(Σ_k)e₃ − g e₃ (applied F) and b_Θ = u_Θ + f_Θ, trig(Σ_k) and t_k."""
     u_p, u_a, y_p, y_a, b_p, b_a, ft, tr, tr_prev = S.u_p, S.u_a, S.y_p, S.y_a, S.b_p, S.b_a, S.f_att, S.trig, S.trig_prev
     for i in range(pos.shape[0]):
@@ -86,10 +86,10 @@ _MARGIN_OF = {"p1": "margin_p1", "p2": "margin_p2", "att1": "margin_att1", "att2
 
 
 class FormationController:
-    """The paper's controller as resolved by the spec (TGESO + TBLF backstepping + AETM).
+    """The paper's controller as resolved in README §13 (TGESO + TBLF backstepping + AETM).
 
     Args:
-        params: the parameter tree (defaults: spec §14, the paper's 4 agents).
+        params: the parameter tree (defaults: README §12, the paper's 4 agents).
 
     Attributes follow :class:`quavmj.controllers.interface.Controller`; ``kernel`` is
     :func:`formation_step` and ``kernel_args = (FormationRecord, FormationState)``.
@@ -137,12 +137,12 @@ class FormationController:
             raise ValueError("controller produced a non-finite command at step 0")
 
     def step(self, k: int, t: float, obs: Observation, thrust: np.ndarray, torque: np.ndarray) -> None:
-        """Spec §11 steps 2–9 via the compiled kernel; writes ``thrust`` (N,), ``torque`` (N,3)."""
+        """README §11 steps 3–11 via the compiled kernel; writes ``thrust`` (N,), ``torque`` (N,3)."""
         formation_step(k, t, obs.pos, obs.vel, obs.euler, obs.omega, obs.leader_pos,
                        obs.leader_vel, thrust, torque, self.signals, *self.kernel_args)
 
     def counts(self) -> dict[str, np.ndarray]:
-        """Transmissions so far per agent: ``{"p": (N,), "att": (N,)}`` (spec §9)."""
+        """Transmissions so far per agent: ``{"p": (N,), "att": (N,)}`` (README §9)."""
         c = self._state.counts
         return {"p": c[0].copy(), "att": c[1].copy()}
 

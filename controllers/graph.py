@@ -52,7 +52,7 @@ class LeaderGraph:
             )
         cycle = _find_cycle(a > 0)
         if cycle is not None:
-            msg = (f"graph: cycle through agents {cycle}; spec §4: graphs with cycles make the "
+            msg = (f"graph: cycle through agents {cycle}; controllers/README.md §4: graphs with cycles make the "
                    "formation oscillate (use a directed acyclic graph)")
             if not self.allow_cycles:
                 raise ValueError(msg + " or set allow_cycles=True")

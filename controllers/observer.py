@@ -1,4 +1,4 @@
-"""Third-order extended state observers (TGESO (13), (14), (30) and the fixed-gain ESO), spec §5.
+"""Third-order extended state observers (TGESO (13), (14), (30) and the fixed-gain ESO), README §5.
 
 Channel-wise on 3-vectors, one observer per agent and loop::
 
@@ -6,7 +6,7 @@ Channel-wise on 3-vectors, one observer per agent and loop::
 
 with L_j = γ_j ε^j ("power", default) or γ_j ε ("linear" reading of the paper's baseline),
 ε(t) of eq. (14) for the TGESO and ε ≡ ε₀ for the fixed-gain ESO. Discretisations
-(spec §5): "trap" (exact for a ZOH input on a double integrator: matches RK4), "semi"
+(README §5): "trap" (exact for a ZOH input on a double integrator: matches RK4), "semi"
 (matches semi-implicit Euler), "euler" (plain forward Euler, for the errata study only).
 """
 
@@ -65,7 +65,7 @@ def is_hurwitz(gamma, eps: float = 1.0, linear: bool = False) -> bool:
 
 
 def check_hurwitz(name: str, gamma: np.ndarray, eps_values, linear: bool) -> None:
-    """ValueError naming the parameter and agent if any γ row is not Hurwitz (register #14, #15)."""
+    """ValueError naming the parameter and agent if any γ row is not Hurwitz (corrections #14, #15 in README §13)."""
     for i, row in enumerate(np.atleast_2d(gamma)):
         for eps in eps_values[i]:
             if not is_hurwitz(row, eps, linear):
@@ -80,7 +80,7 @@ def check_hurwitz(name: str, gamma: np.ndarray, eps_values, linear: bool) -> Non
 
 @njit(cache=True)
 def eso_position_axis(x1, x2, x3, y, drive, L1, L2, L3, h: float, disc: int):
-    """One position-observer step on one agent and axis (spec §5, M = I, K(x̂₂) = x̂₂): the new
+    """One position-observer step on one agent and axis (README §5, M = I, K(x̂₂) = x̂₂): the new
     (x̂₁, x̂₂, x̂₃) from the sample ``y``, the drive b = (F/m)R(Σ)e₃ − g e₃ with the applied F and
     gains at ε: x̂₂⁺ = x̂₂ + h(b + x̂₃ + L₂ỹ), x̂₃⁺ = x̂₃ + hL₃ỹ, x̂₁⁺ = x̂₁ + h(K + L₁ỹ) with
     K = ½(x̂₂ + x̂₂⁺) ("trap"), x̂₂⁺ ("semi") or x̂₂ ("euler")."""
@@ -98,7 +98,7 @@ def eso_position_axis(x1, x2, x3, y, drive, L1, L2, L3, h: float, disc: int):
 
 @njit(cache=True)
 def eso_attitude1(x1, x2, x3, y, trig, drive, L1, L2, L3, h: float, disc: int, hinv: int):
-    """One attitude-observer step for one agent on 3-tuples (spec §5, K(x̂₂) = H(Σ)x̂₂):
+    """One attitude-observer step for one agent on 3-tuples (README §5, K(x̂₂) = H(Σ)x̂₂):
     ``trig = (cφ, sφ, cθ, sθ, tθ)`` of the stored sample Σ. The yaw innovation is wrapped (G4);
     ``hinv``: M = H(Σ)⁻¹ (correction #16, default) or M = I (literal eq. 30); ``drive``
     b = J⁻¹τ − J⁻¹(Ω × JΩ). Returns the new ``(x̂₁, x̂₂, x̂₃)`` as three 3-tuples."""
@@ -129,7 +129,7 @@ def eso_attitude1(x1, x2, x3, y, trig, drive, L1, L2, L3, h: float, disc: int, h
 
 @njit(cache=True)
 def observe_position(first, t, pos, vel, O, h, S, signals):
-    """Spec §11 step 2, position loop, every agent: advance x̂ from t_{k−1} to t_k with the stored
+    """README §11 step 4, position loop, every agent: advance x̂ from t_{k−1} to t_k with the stored
     sample y_{k−1}, drive b_{k−1} and ε(t_{k−1}); at k = 0 initialise it instead (warm: x̂₁ = p,
     x̂₂ = v; cold: zero). ``O`` is the loop's :class:`~quavmj.controllers.records.ObserverRecord`,
     ``S`` the state (t_prev, xp1..xp3, y_p, b_p). Writes ε(t_k) and D̂_p = x̂₃ into ``signals``.
@@ -162,7 +162,7 @@ def observe_position(first, t, pos, vel, O, h, S, signals):
 
 @njit(cache=True)
 def observe_attitude(first, t, euler, omega, O, h, S, signals):
-    """Spec §11 step 2, attitude loop: as :func:`observe_position` on (Σ, Ω) with K(x̂₂) = H(Σ)x̂₂
+    """README §11 step 4, attitude loop: as :func:`observe_position` on (Σ, Ω) with K(x̂₂) = H(Σ)x̂₂
     and the innovation through M = H⁻¹ (``O.hinv``), H at the stored sample (``S.trig_prev``).
     Writes ε(t_k) and D̂_Θ = x̂₃ into ``signals``."""
     x1, x2, x3, y, b, tr, tp = S.xa1, S.xa2, S.xa3, S.y_a, S.b_a, S.trig_prev, S.t_prev[0]

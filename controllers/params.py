@@ -1,4 +1,4 @@
-"""Parameter tree of the formation controller (defaults = spec §14): what a user sets.
+"""Parameter tree of the formation controller (defaults = README §12): what a user sets.
 
 Every numeric field may be a scalar (all agents), a per-agent N-list or, where marked
 "(N,3)", a per-agent-and-axis nested list. The TOML key path is the field path, e.g.
@@ -25,20 +25,20 @@ __all__ = [
 
 Num = Union[float, Sequence[float], Sequence[Sequence[float]]]
 
-#: χ_i of spec §3 for Q1..Q4 (agents 0..3).
+#: χ_i of README §3 for Q1..Q4 (agents 0..3).
 PAPER_OFFSETS = ((1.0, -1.0, 0.0), (-1.0, 1.0, 0.0), (2.0, -2.0, 0.0), (-2.0, 2.0, 0.0))
 
 
 @dataclass(frozen=True)
 class ObserverParams:
-    """One loop's ESO (spec §5).
+    """One loop's ESO (README §5).
 
     gamma: (γ₁, γ₂, γ₃), (3,) or (N,3); L_j = γ_j ε^j. kappa, eps0: κ, ε₀ of (14), (N,).
     mode: "tgeso" (ε(t) of (14)) | "fixed" (ε ≡ ε₀, the comparison ESO).
     gain_form: "power" (L_j = γ_j ε^j) | "linear" (L_j = γ_j ε, second baseline).
     init: "warm" (x̂₁ = y, x̂₂ = v or Ω, x̂₃ = 0) | "cold" (all zero).
     disc: "trap" (matches RK4 plants) | "semi" (MuJoCo Euler) | "euler" (errata study only).
-    innovation: "hinv" (M = H⁻¹, register #16) | "identity" (M = I: position loop, literal (30)).
+    innovation: "hinv" (M = H⁻¹, correction #16 in README §13) | "identity" (M = I: position loop, literal (30)).
     allow_non_hurwitz: run gains failing the Routh test (paper's literal values) anyway.
     """
 
@@ -85,7 +85,7 @@ class AttitudeGains:
 
 @dataclass(frozen=True)
 class TriggerParams:
-    """One loop's trigger (spec §9). mode: "aetm" | "fixed" | "time".
+    """One loop's trigger (README §9). mode: "aetm" | "fixed" | "time".
 
     AETM threshold χ + σ₁/(α‖e₁‖ + σ₂); fixed threshold ``threshold``. All (N,).
     """
@@ -109,7 +109,7 @@ class FilterParams:
 
 @dataclass(frozen=True)
 class GuardParams:
-    """Spec §10. tilt_clamp: G1 on/off; tilt_max [rad] (N,); u3_min: G2 floor as a fraction of g (N,);
+    """README §10. tilt_clamp: G1 on/off; tilt_max [rad] (N,); u3_min: G2 floor as a fraction of g (N,);
     ref_clip: G3 fraction of the velocity/rate bounds; barrier_clip: G5 fraction of k."""
 
     tilt_clamp: bool = True
@@ -125,9 +125,9 @@ def _default_constraints() -> StateConstraints:
 
 @dataclass(frozen=True)
 class ControllerGains:
-    """Everything a user tunes (spec §14 defaults): the part of the parameters that does not
+    """Everything a user tunes (README §12 defaults): the part of the parameters that does not
     describe the plant, the formation or the constraints. psi_d ψ_d [rad] (N,); literal_signs:
-    the paper's + signs in (44)/(65) (diverges, register #5)."""
+    the paper's + signs in (44)/(65) (diverges, correction #5 in README §13)."""
 
     psi_d: Num = 0.5
     literal_signs: bool = False
@@ -143,10 +143,10 @@ class ControllerGains:
 
 @dataclass(frozen=True)
 class FormationParams(ControllerGains):
-    """The whole controller (spec §14 defaults, the paper's 4-agent scenario): the gains plus
+    """The whole controller (README §12 defaults, the paper's 4-agent scenario): the gains plus
 
     dt: control/observer step h [s]. mass [kg] (N,); inertia diag(J) [kg m²] (3,) or (N,3);
-    g [m/s²]; offsets χ_i (N,3) [m] (sets N). graph, constraints: spec §4, §3.
+    g [m/s²]; offsets χ_i (N,3) [m] (sets N). graph, constraints: README §4, §3.
     """
 
     dt: float = 0.001

@@ -1,7 +1,7 @@
-"""Position loop (spec §6): consensus error (34), virtual velocity (36) with guard G3, and the
+"""Position loop (README §6): consensus error (34), virtual velocity (36) with guard G3, and the
 corrected thrust-acceleration law (44) with the robust term (45).
 
-:func:`position_law` is the stage the compiled controller runs (spec §11 step 3); the two
+:func:`position_law` is the stage the compiled controller runs (README §11 step 5); the two
 scalar laws below are its equations on one agent and axis.
 """
 
@@ -51,7 +51,7 @@ def thrust_acceleration1(vel, a1, s_dot, e1, v_lo, v_hi, v_lo_dot, v_hi_dot, d_h
 
 @njit(cache=True)
 def position_law(first, pos, vel, leader_pos, leader_vel, P, G, g, ref_clip, clip, sign, S, signals):
-    """Spec §11 step 3 for every agent: e₁ and f of (34) over the CSR in-neighbour lists, α₁ (36),
+    """README §11 step 5 for every agent: e₁ and f of (34) over the CSR in-neighbour lists, α₁ (36),
     the DSC filter rate ς̇_p of (41) (its state advances in the filters stage), e₂, α_p2 and
     ω_p (44), (45) with D̂_p = x̂₃ of this step.
 

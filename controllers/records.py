@@ -2,7 +2,7 @@
 
 ``pack(FormationParams)`` broadcasts every parameter to the agents (and axes), checks it
 (ValueError naming the field, agent and axis) and returns a :class:`FormationRecord`: the
-observer, position, attitude, trigger and extraction records of the loops of spec §11, plus
+observer, position, attitude, trigger and extraction records of the loops of README §11, plus
 what the loops share. Each stage takes the record of its own loop, so a reader checking a law
 against its equation sees exactly the gains it uses (controllers/README.md lists them).
 :class:`FormationState` is the controller's mutable state, preallocated.
@@ -131,7 +131,7 @@ class FormationRecord(NamedTuple):
 class FormationState(NamedTuple):
     """The controller's mutable state, preallocated; every (N,3) unless said.
 
-    x̂ of both ESOs; the sample y and drive b stored for the next observer step (spec §11 step 9);
+    x̂ of both ESOs; the sample y and drive b stored for the next observer step (README §11 step 11);
     the DSC filter states ς and their rates ς̇ of this step; the held commands u; the gyroscopic
     term f_Θ and trig(Σ) of this step; transmission counts; t_{k−1}; the bounds at t_k.
     """

@@ -1,8 +1,8 @@
-"""Event triggers of (45), (66) and spec §9: adaptive (AETM), fixed threshold, time-driven.
+"""Event triggers of (45), (66) and README §9: adaptive (AETM), fixed threshold, time-driven.
 
 One transmission = one update of one agent's held 3-vector (u_p or u_Θ); the first step always
-transmits. :func:`trigger_stage` is the stage both loops of the compiled controller run (spec
-§11 steps 4 and 7), on the columns of their own signals; :func:`trigger_decide` is its rule.
+transmits. :func:`trigger_stage` is the stage both loops of the compiled controller run (README
+§11 steps 6 and 9), on the columns of their own signals; :func:`trigger_decide` is its rule.
 """
 
 from __future__ import annotations

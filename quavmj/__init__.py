@@ -19,7 +19,7 @@ import sys
 __version__ = "0.1.0"
 
 
-# Headless by default (ecosystem.md section 2), and set before anything imports mujoco: both
+# Headless by default, and set before anything imports mujoco: both
 # mujoco and dm_control pick their GL backend at import, and mujoco's default (GLFW) costs ~40 ms
 # of start-up for a window this project never opens. Linux only: elsewhere "egl" is invalid.
 if sys.platform.startswith("linux"):

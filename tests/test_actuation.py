@@ -161,3 +161,21 @@ def test_bad_shapes_raise_before_writing(field, value, message):
     with pytest.raises(ValueError, match=message):
         apply(scene, state, **kwargs)
     np.testing.assert_array_equal(scene.data.ctrl, 0.0)
+
+
+def test_the_wrench_callback_passes_its_self_test_on_this_build():
+    """The probed mjData field offsets are verified by flying the callback against the motors."""
+    from quavmj.physics import wrench_callback
+
+    ok, why = wrench_callback.self_test()
+    assert ok, why
+
+
+def test_a_failed_self_test_falls_back_to_the_actuators_with_a_warning(monkeypatch):
+    import quavmj
+    from quavmj.physics import wrench_callback
+
+    monkeypatch.setattr(wrench_callback, "self_test", lambda: (False, "offsets not found"))
+    with pytest.warns(RuntimeWarning, match=r"physics.actuation: the wrench path failed its self-test.*offsets not found"):
+        res = quavmj.run("paper", overrides={"duration": 0.05, "physics.actuation": "wrench"})
+    assert res.ok and res.summary["actuation"] == "actuators"

@@ -173,7 +173,7 @@ CASES = [
      "state"),
     ("graph-cycle", sets(CUSTOM, "graph.adjacency=[[0,1,0,0],[1,0,0,0],[0,0,0,0],[0,0,0,0]]",
                          "graph.pinning=[1,1,1,1]"),
-     "graph: graph: cycle through agents [0, 1]; spec §4: graphs with cycles make the formation oscillate (use a "
+     "graph: graph: cycle through agents [0, 1]; controllers/README.md §4: graphs with cycles make the formation oscillate (use a "
      "directed acyclic graph) or set allow_cycles=True"),
     ("graph-self-loop", sets(CUSTOM, "graph.adjacency=[[1,0,0,0],[0,0,0,0],[0,0,0,0],[0,0,0,0]]",
                              "graph.pinning=[1,1,1,1]"),

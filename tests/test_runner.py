@@ -141,10 +141,15 @@ def test_divergence_stops_the_run_and_keeps_what_was_computed(tmp_path):
 
 
 def test_strong_disturbances_leave_the_box_and_say_so():
+    """Strong D₁ alone: QUAV 4 crosses its velocity bound at 0.509 s and its position box at
+    0.966 s, and the run then leaves the plausibility envelope at 2.717 s, which stops it."""
     res = quavmj.run("paper", overrides={"duration": 6.0, "disturbance": [{"kind": "strong"}]})
-    held = res.summary["constraints_held"]
-    first = [a["first_violation_s"]["p1"] for a in res.summary["agents"]]
-    assert res.status == "diverged" or (not held and any(f is not None for f in first)), res.summary
+    assert res.status == "diverged"
+    assert res.message == "diverged at t = 2.717 s: agent 3 velocity left the plausibility envelope"
+    assert not res.summary["constraints_held"]
+    q4 = res.summary["agents"][3]["first_violation_s"]
+    assert q4["p2"] == pytest.approx(0.509, abs=1e-9) and q4["p1"] == pytest.approx(0.966, abs=1e-9)
+    assert q4["att1"] is None and q4["att2"] is None
 
 
 @pytest.mark.slow
@@ -227,3 +232,15 @@ def test_controller_signals_never_replace_the_runs_arrays():
     res = quavmj.run(sc, controller=Clash(build_controller(sc)))
     assert np.abs(res.series["pos"]).max() > 0.5  # the state, not the zero signal
     assert (res.series["signal_pos"] == 0).all()
+
+
+def test_wind_pushes_a_quad_at_rest_downwind_through_the_run():
+    """The drag the run applies (wind.drag_kernel in the disturbances stage): a quad at rest in a
+    5 m/s wind along +x feels D₁ = (c₁·5 + c₂·25)/m along +x at t = 0, and none across it."""
+    c1, c2, m = 0.25, 0.03, 1.4
+    res = quavmj.run("hover", overrides={
+        "duration": 0.01, "disturbance": [{"kind": "constant_wind", "velocity": [5.0, 0.0, 0.0]}],
+        "airframe.drag_lin": [c1, c1, c1], "airframe.drag_quad": [c2, c2, c2]})
+    d0 = res.series["dist_true_p"][0]
+    np.testing.assert_allclose(d0[:, 0], (c1 * 5.0 + c2 * 25.0) / m, rtol=1e-12)
+    np.testing.assert_allclose(d0[:, 1:], 0.0, atol=1e-12)

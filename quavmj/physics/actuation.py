@@ -1,12 +1,12 @@
-"""Everything that acts on the bodies in one step: commands and disturbances (issue 2 items 5-6).
+"""Everything that acts on the bodies in one step: commands and disturbances.
 
 One compiled kernel writes, for all agents,
 
 * the commands: thrust ``F`` along body +z and body torque ``tau`` -- into ``data.ctrl`` (the MJCF
   site motors, "actuators" mode) or into ``data.userdata``, from which ``quavmj.physics.wrench_callback``
   re-applies them as generalized forces at every integrator stage ("wrench" mode, no actuators in
-  the model; issue 7 point 3);
-* the disturbance wrench of conventions.md / spec section 2: force ``m D1`` and world torque
+  the model);
+* the disturbance wrench of controllers/README.md §2: force ``m D1`` and world torque
   ``R (J D2)`` at the COM (``R`` at the start of the step, held in the world frame over it), through
   ``data.xfrc_applied`` in both modes.
 
@@ -88,7 +88,7 @@ def apply_kernel(
             n_clipped += 1
 
         m = mass[i]
-        # Disturbance wrench (conventions.md): force m D1, body torque J D2 rotated to world.
+        # Disturbance wrench (controllers/README.md §2): force m D1, body torque J D2 rotated to world.
         fx, fy, fz = m * D1[i, 0], m * D1[i, 1], m * D1[i, 2]
         bx, by, bz = inertia[i, 0] * D2[i, 0], inertia[i, 1] * D2[i, 1], inertia[i, 2] * D2[i, 2]
         twx = R[i, 0, 0] * bx + R[i, 0, 1] * by + R[i, 0, 2] * bz

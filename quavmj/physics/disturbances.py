@@ -1,5 +1,5 @@
 """External disturbances ``D1`` (world acceleration, m/s^2) and ``D2`` (body angular acceleration,
-rad/s^2) of eq. (1) (spec sections 2-3, issue 2 item 6).
+rad/s^2) of eq. (1) (controllers/README.md §2–§3).
 
 Every disturbance is a small, seeded, immutable-by-convention object with the protocol
 
@@ -38,7 +38,7 @@ __all__ = [
 
 Pair = tuple[NDArray[np.float64], NDArray[np.float64]]
 
-#: Spec section 3 table, agents 0..3 (the paper's QUAV 1..4).
+#: controllers/README.md §3 table, agents 0..3 (the paper's QUAV 1..4).
 PAPER_A1 = ((0.3, 1.2, 1.3), (1.2, 1.3, 1.1), (1.2, 1.1, 1.2), (1.1, 1.3, 1.2))
 PAPER_W1 = ((0.4, 0.3, 0.5), (0.1, 0.2, 0.4), (0.3, 0.3, 0.3), (0.4, 0.3, 0.5))
 PAPER_A2 = ((1.1, 1.2, 1.2), (1.1, 1.1, 1.1), (1.3, 1.1, 1.2), (1.4, 1.2, 1.3))
@@ -209,11 +209,11 @@ class Sinusoids(_Sinusoids):
 
 
 class PaperSinusoids(_Sinusoids):
-    """The paper's nominal disturbances (spec section 3)::
+    """The paper's nominal disturbances (controllers/README.md §3)::
 
         D1 = a1 * sin(w1 t)  [m/s^2, world]      D2 = a2 * cos(w2 t)  [rad/s^2, body]
 
-    ``a1, w1, a2, w2`` are ``(N,3)``; frequencies in rad/s, >= 0. :meth:`paper` gives the spec table.
+    ``a1, w1, a2, w2`` are ``(N,3)``; frequencies in rad/s, >= 0. :meth:`paper` gives the table of controllers/README.md §3.
     """
 
     _cos2 = True
@@ -223,17 +223,17 @@ class PaperSinusoids(_Sinusoids):
 
     @classmethod
     def paper(cls) -> PaperSinusoids:
-        """The spec section 3 values for the paper's four agents."""
+        """The controllers/README.md §3 values for the paper's four agents."""
         return cls(PAPER_A1, PAPER_W1, PAPER_A2, PAPER_W2)
 
 
 class StrongDisturbance(_Sinusoids):
-    """The spec section 3 strong case, the same for every agent::
+    """The controllers/README.md §3 strong case, the same for every agent::
 
         D1 = A [sin 0.2t, sin 0.3t, sin 0.05t]     D2 = A [sin 0.5t, sin 0.1t, sin 0.4t]
 
     with ``A = amplitude`` (100 in the paper). ``position``/``attitude`` switch the D1/D2 parts
-    (spec 15: the attitude part alone is flyable, both together are not).
+    (controllers/README.md §14: the attitude part alone is flyable, both together are not).
     """
 
     W1 = (0.2, 0.3, 0.05)

@@ -8,6 +8,9 @@ array operations (see :mod:`quavmj.physics.state`, :mod:`quavmj.physics.actuatio
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
+
 from dataclasses import dataclass, field
 from importlib.resources import files
 
@@ -300,6 +303,13 @@ def build_scene(config: SceneConfig | None = None) -> Scene:
 
     quad_xml = (files("quavmj.assets") / "quadrotor.xml").read_text()
     wrench = config.actuation == "wrench"
+    if wrench:
+        ok, why = stage_forces.self_test()
+        if not ok:  # the probed mjData layout is not trusted: the exact, slower actuator path
+            warnings.warn(f"physics.actuation: the wrench path failed its self-test on this MuJoCo build "
+                          f"({why}); using the MJCF actuators instead", RuntimeWarning, stacklevel=2)
+            config = dataclasses.replace(config, actuation="actuators")
+            wrench = False
     for i in range(n):
         quad = mjcf.from_xml_string(quad_xml)  # a fresh element tree per copy (dm_control rule)
         quad.model = f"quad_{i}"

@@ -1,8 +1,8 @@
-"""Vectorised state read-out of all agents (spec section 1 "MuJoCo state", issue 2 item 5).
+"""Vectorised state read-out of all agents (controllers/README.md §1, "MuJoCo state").
 
 ``read_state`` fills a preallocated :class:`PlantState` from ``data.qpos``/``data.qvel`` with one
 compiled kernel. The rotation matrix is computed from the quaternion in ``qpos``, never taken from
-``data.xmat``, which after ``mj_step`` describes the state before the step (ecosystem.md 1.5).
+``data.xmat``, which after ``mj_step`` describes the state before the step.
 """
 
 from __future__ import annotations
@@ -56,7 +56,7 @@ class PlantState:
 def read_state_kernel(qpos, qvel, qpos_adr, qvel_adr, pos, vel, quat, R, euler, omega) -> None:
     """Free-joint ``qpos``/``qvel`` of every agent -> the PlantState arrays (written in place).
 
-    Euler angles by the spec section 1 formulas::
+    Euler angles by the controllers/README.md §1 formulas::
 
         phi = atan2(2(wx + yz), 1 - 2(x^2 + y^2))
         theta = asin(2(wy - zx))        argument clipped to [-1, 1]

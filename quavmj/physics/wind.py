@@ -1,6 +1,6 @@
 """Wind: a drag force on each quad's relative airspeed, driven by constant wind or Dryden gusts.
 
-Wind enters eq. (1) only through ``D1`` (issue 2 item 6)::
+Wind enters eq. (1) only through ``D1``::
 
     v_rel = v - w(t)
     D1_drag = -(c1 * v_rel + c2 * |v_rel| v_rel) / m        (per axis, world frame)

@@ -1,7 +1,7 @@
 """The wrench actuation path: body-frame commands re-applied at every integrator stage.
 
 Why a callback. In wrench mode (no actuators in the model: site transmissions make ``mj_step``
-grow as N^2, issue 7) the commands must reach MuJoCo as applied forces. ``xfrc_applied`` and
+grow as N^2) the commands must reach MuJoCo as applied forces. ``xfrc_applied`` and
 ``qfrc_applied`` are held fixed over the four RK4 stages, while a thrust along body z turns with
 the body inside the step, as the site motors and eq. (1) have it: written once per step, the two
 paths differ by O(h) (2e-3 m over 1 s). MuJoCo calls ``mjcb_control`` at the start of the
@@ -17,7 +17,7 @@ angular part: torque in the body frame)::
 
 with ``R`` the stage's attitude (``xmat``) and the command ``(F, tau_cmd)`` written once per step by
 ``quavmj.physics.actuation`` into ``userdata``. The disturbance wrench stays in ``xfrc_applied`` (held in
-the world frame over the step, as conventions.md has it), in both actuation modes.
+the world frame over the step, as controllers/README.md §2 has it), in both actuation modes.
 
 ``userdata`` layout (``HEADER + ROW * n`` doubles, sized by ``quavmj.physics.scene``)::
 
@@ -40,7 +40,7 @@ import numpy as np
 from numba import types
 from numba.extending import intrinsic
 
-__all__ = ["HEADER", "ROW", "MAGIC", "userdata_size", "install", "installed", "field_offsets"]
+__all__ = ["HEADER", "ROW", "MAGIC", "userdata_size", "install", "installed", "field_offsets", "self_test"]
 
 HEADER, ROW = 4, 6
 #: Marks an MjData prepared by quavmj (any value an unrelated model is unlikely to hold).
@@ -57,7 +57,9 @@ def field_offsets() -> tuple[int, int, int]:
     """Word offsets of the ``xmat``, ``qfrc_applied`` and ``userdata`` pointers in ``mjData``.
 
     Found at run time, from the libmujoco in use: the pointer fields of a probe ``MjData`` are
-    matched against the addresses of the bindings' arrays. Arrays of size 0 share the address of
+    matched against the addresses of the bindings' arrays. (The wheel ships ``mjdata.h`` but no
+    machine-readable layout of the struct; a probe reads the build actually loaded.) The result is
+    only trusted after :func:`self_test` has flown the callback against the MJCF actuators. Arrays of size 0 share the address of
     the next field, so the probe gives every field involved (and the one before it) a size, and
     the last match is the field itself (MuJoCo lays the fields out in declaration order).
     """
@@ -184,3 +186,41 @@ def install() -> None:
             cb = numba.cfunc(types.void(types.voidptr, types.voidptr), cache=False)(_stage_forces)
         _installed = cb.ctypes
         mujoco.set_mjcb_control(_installed)
+
+
+_PROBE = """<mujoco><option timestep="0.001" integrator="RK4"/><size nuserdata="{nuser}"/><worldbody>
+<body name="q" pos="0 0 1"><freejoint/><inertial pos="0 0 0" mass="1.4" diaginertia="0.0211 0.0219 0.0366"/>
+<site name="com"/></body></worldbody>{actuators}</mujoco>"""
+_MOTORS = ('<actuator><motor site="com" gear="0 0 1 0 0 0"/><motor site="com" gear="0 0 0 1 0 0"/>'
+           '<motor site="com" gear="0 0 0 0 1 0"/><motor site="com" gear="0 0 0 0 0 1"/></actuator>')
+
+
+@functools.cache
+def self_test(steps: int = 300, tol: float = 1e-9) -> tuple[bool, str]:
+    """Fly one probe quad through the site motors and through this callback: ``(ok, why)``.
+
+    The same thrust and torque commands (varying every step, with the body tilting and spinning)
+    drive a model with the four MJCF motors of the quadrotor asset and a model without actuators
+    whose ``userdata`` table the callback reads, under RK4. The two paths must agree to ``tol``
+    (they agree to ~1e-15 where the field offsets are right; wrong offsets would apply the force
+    to the wrong array or not at all). Run once per process, before the first wrench-mode scene.
+    """
+    try:
+        install()
+        act = mujoco.MjModel.from_xml_string(_PROBE.format(nuser=0, actuators=_MOTORS))
+        wre = mujoco.MjModel.from_xml_string(_PROBE.format(nuser=userdata_size(1), actuators=""))
+        da, dw = mujoco.MjData(act), mujoco.MjData(wre)
+        for k in range(steps):
+            cmd = np.array([16.0 + 4.0 * np.sin(k / 20), 0.02 * np.sin(k / 7), 0.03 * np.cos(k / 11), 0.01])
+            da.ctrl[:] = cmd
+            dw.userdata[HEADER:HEADER + ROW] = [1, 0, *cmd]  # body 1, dof 0, F, tau
+            dw.userdata[1:HEADER] = [1, wre.nbody, wre.nv]
+            dw.userdata[0] = MAGIC
+            mujoco.mj_step(act, da)
+            mujoco.mj_step(wre, dw)
+        gap = float(max(np.abs(da.qpos - dw.qpos).max(), np.abs(da.qvel - dw.qvel).max()))
+    except Exception as err:  # a build the probe does not understand
+        return False, f"{type(err).__name__}: {err}"
+    if not gap <= tol:
+        return False, f"the callback's trajectory differs from the actuators' by {gap:.3g} after {steps} steps"
+    return True, ""

@@ -4,7 +4,7 @@ A paper run logs ~100 floats per agent per step: 100 MB for four agents over 40 
 fresh memory per step at N = 64. numpy asks the kernel for transparent huge pages on every large
 allocation (``madvise(MADV_HUGEPAGE)``); where the kernel's THP ``defrag`` setting is ``madvise``
 (a common default) a page fault in such a region may stall on direct memory compaction. Measured
-on the 2-core VM of issue 7, writing 48 KB rows into never-touched memory, numba loop, median of
+on the project's 2-core VM, writing 48 KB rows into never-touched memory, numba loop, median of
 fresh processes: ``np.zeros`` 73-100 µs per row, the same rows in memory from a plain anonymous
 ``mmap`` (no hint, 4 KB pages) 17-18 µs, already-touched memory 6 µs. The log is written once, row
 by row, and read once when the files are written, so huge pages buy it nothing.

@@ -6,7 +6,7 @@ Rows, per number of agents N:
 (b) (a) + state read-out + disturbance evaluation + command and disturbance writes, driven the way
     the runner drives them: one compiled call per 1000-step chunk, with a trivial hover "controller"
     in the controller's place (plus the same I/O driven from Python, for reference: bench_io)
-(c) the formation controller alone (controllers/README.md §11 steps 2-9), compiled, and one Python call of
+(c) the formation controller alone (controllers/README.md §11 steps 3-11), compiled, and one Python call of
     ``FormationController.step`` (what a Python loop would pay per step)
 (d) the full closed loop: ``quavmj.run`` of the paper scenario (TGESO, TBLF, AETM; RK4; logging
     every step), wall time of the stepping only
