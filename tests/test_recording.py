@@ -13,7 +13,7 @@ import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
 
-from quavmj.outputs import recording
+from quavmj.outputs import recording, recording_viewer
 from quavmj.outputs.recording import QuadGeometry, held_rows, logged_rows, write_recording
 
 STAND_IN_XML = """
@@ -358,7 +358,7 @@ def test_view_prints_the_command_without_display(tmp_path, geometry, monkeypatch
                            geometry=geometry)
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    monkeypatch.setattr(recording.sys, "platform", "linux")
+    monkeypatch.setattr(recording_viewer.sys, "platform", "linux")
     assert recording.view(tmp_path) == path
     out = capsys.readouterr().out
     assert f"rerun {path}" in out and recording.RERUN_VERSION in out
@@ -369,8 +369,8 @@ def test_view_spawns_the_viewer_with_a_display(tmp_path, geometry, monkeypatch):
                            geometry=geometry)
     spawned = []
     monkeypatch.setenv("DISPLAY", ":0")
-    monkeypatch.setattr(recording, "_rerun_exe", lambda: "/opt/rerun")
-    monkeypatch.setattr(recording.subprocess, "Popen", lambda cmd, **kw: spawned.append(cmd))
+    monkeypatch.setattr(recording_viewer, "_rerun_exe", lambda: "/opt/rerun")
+    monkeypatch.setattr(recording_viewer.subprocess, "Popen", lambda cmd, **kw: spawned.append(cmd))
     assert recording.view(path) == path
     assert spawned == [["/opt/rerun", str(path)]]
 

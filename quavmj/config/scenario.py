@@ -1,7 +1,10 @@
 """Scenarios: one TOML file fixes a run (with its seed), validated before anything runs.
 
-The schema is the dataclass tree below; the TOML key path is the field path
-(``physics.timestep``, ``controller.params.observer_p.gamma``). Every table and
+The schema is the dataclass tree below (the ``[[disturbance]]`` tables in
+:mod:`quavmj.config.disturbance_specs`); the TOML key path is the field path
+(``physics.timestep``, ``controller.params.observer_p.gamma``). A table's class that would share
+its name with the object it configures carries the suffix ``Spec`` (``ControllerSpec``,
+``SinusoidsSpec``; ``LeaderSpec`` likewise). Every table and
 key is optional: what is left out takes the paper scenario's value (controllers/README.md
 §3 and §12). :func:`dump_scenario` writes the fully resolved tree, so
 ``quavmj run DIR/scenario.toml`` repeats a run bit for bit.
@@ -25,9 +28,12 @@ import numpy as np
 import tomli_w
 
 from quavmj.controllers.constraints import PAPER_HALF_WIDTH, Bound, ConstraintGroup
-from quavmj.controllers.params import ControllerGains
 from quavmj.controllers.graph import LeaderGraph
 from quavmj.physics.scene import PAPER_INERTIA, PAPER_MASS, THRUST_MAX, TORQUE_MAX
+from quavmj.config.disturbance_specs import (
+    ConstantWindSpec, DisturbanceSpec, DrydenWindSpec, PaperDisturbanceSpec, SinusoidsSpec, StrongDisturbanceSpec,
+)  # fmt: skip
+from quavmj.config.controller_specs import ControllerSpec, PluginControllerSpec, plugin_controller
 from quavmj.config.schema import Array, ConfigError, from_dict, replace_path, to_dict
 from quavmj.physics.leader import Circle, Hover, LeaderSpec, Line, PaperLeader, Parametric
 
@@ -146,61 +152,6 @@ class Agents:
 
 
 # --------------------------------------------------------------------------------------------
-# Disturbances (paper section 4, plus wind); each maps onto a quavmj.physics.disturbances object
-
-
-@dataclass(frozen=True)
-class PaperDisturbance:
-    """The nominal sinusoids of controllers/README.md §3 (four agents), scaled by ``scale``."""
-
-    kind: Literal["paper"] = "paper"
-    scale: float = 1.0
-
-
-@dataclass(frozen=True)
-class Sinusoids:
-    """``D1 = a1 sin(w1 t + ph1)``, ``D2 = a2 cos(w2 t + ph2)``, each (3,) or (N,3)."""
-
-    kind: Literal["sinusoids"] = "sinusoids"
-    a1: Array = (0.0, 0.0, 0.0)
-    w1: Array = (0.0, 0.0, 0.0)
-    a2: Array = (0.0, 0.0, 0.0)
-    w2: Array = (0.0, 0.0, 0.0)
-    ph1: Array = (0.0, 0.0, 0.0)
-    ph2: Array = (0.0, 0.0, 0.0)
-
-
-@dataclass(frozen=True)
-class StrongDisturbance:
-    """The paper's strong case (controllers/README.md §3): amplitude ``scale`` on D1 and/or D2."""
-
-    kind: Literal["strong"] = "strong"
-    d1: bool = True
-    d2: bool = True
-    scale: float = 100.0
-
-
-@dataclass(frozen=True)
-class ConstantWind:
-    kind: Literal["constant_wind"] = "constant_wind"
-    velocity: Array = (2.0, 0.0, 0.0)  # m/s, (3,) or (N,3)
-
-
-@dataclass(frozen=True)
-class DrydenWind:
-    """Seeded Dryden turbulence on top of a mean wind (uses the scenario seed)."""
-
-    kind: Literal["dryden"] = "dryden"
-    mean: Array = (0.0, 0.0, 0.0)  # m/s
-    sigma: Array = (1.0, 1.0, 0.5)  # m/s
-    length_scale: Array = (200.0, 200.0, 50.0)  # m
-    airspeed: float = 5.0  # m/s, the frozen-turbulence convection speed
-
-
-DisturbanceSpec = PaperDisturbance | Sinusoids | StrongDisturbance | ConstantWind | DrydenWind
-
-
-# --------------------------------------------------------------------------------------------
 # Graph, constraints, controller
 
 
@@ -235,40 +186,6 @@ class Constraints:
     rate: ConstraintGroup = ConstraintGroup(
         upper=Bound(const=4.0, exp_amp=10.0, exp_rate=1.0), lower=Bound(const=-4.0, exp_amp=-10.0, exp_rate=1.0)
     )
-
-
-@dataclass(frozen=True)
-class Controller(ControllerGains):
-    """The paper's formation controller (controllers/README.md §5–§11): every gain of
-    ``quavmj.controllers.params.ControllerGains`` (controllers/README.md §12 defaults) plus switches.
-
-    ``observer``, ``init`` and ``trigger`` are shortcuts that set both loops at once
-    (``observer = "eso"`` is the fixed-gain comparison ESO); once applied they are folded
-    into ``observer_p`` / ``observer_att`` / ``trigger_p`` / ``trigger_att`` and cleared, so
-    the resolved file states every loop's setting exactly once.
-    """
-
-    kind: Literal["formation"] = "formation"
-    observer: Literal["tgeso", "eso"] | None = None
-    init: Literal["warm", "cold"] | None = None
-    trigger: Literal["aetm", "fixed", "time"] | None = None
-
-    def __post_init__(self):
-        fold = {}
-        if self.observer is not None:
-            mode = "fixed" if self.observer == "eso" else "tgeso"
-            fold["observer_p"] = dataclasses.replace(fold.get("observer_p", self.observer_p), mode=mode)
-            fold["observer_att"] = dataclasses.replace(fold.get("observer_att", self.observer_att), mode=mode)
-        if self.init is not None:
-            fold["observer_p"] = dataclasses.replace(fold.get("observer_p", self.observer_p), init=self.init)
-            fold["observer_att"] = dataclasses.replace(fold.get("observer_att", self.observer_att), init=self.init)
-        if self.trigger is not None:
-            fold["trigger_p"] = dataclasses.replace(self.trigger_p, mode=self.trigger)
-            fold["trigger_att"] = dataclasses.replace(self.trigger_att, mode=self.trigger)
-        for name, value in fold.items():
-            object.__setattr__(self, name, value)
-        for name in ("observer", "init", "trigger"):
-            object.__setattr__(self, name, None)
 
 
 @dataclass(frozen=True)
@@ -313,8 +230,8 @@ class Scenario:
     leader: LeaderSpec = field(default_factory=PaperLeader)
     graph: Graph = field(default_factory=Graph)
     constraints: Constraints = field(default_factory=Constraints)
-    disturbance: tuple[DisturbanceSpec, ...] = (PaperDisturbance(),)
-    controller: Controller = field(default_factory=Controller)
+    disturbance: tuple[DisturbanceSpec, ...] = (PaperDisturbanceSpec(),)
+    controller: ControllerSpec | PluginControllerSpec = field(default_factory=ControllerSpec)
     output: Output = field(default_factory=Output)
     safety: Safety = field(default_factory=Safety)
 
@@ -359,7 +276,20 @@ def parse_scenario(data: dict, overrides: dict[str, Any] | None = None) -> Scena
         replace_path(data, path, value)
     if "disturbance" in data and isinstance(data["disturbance"], list):
         data["disturbance"] = list(data["disturbance"])
+    table = data.get("controller")
+    if isinstance(table, dict) and table.get("kind", "formation") != "formation":
+        plugin = plugin_controller(table)
+        return dataclasses.replace(from_dict(Scenario, {k: v for k, v in data.items() if k != "controller"}),
+                                   controller=plugin)
     return from_dict(Scenario, data)
+
+
+def scenario_table(scenario: Scenario) -> dict:
+    """The resolved scenario as a TOML-ready table (a plugin controller's parameters flat in it)."""
+    out = to_dict(scenario)
+    if isinstance(scenario.controller, PluginControllerSpec):
+        out["controller"] = {"kind": scenario.controller.kind, **to_dict(scenario.controller.params)}
+    return out
 
 
 def read_toml(path: str | Path) -> dict:
@@ -379,7 +309,7 @@ def load_scenario(source: str | Path | dict | Scenario = "paper", overrides: dic
     if isinstance(source, Scenario):
         if not overrides:
             return source
-        source = to_dict(source)
+        source = scenario_table(source)
     if isinstance(source, dict):
         return parse_scenario(source, overrides)
     text = str(source)
@@ -394,12 +324,12 @@ def dump_scenario(scenario: Scenario) -> str:
         "# quavmj scenario, fully resolved: `quavmj run` on this file repeats the run exactly.\n"
         "# Schema: quavmj/scenario.py (TOML key path = dataclass field path).\n"
     )
-    return header + tomli_w.dumps(to_dict(scenario))
+    return header + tomli_w.dumps(scenario_table(scenario))
 
 
 def scenario_hash(scenario: Scenario) -> str:
     """A short stable key of the resolved scenario (sweeps use it to skip finished runs)."""
-    return hashlib.sha256(tomli_w.dumps(to_dict(scenario)).encode()).hexdigest()[:16]
+    return hashlib.sha256(tomli_w.dumps(scenario_table(scenario)).encode()).hexdigest()[:16]
 
 
 def paper_file() -> Path:
@@ -407,6 +337,6 @@ def paper_file() -> Path:
     return Path(str(files("quavmj.experiments") / "paper.toml"))
 
 
-__all__ += ["read_toml", "paper_file", "Physics", "Airframe", "Agents", "Graph", "Constraints", "Controller",
-            "Output", "Safety", "PaperDisturbance", "Sinusoids", "StrongDisturbance", "ConstantWind", "DrydenWind",
-            "Circle", "Hover", "Line", "PaperLeader", "Parametric", "LeaderGraph"]
+__all__ += ["read_toml", "paper_file", "Physics", "Airframe", "Agents", "Graph", "Constraints", "ControllerSpec",
+            "Output", "Safety", "PaperDisturbanceSpec", "SinusoidsSpec", "StrongDisturbanceSpec", "ConstantWindSpec",
+            "DrydenWindSpec", "Circle", "Hover", "Line", "PaperLeader", "Parametric", "LeaderGraph"]

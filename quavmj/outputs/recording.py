@@ -13,6 +13,12 @@ chunk while the loop is still stepping (``quavmj.outputs.recorder_thread``), so 
 recording overlaps the simulation; :func:`write_recording` hands it a whole series at once.
 Either way the file appears atomically when it is complete.
 
+This module is the writer's protocol; the work is split by job beside it: ``recording_rows``
+(which rows, and the checks of a series), ``recording_world`` and ``recording_plots`` (the
+``world/...`` and ``plots/...`` entities of a window), ``recording_layout`` (entities and
+blueprint), ``recording_geometry`` (the airframe drawn) and ``recording_viewer`` (:func:`view`,
+re-exported here with everything callers import).
+
 Entity tree (``i`` the agent, 0-based; ``P`` = ``plots/quad_i``)::
 
     world                                  view coordinates, z up
@@ -53,21 +59,22 @@ generic controller arrays count as held is decided on the first window.
 from __future__ import annotations
 
 import os
-import shutil
-import subprocess
-import sys
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
 import rerun as rr
 from numpy.typing import NDArray
 
-from quavmj.outputs.recording_geometry import GeomShape, QuadGeometry, log_geometry, xyzw
-from quavmj.outputs.recording_layout import (
-    AGENT, AXES, AXIS_COLORS, AXIS_DARK, DARK_GREY, LEADER_COLOR, Wide, agent_color, blueprint,
-    known, layout, per_agent,
+from quavmj.outputs.recording_geometry import GeomShape, QuadGeometry, log_geometry
+from quavmj.outputs.recording_layout import AXIS_COLORS, Wide, blueprint, known, layout, per_agent
+from quavmj.outputs.recording_plots import PlotEntities
+from quavmj.outputs.recording_rows import (
+    changes, check_shapes, check_time, first_bad_row, held_rows, logged_rows, with_last,
+)  # fmt: skip
+from quavmj.outputs.recording_viewer import RERUN_VERSION, view
+from quavmj.outputs.recording_world import (  # the arrow scales are re-exported for callers
+    DIST_ARROW_M_PER_N, THRUST_ARROW_M, TRAIL_DT_S, TRAIL_UPDATE_S, WorldEntities,
 )  # fmt: skip
 
 __all__ = [
@@ -81,138 +88,18 @@ __all__ = [
     "view",
 ]
 
-#: The rerun-sdk version that writes (and whose viewer opens) the recordings.
-RERUN_VERSION: str = rr.__version__
-
-#: Thrust arrow length [m] for the hover thrust m |g|.
-THRUST_ARROW_M = 0.3
-#: Disturbance-force arrow length per newton [m/N].
-DIST_ARROW_M_PER_N = 0.2
-#: Spacing of the trajectory trail's points [s], and how often its full past is re-sent [s].
-TRAIL_DT_S = 0.05
-TRAIL_UPDATE_S = 1.0
-
-#: State arrays whose first non-finite row ends the recording (a diverged run).
-_STATE_KEYS = ("t", "pos", "quat", "vel", "euler", "omega", "leader", "ref_pos")
-
 #: A window's arrays: ``source(r0, r1)`` returns rows [r0, r1) of every array of the series.
 Source = Callable[[int, int], Mapping[str, NDArray]]
 
 
-# --------------------------------------------------------------------------------------------------
-# Rows and checks
-# --------------------------------------------------------------------------------------------------
-
-
-def logged_rows(T: int, decimation: int) -> NDArray[np.int64]:
-    """Rows of the continuous signals: every ``decimation``-th row, and always the last one."""
-    rows = np.arange(0, T, decimation, dtype=np.int64)
-    if T and rows[-1] != T - 1:
-        rows = np.append(rows, T - 1)
-    return rows
-
-
-def held_rows(values: NDArray) -> NDArray[np.int64]:
-    """Rows where a held (piecewise-constant) signal changes, plus the first and the last row.
-
-    With step interpolation these rows draw the exact staircase of a zero-order-hold command.
-    """
-    return np.flatnonzero(_changes(np.asarray(values).reshape(len(values), 1, -1))[:, 0])
-
-
-def _changes(values: NDArray, last: bool = True) -> NDArray[np.bool_]:
-    """(T, N) mask of the rows where agent n's (T, N, ...) signal differs from the row before.
-
-    The first row (and, if ``last``, the last row) counts as a change, so that a staircase
-    starts and ends with its window.
-    """
-    v = values.reshape(values.shape[0], values.shape[1], -1)
-    change = np.empty(v.shape[:2], dtype=bool)
-    change[0] = True
-    np.not_equal(v[1:, :, 0], v[:-1, :, 0], out=change[1:])
-    for j in range(1, v.shape[2]):  # an OR per component: numpy's any() over a short axis is slow
-        change[1:] |= v[1:, :, j] != v[:-1, :, j]
-    if last:
-        change[-1] = True
-    return change
-
-
-def _check_shapes(series: Mapping[str, NDArray]) -> tuple[dict[str, NDArray], int, int]:
-    """Names, dtypes and shapes; returns the arrays, T and N."""
-    for key in ("t", "pos", "quat"):
-        if key not in series:
-            raise ValueError(f"series: missing {key!r} (the recording needs t, pos and quat)")
-    out = {k: np.asarray(v) for k, v in series.items()}
-    t = out["t"]
-    if t.ndim != 1 or len(t) < 1:
-        raise ValueError(f"series['t']: expected shape (T,) with T >= 1, got {t.shape}")
-    T = len(t)
-    pos = out["pos"]
-    if pos.ndim != 3 or pos.shape[0] != T or pos.shape[2] != 3:
-        raise ValueError(f"series['pos']: expected shape ({T}, N, 3), got {pos.shape}")
-    N = pos.shape[1]
-    if N < 1:
-        raise ValueError("series['pos']: no agent (N = 0)")
-    fixed = {"quat": (T, N, 4), "leader": (T, 3), "thrust": (T, N), "trigger_p": (T, N),
-             "trigger_att": (T, N)}
-    for key, a in out.items():
-        if not np.issubdtype(a.dtype, np.number) and a.dtype != bool:
-            raise ValueError(f"series[{key!r}]: not numeric (dtype {a.dtype})")
-        if key == "t":
-            continue
-        if a.ndim == 0 or a.shape[0] != T:
-            raise ValueError(f"series[{key!r}]: first axis must be T = {T} (len(t)), got {a.shape}")
-        if key in fixed and a.shape != fixed[key]:
-            raise ValueError(f"series[{key!r}]: expected shape {fixed[key]}, got {a.shape}")
-        if key in ("vel", "euler", "omega", "ref_pos", "torque", "dist_force") or key.startswith(
-            ("dist_", "lo_", "hi_")
-        ):
-            if a.shape != (T, N, 3):
-                raise ValueError(f"series[{key!r}]: expected shape {(T, N, 3)}, got {a.shape}")
-    return out, T, N
-
-
-def _check_time(t: NDArray, r0: int, before: float) -> None:
-    """``t`` (rows r0, r0+1, ...) strictly increasing, and after ``before`` (the previous row)."""
-    if t[0] <= before:
-        raise ValueError(f"series['t']: not strictly increasing at row {r0} (t = {t[0]!r})")
-    bad = np.flatnonzero(np.diff(t) <= 0)
-    if len(bad):
-        k = int(bad[0]) + 1
-        raise ValueError(f"series['t']: not strictly increasing at row {r0 + k} (t = {t[k]!r})")
-
-
-def _first_bad_row(series: Mapping[str, NDArray], T: int) -> int:
-    """First row whose state is non-finite (a diverged run), or T."""
-    good = np.ones(T, dtype=bool)
-    for key in _STATE_KEYS:
-        if key in series:
-            a = series[key].reshape(T, -1)
-            for j in range(a.shape[1]):  # column by column: all() over a short axis is slow
-                good &= np.isfinite(a[:, j])
-    bad = np.flatnonzero(~good)
-    return int(bad[0]) if len(bad) else T
-
-
-def _with_last(rows: NDArray, n: int, last: bool) -> NDArray:
-    """``rows`` of a window of ``n`` rows, plus its last row when it ends the recording."""
-    if last and (not len(rows) or rows[-1] != n - 1):
-        rows = np.append(rows, n - 1)
-    return rows
-
-
-# --------------------------------------------------------------------------------------------------
-# Writing
-# --------------------------------------------------------------------------------------------------
-
-
-class Recorder:
+class Recorder(WorldEntities, PlotEntities):
     """Writes a recording window by window; ``path`` appears, atomically, on :meth:`close`.
 
     Call :meth:`write` with growing row counts, then :meth:`close` (or :meth:`abort`). A call that
     is not ``final`` holds its last row back for the next one, because only the caller knows which
     row is the run's last, and the last row is always logged. A non-finite state ends the
-    recording before that row (a diverged run), noted on the ``log`` entity.
+    recording before that row (a diverged run), noted on the ``log`` entity. A window's entities
+    are logged by the two mixins, :class:`WorldEntities` and :class:`PlotEntities`.
 
     Args:
         path: the ``.rrd`` to write.
@@ -273,16 +160,16 @@ class Recorder:
             if final and end == 0:
                 raise ValueError("series: no row to record (T = 0)")
             return
-        s, L, N = _check_shapes(source(r0, end))
+        s, L, N = check_shapes(source(r0, end))
         if L != end - r0 or N != self.n:
             raise ValueError(f"series: window of rows [{r0}, {end}) has {L} rows and {N} agents, "
                              f"expected {end - r0} and {self.n}")
-        bad = _first_bad_row(s, L)
+        bad = first_bad_row(s, L)
         if bad == 0 and r0 == 0:
             raise ValueError("series: the first row already has a non-finite state (t/pos/quat/...)")
         n = bad if bad < L else (L if final else L - 1)
         t = s["t"][:n].astype(np.float64)
-        _check_time(t, r0, self._t_before)
+        check_time(t, r0, self._t_before)
         last = final or bad < L
         if self._rec is None:
             self._open(s, t, n)
@@ -321,7 +208,7 @@ class Recorder:
         budget = len(logged_rows(n, self.decimation))
         generic = sorted(k for k in s if not known(k) and per_agent(k, s[k], N))
         # held (piecewise-constant) arrays: no more changes than decimated rows in this window
-        self._held = [k for k in generic if (_changes(s[k][:n]).sum(axis=0) <= budget).all()]
+        self._held = [k for k in generic if (changes(s[k][:n]).sum(axis=0) <= budget).all()]
         continuous = [k for k in generic if k not in self._held]
         probe = {k: v[:1] for k, v in s.items() if per_agent(k, v, N)}
         if "ref_pos" in probe:
@@ -374,158 +261,9 @@ class Recorder:
     def _window(self, s: Mapping[str, NDArray], r0: int, n: int, last: bool, t: NDArray) -> Iterator[None]:
         """Rows ``[r0, r0 + n)`` (local ``[0, n)``); ``last``: the window ends the recording."""
         g0 = -r0 % self.decimation  # first local row that is a multiple of the decimation
-        rows = _with_last(np.arange(g0, n, self.decimation), n, last)
+        rows = with_last(np.arange(g0, n, self.decimation), n, last)
         yield from self._world(s, r0, n, last, t, rows)
         yield from self._plots(s, r0, n, last, t, rows)
-
-    def _world(self, s, r0: int, n: int, last: bool, t: NDArray, r: NDArray) -> Iterator[None]:
-        rec, N = self._rec, self.n
-        idx = self._times(t, r0, r)
-        pos, quat = s["pos"], s["quat"]
-        hover = self.geometry.mass * self.geometry.gravity
-        some = len(r) > 0
-        for i in range(N):
-            root = f"world/quad_{i}"
-            if some:
-                rec.send_columns(root, indexes=idx, columns=rr.Transform3D.columns(
-                    translation=pos[r, i], quaternion=xyzw(quat[r, i])))
-            self._trail(f"world/trails/quad_{i}", pos[:n, i], agent_color(i), r0, n, last, t)
-            # Arrows live in the body frame: thrust is F e3 there, the world force is rotated in.
-            if "thrust" in s:
-                self._style(f"{root}/thrust", lambda: rr.Arrows3D.from_fields(colors=[(230, 160, 0)], radii=[0.008]))
-                if some:
-                    vec = np.zeros((len(r), 3))
-                    vec[:, 2] = s["thrust"][r, i] * (THRUST_ARROW_M / hover)
-                    rec.send_columns(f"{root}/thrust", indexes=idx, columns=rr.Arrows3D.columns(vectors=vec))
-            if "dist_force" in s:
-                self._style(f"{root}/disturbance", lambda: rr.Arrows3D.from_fields(colors=[(200, 0, 200)], radii=[0.008]))
-                if some:
-                    vec = _rotate_to_body(quat[r, i], s["dist_force"][r, i] * DIST_ARROW_M_PER_N)
-                    rec.send_columns(f"{root}/disturbance", indexes=idx,
-                                     columns=rr.Arrows3D.columns(vectors=vec))
-            yield
-        if "leader" in s:
-            self._style("world/leader", lambda: rr.Points3D.from_fields(colors=[LEADER_COLOR], radii=[0.04],
-                                                                labels=["leader"]))
-            if some:
-                rec.send_columns("world/leader", indexes=idx,
-                                 columns=rr.Points3D.columns(positions=s["leader"][r]))
-            self._trail("world/trails/leader", s["leader"][:n], LEADER_COLOR, r0, n, last, t)
-        if "ref_pos" in s:
-            self._style("world/reference", lambda: rr.Points3D.from_fields(
-                colors=[agent_color(i) for i in range(N)], radii=[0.025]))
-            if some:
-                rec.send_columns("world/reference", indexes=idx, columns=rr.Points3D.columns(
-                    positions=s["ref_pos"][r].reshape(-1, 3)).partition(np.full(len(r), N)))
-        if "lo_p1" in s and "hi_p1" in s:
-            for i in range(N):
-                path = f"world/constraints/quad_{i}"
-                c = agent_color(i)
-                self._style(path, lambda: rr.Boxes3D.from_fields(colors=[(c[0], c[1], c[2], 160)], radii=[0.004],
-                                                         fill_mode=rr.components.FillMode.MajorWireframe))
-                if some:
-                    lo, hi = s["lo_p1"][r, i], s["hi_p1"][r, i]
-                    rec.send_columns(path, indexes=idx, columns=rr.Boxes3D.columns(
-                        centers=0.5 * (lo + hi), half_sizes=0.5 * (hi - lo)))
-        yield
-
-    def _trail(self, root: str, p: NDArray, color, r0: int, n: int, last: bool, t: NDArray) -> None:
-        """A growing trajectory: ``past`` (the path so far, re-sent every TRAIL_UPDATE_S) and
-        ``head`` (the path since the last update, at every trail sample).
-
-        Re-sending the whole path at every sample would cost O(T^2) bytes; this costs
-        ~T^2 / (2 K) points for K samples per update, and two ``send_columns`` calls a window.
-        """
-        stride, K = self._stride, self._per_update
-        rows = _with_last(np.arange(-r0 % stride, n, stride), n, last)
-        for name in ("past", "head"):
-            self._style(f"{root}/{name}", lambda: rr.LineStrips3D.from_fields(colors=[color], radii=[0.006]))
-        if not len(rows):
-            return
-        old = self._trails.get(root, np.empty((0, 3), np.float32))
-        pts = self._trails[root] = np.concatenate([old, p[rows].astype(np.float32)])
-        j = np.arange(len(old), len(pts))
-        upd = np.flatnonzero(j % K == 0)
-        for name, sel, start in (("past", upd, np.zeros(len(upd), np.int64)),
-                                 ("head", np.arange(len(j)), (j // K) * K)):
-            if len(sel):
-                self._rec.send_columns(f"{root}/{name}", indexes=self._times(t, r0, rows[sel]),
-                                       columns=rr.LineStrips3D.columns(strips=_strips(pts, start, j[sel] + 1)))
-
-    def _held_rows(self, changed: NDArray[np.bool_], rows: NDArray) -> NDArray:
-        """A held signal's rows in this window: its change rows when that is no more rows than
-        decimating (the exact staircase; the window's first row, always a "change", is not
-        counted), else the decimated ``rows``."""
-        return np.flatnonzero(changed) if np.count_nonzero(changed) <= len(rows) + 1 else rows
-
-    def _plots(self, s, r0: int, n: int, last: bool, t: NDArray, r: NDArray) -> Iterator[None]:
-        N = self.n
-        chg: dict[str, NDArray] = {}
-        counts: dict[str, NDArray] = {}
-        for loop in ("p", "att"):
-            if f"trigger_{loop}" in s:  # the count changes exactly at the trigger rows
-                trig = s[f"trigger_{loop}"][:n]
-                m = trig.astype(bool)
-                m[0] = True
-                m[-1] |= last
-                chg[f"count_{loop}"] = m
-                c = np.cumsum(trig, axis=0, dtype=np.int64)
-                c += self._counts.get(loop, 0)
-                counts[loop], self._counts[loop] = c, c[-1]
-        for key in self._held + ["thrust", "torque"]:
-            if key in s:
-                chg[key] = _changes(s[key][:n], last)
-        dec = {k: v[r] for k, v in s.items() if per_agent(k, v, N)}  # one gather per array
-        if "ref_pos" in dec:
-            dec["_track_err"] = dec["pos"] - dec["ref_pos"]
-        idx_dec = self._times(t, r0, r)
-        for i in range(N):
-            P, c = f"plots/quad_{i}", agent_color(i)
-            a = {k: v[:n, i] for k, v in s.items() if per_agent(k, v, N)}  # every row
-            ch = {k: m[:, i] for k, m in chg.items()}
-            for wd in self._entities if len(r) else ():
-                vals = np.empty((len(r), len(wd.cols)))
-                for j, col in enumerate(wd.cols):
-                    vals[:, j] = dec[col.key][:, i].reshape(len(r), -1)[:, 0 if col.comp is None else col.comp]
-                self._scalars(f"{P}/{wd.path}", idx_dec, vals, [col.name for col in wd.cols],
-                              [c if col.color == AGENT else col.color for col in wd.cols],
-                              [col.width for col in wd.cols])
-            self._commands(a, ch, P, c, t, r0, r)
-            for loop, grp in (("p", "position"), ("att", "attitude")):
-                if loop in counts:
-                    rows = self._held_rows(ch[f"count_{loop}"], r)
-                    self._scalars(f"{P}/triggers/count/{grp}", self._times(t, r0, rows),
-                                  counts[loop][rows, i].astype(float), [f"{grp} transmissions"],
-                                  [c if loop == "p" else DARK_GREY], step=True)
-            for key in self._held:
-                rows = self._held_rows(ch[key], r)
-                if not len(rows):
-                    continue
-                v = a[key][rows].astype(np.float64).reshape(len(rows), -1)
-                names = [key] if v.shape[1] == 1 else [f"{key}[{j}]" for j in range(v.shape[1])]
-                self._scalars(f"{P}/controller/{key}", self._times(t, r0, rows), v, names,
-                              [agent_color(j) for j in range(len(names))], step=True)
-            yield
-        for key in sorted(k for k in s if len(r) and not known(k) and not per_agent(k, s[k], N)):
-            v = s[key][r].astype(np.float64).reshape(len(r), -1)
-            names = [key] if v.shape[1] == 1 else [f"{key}[{j}]" for j in range(v.shape[1])]
-            self._scalars(f"plots/run/{key}", idx_dec, v, names, [agent_color(j) for j in range(len(names))])
-
-    def _commands(self, a, ch, P: str, c, t: NDArray, r0: int, r: NDArray) -> None:
-        """Held thrust and torques with the transmission instants marked (paper Figs 18-19)."""
-        for key, loop, names, colors, sent_colors in (
-            ("thrust", "p", ["F (N)"], [c], [(214, 39, 40, 255)]),
-            ("torque", "att", [f"tau_{x} (N m)" for x in AXES], AXIS_COLORS, AXIS_DARK),
-        ):
-            if key not in a:
-                continue
-            u = a[key]
-            rows = self._held_rows(ch[key], r)
-            self._scalars(f"{P}/commands/{key}", self._times(t, r0, rows), u[rows], names, colors, step=True)
-            if f"trigger_{loop}" in a:
-                k = np.flatnonzero(a[f"trigger_{loop}"])
-                sent = ["transmitted"] if key == "thrust" else [f"tau_{x} transmitted" for x in AXES]
-                self._events(f"{P}/commands/{key}/sent", self._times(t, r0, k), u[k], sent, sent_colors)
 
 
 def write_recording(
@@ -545,7 +283,7 @@ def write_recording(
     row, noted on the ``log`` entity. Everything is checked before a file is created (by the
     :class:`Recorder`, whose one final window this is). Headless: no viewer, no network.
     """
-    s, T, N = _check_shapes(series)
+    s, T, N = check_shapes(series)
     # one window: the camera and the trails' time step come from the whole (finite) series
     rec = Recorder(path, N, decimation=decimation, geometry=geometry,
                    application_id=application_id, recording_id=recording_id)
@@ -556,63 +294,3 @@ def write_recording(
     except BaseException:
         rec.abort()
         raise
-
-
-def _rotate_to_body(q_wxyz: NDArray, v: NDArray) -> NDArray:
-    """R^T v for (R, 4) quaternions and (R, 3) world vectors."""
-    w, u = q_wxyz[:, :1], -q_wxyz[:, 1:]
-    return v + 2.0 * np.cross(u, np.cross(u, v) + w * v)
-
-
-_STRIPS = rr.components.LineStrip3DBatch._ARROW_DATATYPE
-
-
-def _strips(pts: NDArray[np.float32], start: NDArray, stop: NDArray) -> pa.Array:
-    """One line strip per row, pts[start[j]:stop[j]], built as one arrow array.
-
-    The SDK's own conversion walks the strips in Python (~20 us each); this is one gather.
-    """
-    lengths = stop - start
-    offs = np.zeros(len(lengths) + 1, dtype=np.int32)
-    np.cumsum(lengths, out=offs[1:])
-    flat = np.repeat(start - offs[:-1], lengths) + np.arange(offs[-1])
-    inner = pa.FixedSizeListArray.from_arrays(pa.array(pts[flat].reshape(-1)),
-                                              type=_STRIPS.value_type)
-    return pa.ListArray.from_arrays(pa.array(offs), inner, type=_STRIPS)  # columns(): a row each
-
-
-# --------------------------------------------------------------------------------------------------
-# Viewing
-# --------------------------------------------------------------------------------------------------
-
-
-def _rerun_exe() -> str | None:
-    local = Path(sys.executable).parent / "rerun"
-    return str(local) if local.is_file() else shutil.which("rerun")
-
-
-def _has_display() -> bool:
-    if sys.platform in ("darwin", "win32"):
-        return True
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-
-
-def view(run_dir: str | os.PathLike) -> Path:
-    """Open ``run_dir/recording.rrd`` (or a .rrd path) in the rerun viewer, or print how to.
-
-    The viewer is spawned detached when a ``rerun`` executable and a display exist; otherwise the
-    exact command is printed, with the viewer version that reads the file.
-    """
-    p = Path(run_dir)
-    path = p if p.suffix == ".rrd" else p / "recording.rrd"
-    if not path.is_file():
-        raise FileNotFoundError(f"view: no recording at {path} (run with --record)")
-    exe = _rerun_exe()
-    if exe is not None and _has_display():
-        subprocess.Popen([exe, str(path)], start_new_session=True,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    else:
-        why = "no display" if exe is not None else "no rerun executable found"
-        print(f"rerun {path}\n# ({why}) run the command above on a machine with the rerun viewer "
-              f"{RERUN_VERSION} (pip install 'rerun-sdk=={RERUN_VERSION}')")
-    return path

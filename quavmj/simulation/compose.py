@@ -16,16 +16,18 @@ from quavmj.physics import disturbances as D
 from quavmj.physics import wind as W
 from quavmj.controllers.constraints import Bound, ConstraintGroup, StateConstraints
 from quavmj.controllers.formation import FormationController
+from quavmj.controllers.interface import Controller, Formation
 from quavmj.controllers.params import ControllerGains, FormationParams
 from quavmj.controllers.graph import LeaderGraph
 from quavmj.config.scenario import (
     PAPER_OFFSETS,
-    ConstantWind,
-    DrydenWind,
-    PaperDisturbance,
+    ConstantWindSpec,
+    DrydenWindSpec,
+    PaperDisturbanceSpec,
+    PluginControllerSpec,
     Scenario,
-    Sinusoids,
-    StrongDisturbance,
+    SinusoidsSpec,
+    StrongDisturbanceSpec,
 )
 from quavmj.config.schema import ConfigError
 
@@ -50,19 +52,19 @@ def _drag(sc: Scenario) -> W.DragModel | None:
 def _one_disturbance(spec, sc: Scenario, drag: W.DragModel | None, path: str) -> D.Disturbance:
     n = sc.n
     try:
-        if isinstance(spec, PaperDisturbance):
+        if isinstance(spec, PaperDisturbanceSpec):
             if n != len(PAPER_OFFSETS):
                 raise ConfigError(path, f"the paper's table has 4 agents, the scenario has {n}: use kind = \"sinusoids\"")
             base = D.PaperSinusoids.paper()
             return D.PaperSinusoids(base.a1 * spec.scale, base.w1, base.a2 * spec.scale, base.w2)
-        if isinstance(spec, Sinusoids):
+        if isinstance(spec, SinusoidsSpec):
             return D.Sinusoids(spec.a1, spec.w1, spec.a2, spec.w2, n=n, ph1=spec.ph1, ph2=spec.ph2)
-        if isinstance(spec, StrongDisturbance):
+        if isinstance(spec, StrongDisturbanceSpec):
             return D.StrongDisturbance(n, amplitude=spec.scale, position=spec.d1, attitude=spec.d2)
-        if isinstance(spec, (ConstantWind, DrydenWind)):
+        if isinstance(spec, (ConstantWindSpec, DrydenWindSpec)):
             if drag is None:
                 raise ConfigError(path, "wind acts through drag, but airframe.drag_lin and airframe.drag_quad are zero")
-            if isinstance(spec, ConstantWind):
+            if isinstance(spec, ConstantWindSpec):
                 return W.ConstantWind(spec.velocity, drag=drag, n=n)
             return W.DrydenWind(spec.mean, spec.sigma, spec.length_scale, spec.airspeed, seed=sc.seed, drag=drag, n=n)
     except ConfigError:
@@ -125,9 +127,22 @@ def build_constraints(sc: Scenario) -> StateConstraints:
     return cons
 
 
-def build_controller(sc: Scenario) -> FormationController:
-    """The paper's formation controller with the scenario's parameters (all validated here)."""
+def build_controller(sc: Scenario) -> Controller:
+    """The scenario's controller: the paper's with the scenario's parameters (all validated here),
+    or the class its ``kind`` names, built as ``Class(params, formation)``."""
     ctl = sc.controller
+    if isinstance(ctl, PluginControllerSpec):
+        from quavmj.config.controller_kinds import resolve
+
+        adjacency, pinning = build_graph(sc).arrays()
+        formation = Formation(np.asarray(sc.agents.offsets, float).copy(), np.asarray(adjacency, float).copy(),
+                              np.asarray(pinning, float).copy())
+        try:
+            return resolve(ctl.kind)(ctl.params, formation)
+        except ConfigError:
+            raise
+        except ValueError as err:
+            raise ConfigError("controller", f"{ctl.kind}: {err}") from None
     n = sc.n
     inertia = sc.airframe.inertia if sc.agents.inertia is None else sc.agents.inertia
     try:

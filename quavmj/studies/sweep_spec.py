@@ -1,4 +1,4 @@
-"""Sweep files: what varies around a base scenario, validated and expanded into a run plan.
+"""Sweep files: what varies around a base scenario, parsed and validated into a :class:`SweepSpec`.
 
 A sweep is a TOML table (schema in :data:`SWEEP_KEYS`)::
 
@@ -28,14 +28,12 @@ A sweep is a TOML table (schema in :data:`SWEEP_KEYS`)::
     shape = [4, 3]
     mode = "scale"                 # set (default) | scale (x base value) | add (+ base value)
 
-Realisation ``j`` draws from ``default_rng([sample_seed, j])``, so the first ``k`` of a
-larger ``count`` are the same runs (``--limit`` and resume agree). Every run is a fully
-resolved Scenario keyed by :func:`quavmj.config.scenario.scenario_hash`.
+Its expansion into runs is :mod:`quavmj.studies.sweep_plan`, the metric columns
+:mod:`quavmj.studies.sweep_metrics`; both are re-exported here.
 """
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,8 +41,10 @@ from typing import Any
 
 import numpy as np
 
-from quavmj.config.scenario import BUILTINS, Scenario, parse_scenario, read_toml, scenario_hash
-from quavmj.config.schema import ConfigError, replace_path, to_dict
+from quavmj.config.scenario import BUILTINS, parse_scenario, read_toml
+from quavmj.config.schema import ConfigError, to_dict
+from quavmj.studies.sweep_metrics import flatten_summary, metric_names
+from quavmj.studies.sweep_plan import PlannedRun, plan_runs, resolve_run
 
 __all__ = ["SweepSpec", "PlannedRun", "load_sweep", "parse_sweep", "plan_runs", "metric_names", "flatten_summary"]
 
@@ -53,7 +53,6 @@ GRID_KEYS = {"path", "values", "name"}
 RANDOM_KEYS = {"path", "dist", "low", "high", "mean", "std", "shape", "mode"}
 DISTS = {"uniform": ("low", "high"), "normal": ("mean", "std"), "lognormal": ("mean", "std")}
 MODES = ("set", "scale", "add")
-GROUPS = ("p1", "p2", "att1", "att2")
 
 
 @dataclass(frozen=True)
@@ -131,17 +130,6 @@ class SweepSpec:
     def n_runs(self) -> int:
         points = math.prod(len(g.values) for g in self.grid)
         return points * (self.count if self.random else 1) * len(self.seeds or (0,))
-
-
-@dataclass(frozen=True)
-class PlannedRun:
-    """One run of the plan: its key, the varied values (column -> value) and the scenario table."""
-
-    key: str
-    params: dict[str, Any]
-    seed: int
-    sample: int
-    scenario: dict  # fully resolved (to_dict of the Scenario)
 
 
 # --------------------------------------------------------------------------------------------
@@ -302,7 +290,7 @@ def parse_sweep(data: dict, root: str | Path | None = None) -> SweepSpec:
             raise ConfigError("metrics", "expected an array of metric names")
         if not metrics:
             raise ConfigError("metrics", "empty")
-        known = metric_names(base_sc.n)
+        known = metric_names(base_sc.n, _loops_of(base_sc))
         for i, m in enumerate(metrics):
             if m not in known:
                 raise ConfigError(f"metrics[{i}]", f"unknown metric {m!r} (e.g. {', '.join(known[:4])}, ...)")
@@ -329,93 +317,15 @@ def _check_paths(spec: SweepSpec) -> None:
     for i, g in enumerate(spec.grid):
         for j, point in enumerate(g.values):
             try:
-                _scenario(spec, dict(zip(g.paths, point)), {}, spec.seeds[0] if spec.seeds else None)
+                resolve_run(spec, dict(zip(g.paths, point)), {}, spec.seeds[0] if spec.seeds else None)
             except ConfigError as err:
                 raise ConfigError(f"grid[{i}].values[{j}]", f"{err}") from None
     for i, r in enumerate(spec.random):
         rng = np.random.default_rng([spec.sample_seed, 0])
         try:
-            _scenario(spec, {}, {r.path: (r, r.draw(rng))}, None)
+            resolve_run(spec, {}, {r.path: (r, r.draw(rng))}, None)
         except ConfigError as err:
             raise ConfigError(f"random[{i}].path", f"{err}") from None
-
-
-def _get_path(table: dict, path: str) -> Any:
-    node: Any = table
-    for key in path.split("."):
-        if isinstance(node, list) and key.isdigit() and int(key) < len(node):
-            node = node[int(key)]
-        elif isinstance(node, dict) and key in node:
-            node = node[key]
-        else:
-            raise ConfigError(path, "no such key in the base scenario (mode = scale/add needs a value to act on)")
-    return node
-
-
-def _scenario(spec: SweepSpec, fixed: dict[str, Any], drawn: dict[str, tuple[RandomDraw, np.ndarray]],
-              seed: int | None) -> Scenario:  # fmt: skip
-    overrides = dict(spec.base_overrides)
-    overrides.update(fixed)
-    if spec.duration is not None:
-        overrides["duration"] = spec.duration
-    if seed is not None:
-        overrides["seed"] = seed
-    if drawn:
-        resolved = to_dict(parse_scenario(spec.base, overrides))
-        for path, (r, x) in drawn.items():
-            value = x
-            if r.mode != "set":
-                base_value = np.asarray(_get_path(resolved, path), dtype=float)
-                try:
-                    value = base_value * x if r.mode == "scale" else base_value + x
-                except ValueError:
-                    raise ConfigError(path, f"shape {list(x.shape)} does not fit the base value's {list(base_value.shape)}") from None
-            value = value.tolist() if isinstance(value, np.ndarray) else value
-            replace_path(resolved, path, value)
-        return parse_scenario(resolved)
-    return parse_scenario(spec.base, overrides)
-
-
-def plan_runs(spec: SweepSpec, limit: int | None = None) -> list[PlannedRun]:
-    """Expand the sweep: realisations x grid product x seeds (in that nesting), first ``limit`` only."""
-    runs: list[PlannedRun] = []
-    seen: set[str] = set()
-    seeds = spec.seeds or (None,)
-    points = list(itertools.product(*(g.values for g in spec.grid)))
-    samples = range(spec.count) if spec.random else (None,)
-    for j in samples:  # realisations outermost: the first `limit` runs cover every grid point
-        drawn: dict[str, tuple[RandomDraw, np.ndarray]] = {}
-        if j is not None:
-            rng = np.random.default_rng([spec.sample_seed, j])
-            drawn = {r.path: (r, r.draw(rng)) for r in spec.random}
-        for point in points:
-            fixed: dict[str, Any] = {}
-            for g, values in zip(spec.grid, point):
-                fixed.update(zip(g.paths, values))
-            for seed in seeds:
-                if limit is not None and len(runs) >= limit:
-                    return runs
-                sc = _scenario(spec, fixed, drawn, seed)
-                key = scenario_hash(sc)
-                if key in seen:
-                    continue
-                seen.add(key)
-                table = to_dict(sc)
-                params = {p: _scalar(v) for p, v in fixed.items()}
-                for path in drawn:  # the applied value (after mode = scale / add), not the raw draw
-                    params.update(_flat(path, np.asarray(_get_path(table, path), dtype=float)))
-                runs.append(PlannedRun(key, params, sc.seed, -1 if j is None else j, table))
-    return runs
-
-
-def _scalar(v: Any) -> Any:
-    return v if isinstance(v, (bool, int, float, str)) else str(v)
-
-
-def _flat(path: str, x: np.ndarray) -> dict[str, float]:
-    if x.ndim == 0:
-        return {path: float(x)}
-    return {f"{path}[{','.join(map(str, idx))}]": float(x[idx]) for idx in np.ndindex(x.shape)}
 
 
 def load_sweep(source: str | Path | dict) -> SweepSpec:
@@ -432,49 +342,13 @@ def load_sweep(source: str | Path | dict) -> SweepSpec:
     return parse_sweep(data, path.parent)
 
 
-# --------------------------------------------------------------------------------------------
-# Metrics: a run's summary.json flattened into scalar columns
+def _loops_of(sc) -> tuple[str, ...]:
+    """The transmitted loops of a scenario's controller (a plugin class declares ``loops``)."""
+    from quavmj.config.scenario import PluginControllerSpec
 
+    if not isinstance(sc.controller, PluginControllerSpec):
+        return ("p", "att")
+    from quavmj.config.controller_kinds import resolve
 
-def metric_names(n: int) -> list[str]:
-    """Every metric a row carries for ``n`` agents (``summary.json`` of README.md, section "Running", flattened)."""
-    names = ["constraints_held", "saturated", "sim_s", "wall_s"]
-    per_agent = ["rms_track_err", "max_track_err"]
-    per_agent += [f"min_margin.{g}" for g in GROUPS] + [f"first_violation_s.{g}" for g in GROUPS]
-    per_agent += ["triggers_p", "triggers_att", "rate_p", "rate_att", "saturated_steps"]
-    for m in per_agent:
-        names += [f"{m}.agent{i}" for i in range(n)]
-    names += ["rms_track_err.max", "max_track_err.max", "rate_p.mean", "rate_att.mean"]
-    names += [f"min_margin.{g}.min" for g in GROUPS]
-    return names
-
-
-def flatten_summary(summary: dict, n: int) -> dict[str, Any]:
-    """``summary.json`` -> ``{metric: scalar}``; missing values are None. ``rate_* = triggers / steps``."""
-    out: dict[str, Any] = {k: summary.get(k) for k in ("constraints_held", "saturated", "sim_s", "wall_s")}
-    agents = summary.get("agents", [])
-    for a in agents:
-        i = a["agent"]
-        for m in ("rms_track_err", "max_track_err", "triggers_p", "triggers_att", "saturated_steps"):
-            out[f"{m}.agent{i}"] = a.get(m)
-        for g in GROUPS:
-            out[f"min_margin.{g}.agent{i}"] = a["min_margin"].get(g)
-            out[f"first_violation_s.{g}.agent{i}"] = a["first_violation_s"].get(g)
-        steps = a.get("steps") or 0
-        for loop in ("p", "att"):
-            c = a.get(f"triggers_{loop}")
-            out[f"rate_{loop}.agent{i}"] = (c / steps) if (c is not None and steps) else None
-
-    def agg(fn, key):
-        vals = [out.get(f"{key}.agent{i}") for i in range(n)]
-        vals = [v for v in vals if v is not None]
-        return fn(vals) if vals else None
-
-    out["rms_track_err.max"] = agg(max, "rms_track_err")
-    out["max_track_err.max"] = agg(max, "max_track_err")
-    out["rate_p.mean"] = agg(lambda v: sum(v) / len(v), "rate_p")
-    out["rate_att.mean"] = agg(lambda v: sum(v) / len(v), "rate_att")
-    for g in GROUPS:
-        out[f"min_margin.{g}.min"] = agg(min, f"min_margin.{g}")
-    return {k: out.get(k) for k in metric_names(n)}
-
+    loops = getattr(resolve(sc.controller.kind), "loops", ())
+    return tuple(loops) if isinstance(loops, (tuple, list)) else ()

@@ -1,0 +1,99 @@
+"""The plot half of a recording's window: per-agent time series, held commands, trigger counts.
+
+:class:`PlotEntities` is mixed into :class:`~quavmj.outputs.recording.Recorder` (whose stream,
+styles and time columns it uses); the entities and panels it fills are chosen by
+``recording_layout`` on the first window.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+from numpy.typing import NDArray
+
+from quavmj.outputs.recording_layout import (
+    AGENT, AXES, AXIS_COLORS, AXIS_DARK, DARK_GREY, agent_color, known, per_agent,
+)  # fmt: skip
+from quavmj.outputs.recording_rows import changes
+
+__all__ = ["PlotEntities"]
+
+
+class PlotEntities:
+    """``plots/...`` of one window (a part of :class:`~quavmj.outputs.recording.Recorder`)."""
+
+    def _held_rows(self, changed: NDArray[np.bool_], rows: NDArray) -> NDArray:
+        """A held signal's rows in this window: its change rows when that is no more rows than
+        decimating (the exact staircase; the window's first row, always a "change", is not
+        counted), else the decimated ``rows``."""
+        return np.flatnonzero(changed) if np.count_nonzero(changed) <= len(rows) + 1 else rows
+
+    def _plots(self, s, r0: int, n: int, last: bool, t: NDArray, r: NDArray) -> Iterator[None]:
+        N = self.n
+        chg: dict[str, NDArray] = {}
+        counts: dict[str, NDArray] = {}
+        for loop in ("p", "att"):
+            if f"trigger_{loop}" in s:  # the count changes exactly at the trigger rows
+                trig = s[f"trigger_{loop}"][:n]
+                m = trig.astype(bool)
+                m[0] = True
+                m[-1] |= last
+                chg[f"count_{loop}"] = m
+                c = np.cumsum(trig, axis=0, dtype=np.int64)
+                c += self._counts.get(loop, 0)
+                counts[loop], self._counts[loop] = c, c[-1]
+        for key in self._held + ["thrust", "torque"]:
+            if key in s:
+                chg[key] = changes(s[key][:n], last)
+        dec = {k: v[r] for k, v in s.items() if per_agent(k, v, N)}  # one gather per array
+        if "ref_pos" in dec:
+            dec["_track_err"] = dec["pos"] - dec["ref_pos"]
+        idx_dec = self._times(t, r0, r)
+        for i in range(N):
+            P, c = f"plots/quad_{i}", agent_color(i)
+            a = {k: v[:n, i] for k, v in s.items() if per_agent(k, v, N)}  # every row
+            ch = {k: m[:, i] for k, m in chg.items()}
+            for wd in self._entities if len(r) else ():
+                vals = np.empty((len(r), len(wd.cols)))
+                for j, col in enumerate(wd.cols):
+                    vals[:, j] = dec[col.key][:, i].reshape(len(r), -1)[:, 0 if col.comp is None else col.comp]
+                self._scalars(f"{P}/{wd.path}", idx_dec, vals, [col.name for col in wd.cols],
+                              [c if col.color == AGENT else col.color for col in wd.cols],
+                              [col.width for col in wd.cols])
+            self._commands(a, ch, P, c, t, r0, r)
+            for loop, grp in (("p", "position"), ("att", "attitude")):
+                if loop in counts:
+                    rows = self._held_rows(ch[f"count_{loop}"], r)
+                    self._scalars(f"{P}/triggers/count/{grp}", self._times(t, r0, rows),
+                                  counts[loop][rows, i].astype(float), [f"{grp} transmissions"],
+                                  [c if loop == "p" else DARK_GREY], step=True)
+            for key in self._held:
+                rows = self._held_rows(ch[key], r)
+                if not len(rows):
+                    continue
+                v = a[key][rows].astype(np.float64).reshape(len(rows), -1)
+                names = [key] if v.shape[1] == 1 else [f"{key}[{j}]" for j in range(v.shape[1])]
+                self._scalars(f"{P}/controller/{key}", self._times(t, r0, rows), v, names,
+                              [agent_color(j) for j in range(len(names))], step=True)
+            yield
+        for key in sorted(k for k in s if len(r) and not known(k) and not per_agent(k, s[k], N)):
+            v = s[key][r].astype(np.float64).reshape(len(r), -1)
+            names = [key] if v.shape[1] == 1 else [f"{key}[{j}]" for j in range(v.shape[1])]
+            self._scalars(f"plots/run/{key}", idx_dec, v, names, [agent_color(j) for j in range(len(names))])
+
+    def _commands(self, a, ch, P: str, c, t: NDArray, r0: int, r: NDArray) -> None:
+        """Held thrust and torques with the transmission instants marked (paper Figs 18-19)."""
+        for key, loop, names, colors, sent_colors in (
+            ("thrust", "p", ["F (N)"], [c], [(214, 39, 40, 255)]),
+            ("torque", "att", [f"tau_{x} (N m)" for x in AXES], AXIS_COLORS, AXIS_DARK),
+        ):
+            if key not in a:
+                continue
+            u = a[key]
+            rows = self._held_rows(ch[key], r)
+            self._scalars(f"{P}/commands/{key}", self._times(t, r0, rows), u[rows], names, colors, step=True)
+            if f"trigger_{loop}" in a:
+                k = np.flatnonzero(a[f"trigger_{loop}"])
+                sent = ["transmitted"] if key == "thrust" else [f"tau_{x} transmitted" for x in AXES]
+                self._events(f"{P}/commands/{key}/sent", self._times(t, r0, k), u[k], sent, sent_colors)
