@@ -24,7 +24,7 @@ from quavmj.controllers.attitude import attitude_law
 from quavmj.controllers.constraints import AXES, GROUPS, evaluate_bounds
 from quavmj.controllers.extraction import extraction_stage
 from quavmj.controllers.filters import filters_stage
-from quavmj.controllers.interface import Observation
+from quavmj.controllers.interface import Airframe, Observation
 from quavmj.controllers.kinematics import CPHI, CPSI, CTH, SPHI, SPSI, STH, thrust_axis3
 from quavmj.controllers.observer import observe_attitude, observe_position
 from quavmj.controllers.params import FormationParams
@@ -39,7 +39,7 @@ __all__ = ["FormationController", "formation_step", "store_stage", "SIGNAL_LAYOU
 
 
 @njit(cache=True)
-def store_stage(t, pos, euler, thrust, torque, inertia, mass, g, S, signals):
+def store_stage(t, pos, euler, thrust, torque, inertia, mass, g, S, signals, transmitted):
     """README §11 step 11: the torque τ = J u_Θ, and for the next observer step the sample y_k = (p, Σ), the
     drives b_p = (F/m)R(Σ_k)e₃ − g e₃ (applied F) and b_Θ = u_Θ + f_Θ, trig(Σ_k) and t_k."""
     u_p, u_a, y_p, y_a, b_p, b_a, ft, tr, tr_prev = S.u_p, S.u_a, S.y_p, S.y_a, S.b_p, S.b_a, S.f_att, S.trig, S.trig_prev
@@ -55,14 +55,20 @@ def store_stage(t, pos, euler, thrust, torque, inertia, mass, g, S, signals):
             signals[i, C_UP + c] = u_p[i, c]
             signals[i, C_UA + c] = u_a[i, c]
         b_p[i, 2] -= g
+        transmitted[i, 0] = signals[i, C_TP]  # the runner counts the loops' transmissions from these
+        transmitted[i, 1] = signals[i, C_TA]
         for r in range(tr.shape[0]):
             tr_prev[r, i] = tr[r, i]
     S.t_prev[0] = t
 
 
 @njit(cache=True)
-def formation_step(k, t, pos, vel, euler, omega, leader_pos, leader_vel, thrust, torque, signals, P, S):
+def formation_step(k, t, pos, vel, quat, R, euler, omega, leader_pos, leader_vel, leader_acc, thrust, torque,
+                   signals, transmitted, P, S):
     """One controller step for all agents (the module docstring's sequence); outputs in place.
+
+    The kernel of protocol v2 (``quavmj.controllers.interface``); the paper's controller reads the
+    ZYX Euler angles, not ``quat``/``R``, and no leader acceleration (its filters differentiate).
 
     ``P`` is the :class:`FormationRecord`, ``S`` the :class:`FormationState` (mutated). ``k == 0``
     initialises the observers (warm/cold), the filters (ς(0) = their input) and forces both
@@ -79,7 +85,7 @@ def formation_step(k, t, pos, vel, euler, omega, leader_pos, leader_vel, thrust,
     attitude_law(first, euler, omega, P.attitude, P.inertia, P.ref_clip, P.barrier_clip, P.sign, S, signals)
     trigger_stage(first, P.trigger_att, signals, C_EA1, C_WA, S.u_a, S.counts[1], C_TA, C_EA, C_HA, C_NA)
     filters_stage(S, P.h)
-    store_stage(t, pos, euler, thrust, torque, P.inertia, P.extraction.mass, P.g, S, signals)
+    store_stage(t, pos, euler, thrust, torque, P.inertia, P.extraction.mass, P.g, S, signals, transmitted)
 
 
 _MARGIN_OF = {"p1": "margin_p1", "p2": "margin_p2", "att1": "margin_att1", "att2": "margin_att2"}
@@ -100,16 +106,26 @@ class FormationController:
         kp: FormationRecord = self.params.pack()
         self.n = kp.n
         self.dt = kp.h
+        self.period = None  # every physics step: the observers and filters are discretised at h
+        self.loops = ("p", "att")
         self._state = FormationState.zeros(kp.n)
         self.signals = np.zeros((kp.n, N_SIGNALS))
+        self.transmitted = np.zeros((kp.n, 2))
         self.signal_layout = dict(SIGNAL_LAYOUT)
         self.kernel = formation_step
         self.kernel_args = (kp, self._state)
 
     # ---- interface -----------------------------------------------------------------------
-    def reset(self, t: float, obs: Observation) -> None:
+    def reset(self, t: float, obs: Observation, airframe: Airframe | None = None, h: float | None = None) -> None:
         """Check the observation and the initial state against every constraint, check that
-        Σ_d(0) lies inside the attitude bounds, then clear the controller state."""
+        Σ_d(0) lies inside the attitude bounds, then clear the controller state.
+
+        The paper's controller carries its own model of the plant (``FormationParams.mass``,
+        ``inertia``, ``g``, ``dt``); with ``airframe`` and ``h`` given, they must agree with it."""
+        if h is not None and abs(float(h) - self.dt) > 1e-15:
+            raise ValueError(f"controller.dt: {self.dt} s, but the physics step is {h} s")
+        if airframe is not None:
+            self._check_airframe(airframe)
         obs = self._check_obs(obs)
         t = float(t)
         bounds = self.params.constraints.evaluate(np.array([t]), obs.leader_pos[None, :], self.n)
@@ -122,8 +138,9 @@ class FormationController:
         S = self._state.copy()
         sig = np.zeros_like(self.signals)
         F, tau = np.zeros(self.n), np.zeros((self.n, 3))
-        formation_step(0, t, obs.pos, obs.vel, obs.euler, obs.omega, obs.leader_pos,
-                       obs.leader_vel, F, tau, sig, self.kernel_args[0], S)
+        quat, R, acc = self._unused(obs)
+        formation_step(0, t, obs.pos, obs.vel, quat, R, obs.euler, obs.omega, obs.leader_pos,
+                       obs.leader_vel, acc, F, tau, sig, np.zeros_like(self.transmitted), self.kernel_args[0], S)
         lo, hi = bounds["att1"][0][0], bounds["att1"][1][0]
         self._inside(sig[:, SIGNAL_LAYOUT["sigma_d"]], lo, hi,
                      "desired attitude Σ_d(0) outside constraint group att1", "att1")
@@ -138,8 +155,9 @@ class FormationController:
 
     def step(self, k: int, t: float, obs: Observation, thrust: np.ndarray, torque: np.ndarray) -> None:
         """README §11 steps 3–11 via the compiled kernel; writes ``thrust`` (N,), ``torque`` (N,3)."""
-        formation_step(k, t, obs.pos, obs.vel, obs.euler, obs.omega, obs.leader_pos,
-                       obs.leader_vel, thrust, torque, self.signals, *self.kernel_args)
+        quat, R, acc = self._unused(obs)
+        formation_step(k, t, obs.pos, obs.vel, quat, R, obs.euler, obs.omega, obs.leader_pos,
+                       obs.leader_vel, acc, thrust, torque, self.signals, self.transmitted, *self.kernel_args)
 
     def counts(self) -> dict[str, np.ndarray]:
         """Transmissions so far per agent: ``{"p": (N,), "att": (N,)}`` (README §9)."""
@@ -147,10 +165,29 @@ class FormationController:
         return {"p": c[0].copy(), "att": c[1].copy()}
 
     # ---- helpers -------------------------------------------------------------------------
+    def _unused(self, obs: Observation):
+        """quat, R, leader_acc as arrays (the kernel ignores them; one compiled signature)."""
+        if obs.quat is not None and obs.R is not None and obs.leader_acc is not None:
+            return obs.quat, obs.R, obs.leader_acc
+        if not hasattr(self, "_blank"):
+            self._blank = (np.zeros((self.n, 4)), np.zeros((self.n, 3, 3)), np.zeros(3))
+        return self._blank
+
+    def _check_airframe(self, airframe: Airframe) -> None:
+        kp = self.kernel_args[0]
+        for name, mine, plant in (("mass", kp.extraction.mass, airframe.mass),
+                                  ("inertia", kp.inertia, airframe.inertia)):
+            plant = np.asarray(plant, dtype=float)
+            if plant.shape != mine.shape or not np.allclose(mine, plant, rtol=1e-12, atol=0):
+                raise ValueError(f"controller.{name}: the controller's {mine.tolist()} differs from the "
+                                 f"airframe's {plant.tolist()}")
+        if abs(float(airframe.gravity) - kp.g) > 1e-12:
+            raise ValueError(f"controller.g: {kp.g} m/s², the physics has {airframe.gravity} m/s²")
+
     def _check_obs(self, obs: Observation) -> Observation:
         n = self.n
         out = []
-        for name, shape in zip(Observation._fields, [(n, 3)] * 4 + [(3,), (3,)]):
+        for name, shape in zip(Observation._fields[:6], [(n, 3)] * 4 + [(3,), (3,)]):
             a = np.ascontiguousarray(getattr(obs, name), dtype=np.float64)
             if a.shape != shape:
                 raise ValueError(f"observation.{name}: shape {a.shape}, expected {shape}")
@@ -158,7 +195,7 @@ class FormationController:
                 i = np.argwhere(~np.isfinite(a))[0]
                 raise ValueError(f"observation.{name}: non-finite value at index {tuple(i.tolist())}")
             out.append(a)
-        return Observation(*out)
+        return Observation(*out, obs.quat, obs.R, obs.leader_acc)
 
     @staticmethod
     def _inside(x, lo, hi, what: str, group: str | None = None) -> None:

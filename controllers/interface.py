@@ -1,11 +1,22 @@
-"""The controller interface the runner drives (any controller: this stack, a baseline, yours).
+"""The controller protocol the runner drives (version 2): the paper's controller, the baselines, yours.
 
-Per run: ``reset(t0, obs)`` once, then ``step(k, t_k, obs, thrust, torque)`` every step with
-preallocated outputs; read ``signals`` (columns named by ``signal_layout``) after each step.
-A controller may also expose ``kernel``: one numba-compiled function
-``kernel(k, t, pos, vel, euler, omega, leader_pos, leader_vel, thrust, torque, signals, *kernel_args)``
-doing exactly what ``step`` does, so that a compiled runner loop can call it directly;
-``kernel = None`` means "call step".
+Per run the runner calls ``reset(t0, obs, airframe, h)`` once, then ``step(k, t_k, obs, thrust,
+torque)`` every control period with preallocated outputs, and reads ``signals`` (columns named
+by ``signal_layout``) and ``transmitted`` after each call. Arrays carry the agent axis first.
+
+* ``period`` [s]: how often the controller runs; a multiple of the physics step h (the runner
+  holds ``thrust`` and ``torque`` between calls, a zero-order hold). ``None`` means every step.
+* ``loops``: names of the controller's transmitted loops (the paper's: ``("p", "att")``);
+  ``transmitted (N, len(loops))`` is rewritten every call, 1.0 where that agent's loop sent a
+  new command at this call. The runner counts transmissions from it, for any controller.
+* ``kernel`` (optional): one numba-compiled function doing exactly what ``step`` does, so that
+  the compiled loop calls it directly (``None``: the runner calls ``step`` from Python)::
+
+      kernel(k, t, pos, vel, quat, R, euler, omega, leader_pos, leader_vel, leader_acc,
+             thrust, torque, signals, transmitted, *kernel_args)
+
+  with any number of ``kernel_args`` (NamedTuples of arrays, arrays, scalars). A kernel defined
+  at module level of an importable module with ``cache=True`` is compiled once and cached.
 """
 
 from __future__ import annotations
@@ -14,14 +25,17 @@ from typing import Callable, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Observation", "Controller"]
+__all__ = ["Observation", "Airframe", "Formation", "Controller"]
 
 
 class Observation(NamedTuple):
     """What a controller sees at t_k; float64, C-contiguous, agent axis first.
 
-    pos, vel: world position/velocity ``(N, 3)``; euler: ZYX (φ, θ, ψ) ``(N, 3)``;
-    omega: body-frame angular velocity ``(N, 3)``; leader_pos, leader_vel: y₀, ẏ₀ ``(3,)``.
+    pos, vel: world position [m] / velocity [m/s] ``(N, 3)``; euler: ZYX (φ, θ, ψ) [rad] ``(N, 3)``;
+    omega: body-frame angular velocity [rad/s] ``(N, 3)``; leader_pos, leader_vel, leader_acc:
+    y₀, ẏ₀, ÿ₀ ``(3,)``; quat: body-to-world attitude (w, x, y, z) ``(N, 4)``; R: the same as a
+    rotation matrix ``(N, 3, 3)``. The last three are ``None`` only where a caller has no such
+    data (a hand-built observation in a test).
     """
 
     pos: np.ndarray
@@ -30,6 +44,27 @@ class Observation(NamedTuple):
     omega: np.ndarray
     leader_pos: np.ndarray
     leader_vel: np.ndarray
+    quat: np.ndarray | None = None
+    R: np.ndarray | None = None
+    leader_acc: np.ndarray | None = None
+
+
+class Airframe(NamedTuple):
+    """The physical parameters of each agent, as the plant has them."""
+
+    mass: np.ndarray  # (N,) kg
+    inertia: np.ndarray  # (N,3) kg m², diagonal of J in the body frame
+    thrust_max: np.ndarray  # (N,) N, collective thrust limit (the minimum is 0)
+    torque_max: np.ndarray  # (N,3) N m, |τ| limit per body axis
+    gravity: float  # m/s², g > 0 (gravity is −g e₃ in the z-up world)
+
+
+class Formation(NamedTuple):
+    """The formation a controller is built for: offsets from the leader and the leader graph."""
+
+    offsets: np.ndarray  # (N,3) m, χ_i: agent i's reference is y₀ + χ_i
+    adjacency: np.ndarray  # (N,N) a_ij > 0: agent i receives agent j's state
+    pinning: np.ndarray  # (N,) b_i > 0: agent i receives the leader's state
 
 
 @runtime_checkable
@@ -37,14 +72,16 @@ class Controller(Protocol):
     """Protocol of a formation controller (see the module docstring)."""
 
     n: int
-    dt: float
-    signals: np.ndarray  # (N, S) float64, rewritten in place every step
+    period: float | None
+    signals: np.ndarray  # (N, S) float64, rewritten in place every call
     signal_layout: dict[str, slice]  # name -> columns of `signals`
+    loops: tuple[str, ...]
+    transmitted: np.ndarray  # (N, len(loops)) float64, 1.0 = sent at this call
     kernel: Callable | None
     kernel_args: tuple
 
-    def reset(self, t: float, obs: Observation) -> None:
-        """Validate the initial state and parameters, initialise observers and filters."""
+    def reset(self, t: float, obs: Observation, airframe: Airframe, h: float) -> None:
+        """Validate the initial state and parameters against the airframe; initialise."""
 
     def step(self, k: int, t: float, obs: Observation, thrust: np.ndarray, torque: np.ndarray) -> None:
         """Write the commanded thrust ``(N,)`` [N] and body torque ``(N, 3)`` [N·m] in place."""

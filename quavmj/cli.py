@@ -1,4 +1,4 @@
-"""The ``quavmj`` command: ``run``, ``reproduce``, ``sweep``, ``bench``, ``view``.
+"""The ``quavmj`` command: ``run``, ``view``, ``reproduce``, ``compare``, ``sweep``, ``bench``, ``cache``.
 
 Each subcommand is a thin layer over a Python function that the tests call
 directly. Errors are one line on stderr (``quavmj: error: <key path>: ...``)
@@ -166,6 +166,7 @@ _EXTRA_COMMANDS = {
     "reproduce": ("quavmj.studies.reproduce", "regenerate the paper's figures 3-19, Table 1 and the errata report"),
     "sweep": ("quavmj.studies.sweep", "run a Monte-Carlo or parameter sweep (local process pool or Ray)"),
     "bench": ("quavmj.studies.benchmark", "measure speed against bare MuJoCo"),
+    "compare": ("quavmj.studies.compare", "the paper's controller beside the SE(3) and PID baselines"),
     "cache": ("quavmj.cache", "show the compiled-kernel cache; --prune removes unused versions"),
 }
 

@@ -18,11 +18,11 @@ class NoKernel:
 
     def __init__(self, inner):
         self.inner = inner
-        self.n, self.dt = inner.n, inner.dt
-        self.signals, self.signal_layout = inner.signals, inner.signal_layout
+        self.n, self.dt, self.period, self.loops = inner.n, inner.dt, inner.period, inner.loops
+        self.signals, self.signal_layout, self.transmitted = inner.signals, inner.signal_layout, inner.transmitted
 
-    def reset(self, t, obs):
-        self.inner.reset(t, obs)
+    def reset(self, t, obs, airframe, h):
+        self.inner.reset(t, obs, airframe, h)
 
     def step(self, k, t, obs, thrust, torque):
         self.inner.step(k, t, obs, thrust, torque)
@@ -32,20 +32,23 @@ class NoKernel:
 
 
 class HoverPD:
-    """A user's controller: PD on position and attitude, no observers. Only the protocol."""
+    """A user's controller: PD on position and attitude, no observers. Only the protocol (v2):
+    the airframe's mass and inertia come from ``reset``."""
 
     kernel = None
     kernel_args = ()
+    loops = ()
 
-    def __init__(self, n, mass=1.4, inertia=(0.0211, 0.0219, 0.0366), offsets=None):
-        self.n, self.dt = n, 1e-3
-        self.m, self.J = mass, np.asarray(inertia)
+    def __init__(self, n, offsets=None, period=None):
+        self.n, self.period = n, period
         self.offsets = np.asarray(offsets, float)
         self.signals = np.zeros((n, 1))
         self.signal_layout = {"thrust_ratio": slice(0, 1)}
+        self.transmitted = np.zeros((n, 0))
+        self.calls = 0
 
-    def reset(self, t, obs):
-        pass
+    def reset(self, t, obs, airframe, h):
+        self.m, self.J = airframe.mass[0], airframe.inertia[0]
 
     def step(self, k, t, obs, thrust, torque):
         e = obs.pos - (obs.leader_pos + self.offsets)
@@ -57,6 +60,7 @@ class HoverPD:
         err = obs.euler - np.stack([phi_d, theta_d, np.zeros(self.n)], axis=1)
         torque[:] = self.J * (-100.0 * err - 20.0 * obs.omega)
         self.signals[:, 0] = thrust / (self.m * 9.8)
+        self.calls += 1
 
 
 def _wobble(t, state):

@@ -142,7 +142,9 @@ def test_store_keeps_the_sample_and_drives_of_the_next_observer_step(setup):
     attitude_law(False, x["euler"], x["omega"], P.attitude, P.inertia, P.ref_clip, P.barrier_clip, P.sign, S, sig)
     S.u_a[:], S.u_p[:] = rng.normal(size=(2, 4, 3))
     thrust, torque = rng.uniform(10, 20, 4), np.zeros((4, 3))
-    store_stage(T, x["pos"], x["euler"], thrust, torque, P.inertia, P.extraction.mass, P.g, S, sig)
+    sent = np.zeros((4, 2))
+    store_stage(T, x["pos"], x["euler"], thrust, torque, P.inertia, P.extraction.mass, P.g, S, sig, sent)
+    np.testing.assert_array_equal(sent, sig[:, [SIGNAL_LAYOUT["trigger_p"].start, SIGNAL_LAYOUT["trigger_att"].start]])
     np.testing.assert_array_equal(torque, P.inertia * S.u_a)
     R = kin.rotation_matrix(x["euler"])
     b_p = (thrust / P.extraction.mass)[:, None] * R[:, :, 2] - [0, 0, P.g]

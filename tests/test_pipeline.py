@@ -17,7 +17,8 @@ from conftest import HoverPD
 
 def test_the_pipeline_is_the_documented_order():
     assert [s.name for s in PIPELINE] == [
-        "read_state", "check_envelope", "control", "disturbances", "actuation", "log", "mj_step"]
+        "read_state", "check_envelope", "control", "check_commands", "transmissions", "disturbances", "actuation",
+        "log", "mj_step"]
     text = pipeline.describe()
     assert text.splitlines()[2].startswith("3. control: ")
 
@@ -30,13 +31,16 @@ def test_generated_loop_calls_the_stages_in_declared_order():
     body = source[source.index("def run_chunk"):]
     calls = [body.index(f"stage{i}(") for i, s in enumerate(PIPELINE) if ":" in s.kernel]
     assert calls == sorted(calls)
-    assert body.index("stage1(") < body.index("control(") < body.index("stage3(") < body.index("mj_step(")
+    assert body.index("stage1(") < body.index("control(") < body.index("stage3(") < body.index("stage4(")
+    assert body.index("stage7(") < body.index("mj_step(")
+    assert "if k % w.control_every == 0:" in body  # the controller's period: held between calls
 
 
 def test_python_hosted_stages_split_the_pipeline_into_compiled_segments():
     plan = pipeline.compile_plan(None, 0, frozenset({"disturbances"}))
     kinds = [(kind, x if kind == "python" else "seg") for kind, x in plan.parts]
-    assert kinds == [("compiled", "seg"), ("python", "control"), ("python", "disturbances"), ("compiled", "seg")]
+    assert kinds == [("compiled", "seg"), ("python", "control"), ("compiled", "seg"), ("python", "disturbances"),
+                     ("compiled", "seg")]  # read+envelope | control | commands+transmissions | dist | rest
     with pytest.raises(ValueError, match="no stage named"):
         pipeline.compile_plan(None, 0, frozenset({"sensing"}))
 

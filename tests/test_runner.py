@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 
 import quavmj
-from quavmj.controllers.formation import FormationController
 from quavmj.physics.disturbances import CustomDisturbance
+
+from conftest import HoverPD
+from conftest import NoKernel as _NoKernel
 
 SHORT = {"duration": 0.3}
 
@@ -48,27 +50,6 @@ def test_short_run_writes_what_conventions_list_and_repeats_exactly(tmp_path):
             np.testing.assert_array_equal(npz[key], value, err_msg=key)
 
 
-class _NoKernel:
-    """The formation controller seen through the protocol only (no compiled kernel)."""
-
-    kernel = None
-    kernel_args = ()
-
-    def __init__(self, inner: FormationController):
-        self.inner = inner
-        self.n, self.dt = inner.n, inner.dt
-        self.signals, self.signal_layout = inner.signals, inner.signal_layout
-
-    def reset(self, t, obs):
-        self.inner.reset(t, obs)
-
-    def step(self, k, t, obs, thrust, torque):
-        self.inner.step(k, t, obs, thrust, torque)
-
-    def counts(self):
-        return self.inner.counts()
-
-
 def test_compiled_and_python_loops_agree():
     from quavmj.simulation.compose import build_controller
     from quavmj.config.scenario import load_scenario
@@ -79,34 +60,6 @@ def test_compiled_and_python_loops_agree():
     assert (fast.summary["loop"], slow.summary["loop"]) == ("compiled", "python")
     for key in ("pos", "euler", "thrust", "torque", "dist_est_att"):
         np.testing.assert_allclose(slow.series[key], fast.series[key], rtol=0, atol=1e-12, err_msg=key)
-
-
-class HoverPD:
-    """A user's controller: PD on position and attitude, no observers. Only the protocol."""
-
-    kernel = None
-    kernel_args = ()
-
-    def __init__(self, n, mass=1.4, inertia=(0.0211, 0.0219, 0.0366), offsets=None):
-        self.n, self.dt = n, 1e-3
-        self.m, self.J = mass, np.asarray(inertia)
-        self.offsets = np.asarray(offsets, float)
-        self.signals = np.zeros((n, 1))
-        self.signal_layout = {"thrust_ratio": slice(0, 1)}
-
-    def reset(self, t, obs):
-        pass
-
-    def step(self, k, t, obs, thrust, torque):
-        e = obs.pos - (obs.leader_pos + self.offsets)
-        a = -4.0 * e - 3.0 * obs.vel + [0.0, 0.0, 9.8]
-        psi = obs.euler[:, 2]
-        theta_d = np.arctan2(a[:, 0] * np.cos(psi) + a[:, 1] * np.sin(psi), a[:, 2])
-        phi_d = np.arctan2(a[:, 0] * np.sin(psi) - a[:, 1] * np.cos(psi), a[:, 2])
-        thrust[:] = self.m * a[:, 2] / (np.cos(obs.euler[:, 0]) * np.cos(obs.euler[:, 1]))
-        err = obs.euler - np.stack([phi_d, theta_d, np.zeros(self.n)], axis=1)
-        torque[:] = self.J * (-100.0 * err - 20.0 * obs.omega)
-        self.signals[:, 0] = thrust / (self.m * 9.8)
 
 
 def test_a_users_controller_runs_unchanged():

@@ -20,7 +20,8 @@ from numpy.typing import NDArray
 
 from quavmj.config.schema import Array
 
-__all__ = ["SineTerm", "Parametric", "PaperLeader", "Hover", "Line", "Circle", "LeaderSpec", "leader_form"]
+__all__ = ["SineTerm", "Parametric", "PaperLeader", "Hover", "Line", "Circle", "LeaderSpec", "leader_form", "evaluate",
+           "evaluate_all"]
 
 
 def _vec3(value, name: str) -> tuple[float, float, float]:
@@ -131,12 +132,21 @@ def leader_form(spec: LeaderSpec) -> Parametric:
 
 def evaluate(spec: LeaderSpec, t: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Leader position and velocity ``(K, 3)`` at times ``t (K,)``."""
+    pos, vel, _ = evaluate_all(spec, t)
+    return pos, vel
+
+
+def evaluate_all(spec: LeaderSpec, t: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+    """Leader position [m], velocity [m/s] and acceleration [m/s²], each ``(K, 3)``, analytic."""
     form = leader_form(spec)
     t = np.asarray(t, dtype=float)[:, None]
     pos = np.asarray(form.const) + np.asarray(form.rate) * t
     vel = np.broadcast_to(np.asarray(form.rate), pos.shape).copy()
+    acc = np.zeros_like(pos)
     for term in form.terms:
         arg = term.freq * t + np.asarray(term.phase)
-        pos += np.asarray(term.amp) * np.sin(arg)
+        sin = np.sin(arg)
+        pos += np.asarray(term.amp) * sin
         vel += np.asarray(term.amp) * term.freq * np.cos(arg)
-    return pos, vel
+        acc -= np.asarray(term.amp) * term.freq**2 * sin
+    return pos, vel, acc

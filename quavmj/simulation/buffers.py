@@ -65,6 +65,7 @@ class Log(NamedTuple):
     dist_true_att: np.ndarray
     clipped: np.ndarray  # (T,N) bool
     signals: np.ndarray  # (T,N,S) controller signals
+    transmitted: np.ndarray  # (T,N,L) 1.0 where a controller loop sent a command at that step
 
 
 class Envelope(NamedTuple):
@@ -105,8 +106,12 @@ class StepData(NamedTuple):
     buf: Buffers
     leader_pos: np.ndarray  # (steps+1,3) m, y0(t_k)
     leader_vel: np.ndarray  # (steps+1,3) m/s
+    leader_acc: np.ndarray  # (steps+1,3) m/s²
     chunk: ChunkInputs
-    signals: np.ndarray  # (N,S) the controller's signals, rewritten every step
+    control_every: int  # the controller runs at steps k % control_every == 0 (its outputs held between)
+    signals: np.ndarray  # (N,S) the controller's signals, rewritten at every control step
+    transmitted: np.ndarray  # (N,L) the controller's "sent at this call" flags, one column per loop
+    sent: np.ndarray  # (N,L) int64, transmissions counted so far, per agent and loop
     log: Log
     log_every: int
     env: Envelope
@@ -122,11 +127,12 @@ def make_buffers(n: int) -> Buffers:
     )  # fmt: skip
 
 
-def make_log(rows: int, n: int, n_signals: int) -> Log:
+def make_log(rows: int, n: int, n_signals: int, n_loops: int) -> Log:
     """A log of ``rows`` rows, in memory faulted in as it is written (``quavmj.simulation.memory``)."""
     return Log(
         pos=log_zeros((rows, n, 3)), vel=log_zeros((rows, n, 3)), quat=log_zeros((rows, n, 4)),
         euler=log_zeros((rows, n, 3)), omega=log_zeros((rows, n, 3)), thrust=log_zeros((rows, n)),
         torque=log_zeros((rows, n, 3)), dist_true_p=log_zeros((rows, n, 3)), dist_true_att=log_zeros((rows, n, 3)),
         clipped=log_zeros((rows, n), dtype=np.bool_), signals=log_zeros((rows, n, n_signals)),
+        transmitted=log_zeros((rows, n, n_loops)),
     )  # fmt: skip

@@ -10,11 +10,12 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["OK", "NONFINITE", "OUTSIDE", "QUANTITIES", "check_envelope", "envelope_stage", "divergence_message"]
+__all__ = ["OK", "NONFINITE", "OUTSIDE", "BAD_COMMAND", "CONTROLLER_ERROR", "QUANTITIES", "check_envelope",
+           "envelope_stage", "commands_stage", "divergence_message"]
 
 #: Stop codes of a stage (0 = go on).
-OK, NONFINITE, OUTSIDE = 0, 1, 2
-QUANTITIES = ("position", "velocity", "attitude", "body rate")
+OK, NONFINITE, OUTSIDE, BAD_COMMAND, CONTROLLER_ERROR = 0, 1, 2, 3, 4
+QUANTITIES = ("position", "velocity", "attitude", "body rate", "thrust", "torque")
 
 
 @numba.njit(cache=True)
@@ -47,6 +48,23 @@ def envelope_stage(k, w):
     return code
 
 
-def divergence_message(k: int, code: int, agent: int, what: int, h: float) -> str:
+@numba.njit(cache=True)
+def commands_stage(k, w):
+    """Stage: a controller's command that is not a finite number stops the run (never reaches MuJoCo)."""
+    b = w.buf
+    for i in range(b.thrust.shape[0]):
+        if not np.isfinite(b.thrust[i]):
+            w.stop[0], w.stop[1] = i, 4
+            return BAD_COMMAND
+        for c in range(3):
+            if not np.isfinite(b.torque[i, c]):
+                w.stop[0], w.stop[1] = i, 5
+                return BAD_COMMAND
+    return OK
+
+
+def divergence_message(k: int, code: int, agent: int, what: int, h: float, controller: str = "") -> str:
+    if code == BAD_COMMAND:
+        return f"diverged at t = {k * h:.3f} s: controller {controller} commanded a non-finite {QUANTITIES[what]} for agent {agent}"
     kind = "became non-finite" if code == NONFINITE else "left the plausibility envelope"
     return f"diverged at t = {k * h:.3f} s: agent {agent} {QUANTITIES[what]} {kind}"

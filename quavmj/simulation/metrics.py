@@ -39,15 +39,20 @@ def series(r, r0: int, r1: int) -> dict[str, np.ndarray]:
         "dist_force": log.dist_true_p[r0:r1] * r.idx.mass[None, :, None],
         "saturated": log.clipped[r0:r1],
     }  # fmt: skip
+    # Each controller loop's transmissions as the runner counts them: the controller's flags at its
+    # control steps (between calls the flags are held in memory but nothing is sent).
+    loops = tuple(getattr(r.controller, "loops", ()))
+    called = (ks % r.w.control_every == 0)[:, None]
+    flags = {f"trigger_{loop}": (log.transmitted[r0:r1, :, j] > 0.5) & called for j, loop in enumerate(loops)}
     layout = r.controller.signal_layout
     for name, sl in layout.items():
+        if name in flags:  # the runner's flags take the name (the paper's controller logs the same)
+            continue
         block = log.signals[r0:r1, :, sl]
         # a controller signal never replaces a state or command array of the run
         key = name if name not in out else f"signal_{name}"
         out[key] = block[..., 0] if block.shape[-1] == 1 else block
-    for name in ("trigger_p", "trigger_att"):
-        if name in out:
-            out[name] = out[name] > 0.5
+    out.update(flags)
     for name in ("dist_est_p", "dist_est_att"):  # a controller without observers
         out.setdefault(name, np.full_like(out["dist_true_p"], np.nan))
     bounds = build_constraints(sc).evaluate(t, leader, sc.n)
@@ -75,7 +80,8 @@ def summary(r, series, status: str, message: str, wall: float, k_end: int) -> di
     t = series["t"]
     err = np.linalg.norm(series["pos"] - series["ref_pos"], axis=2)  # (T, N)
     late = t >= sc.output.settle_s
-    counts = r.controller.counts() if hasattr(r.controller, "counts") else {}
+    loops = tuple(getattr(r.controller, "loops", ()))
+    counts = {loop: r.w.sent[:, j] for j, loop in enumerate(loops)}  # counted by the runner
     agents = []
     margins = {g: first_violation(series, g) for g in GROUP_STATE}
     for i in range(n):
@@ -88,6 +94,7 @@ def summary(r, series, status: str, message: str, wall: float, k_end: int) -> di
             "first_violation_s": {g: _num(margins[g][1][i]) for g in GROUP_STATE},
             "triggers_p": int(counts["p"][i]) if "p" in counts else None,
             "triggers_att": int(counts["att"][i]) if "att" in counts else None,
+            **{f"triggers_{loop}": int(c[i]) for loop, c in counts.items() if loop not in ("p", "att")},
             "saturated_steps": int(r.sat_count[i]),
             "steps": int(k_end),
         }

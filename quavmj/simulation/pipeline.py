@@ -68,7 +68,11 @@ PIPELINE: tuple[Stage, ...] = (
           doc="MuJoCo qpos/qvel -> position, velocity, quaternion, R, ZYX Euler, body rates"),
     Stage("check_envelope", "quavmj.simulation.envelope:envelope_stage", stops=True,
           doc="stop the run if a state is non-finite or outside the plausibility envelope"),
-    Stage("control", CONTROL, doc="the controller: thrust (N,) and body torque (N,3) from the state"),
+    Stage("control", CONTROL, doc="every control period: the controller's thrust (N,) and body torque (N,3), held between"),
+    Stage("check_commands", "quavmj.simulation.envelope:commands_stage", stops=True,
+          doc="stop the run if the controller commanded a non-finite thrust or torque"),
+    Stage("transmissions", "quavmj.simulation.stages:transmissions",
+          doc="count each controller loop's transmissions from its flags"),
     Stage("disturbances", "quavmj.simulation.stages:disturbances",
           doc="D1, D2 of this step (precomputed per chunk) plus drag on the airspeed"),
     Stage("actuation", "quavmj.simulation.stages:actuation",
@@ -110,9 +114,10 @@ def _stage_call(stage: Stage, index: int, n_kargs: int) -> list[str]:
         return ["mj_step(m_ptr, d_ptr)"]
     if stage.kernel == CONTROL:
         kargs = "".join(f", ka{i}" for i in range(n_kargs))
-        return ["b = w.buf",
-                "control(k, k * w.h, b.pos, b.vel, b.euler, b.omega, w.leader_pos[k], w.leader_vel[k], "
-                f"b.thrust, b.torque, w.signals{kargs})"]
+        return ["if k % w.control_every == 0:",
+                "    b = w.buf",
+                "    control(k, k * w.h, b.pos, b.vel, b.quat, b.R, b.euler, b.omega, w.leader_pos[k], "
+                f"w.leader_vel[k], w.leader_acc[k], b.thrust, b.torque, w.signals, w.transmitted{kargs})"]
     args = f"k, w, st{index}" if stage.state else "k, w"
     if stage.stops:
         return [f"code = stage{index}({args})", "if code != 0:", "    return {stop}"]

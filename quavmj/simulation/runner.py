@@ -24,13 +24,14 @@ import numpy as np
 
 from quavmj.config.scenario import Scenario, dump_scenario, load_scenario
 from quavmj.config.schema import ConfigError
-from quavmj.controllers.interface import Controller, Observation
+from quavmj.controllers.interface import Controller
 from quavmj.outputs.files import check_out_dir, prepare_out_dir, write_atomic, write_npz_atomic
 from quavmj.physics import disturbances as dist_mod
 from quavmj.physics import leader as leader_mod
 from quavmj.physics import wrench_callback
 from quavmj.physics.mjlib import mj_step_c, pointers
 from quavmj.physics.scene import Scene, SceneConfig, build_scene
+from quavmj.simulation import controller_binding as binding
 from quavmj.simulation import envelope, metrics, pipeline, stages
 from quavmj.simulation.buffers import (
     ChunkInputs, Envelope, MjArrays, PlantIndex, StepData, make_buffers, make_log)
@@ -119,6 +120,8 @@ class _Run:
     kernel_args: tuple  # the controller kernel's arguments (empty when it runs in Python)
     t: np.ndarray  # (steps,) step start times
     per_step_disturbance: bool
+    controller_name: str = ""  # for messages: the scenario's kind, or the class of a passed object
+    failure: str = ""  # what a Python-hosted stage raised, if one stopped the run
 
     # views the metrics and the recorder read
     @property
@@ -157,7 +160,8 @@ def _prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.
         raise ValueError(f"controller: built for {ctrl.n} agents, the scenario has {n}")
 
     t = np.arange(steps) * h
-    leader_pos, leader_vel = leader_mod.evaluate(sc.leader, np.arange(steps + 1) * h)
+    leader_pos, leader_vel, leader_acc = leader_mod.evaluate_all(sc.leader, np.arange(steps + 1) * h)
+    every, loops = binding.control_every(ctrl, h, steps), binding.loops(ctrl)
     per_step = bool(getattr(dist, "python_only", False))
     # A per-step disturbance's __call__ already includes its drag: the loop must not add it again.
     drag = None if per_step else getattr(dist, "drag", None)
@@ -181,9 +185,10 @@ def _prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.
     w = StepData(
         h=float(h), mj=MjArrays(d.qpos, d.qvel, d.ctrl, d.xfrc_applied, d.userdata),
         wrench_mode=bool(scene.wrench_mode), idx=idx, buf=make_buffers(n),
-        leader_pos=leader_pos, leader_vel=leader_vel,
-        chunk=ChunkInputs(np.zeros(1, np.int64), no_chunk, no_chunk, no_chunk),
-        signals=ctrl.signals, log=make_log(-(-steps // sc.output.log_every), n, ctrl.signals.shape[1]),
+        leader_pos=leader_pos, leader_vel=leader_vel, leader_acc=leader_acc,
+        chunk=ChunkInputs(np.zeros(1, np.int64), no_chunk, no_chunk, no_chunk), control_every=every,
+        signals=ctrl.signals, transmitted=binding.transmitted(ctrl, n, len(loops)), sent=np.zeros((n, len(loops)), np.int64),
+        log=make_log(-(-steps // sc.output.log_every), n, ctrl.signals.shape[1], len(loops)),
         log_every=int(sc.output.log_every),
         env=Envelope(float(s.max_distance), float(s.max_speed), float(s.max_tilt), float(s.max_rate)),
         sat_count=np.zeros(n, np.int64), stop=np.full(2, -1, np.int64),
@@ -192,20 +197,16 @@ def _prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.
     # Initial state, then the controller's own checks (constraints at t = 0, Sigma_d(0)).
     stages.read_state(0, w)
     try:
-        ctrl.reset(0.0, _observation(w, 0))
+        ctrl.reset(0.0, binding.observation(w, 0), binding.airframe(w, sc), float(h))
     except ValueError as err:
         raise ConfigError("initial state", str(err)) from None
-    kernel = None if per_step else getattr(ctrl, "kernel", None)
+    kernel = None if per_step else binding.kernel_of(ctrl)
     kargs = tuple(getattr(ctrl, "kernel_args", ())) if kernel is not None else ()
     plan = pipeline.compile_plan(kernel, len(kargs), frozenset({"disturbances"} if per_step else ()))
-    run = _Run(sc, scene, ctrl, dist, w, plan, (), kargs, t, per_step)
+    name = type(ctrl).__name__ if controller is not None else getattr(sc.controller, "kind", "formation")
+    run = _Run(sc, scene, ctrl, dist, w, plan, (), kargs, t, per_step, name)
     run.states = tuple(make(run) for make in plan.state_factories)
     return run
-
-
-def _observation(w: StepData, k: int) -> Observation:
-    b = w.buf
-    return Observation(b.pos, b.vel, b.euler, b.omega, w.leader_pos[k], w.leader_vel[k])
 
 
 def _hosted(r: _Run, w: StepData) -> dict[str, Callable[[int], int | None]]:
@@ -214,7 +215,19 @@ def _hosted(r: _Run, w: StepData) -> dict[str, Callable[[int], int | None]]:
     ctrl, b, h = r.controller, w.buf, r.sc.physics.timestep
     if r.plan.compiled:
         return out
-    out["control"] = lambda k: ctrl.step(k, k * h, _observation(w, k), b.thrust, b.torque)
+    every = w.control_every
+
+    def control(k: int) -> int:
+        if k % every == 0:  # between calls the outputs are held (zero-order hold)
+            try:
+                ctrl.step(k, k * h, binding.observation(w, k), b.thrust, b.torque)
+            except Exception as err:  # the user's code: stop here, keep what is computed, say what
+                first = str(err).splitlines()[0] if str(err) else ""
+                r.failure = f"controller {r.controller_name} failed at t = {k * h:.3f} s: {type(err).__name__}: {first}"
+                return envelope.CONTROLLER_ERROR
+        return 0
+
+    out["control"] = control
     if r.per_step_disturbance:
         def disturbances(k: int) -> int:
             # a user's callable: evaluated now, into this step's row, then the compiled stage
@@ -331,7 +344,8 @@ def run(
         status, message = "interrupted", f"interrupted at t = {k_end * h:.3f} s"
     elif code != envelope.OK:
         agent, what = (int(x) for x in r.w.stop)
-        status, message = "diverged", envelope.divergence_message(k_end, code, agent, what, h)
+        status, message = "diverged", (r.failure if code == envelope.CONTROLLER_ERROR else
+                                       envelope.divergence_message(k_end, code, agent, what, h, r.controller_name))
     summary = metrics.summary(r, series, status, message, wall, k_end)
     if recording_s is not None:
         summary["recording_finish_s"] = recording_s

@@ -13,7 +13,7 @@ from quavmj.physics.actuation import apply_kernel
 from quavmj.physics.state import read_state_kernel
 from quavmj.physics.wind import drag_kernel
 
-__all__ = ["read_state", "disturbances", "actuation", "log"]
+__all__ = ["read_state", "transmissions", "disturbances", "actuation", "log"]
 
 
 @numba.njit(cache=True)
@@ -21,6 +21,18 @@ def read_state(k, w):
     """Positions, velocities, attitude (quaternion, R, ZYX Euler) and body rates of every agent."""
     b, mj, idx = w.buf, w.mj, w.idx
     read_state_kernel(mj.qpos, mj.qvel, idx.qpos_adr, idx.qvel_adr, b.pos, b.vel, b.quat, b.R, b.euler, b.omega)
+    return 0
+
+
+@numba.njit(cache=True)
+def transmissions(k, w):
+    """At a control step, count each loop's transmissions from the controller's flags (any controller)."""
+    if k % w.control_every == 0:
+        tr, sent = w.transmitted, w.sent
+        for i in range(tr.shape[0]):
+            for j in range(tr.shape[1]):
+                if tr[i, j] > 0.5:
+                    sent[i, j] += 1
     return 0
 
 
@@ -64,4 +76,5 @@ def log(k, w):
         lg.dist_true_att[r] = b.D2
         lg.clipped[r] = b.clipped
         lg.signals[r] = w.signals
+        lg.transmitted[r] = w.transmitted
     return 0

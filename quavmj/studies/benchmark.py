@@ -136,8 +136,11 @@ def _actuation(sc) -> str:
 
 @numba.njit(cache=True)
 def _controller_loop(steps, h, pos, vel, euler, omega, leader_pos, leader_vel, thrust, torque, signals, kp, ks):
+    n = pos.shape[0]
+    quat, R, acc, sent = np.zeros((n, 4)), np.zeros((n, 3, 3)), np.zeros(3), np.zeros((n, 2))
     for k in range(steps):
-        formation_step(k, k * h, pos, vel, euler, omega, leader_pos, leader_vel, thrust, torque, signals, kp, ks)
+        formation_step(k, k * h, pos, vel, quat, R, euler, omega, leader_pos, leader_vel, acc, thrust, torque, signals,
+                       sent, kp, ks)
 
 
 def bench_controller(n: int, steps: int = 2000, repeats: int = 5) -> dict:

@@ -16,7 +16,8 @@ __all__ = ["hover_kernel", "HoverFloor"]
 
 
 @numba.njit(cache=True)
-def hover_kernel(k, t, pos, vel, euler, omega, leader_pos, leader_vel, thrust, torque, signals):
+def hover_kernel(k, t, pos, vel, quat, R, euler, omega, leader_pos, leader_vel, leader_acc, thrust, torque, signals,
+                 transmitted):
     """Thrust ``signals[:, 0]``, torque 0 (no kernel arguments)."""
     thrust[:] = signals[:, 0]
     torque[:] = 0.0
@@ -27,14 +28,18 @@ class HoverFloor:
 
     kernel = hover_kernel
     kernel_args = ()
+    period = None
+    loops = ()
 
     def __init__(self, n: int, dt: float, mass: float = 1.4, g: float = 9.8) -> None:
         self.n, self.dt = n, dt
         self.signals = np.full((n, 1), mass * g)
         self.signal_layout = {"hover_thrust": slice(0, 1)}
+        self.transmitted = np.zeros((n, 0))
 
-    def reset(self, t: float, obs: Observation) -> None:
+    def reset(self, t: float, obs: Observation, airframe=None, h=None) -> None:
         pass
 
     def step(self, k, t, obs, thrust, torque):
-        hover_kernel(k, t, *obs[:4], obs.leader_pos, obs.leader_vel, thrust, torque, self.signals)
+        hover_kernel(k, t, obs.pos, obs.vel, obs.quat, obs.R, obs.euler, obs.omega, obs.leader_pos, obs.leader_vel,
+                     obs.leader_acc, thrust, torque, self.signals, self.transmitted)

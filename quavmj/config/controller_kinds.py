@@ -1,0 +1,84 @@
+"""Which class a scenario's ``controller.kind`` names, and the dataclass of its parameters.
+
+``kind`` is one of
+
+* a built-in: ``"formation"`` (the paper's controller, whose table is ``ControllerSpec``),
+  ``"se3"`` (geometric tracking on SE(3)), ``"pid"`` (cascaded PID);
+* the name of an entry point in the group ``quavmj.controllers`` of an installed package
+  (``[project.entry-points."quavmj.controllers"] mine = "mypkg.ctrl:MyController"``);
+* a ``"package.module:Class"`` path importable from the current environment.
+
+Naming a module runs its code, as any Python plugin does: a scenario file that names one is as
+trusted as the module itself.
+
+A plugin class declares its parameters as a dataclass in the class attribute ``Params`` (keyword
+defaults; validated in ``__post_init__`` with ``ValueError`` naming the field) and is built as
+``Class(params, formation)`` with a :class:`quavmj.controllers.interface.Formation`. The rest of
+the scenario's ``[controller]`` table (everything but ``kind``) is ``Params``' fields, checked
+like every other key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+from importlib import metadata
+from typing import Any
+
+from quavmj.config.schema import ConfigError
+
+__all__ = ["BUILTIN", "ENTRY_POINT_GROUP", "resolve", "params_type"]
+
+#: Built-in kinds other than "formation" (whose table is the scenario's ControllerSpec).
+BUILTIN = {
+    "se3": "quavmj.controllers.baselines.se3:SE3Controller",
+    "pid": "quavmj.controllers.baselines.pid:PIDController",
+}
+ENTRY_POINT_GROUP = "quavmj.controllers"
+_REQUIRED = ("reset", "step")
+
+
+def _entry_point(kind: str) -> str | None:
+    for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name == kind:
+            return ep.value
+    return None
+
+
+def resolve(kind: str) -> type:
+    """The controller class ``kind`` names (ConfigError at ``controller.kind`` if it cannot)."""
+    if not isinstance(kind, str) or not kind:
+        raise ConfigError("controller.kind", f"expected a string, got {kind!r}")
+    target = BUILTIN.get(kind) or _entry_point(kind) or (kind if ":" in kind else None)
+    if target is None:
+        names = ["formation", *BUILTIN, *(ep.name for ep in metadata.entry_points(group=ENTRY_POINT_GROUP))]
+        raise ConfigError("controller.kind", f"{kind!r} is not a built-in or installed controller ({', '.join(names)}) "
+                          "nor a 'package.module:Class' path")
+    module_name, _, attr = target.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except Exception as err:  # the user's module: say which and why, in one line
+        first = str(err).splitlines()[0] if str(err) else ""
+        raise ConfigError("controller.kind", f"importing {module_name!r} failed: {type(err).__name__}: {first}") from None
+    obj: Any = module
+    for part in attr.split("."):
+        obj = getattr(obj, part, None)
+        if obj is None:
+            raise ConfigError("controller.kind", f"module {module_name!r} has no attribute {attr!r}")
+    if not isinstance(obj, type):
+        raise ConfigError("controller.kind", f"{target!r} is not a class")
+    missing = [m for m in _REQUIRED if not callable(getattr(obj, m, None))]
+    if missing:
+        raise ConfigError("controller.kind", f"{target!r} does not implement the controller protocol "
+                          f"(no {', '.join(missing)}; see quavmj.controllers.interface)")
+    params_type(obj, target)
+    return obj
+
+
+def params_type(cls: type, target: str | None = None) -> type:
+    """The class's ``Params`` dataclass (ConfigError if it declares none)."""
+    params = getattr(cls, "Params", None)
+    if not (isinstance(params, type) and dataclasses.is_dataclass(params)):
+        raise ConfigError("controller.kind", f"{target or cls.__name__!r} declares no parameter dataclass "
+                          "(class attribute Params)")
+    return params

@@ -1,0 +1,77 @@
+"""The scenario's ``[controller]`` table: the paper's controller, or a controller of another kind.
+
+``kind = "formation"`` (the default) is :class:`ControllerSpec`, every gain of the paper's
+controller; any other kind (``quavmj.config.controller_kinds``) is a
+:class:`PluginControllerSpec` holding the named class's own validated parameters.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from quavmj.config.schema import ConfigError, from_dict
+from quavmj.controllers.params import ControllerGains
+
+__all__ = ["ControllerSpec", "PluginControllerSpec", "plugin_controller"]
+
+
+@dataclass(frozen=True)
+class ControllerSpec(ControllerGains):
+    """The paper's formation controller (controllers/README.md §5–§11): every gain of
+    ``quavmj.controllers.params.ControllerGains`` (controllers/README.md §12 defaults) plus switches.
+
+    ``observer``, ``init`` and ``trigger`` are shortcuts that set both loops at once
+    (``observer = "eso"`` is the fixed-gain comparison ESO); once applied they are folded
+    into ``observer_p`` / ``observer_att`` / ``trigger_p`` / ``trigger_att`` and cleared, so
+    the resolved file states every loop's setting exactly once.
+    """
+
+    kind: Literal["formation"] = "formation"
+    observer: Literal["tgeso", "eso"] | None = None
+    init: Literal["warm", "cold"] | None = None
+    trigger: Literal["aetm", "fixed", "time"] | None = None
+
+    def __post_init__(self):
+        fold = {}
+        if self.observer is not None:
+            mode = "fixed" if self.observer == "eso" else "tgeso"
+            fold["observer_p"] = dataclasses.replace(fold.get("observer_p", self.observer_p), mode=mode)
+            fold["observer_att"] = dataclasses.replace(fold.get("observer_att", self.observer_att), mode=mode)
+        if self.init is not None:
+            fold["observer_p"] = dataclasses.replace(fold.get("observer_p", self.observer_p), init=self.init)
+            fold["observer_att"] = dataclasses.replace(fold.get("observer_att", self.observer_att), init=self.init)
+        if self.trigger is not None:
+            fold["trigger_p"] = dataclasses.replace(self.trigger_p, mode=self.trigger)
+            fold["trigger_att"] = dataclasses.replace(self.trigger_att, mode=self.trigger)
+        for name, value in fold.items():
+            object.__setattr__(self, name, value)
+        for name in ("observer", "init", "trigger"):
+            object.__setattr__(self, name, None)
+
+
+@dataclass(frozen=True)
+class PluginControllerSpec:
+    """A controller of another ``kind`` than the paper's (``quavmj.config.controller_kinds``): the
+    kind as written and its parameters, an instance of the class's ``Params`` dataclass. In TOML
+    both sit flat in ``[controller]``: ``kind = "se3"``, ``omega_x = 3.0``, …"""
+
+    kind: str
+    params: Any
+
+
+def plugin_controller(table: dict) -> PluginControllerSpec:
+    from quavmj.config.controller_kinds import params_type, resolve
+
+    kind = table.get("kind")
+    params_cls = params_type(resolve(kind))
+    try:
+        params = from_dict(params_cls, {k: v for k, v in table.items() if k != "kind"}, "controller")
+    except ConfigError as err:  # "controller: kp: must be > 0" -> "controller.kp: must be > 0"
+        head, sep, rest = err.detail.partition(": ")
+        field = head.rsplit(".", 1)[-1]
+        if err.path == "controller" and sep and field in {f.name for f in dataclasses.fields(params_cls)}:
+            raise ConfigError(f"controller.{field}", rest) from None
+        raise
+    return PluginControllerSpec(kind, params)

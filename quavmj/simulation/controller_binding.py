@@ -1,0 +1,74 @@
+"""How the runner drives a controller through protocol v2 (``quavmj.controllers.interface``).
+
+What a controller is given (the observation of step k, the airframe) and what the runner reads
+from it (its kernel, its period as a number of physics steps, its loops and their transmission
+flags), each checked once before the first step with an error naming the controller's field.
+"""
+
+from __future__ import annotations
+
+import inspect
+
+import numpy as np
+
+from quavmj.config.scenario import Scenario
+from quavmj.config.schema import ConfigError
+from quavmj.controllers.interface import Airframe, Controller, Observation
+from quavmj.simulation.buffers import StepData
+
+__all__ = ["kernel_of", "observation", "airframe", "control_every", "loops", "transmitted"]
+
+
+def kernel_of(ctrl: Controller):
+    """The controller's compiled kernel, or None. A numba dispatcher kept as a *class* attribute
+    comes back bound to the instance (dispatchers are descriptors): the function itself is meant."""
+    kernel = getattr(ctrl, "kernel", None)
+    if inspect.ismethod(kernel) and hasattr(kernel.__func__, "py_func"):
+        kernel = kernel.__func__
+    if kernel is not None and not hasattr(kernel, "py_func"):
+        raise ConfigError("controller.kernel", f"must be a numba-compiled function or None, got {type(kernel).__name__}")
+    return kernel
+
+
+def observation(w: StepData, k: int) -> Observation:
+    b = w.buf
+    return Observation(b.pos, b.vel, b.euler, b.omega, w.leader_pos[k], w.leader_vel[k], b.quat, b.R, w.leader_acc[k])
+
+
+def airframe(w: StepData, sc: Scenario) -> Airframe:
+    idx = w.idx
+    return Airframe(idx.mass.copy(), idx.inertia.copy(), idx.thrust_max.copy(), idx.torque_max.copy(),
+                    float(sc.physics.gravity))
+
+
+def control_every(ctrl: Controller, h: float, steps: int) -> int:
+    """Physics steps per controller call, from its ``period`` (a multiple of h, or it is rejected)."""
+    period = getattr(ctrl, "period", None)
+    if period is None:
+        return 1
+    if not (isinstance(period, (int, float)) and np.isfinite(period) and period > 0):
+        raise ConfigError("controller.period", f"must be a number > 0 s, got {period!r}")
+    ratio = period / h
+    every = int(round(ratio))
+    if every < 1 or abs(ratio - every) > 1e-9 * max(1.0, ratio):
+        raise ConfigError("controller.period", f"{period} s is not a multiple of the physics step {h} s")
+    return every
+
+
+def loops(ctrl: Controller) -> tuple[str, ...]:
+    loops = tuple(getattr(ctrl, "loops", ()))
+    if not all(isinstance(x, str) and x.isidentifier() for x in loops) or len(set(loops)) != len(loops):
+        raise ConfigError("controller.loops", f"must be distinct identifiers, got {loops!r}")
+    return loops
+
+
+def transmitted(ctrl: Controller, n: int, n_loops: int) -> np.ndarray:
+    flags = getattr(ctrl, "transmitted", None)
+    if flags is None and n_loops == 0:
+        return np.zeros((n, 0))
+    if not (isinstance(flags, np.ndarray) and flags.dtype == np.float64 and flags.shape == (n, n_loops)
+            and flags.flags.c_contiguous):
+        got = getattr(flags, "shape", type(flags).__name__)
+        raise ConfigError("controller.transmitted", f"must be a C-contiguous float64 array of shape ({n}, {n_loops}) "
+                          f"(agents, loops), got {got}")
+    return flags
