@@ -91,3 +91,15 @@ def test_bad_controller_kinds_are_one_line_and_write_nothing(tmp_path, capfd, ki
     err = capfd.readouterr().err
     assert err.count("\n") == 1 and err.startswith(f"quavmj: error: {message}"), err
     assert not out.exists() or not any(out.iterdir())
+
+
+@pytest.mark.parametrize("kind", ["se3", "pid"])
+def test_the_builtin_baselines_fly_the_paper_scenario_by_kind(kind):
+    """Through the runner (MuJoCo, the paper's disturbances): compiled, inside every bound for 3 s,
+    converging (the reference-model tests pin their accuracy)."""
+    res = quavmj.run("paper", overrides={"duration": 3.0, "controller.kind": kind})
+    assert res.ok and res.summary["loop"] == "compiled", res.message
+    assert res.summary["constraints_held"]
+    err = np.linalg.norm(res.series["pos"] - res.series["ref_pos"], axis=2)
+    assert err[-1].max() < 0.2 * err[0].max()
+    assert [a["triggers_att"] for a in res.summary["agents"]] == [3000] * 4  # time-driven by default
