@@ -93,13 +93,18 @@ def test_bad_controller_kinds_are_one_line_and_write_nothing(tmp_path, capfd, ki
     assert not out.exists() or not any(out.iterdir())
 
 
-@pytest.mark.parametrize("kind", ["se3", "pid"])
-def test_the_builtin_baselines_fly_the_paper_scenario_by_kind(kind):
-    """Through the runner (MuJoCo, the paper's disturbances): compiled, inside every bound for 3 s,
-    converging (the reference-model tests pin their accuracy)."""
+@pytest.mark.parametrize(("kind", "bound"), [
+    # SE(3) has no integrator: its error settles where k_x e = m|D₁|, |D₁| ≤ 2.1 m/s², ω_x = 4 rad/s
+    ("se3", 2.1 / 4.0**2),
+    # PID's integrator removes the slow part of the paper's sinusoids
+    ("pid", 0.01),
+])
+def test_the_builtin_baselines_fly_the_paper_scenario_by_kind(kind, bound):
+    """Through the runner (MuJoCo, the paper's disturbances): compiled, inside every bound, and from
+    0.5 m off to within the error its structure allows after 3 s."""
     res = quavmj.run("paper", overrides={"duration": 3.0, "controller.kind": kind})
     assert res.ok and res.summary["loop"] == "compiled", res.message
     assert res.summary["constraints_held"]
     err = np.linalg.norm(res.series["pos"] - res.series["ref_pos"], axis=2)
-    assert err[-1].max() < 0.2 * err[0].max()
+    assert err[0].min() > 0.4 and err[-1].max() < bound, (err[0], err[-1])
     assert [a["triggers_att"] for a in res.summary["agents"]] == [3000] * 4  # time-driven by default
