@@ -14,6 +14,7 @@ from quavmj.controllers.barrier import barrier_scalar
 from quavmj.controllers.filters import filter_rate
 from quavmj.controllers.kinematics import (
     CPHI, CPSI, CTH, SPHI, SPSI, STH, TTH, h_apply3, h_inv_apply3, h_t_apply3, wrap_angle)
+from quavmj.controllers.rows import ATT, Z
 from quavmj.controllers.signals import C_AA1, C_AA2, C_EA1, C_EA2, C_M3, C_M4, C_SD, C_WA
 
 __all__ = ["attitude_law", "attitude_error1", "virtual_rate_pre1", "gyro_term3", "angular_acceleration1"]
@@ -59,22 +60,18 @@ def angular_acceleration1(e2, hth_e, a1, s_dot, r_lo, r_hi, r_lo_dot, r_hi_dot, 
     return a2, a2 - chibar * np.tanh(chibar * e2 / rho), margin
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # inlined into formation_step: no call per stage
 def attitude_law(first, euler, omega, A, inertia, ref_clip, clip, sign, S, signals):
     """README §11 step 8 for every agent: trig(Σ_k) (kept in ``S.trig``), e_Θ1 and the virtual rate
     α_Θ1 = H⁻¹[…] of (57) clipped to ref_clip·[π̲^{Θ2}, π̄^{Θ2}] (G3), e_Θ2 = Ω − α_Θ1, f_Θ (kept
-    in ``S.f_att``), α_Θ2 and ω_Θ of (65), (66) with D̂_Θ = x̂₃ of this step; the DSC filter rates
-    of (55), (62) into ``S.sd_a1``, ``S.sd_a2`` (the states advance in the filters stage).
+    in row f_att of ``S.z``), α_Θ2 and ω_Θ of (65), (66) with D̂_Θ = x̂₃ of this step; the DSC filter rates
+    of (55), (62) into rows sd_a1, sd_a2 (the states advance in the filters stage).
 
     ``A`` is the :class:`~quavmj.controllers.records.AttitudeRecord`; Σ_d is read from the
     sigma_d columns of ``signals`` (the extraction stage). Writes e_att1, alpha_att1, margin_att1,
     e_att2, alpha_att2, omega_att, margin_att2.
     """
-    k3, k4, beta3, beta4, dk, dc, dd = A.k3, A.k4, A.beta3, A.beta4, A.delta_k, A.delta_c, A.delta_d
-    chibar, rho, eta1, eta2 = A.chibar, A.rho, A.eta1, A.eta2
-    bnd, xa3, s_a1, s_a2, sd_a1, sd_a2, tr, ft = S.bnd, S.xa3, S.s_a1, S.s_a2, S.sd_a1, S.sd_a2, S.trig, S.f_att
-    rhi, rhi_d, rlo, rlo_d = bnd[3, 0, 0], bnd[3, 0, 1], bnd[3, 1, 0], bnd[3, 1, 1]
-    ahi, ahi_d, alo, alo_d = bnd[2, 0, 0], bnd[2, 0, 1], bnd[2, 1, 0], bnd[2, 1, 1]
+    q, z, bnd, tr = A.gains, S.z, S.bnd, S.trig
     for i in range(euler.shape[0]):
         # trig of Σ_k, shared by H, H⁻¹, Hᵀ here and R e₃ in the store stage
         cphi, sphi = np.cos(euler[i, 0]), np.sin(euler[i, 0])
@@ -85,12 +82,13 @@ def attitude_law(first, euler, omega, A, inertia, ref_clip, clip, sign, S, signa
         for c in range(3):
             sgd = signals[i, C_SD + c]
             if first:
-                s_a1[i, c] = sgd
-            sd = filter_rate(sgd, s_a1[i, c], eta1[i, c])
-            sd_a1[i, c] = sd
+                z[Z.s_a1, i, c] = sgd
+            sd = filter_rate(sgd, z[Z.s_a1, i, c], q[ATT.eta1, i, c])
+            z[Z.sd_a1, i, c] = sd
             e = attitude_error1(euler[i, c], sgd, c)
-            v, m3 = virtual_rate_pre1(e, sgd, sd, alo[i, c], ahi[i, c], alo_d[i, c], ahi_d[i, c],
-                                      k3[i, c], beta3[i, c], dk[i, c], dc[i, c], dd[i, c], clip)
+            v, m3 = virtual_rate_pre1(e, sgd, sd, bnd[2, 1, 0, i, c], bnd[2, 0, 0, i, c], bnd[2, 1, 1, i, c],
+                                      bnd[2, 0, 1, i, c], q[ATT.k3, i, c], q[ATT.beta3, i, c], q[ATT.delta_k, i, c],
+                                      q[ATT.delta_c, i, c], q[ATT.delta_d, i, c], clip)
             signals[i, C_EA1 + c] = e
             signals[i, C_AA1 + c] = v  # the bracket of (57); H⁻¹ and G3 below
             signals[i, C_M3 + c] = m3
@@ -98,8 +96,8 @@ def attitude_law(first, euler, omega, A, inertia, ref_clip, clip, sign, S, signa
                           signals[i, C_AA1 + 2])
         f = gyro_term3(omega[i, 0], omega[i, 1], omega[i, 2], inertia[i, 0], inertia[i, 1], inertia[i, 2])
         for c in range(3):
-            ft[i, c] = f[c]
-            aa1 = np.minimum(np.maximum(aa[c], ref_clip * rlo[i, c]), ref_clip * rhi[i, c])
+            z[Z.f_att, i, c] = f[c]
+            aa1 = np.minimum(np.maximum(aa[c], ref_clip * bnd[3, 1, 0, i, c]), ref_clip * bnd[3, 0, 0, i, c])
             signals[i, C_AA1 + c] = aa1
             signals[i, C_EA2 + c] = omega[i, c] - aa1
         e20, e21, e22 = signals[i, C_EA2], signals[i, C_EA2 + 1], signals[i, C_EA2 + 2]
@@ -108,13 +106,14 @@ def attitude_law(first, euler, omega, A, inertia, ref_clip, clip, sign, S, signa
         for c in range(3):
             aa1 = signals[i, C_AA1 + c]
             if first:
-                s_a2[i, c] = aa1
-            sd = filter_rate(aa1, s_a2[i, c], eta2[i, c])
-            sd_a2[i, c] = sd
+                z[Z.s_a2, i, c] = aa1
+            sd = filter_rate(aa1, z[Z.s_a2, i, c], q[ATT.eta2, i, c])
+            z[Z.sd_a2, i, c] = sd
             aa2, w, m4 = angular_acceleration1(
-                signals[i, C_EA2 + c], hth_e[c], aa1, sd, rlo[i, c], rhi[i, c], rlo_d[i, c],
-                rhi_d[i, c], f[c], xa3[i, c], k4[i, c], beta3[i, c], beta4[i, c], dk[i, c], dc[i, c],
-                dd[i, c], clip, chibar[i, c], rho[i, c], sign)
+                signals[i, C_EA2 + c], hth_e[c], aa1, sd, bnd[3, 1, 0, i, c], bnd[3, 0, 0, i, c], bnd[3, 1, 1, i, c],
+                bnd[3, 0, 1, i, c], f[c], z[Z.xa3, i, c], q[ATT.k4, i, c], q[ATT.beta3, i, c], q[ATT.beta4, i, c],
+                q[ATT.delta_k, i, c], q[ATT.delta_c, i, c], q[ATT.delta_d, i, c], clip, q[ATT.chibar, i, c],
+                q[ATT.rho, i, c], sign)
             signals[i, C_AA2 + c] = aa2
             signals[i, C_WA + c] = w
             signals[i, C_M4 + c] = m4

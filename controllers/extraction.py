@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from quavmj.controllers.rows import EXT
 from quavmj.controllers.signals import C_F, C_SD
 
 __all__ = ["extraction_stage", "extract1"]
@@ -36,21 +37,22 @@ def extract1(u0, u1, u2, c, s, mass, u3_min, tilt_max, tilt_clamp):
     return mass * u3 / (np.cos(phi) * cth), phi, theta
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # inlined into formation_step: no call per stage
 def extraction_stage(X, u_p, thrust, signals):
     """F and Σ_d = (φ_d, θ_d, ψ_d) of every agent from its held u_p ``(N,3)``: F into ``thrust (N,)``
     and the thrust column, Σ_d into the sigma_d columns of ``signals``. ``X`` is the
     :class:`~quavmj.controllers.records.ExtractionRecord`."""
-    mass, psi_d, u3_min, tilt_max = X.mass, X.psi_d, X.u3_min, X.tilt_max
+    q = X.params
     last_psi = np.nan
     cpsi = spsi = 0.0
     for i in range(u_p.shape[0]):
-        if psi_d[i] != last_psi:  # agents usually share ψ_d: reuse its cos/sin
-            cpsi, spsi, last_psi = np.cos(psi_d[i]), np.sin(psi_d[i]), psi_d[i]
-        F, phi_d, theta_d = extract1(u_p[i, 0], u_p[i, 1], u_p[i, 2], cpsi, spsi, mass[i], u3_min[i],
-                                     tilt_max[i], X.tilt_clamp)
+        psi_d = q[EXT.psi_d, i]
+        if psi_d != last_psi:  # agents usually share ψ_d: reuse its cos/sin
+            cpsi, spsi, last_psi = np.cos(psi_d), np.sin(psi_d), psi_d
+        F, phi_d, theta_d = extract1(u_p[i, 0], u_p[i, 1], u_p[i, 2], cpsi, spsi, q[EXT.mass, i], q[EXT.u3_min, i],
+                                     q[EXT.tilt_max, i], X.tilt_clamp)
         thrust[i] = F
         signals[i, C_F] = F
         signals[i, C_SD] = phi_d
         signals[i, C_SD + 1] = theta_d
-        signals[i, C_SD + 2] = psi_d[i]
+        signals[i, C_SD + 2] = psi_d

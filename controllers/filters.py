@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from numba import njit
 
+from quavmj.controllers.rows import Z
+
 __all__ = ["filter_rate", "filter_advance1", "filters_stage"]
 
 
@@ -24,12 +26,12 @@ def filter_advance1(state: float, rate: float, h: float) -> float:
     return state + h * rate
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # inlined into formation_step: no call per stage
 def filters_stage(S, h):
     """ς ← ς + h ς̇ for the position filter (41) and both attitude filters (55), (62)."""
-    s_p, s_a1, s_a2, sd_p, sd_a1, sd_a2 = S.s_p, S.s_a1, S.s_a2, S.sd_p, S.sd_a1, S.sd_a2
-    for i in range(s_p.shape[0]):
+    z = S.z
+    for i in range(z.shape[1]):
         for c in range(3):
-            s_p[i, c] = filter_advance1(s_p[i, c], sd_p[i, c], h)
-            s_a1[i, c] = filter_advance1(s_a1[i, c], sd_a1[i, c], h)
-            s_a2[i, c] = filter_advance1(s_a2[i, c], sd_a2[i, c], h)
+            z[Z.s_p, i, c] = filter_advance1(z[Z.s_p, i, c], z[Z.sd_p, i, c], h)
+            z[Z.s_a1, i, c] = filter_advance1(z[Z.s_a1, i, c], z[Z.sd_a1, i, c], h)
+            z[Z.s_a2, i, c] = filter_advance1(z[Z.s_a2, i, c], z[Z.sd_a2, i, c], h)

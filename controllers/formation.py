@@ -30,6 +30,7 @@ from quavmj.controllers.observer import observe_attitude, observe_position
 from quavmj.controllers.params import FormationParams
 from quavmj.controllers.position import position_law
 from quavmj.controllers.records import FormationRecord, FormationState
+from quavmj.controllers.rows import EXT, Z
 from quavmj.controllers.signals import (
     C_E1, C_EA, C_EA1, C_EP, C_HA, C_HP, C_NA, C_NP, C_TA, C_TP, C_UA, C_UP, C_WA, C_WP, N_SIGNALS,
     SIGNAL_LAYOUT)
@@ -38,23 +39,23 @@ from quavmj.controllers.trigger import trigger_stage
 __all__ = ["FormationController", "formation_step", "store_stage", "SIGNAL_LAYOUT", "N_SIGNALS"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # inlined into formation_step: no call per stage
 def store_stage(t, pos, euler, thrust, torque, inertia, mass, g, S, signals, transmitted):
     """README §11 step 11: the torque τ = J u_Θ, and for the next observer step the sample y_k = (p, Σ), the
     drives b_p = (F/m)R(Σ_k)e₃ − g e₃ (applied F) and b_Θ = u_Θ + f_Θ, trig(Σ_k) and t_k."""
-    u_p, u_a, y_p, y_a, b_p, b_a, ft, tr, tr_prev = S.u_p, S.u_a, S.y_p, S.y_a, S.b_p, S.b_a, S.f_att, S.trig, S.trig_prev
+    z, tr, tr_prev = S.z, S.trig, S.trig_prev
     for i in range(pos.shape[0]):
         ax = thrust_axis3(tr[CPHI, i], tr[SPHI, i], tr[CTH, i], tr[STH, i], tr[CPSI, i], tr[SPSI, i])
         fm = thrust[i] / mass[i]
         for c in range(3):
-            torque[i, c] = inertia[i, c] * u_a[i, c]
-            y_p[i, c] = pos[i, c]
-            y_a[i, c] = euler[i, c]
-            b_p[i, c] = fm * ax[c]
-            b_a[i, c] = u_a[i, c] + ft[i, c]
-            signals[i, C_UP + c] = u_p[i, c]
-            signals[i, C_UA + c] = u_a[i, c]
-        b_p[i, 2] -= g
+            torque[i, c] = inertia[i, c] * z[Z.u_a, i, c]
+            z[Z.y_p, i, c] = pos[i, c]
+            z[Z.y_a, i, c] = euler[i, c]
+            z[Z.b_p, i, c] = fm * ax[c]
+            z[Z.b_a, i, c] = z[Z.u_a, i, c] + z[Z.f_att, i, c]
+            signals[i, C_UP + c] = z[Z.u_p, i, c]
+            signals[i, C_UA + c] = z[Z.u_a, i, c]
+        z[Z.b_p, i, 2] -= g
         transmitted[i, 0] = signals[i, C_TP]  # the runner counts the loops' transmissions from these
         transmitted[i, 1] = signals[i, C_TA]
         for r in range(tr.shape[0]):
@@ -80,12 +81,13 @@ def formation_step(k, t, pos, vel, quat, R, euler, omega, leader_pos, leader_vel
     observe_attitude(first, t, euler, omega, P.observer_att, P.h, S, signals)
     position_law(first, pos, vel, leader_pos, leader_vel, P.position, P.graph, P.g, P.ref_clip,
                  P.barrier_clip, P.sign, S, signals)
-    trigger_stage(first, P.trigger_p, signals, C_E1, C_WP, S.u_p, S.counts[0], C_TP, C_EP, C_HP, C_NP)
-    extraction_stage(P.extraction, S.u_p, thrust, signals)
+    u_p, u_a = S.z[Z.u_p], S.z[Z.u_a]
+    trigger_stage(first, P.trigger_p, signals, C_E1, C_WP, u_p, S.counts[0], C_TP, C_EP, C_HP, C_NP)
+    extraction_stage(P.extraction, u_p, thrust, signals)
     attitude_law(first, euler, omega, P.attitude, P.inertia, P.ref_clip, P.barrier_clip, P.sign, S, signals)
-    trigger_stage(first, P.trigger_att, signals, C_EA1, C_WA, S.u_a, S.counts[1], C_TA, C_EA, C_HA, C_NA)
+    trigger_stage(first, P.trigger_att, signals, C_EA1, C_WA, u_a, S.counts[1], C_TA, C_EA, C_HA, C_NA)
     filters_stage(S, P.h)
-    store_stage(t, pos, euler, thrust, torque, P.inertia, P.extraction.mass, P.g, S, signals, transmitted)
+    store_stage(t, pos, euler, thrust, torque, P.inertia, P.extraction.params[EXT.mass], P.g, S, signals, transmitted)
 
 
 _MARGIN_OF = {"p1": "margin_p1", "p2": "margin_p2", "att1": "margin_att1", "att2": "margin_att2"}

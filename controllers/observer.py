@@ -18,6 +18,7 @@ import numpy as np
 from numba import njit
 
 from quavmj.controllers.kinematics import CPHI, CTH, SPHI, STH, TTH, h_apply3, h_inv_apply3, wrap_angle
+from quavmj.controllers.rows import OBS, Z
 from quavmj.controllers.signals import C_DA, C_DP, C_XA, C_XP, N_SIGNALS
 
 __all__ = [
@@ -127,71 +128,74 @@ def eso_attitude1(x1, x2, x3, y, trig, drive, L1, L2, L3, h: float, disc: int, h
 
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # inlined into formation_step: no call per stage
 def observe_position(first, t, pos, vel, O, h, S, signals):
     """README §11 step 4, position loop, every agent: advance x̂ from t_{k−1} to t_k with the stored
     sample y_{k−1}, drive b_{k−1} and ε(t_{k−1}); at k = 0 initialise it instead (warm: x̂₁ = p,
     x̂₂ = v; cold: zero). ``O`` is the loop's :class:`~quavmj.controllers.records.ObserverRecord`,
-    ``S`` the state (t_prev, xp1..xp3, y_p, b_p). Writes ε(t_k) and D̂_p = x̂₃ into ``signals``.
+    ``S`` the state (t_prev; rows xp1..xp3, y_p, b_p of ``z``). Writes ε(t_k) and D̂_p = x̂₃ into
+    ``signals``.
     """
-    x1, x2, x3, y, b, tp = S.xp1, S.xp2, S.xp3, S.y_p, S.b_p, S.t_prev[0]
-    gamma, kappa, eps0, ts = O.gamma, O.kappa, O.eps0, O.ts
+    z, sch, gamma, tp = S.z, O.schedule, O.gamma, S.t_prev[0]
+    X1, X2, X3, Y, B = Z.xp1, Z.xp2, Z.xp3, Z.y_p, Z.b_p
     # ε(t_{k−1}) and ε(t_k) are the same for agents with the same (κ, ε₀): computed once per run of them
     last_k = last_e = last_ts = np.nan
     eps_prev = eps_now = 0.0
     for i in range(pos.shape[0]):
-        if not (kappa[i] == last_k and eps0[i] == last_e and ts[i] == last_ts):
-            last_k, last_e, last_ts = kappa[i], eps0[i], ts[i]
-            eps_prev = epsilon1(tp, kappa[i], eps0[i], ts[i], O.fixed)
-            eps_now = epsilon1(t, kappa[i], eps0[i], ts[i], O.fixed)
+        kap, e0, ts = sch[OBS.kappa, i], sch[OBS.eps0, i], sch[OBS.ts, i]
+        if not (kap == last_k and e0 == last_e and ts == last_ts):
+            last_k, last_e, last_ts = kap, e0, ts
+            eps_prev = epsilon1(tp, kap, e0, ts, O.fixed)
+            eps_now = epsilon1(t, kap, e0, ts, O.fixed)
         if first:
             for c in range(3):
-                x1[i, c] = x2[i, c] = x3[i, c] = 0.0
+                z[X1, i, c] = z[X2, i, c] = z[X3, i, c] = 0.0
                 if not O.cold:
-                    x1[i, c] = pos[i, c]
-                    x2[i, c] = vel[i, c]
+                    z[X1, i, c] = pos[i, c]
+                    z[X2, i, c] = vel[i, c]
         else:
             L1, L2, L3 = observer_gains1(eps_prev, gamma[i, 0], gamma[i, 1], gamma[i, 2], O.linear)
             for c in range(3):
-                x1[i, c], x2[i, c], x3[i, c] = eso_position_axis(
-                    x1[i, c], x2[i, c], x3[i, c], y[i, c], b[i, c], L1, L2, L3, h, O.disc)
+                z[X1, i, c], z[X2, i, c], z[X3, i, c] = eso_position_axis(
+                    z[X1, i, c], z[X2, i, c], z[X3, i, c], z[Y, i, c], z[B, i, c], L1, L2, L3, h, O.disc)
         signals[i, C_XP] = eps_now
         for c in range(3):
-            signals[i, C_DP + c] = x3[i, c]
+            signals[i, C_DP + c] = z[X3, i, c]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # inlined into formation_step: no call per stage
 def observe_attitude(first, t, euler, omega, O, h, S, signals):
     """README §11 step 4, attitude loop: as :func:`observe_position` on (Σ, Ω) with K(x̂₂) = H(Σ)x̂₂
     and the innovation through M = H⁻¹ (``O.hinv``), H at the stored sample (``S.trig_prev``).
     Writes ε(t_k) and D̂_Θ = x̂₃ into ``signals``."""
-    x1, x2, x3, y, b, tr, tp = S.xa1, S.xa2, S.xa3, S.y_a, S.b_a, S.trig_prev, S.t_prev[0]
-    gamma, kappa, eps0, ts = O.gamma, O.kappa, O.eps0, O.ts
+    z, sch, gamma, tr, tp = S.z, O.schedule, O.gamma, S.trig_prev, S.t_prev[0]
+    X1, X2, X3, Y, B = Z.xa1, Z.xa2, Z.xa3, Z.y_a, Z.b_a
     last_k = last_e = last_ts = np.nan
     eps_prev = eps_now = 0.0
     for i in range(euler.shape[0]):
-        if not (kappa[i] == last_k and eps0[i] == last_e and ts[i] == last_ts):
-            last_k, last_e, last_ts = kappa[i], eps0[i], ts[i]
-            eps_prev = epsilon1(tp, kappa[i], eps0[i], ts[i], O.fixed)
-            eps_now = epsilon1(t, kappa[i], eps0[i], ts[i], O.fixed)
+        kap, e0, ts = sch[OBS.kappa, i], sch[OBS.eps0, i], sch[OBS.ts, i]
+        if not (kap == last_k and e0 == last_e and ts == last_ts):
+            last_k, last_e, last_ts = kap, e0, ts
+            eps_prev = epsilon1(tp, kap, e0, ts, O.fixed)
+            eps_now = epsilon1(t, kap, e0, ts, O.fixed)
         if first:
             for c in range(3):
-                x1[i, c] = x2[i, c] = x3[i, c] = 0.0
+                z[X1, i, c] = z[X2, i, c] = z[X3, i, c] = 0.0
                 if not O.cold:
-                    x1[i, c] = euler[i, c]
-                    x2[i, c] = omega[i, c]
+                    z[X1, i, c] = euler[i, c]
+                    z[X2, i, c] = omega[i, c]
         else:
             L1, L2, L3 = observer_gains1(eps_prev, gamma[i, 0], gamma[i, 1], gamma[i, 2], O.linear)
             x1n, x2n, x3n = eso_attitude1(
-                (x1[i, 0], x1[i, 1], x1[i, 2]), (x2[i, 0], x2[i, 1], x2[i, 2]),
-                (x3[i, 0], x3[i, 1], x3[i, 2]), (y[i, 0], y[i, 1], y[i, 2]),
+                (z[X1, i, 0], z[X1, i, 1], z[X1, i, 2]), (z[X2, i, 0], z[X2, i, 1], z[X2, i, 2]),
+                (z[X3, i, 0], z[X3, i, 1], z[X3, i, 2]), (z[Y, i, 0], z[Y, i, 1], z[Y, i, 2]),
                 (tr[CPHI, i], tr[SPHI, i], tr[CTH, i], tr[STH, i], tr[TTH, i]),
-                (b[i, 0], b[i, 1], b[i, 2]), L1, L2, L3, h, O.disc, O.hinv)
+                (z[B, i, 0], z[B, i, 1], z[B, i, 2]), L1, L2, L3, h, O.disc, O.hinv)
             for c in range(3):
-                x1[i, c], x2[i, c], x3[i, c] = x1n[c], x2n[c], x3n[c]
+                z[X1, i, c], z[X2, i, c], z[X3, i, c] = x1n[c], x2n[c], x3n[c]
         signals[i, C_XA] = eps_now
         for c in range(3):
-            signals[i, C_DA + c] = x3[i, c]
+            signals[i, C_DA + c] = z[X3, i, c]
 
 
 def simulate_observer(
@@ -221,17 +225,18 @@ def simulate_observer(
 
     K, n = y.shape[0], y.shape[1]
     h = float(t[1] - t[0])
-    O = ObserverRecord(np.broadcast_to(np.asarray(gamma, float), (n, 3)).copy(), np.full(n, float(kappa)),
-                       np.full(n, float(eps0)), np.full(n, switch_time(kappa, eps0)), int(fixed), int(linear),
+    schedule = np.stack([np.full(n, float(kappa)), np.full(n, float(eps0)), np.full(n, switch_time(kappa, eps0))])
+    O = ObserverRecord(np.broadcast_to(np.asarray(gamma, float), (n, 3)).copy(), schedule, int(fixed), int(linear),
                        1, DISCRETISATIONS[disc], 0)
     S = FormationState.zeros(n)
+    x1, x2, x3, y_p, b_p = (S.z[r] for r in (Z.xp1, Z.xp2, Z.xp3, Z.y_p, Z.b_p))
     if x0 is not None:
-        S.xp1[:], S.xp2[:], S.xp3[:] = np.asarray(x0, dtype=float)
+        x1[:], x2[:], x3[:] = np.asarray(x0, dtype=float)
     signals = np.zeros((n, N_SIGNALS))
     out = np.empty((K, 3, n, 3))
-    out[0] = S.xp1, S.xp2, S.xp3
+    out[0] = x1, x2, x3
     for k in range(1, K):  # the stage as the controller runs it, fed the previous sample
-        S.y_p[:], S.b_p[:], S.t_prev[0] = y[k - 1], drive[k - 1], t[k - 1]
+        y_p[:], b_p[:], S.t_prev[0] = y[k - 1], drive[k - 1], t[k - 1]
         observe_position(False, float(t[k]), y[k], y[k], O, h, S, signals)
-        out[k] = S.xp1, S.xp2, S.xp3
+        out[k] = x1, x2, x3
     return out

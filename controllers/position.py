@@ -12,6 +12,7 @@ from numba import njit
 
 from quavmj.controllers.barrier import barrier_scalar
 from quavmj.controllers.filters import filter_rate
+from quavmj.controllers.rows import POS, Z
 from quavmj.controllers.signals import C_A1, C_AP2, C_E1, C_E2, C_M1, C_M2, C_WP
 
 __all__ = ["position_law", "virtual_velocity1", "thrust_acceleration1"]
@@ -49,24 +50,20 @@ def thrust_acceleration1(vel, a1, s_dot, e1, v_lo, v_hi, v_lo_dot, v_hi_dot, d_h
     return e2, ap2, ap2 - chibar * np.tanh(chibar * e2 / rho), margin
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # inlined into formation_step: no call per stage
 def position_law(first, pos, vel, leader_pos, leader_vel, P, G, g, ref_clip, clip, sign, S, signals):
     """README §11 step 5 for every agent: e₁ and f of (34) over the CSR in-neighbour lists, α₁ (36),
     the DSC filter rate ς̇_p of (41) (its state advances in the filters stage), e₂, α_p2 and
     ω_p (44), (45) with D̂_p = x̂₃ of this step.
 
     ``P`` is the :class:`~quavmj.controllers.records.PositionRecord`, ``G`` the
-    :class:`~quavmj.controllers.records.GraphRecord`, ``S`` the state (reads ``bnd``, ``xp3``,
-    ``s_p``; writes ``sd_p``, and ``s_p = α₁`` at k = 0). Writes e1, alpha1, margin_p1, e2,
+    :class:`~quavmj.controllers.records.GraphRecord`, ``S`` the state (reads ``bnd`` and rows xp3, s_p
+    of ``z``; writes sd_p, and s_p = α₁ at k = 0). Writes e1, alpha1, margin_p1, e2,
     alpha_p2, omega_p, margin_p2 into ``signals``.
     """
-    # Views taken once, outside the loop: an array passed to (or viewed inside) the loop costs
-    # an atomic reference-count pair per use.
+    # One array per record, indexed directly (no view per gain: each view costs a reference-count pair).
     offsets, indptr, indices, weights, pin, gam = G.offsets, G.indptr, G.indices, G.weights, G.pin, G.gamma_deg
-    k1, k2, beta1, beta2, dk, dc, dd = P.k1, P.k2, P.beta1, P.beta2, P.delta_k, P.delta_c, P.delta_d
-    chibar, rho, eta = P.chibar, P.rho, P.eta
-    bnd, xp3, s_p, sd_p = S.bnd, S.xp3, S.s_p, S.sd_p
-    vhi, vhi_d, vlo, vlo_d = bnd[1, 0, 0], bnd[1, 0, 1], bnd[1, 1, 0], bnd[1, 1, 1]
+    q, z, bnd = P.gains, S.z, S.bnd
     for i in range(pos.shape[0]):
         for c in range(3):
             # (34): e₁ = Σ_j a_ij[(p_i − χ_i) − (p_j − χ_j)] + b_i(p_i − χ_i − y₀)
@@ -77,18 +74,19 @@ def position_law(first, pos, vel, leader_pos, leader_vel, P, G, g, ref_clip, cli
                 j = indices[ed]
                 e1 += weights[ed] * (qi - (pos[j, c] - offsets[j, c]))
                 f += weights[ed] * vel[j, c]
+            vhi, vhi_d, vlo, vlo_d = bnd[1, 0, 0, i, c], bnd[1, 0, 1, i, c], bnd[1, 1, 0, i, c], bnd[1, 1, 1, i, c]
             al1, m1 = virtual_velocity1(
                 e1, f, bnd[0, 0, 0, i, c] - offsets[i, c], offsets[i, c] - bnd[0, 1, 0, i, c],
-                bnd[0, 0, 1, i, c], -bnd[0, 1, 1, i, c], k1[i, c], beta1[i, c], dk[i, c], dc[i, c],
-                dd[i, c], clip, gam[i], vlo[i, c], vhi[i, c], ref_clip)
+                bnd[0, 0, 1, i, c], -bnd[0, 1, 1, i, c], q[POS.k1, i, c], q[POS.beta1, i, c], q[POS.delta_k, i, c],
+                q[POS.delta_c, i, c], q[POS.delta_d, i, c], clip, gam[i], vlo, vhi, ref_clip)
             if first:
-                s_p[i, c] = al1
-            sd = filter_rate(al1, s_p[i, c], eta[i, c])
-            sd_p[i, c] = sd
+                z[Z.s_p, i, c] = al1
+            sd = filter_rate(al1, z[Z.s_p, i, c], q[POS.eta, i, c])
+            z[Z.sd_p, i, c] = sd
             e2, ap2, w, m2 = thrust_acceleration1(
-                vel[i, c], al1, sd, e1, vlo[i, c], vhi[i, c], vlo_d[i, c], vhi_d[i, c], xp3[i, c],
-                g if c == 2 else 0.0, k2[i, c], beta1[i, c], beta2[i, c], dk[i, c], dc[i, c], dd[i, c],
-                clip, gam[i], chibar[i, c], rho[i, c], sign)
+                vel[i, c], al1, sd, e1, vlo, vhi, vlo_d, vhi_d, z[Z.xp3, i, c], g if c == 2 else 0.0,
+                q[POS.k2, i, c], q[POS.beta1, i, c], q[POS.beta2, i, c], q[POS.delta_k, i, c], q[POS.delta_c, i, c],
+                q[POS.delta_d, i, c], clip, gam[i], q[POS.chibar, i, c], q[POS.rho, i, c], sign)
             signals[i, C_E1 + c] = e1
             signals[i, C_A1 + c] = al1
             signals[i, C_M1 + c] = m1

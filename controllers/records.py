@@ -21,19 +21,36 @@ import numpy as np
 from quavmj.controllers.graph import LeaderGraph
 from quavmj.controllers.observer import DISCRETISATIONS, check_hurwitz, switch_time
 from quavmj.controllers.params import FormationParams, ObserverParams, TriggerParams
+from quavmj.controllers.rows import ATT, EXT, OBS, POS, TRG, Z
 from quavmj.controllers.trigger import TRIGGER_MODES
 
 __all__ = ["ObserverRecord", "PositionRecord", "AttitudeRecord", "TriggerRecord", "ExtractionRecord",
-           "GraphRecord", "FormationRecord", "FormationState", "pack"]
+           "GraphRecord", "FormationRecord", "FormationState", "pack", "OBS", "POS", "ATT", "TRG", "EXT", "Z"]
 
 
+def _named_rows(rows, field: str):
+    """Read-only attributes ``record.<row>`` -> ``record.<field>[row]`` (Python side: tests, tools)."""
+
+    def add(cls):
+        for name, i in rows._asdict().items():
+            setattr(cls, name, property(lambda self, i=i: getattr(self, field)[i], doc=f"{field}[{name}]"))
+        return cls
+
+    return add
+
+
+# A record is one stacked array with named rows (plus switches), not a tuple of arrays: every array
+# taken out of a tuple inside a kernel costs an atomic reference-count pair, and the kernels index
+# ``gains[POS.k1, i, c]`` directly instead (measured: 221 increfs in the step with separate arrays,
+# 4.4 -> 9.9 µs per step at N = 4).
+
+
+@_named_rows(OBS, "schedule")
 class ObserverRecord(NamedTuple):
-    """One loop's ESO, eqs. (13), (14), (30)."""
+    """One loop's ESO, eqs. (13), (14), (30); ``schedule`` rows :data:`OBS` (κ, ε₀, t_s [s])."""
 
     gamma: np.ndarray  # (N,3) γ₁, γ₂, γ₃: L_j = γ_j ε^j (or γ_j ε)
-    kappa: np.ndarray  # (N,) κ of (14)
-    eps0: np.ndarray  # (N,) ε₀ of (14)
-    ts: np.ndarray  # (N,) s, the switch time of (14)
+    schedule: np.ndarray  # (3,N) κ, ε₀ of (14) and the switch time t_s
     fixed: int  # 1: ε ≡ ε₀ (the fixed-gain ESO)
     linear: int  # 1: L_j = γ_j ε ("linear" reading)
     cold: int  # 1: x̂(0) = 0; 0: warm start from the first sample
@@ -41,55 +58,40 @@ class ObserverRecord(NamedTuple):
     hinv: int  # 1: M = H⁻¹ on the innovation (attitude loop)
 
 
+@_named_rows(POS, "gains")
 class PositionRecord(NamedTuple):
-    """Gains of (36), (44), (45) and the filter (41), each (N,3)."""
+    """Gains of (36), (44), (45) and the filter (41): rows :data:`POS`, each (N,3); χ̄_p, ρ_p of
+    (45), η [s] of (41)."""
 
-    k1: np.ndarray
-    k2: np.ndarray
-    beta1: np.ndarray
-    beta2: np.ndarray
-    delta_k: np.ndarray
-    delta_c: np.ndarray
-    delta_d: np.ndarray
-    chibar: np.ndarray  # χ̄_p of (45)
-    rho: np.ndarray  # ρ_p of (45)
-    eta: np.ndarray  # s, η of (41)
+    gains: np.ndarray  # (10,N,3)
 
 
+@_named_rows(ATT, "gains")
 class AttitudeRecord(NamedTuple):
-    """Gains of (57), (65), (66) and the filters (55), (62), each (N,3)."""
+    """Gains of (57), (65), (66) and the filters (55), (62): rows :data:`ATT`, each (N,3)."""
 
-    k3: np.ndarray
-    k4: np.ndarray
-    beta3: np.ndarray
-    beta4: np.ndarray
-    delta_k: np.ndarray
-    delta_c: np.ndarray
-    delta_d: np.ndarray
-    chibar: np.ndarray  # χ̄_Θ of (66)
-    rho: np.ndarray  # ρ_Θ of (66)
-    eta1: np.ndarray  # s, η of (55)
-    eta2: np.ndarray  # s, η of (62)
+    gains: np.ndarray  # (11,N,3)
 
 
+@_named_rows(TRG, "params")
 class TriggerRecord(NamedTuple):
-    """One loop's trigger: AETM threshold χ + σ₁/(α‖e₁‖ + σ₂), or a fixed threshold; (N,)."""
+    """One loop's trigger: AETM threshold χ + σ₁/(α‖e₁‖ + σ₂), or a fixed threshold; rows
+    :data:`TRG`, each (N,)."""
 
     mode: int  # MODE_AETM | MODE_FIXED | MODE_TIME
-    chi: np.ndarray
-    sigma1: np.ndarray
-    sigma2: np.ndarray
-    alpha: np.ndarray
-    threshold: np.ndarray
+    params: np.ndarray  # (5,N)
+
+    @classmethod
+    def of(cls, mode: int, chi, sigma1, sigma2, alpha, threshold) -> "TriggerRecord":
+        return cls(int(mode), np.ascontiguousarray(np.stack([chi, sigma1, sigma2, alpha, threshold]), dtype=float))
 
 
+@_named_rows(EXT, "params")
 class ExtractionRecord(NamedTuple):
-    """Eq. (52) with guards G1, G2: thrust and desired attitude from u_p."""
+    """Eq. (52) with guards G1, G2: rows :data:`EXT` (mass [kg], ψ_d [rad], u3_min [m/s²] (G2),
+    tilt_max [rad] (G1)), each (N,)."""
 
-    mass: np.ndarray  # (N,) kg
-    psi_d: np.ndarray  # (N,) rad, ψ_d
-    u3_min: np.ndarray  # (N,) m/s², G2 floor of the vertical demand
-    tilt_max: np.ndarray  # (N,) rad, G1
+    params: np.ndarray  # (4,N)
     tilt_clamp: int  # 1: G1 on
 
 
@@ -128,33 +130,16 @@ class FormationRecord(NamedTuple):
         return self.inertia.shape[0]
 
 
+@_named_rows(Z, "z")
 class FormationState(NamedTuple):
-    """The controller's mutable state, preallocated; every (N,3) unless said.
-
-    x̂ of both ESOs; the sample y and drive b stored for the next observer step (README §11 step 11);
-    the DSC filter states ς and their rates ς̇ of this step; the held commands u; the gyroscopic
-    term f_Θ and trig(Σ) of this step; transmission counts; t_{k−1}; the bounds at t_k.
+    """The controller's mutable state, preallocated. ``z`` rows :data:`Z`, each (N,3): x̂ of both
+    ESOs; the sample y and drive b stored for the next observer step (README §11 step 11); the
+    DSC filter states ς and their rates ς̇ of this step; the held commands u; the gyroscopic term
+    f_Θ of this step. Then trig(Σ) of this and of the previous step, transmission counts, t_{k−1}
+    and the bounds at t_k.
     """
 
-    xp1: np.ndarray
-    xp2: np.ndarray
-    xp3: np.ndarray
-    xa1: np.ndarray
-    xa2: np.ndarray
-    xa3: np.ndarray
-    y_p: np.ndarray
-    y_a: np.ndarray
-    b_p: np.ndarray
-    b_a: np.ndarray
-    s_p: np.ndarray
-    s_a1: np.ndarray
-    s_a2: np.ndarray
-    sd_p: np.ndarray
-    sd_a1: np.ndarray
-    sd_a2: np.ndarray
-    u_p: np.ndarray
-    u_a: np.ndarray
-    f_att: np.ndarray  # f_Θ = −J⁻¹(Ω × JΩ)
+    z: np.ndarray  # (19,N,3)
     trig: np.ndarray  # (7,N) trig(Σ_k) (quavmj.controllers.kinematics CPHI … SPSI)
     trig_prev: np.ndarray  # (7,N) trig(Σ_{k−1}), for the attitude observer
     counts: np.ndarray  # (2,N) int64: transmissions of the position and the attitude loop
@@ -163,9 +148,8 @@ class FormationState(NamedTuple):
 
     @classmethod
     def zeros(cls, n: int) -> FormationState:
-        vec = [np.zeros((n, 3)) for _ in range(19)]
-        return cls(*vec, np.zeros((7, n)), np.zeros((7, n)), np.zeros((2, n), dtype=np.int64), np.zeros(1),
-                   np.zeros((4, 2, 2, n, 3)))
+        return cls(np.zeros((len(Z), n, 3)), np.zeros((7, n)), np.zeros((7, n)), np.zeros((2, n), dtype=np.int64),
+                   np.zeros(1), np.zeros((4, 2, 2, n, 3)))
 
     def copy(self) -> FormationState:
         return FormationState(*(a.copy() for a in self))
@@ -239,11 +223,11 @@ def _observer(prefix: str, p: ObserverParams, n: int, attitude: bool) -> Observe
         eps_values = [[1.0, e] if not fixed else [e] for e in eps0]
         check_hurwitz(f"{prefix}.gamma", gamma, eps_values, bool(linear))
     ts = np.array([switch_time(k, e) for k, e in zip(kappa, eps0)])
-    return ObserverRecord(gamma, kappa, eps0, ts, fixed, linear, cold, disc, hinv)
+    return ObserverRecord(gamma, np.stack([kappa, eps0, ts]), fixed, linear, cold, disc, hinv)
 
 
 def _trigger(prefix: str, t: TriggerParams, n: int) -> TriggerRecord:
-    return TriggerRecord(
+    return TriggerRecord.of(
         mode=_choice(f"{prefix}.mode", t.mode, TRIGGER_MODES),
         chi=_arr(f"{prefix}.chi", t.chi, n, False, positive=True),
         sigma1=_arr(f"{prefix}.sigma1", t.sigma1, n, False, nonneg=True),
@@ -251,6 +235,11 @@ def _trigger(prefix: str, t: TriggerParams, n: int) -> TriggerRecord:
         alpha=_arr(f"{prefix}.alpha", t.alpha, n, False, nonneg=True),
         threshold=_arr(f"{prefix}.threshold", t.threshold, n, False, positive=True),
     )
+
+
+def _stack(cls, rows, fields: dict):
+    """A record from named (N,3) fields, stacked in the order of ``rows`` (validated above)."""
+    return cls(np.stack([fields[name] for name in rows._fields]))
 
 
 def pack(p: FormationParams) -> FormationRecord:
@@ -277,15 +266,15 @@ def pack(p: FormationParams) -> FormationRecord:
     def g3(prefix, obj, name, **kw):
         return _arr(f"{prefix}.{name}", getattr(obj, name), n, True, **kw)
 
-    position = PositionRecord(
+    position = _stack(PositionRecord, POS, dict(
         k1=g3("position", pos, "k1", positive=True), k2=g3("position", pos, "k2", positive=True),
         beta1=g3("position", pos, "beta1", positive=True), beta2=g3("position", pos, "beta2", positive=True),
         delta_k=g3("position", pos, "delta_k", nonneg=True),
         delta_c=g3("position", pos, "delta_c", gt=1.0), delta_d=g3("position", pos, "delta_d", gt=1.0),
         chibar=g3("position", pos, "chibar", nonneg=True), rho=g3("position", pos, "rho", positive=True),
         eta=_arr("filters.eta_p", p.filters.eta_p, n, True, ge=p.dt),
-    )
-    attitude = AttitudeRecord(
+    ))
+    attitude = _stack(AttitudeRecord, ATT, dict(
         k3=g3("attitude", att, "k3", positive=True), k4=g3("attitude", att, "k4", positive=True),
         beta3=g3("attitude", att, "beta3", positive=True), beta4=g3("attitude", att, "beta4", positive=True),
         delta_k=g3("attitude", att, "delta_k", nonneg=True),
@@ -293,7 +282,7 @@ def pack(p: FormationParams) -> FormationRecord:
         chibar=g3("attitude", att, "chibar", nonneg=True), rho=g3("attitude", att, "rho", positive=True),
         eta1=_arr("filters.eta_att1", p.filters.eta_att1, n, True, ge=p.dt),
         eta2=_arr("filters.eta_att2", p.filters.eta_att2, n, True, ge=p.dt),
-    )
+    ))
     trigger_p, trigger_att = _trigger("trigger_p", p.trigger_p, n), _trigger("trigger_att", p.trigger_att, n)
     gd = p.guards
     for name in ("ref_clip", "barrier_clip"):
@@ -306,10 +295,9 @@ def pack(p: FormationParams) -> FormationRecord:
     mass = _arr("mass", p.mass, n, False, positive=True)
     inertia = _vec3("inertia", p.inertia, n, positive=True)
     extraction = ExtractionRecord(
-        mass=mass, psi_d=_arr("psi_d", p.psi_d, n, False),
-        u3_min=_arr("guards.u3_min", gd.u3_min, n, False, positive=True) * float(p.g),
-        tilt_max=tilt_max, tilt_clamp=int(bool(gd.tilt_clamp)),
-    )
+        np.stack([mass, _arr("psi_d", p.psi_d, n, False),
+                  _arr("guards.u3_min", gd.u3_min, n, False, positive=True) * float(p.g), tilt_max]),
+        int(bool(gd.tilt_clamp)))
     graph = GraphRecord(offsets=offsets, indptr=indptr, indices=indices, weights=weights, pin=pin.copy(),
                         gamma_deg=np.ascontiguousarray(p.graph.gamma, dtype=float).reshape(n))
     return FormationRecord(

@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from quavmj.controllers.rows import TRG
+
 __all__ = ["MODE_AETM", "MODE_FIXED", "MODE_TIME", "TRIGGER_MODES", "trigger_stage", "trigger_decide",
            "error_norm"]
 
@@ -38,7 +40,7 @@ def error_norm(e0, e1, e2):
     return np.sqrt(e0 ** 2 + e1 ** 2 + e2 ** 2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # inlined into formation_step: no call per stage
 def trigger_stage(first, T, signals, col_e, col_w, u, counts, col_fired, col_err, col_thr, col_count):
     """Decide, per agent, whether to transmit ω → u (in place) and count it (``counts (N,)``).
 
@@ -47,12 +49,13 @@ def trigger_stage(first, T, signals, col_e, col_w, u, counts, col_fired, col_err
     ``col_e`` and ``col_w``. Writes 1/0 transmitted, ‖ω − u‖₂ before the update, the threshold
     and the running count into the columns ``col_fired``, ``col_err``, ``col_thr``, ``col_count``.
     """
-    chi, sigma1, sigma2, alpha, threshold = T.chi, T.sigma1, T.sigma2, T.alpha, T.threshold
+    q = T.params
     for i in range(u.shape[0]):
         en = error_norm(signals[i, col_e], signals[i, col_e + 1], signals[i, col_e + 2])
         fire, err, thr = trigger_decide(
             signals[i, col_w] - u[i, 0], signals[i, col_w + 1] - u[i, 1], signals[i, col_w + 2] - u[i, 2],
-            en, T.mode, chi[i], sigma1[i], sigma2[i], alpha[i], threshold[i], first)
+            en, T.mode, q[TRG.chi, i], q[TRG.sigma1, i], q[TRG.sigma2, i], q[TRG.alpha, i], q[TRG.threshold, i],
+            first)
         if fire:
             counts[i] += 1
             for c in range(3):

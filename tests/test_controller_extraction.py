@@ -10,7 +10,7 @@ from quavmj.physics import reference_model as model
 
 def _extract(u, psi, tilt_clamp=True, tilt_max=0.9 * np.pi / 6, u3_min=0.2 * 9.8, m=1.4):
     n = u.shape[0]
-    X = ExtractionRecord(np.full(n, m), np.full(n, psi), np.full(n, u3_min), np.full(n, tilt_max), int(tilt_clamp))
+    X = ExtractionRecord(np.stack([np.full(n, m), np.full(n, psi), np.full(n, u3_min), np.full(n, tilt_max)]), int(tilt_clamp))
     F, sig = np.zeros(n), np.zeros((n, N_SIGNALS))
     extraction_stage(X, np.ascontiguousarray(u, dtype=float), F, sig)
     np.testing.assert_array_equal(sig[:, C_F], F)

@@ -11,7 +11,7 @@ def _run(mode, omega, u, e1, first=False):
     n = omega.shape[0]
     counts = np.zeros(n, dtype=np.int64)
     f = lambda v: np.full(n, v)  # noqa: E731
-    T = TriggerRecord(mode, f(0.03), f(0.001), f(0.1), f(1.0), f(0.03))
+    T = TriggerRecord.of(mode, f(0.03), f(0.001), f(0.1), f(1.0), f(0.03))
     sig = np.zeros((n, N_SIGNALS))
     sig[:, C_E1:C_E1 + 3], sig[:, C_WP:C_WP + 3] = e1, omega
     trigger_stage(first, T, sig, C_E1, C_WP, u, counts, C_TP, C_EP, C_HP, C_NP)

@@ -657,7 +657,7 @@ class PIDController:
 
         def trig(threshold: float) -> TriggerRecord:
             z = np.zeros(n)
-            return TriggerRecord(mode=mode, chi=z.copy(), sigma1=z.copy(), sigma2=np.ones(n),
+            return TriggerRecord.of(mode=mode, chi=z.copy(), sigma1=z.copy(), sigma2=np.ones(n),
                                  alpha=z.copy(), threshold=np.full(n, threshold))
 
         def limit(term: np.ndarray, gain: np.ndarray) -> np.ndarray:

@@ -456,7 +456,7 @@ class SE3Controller:
 
         def trig(threshold: float) -> TriggerRecord:
             z = np.zeros(n)
-            return TriggerRecord(mode=mode, chi=z.copy(), sigma1=z.copy(), sigma2=np.ones(n), alpha=z.copy(),
+            return TriggerRecord.of(mode=mode, chi=z.copy(), sigma1=z.copy(), sigma2=np.ones(n), alpha=z.copy(),
                                  threshold=np.full(n, threshold))
 
         wx, zx = _per_axis(p.omega_x, n), _per_axis(p.zeta_x, n)

@@ -72,6 +72,14 @@ def _stats(samples_us: list[float], h: float, **info) -> dict:
             "repeats": len(us), "real_time_factor": h * 1e6 / med}  # fmt: skip
 
 
+#: The closed-loop rows per controller: (label, controller.kind). The paper's is row (d) above.
+CONTROLLER_ROWS = (
+    ("SE(3) (compiled)", "se3"),
+    ("PID (compiled)", "pid"),
+    ("example PD (pure Python)", "quavmj.experiments.example_controller:PDFormation"),
+)
+
+
 def bench_closed_loop(n: int, duration: float, repeats: int = 3, record: bool = False, **overrides) -> dict:
     """Rows (d) and (e): ``quavmj.run`` wall time per step, and with the recording on.
 
@@ -260,6 +268,15 @@ def run_bench(sizes=SIZES, repeats: int = 3, quick: bool = False, log: Callable[
             f" {d['with_recording']['us_per_step']:>9.1f} {100 * d['recording_overhead']:>5.1f}% |"
             f" {row['d_per_agent_us']:>6.2f}")  # fmt: skip
     log("µs per physics step, median of repeats (spread in --json); RT x = real-time factor of (d).")
+    report["controllers"] = []
+    log(f"{'N':>4} {'controller':>26} | {'(d) loop':>9} {'RT x':>6}  loop")
+    for n in sizes:
+        for label, kind in CONTROLLER_ROWS:
+            if kind.endswith("PDFormation") and n != 4:
+                continue  # a pure-Python controller: N = 4 is its row
+            d = bench_closed_loop(n, _duration(n, quick), repeats=repeats, **{"controller.kind": kind})
+            report["controllers"].append({"n": n, "controller": label, "kind": kind, **d})
+            log(f"{n:>4} {label:>26} | {d['us_per_step']:>9.1f} {d['real_time_factor']:>6.1f}  {d['loop']}")
     if 4 in sizes:
         w = bench_whole_run(4, _duration(4, quick), repeats)
         report["whole_run"] = w
