@@ -1,7 +1,7 @@
 <!--
   quavmj arena: options, lights, a floor for looks and a camera; quavmj.scene attaches N quadrotors.
 
-  * option: 1 ms RK4 with g = 9.8 (spec 12): RK4 reproduces eq. (1) to ~1e-9 m (spec 15).
+  * option: 1 ms RK4 with g = 9.8 (controllers/README.md §2): RK4 reproduces eq. (1) to ~1e-9 m (controllers/README.md §14).
     density = viscosity = 0: no fluid drag by default, as in the paper (SceneConfig.fluid switches
     MuJoCo's fluid model on).
   * The floor sits 20 m below the formation's start and has contype/conaffinity 0, and contacts are

@@ -1,5 +1,5 @@
 <!--
-  quavmj quadrotor: the paper's airframe (spec sections 2 and 12) as an attachable dm_control part.
+  quavmj quadrotor: the paper's airframe (controllers/README.md §2) as an attachable dm_control part.
 
   * No <freejoint> here: quavmj.scene attaches copies of this part to the arena and adds the free
     joint to each attachment frame (dm_control.mjcf refuses a free joint inside an attached part).
@@ -46,7 +46,7 @@
   </worldbody>
 
   <!--
-    Actuators: collective thrust along body +z and three body torques, all on the COM site (spec 12).
+    Actuators: collective thrust along body +z and three body torques, all on the COM site (controllers/README.md §2).
     The site gear is expressed in the site frame = body frame, so thrust rotates with the body over
     the RK4 stages exactly as eq. (1) assumes. The ctrlrange values are the defaults of
     quavmj.scene.SceneConfig (thrust_max, torque_max), which overrides them per agent:
@@ -55,7 +55,7 @@
       quad (four rotors of 12 N). The paper scenario hovers at 13.7 N.
     * tau_x, tau_y, tau_z +-100 N m: NOT a rotor limit. Four 12 N rotors on 0.225 m arms give at most
       2 * 12 * 0.159 = 3.8 N m of roll/pitch and rotor drag ~0.5 N m of yaw. The limit is set well
-      above what the paper scenario needs (issue 2 item 3): its controller commands up to
+      above what the paper scenario needs: its controller commands up to
       32 / 53 / 18 N m (roll / pitch / yaw) during the first 0.3 s (measured: `quavmj run paper` with
       unlimited torque; after 5 s the torques stay below 0.8 N m). With a physical +-5 N m the
       paper scenario saturates and breaks its attitude constraints (roll margin -0.31 rad, rate

@@ -23,5 +23,5 @@ def make(run) -> ThrustTap:
 
 @numba.njit(cache=True)
 def tap(k, w, st):
-    st.seen[k] = w.buf.thrust
+    st.seen[k] = w.thrust
     return 0

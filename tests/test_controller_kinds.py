@@ -108,3 +108,17 @@ def test_the_builtin_baselines_fly_the_paper_scenario_by_kind(kind, bound):
     err = np.linalg.norm(res.series["pos"] - res.series["ref_pos"], axis=2)
     assert err[0].min() > 0.4 and err[-1].max() < bound, (err[0], err[-1])
     assert [a["triggers_att"] for a in res.summary["agents"]] == [3000] * 4  # time-driven by default
+
+
+def test_an_installed_entry_point_names_a_controller(monkeypatch):
+    """`kind = "mine"` resolves through the `quavmj.controllers` entry-point group."""
+    from importlib import metadata
+
+    from quavmj.config import controller_kinds
+
+    ep = metadata.EntryPoint(name="mine", value=COMPILED, group=controller_kinds.ENTRY_POINT_GROUP)
+    monkeypatch.setattr(controller_kinds.metadata, "entry_points",
+                        lambda group=None: [ep] if group == controller_kinds.ENTRY_POINT_GROUP else [])
+    sc = quavmj.load_scenario("paper", {"controller.kind": "mine", "controller.kp": 2.5})
+    assert sc.controller.kind == "mine" and sc.controller.params.kp == 2.5
+    assert controller_kinds.resolve("mine").__name__ == "CompiledPD"

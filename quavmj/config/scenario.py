@@ -322,7 +322,7 @@ def dump_scenario(scenario: Scenario) -> str:
     """The fully resolved scenario as TOML text (every default filled in)."""
     header = (
         "# quavmj scenario, fully resolved: `quavmj run` on this file repeats the run exactly.\n"
-        "# Schema: quavmj/scenario.py (TOML key path = dataclass field path).\n"
+        "# Schema: quavmj/config/scenario.py (TOML key path = dataclass field path).\n"
     )
     return header + tomli_w.dumps(scenario_table(scenario))
 

@@ -97,26 +97,108 @@ class ChunkInputs(NamedTuple):
 
 
 class StepData(NamedTuple):
-    """Everything a stage may read or write in one step (see the module docstring)."""
+    """Everything a stage may read or write in one step, flat: one array per field.
+
+    Flat on purpose: inside a compiled stage, taking a nested tuple out of a tuple (``w.buf``) takes
+    a reference to *every* array in it (an atomic operation each); with one array per field a stage
+    pays only for the arrays it touches (measured: nested, +7 µs per step at N = 4). The groups of
+    the types above are views for Python (``w.buf``, ``w.idx``, ``w.log``, …): :meth:`build` makes
+    a StepData from them.
+    """
 
     h: float  # s, the physics step
-    mj: MjArrays
+    # MjData arrays (views: no copy)
+    qpos: np.ndarray
+    qvel: np.ndarray
+    ctrl: np.ndarray
+    xfrc_applied: np.ndarray
+    userdata: np.ndarray
     wrench_mode: bool
-    idx: PlantIndex
-    buf: Buffers
-    leader_pos: np.ndarray  # (steps+1,3) m, y0(t_k)
-    leader_vel: np.ndarray  # (steps+1,3) m/s
-    leader_acc: np.ndarray  # (steps+1,3) m/s²
-    chunk: ChunkInputs
+    # PlantIndex
+    qpos_adr: np.ndarray
+    qvel_adr: np.ndarray
+    body_id: np.ndarray
+    ctrl_adr: np.ndarray
+    mass: np.ndarray
+    inertia: np.ndarray
+    thrust_max: np.ndarray
+    torque_max: np.ndarray
+    offsets: np.ndarray
+    drag_lin: np.ndarray
+    drag_quad: np.ndarray
+    # Buffers
+    pos: np.ndarray
+    vel: np.ndarray
+    quat: np.ndarray
+    R: np.ndarray
+    euler: np.ndarray
+    omega: np.ndarray
+    thrust: np.ndarray
+    torque: np.ndarray
+    D1: np.ndarray
+    D2: np.ndarray
+    clipped: np.ndarray
+    # the leader, over the whole run: (steps+1,3) m, m/s, m/s²
+    leader_pos: np.ndarray
+    leader_vel: np.ndarray
+    leader_acc: np.ndarray
+    # ChunkInputs of the chunk being stepped (replaced per chunk)
+    chunk_first: np.ndarray
+    chunk_D1: np.ndarray
+    chunk_D2: np.ndarray
+    chunk_wind: np.ndarray
+    # the controller
     control_every: int  # the controller runs at steps k % control_every == 0 (its outputs held between)
     signals: np.ndarray  # (N,S) the controller's signals, rewritten at every control step
     transmitted: np.ndarray  # (N,L) the controller's "sent at this call" flags, one column per loop
     sent: np.ndarray  # (N,L) int64, transmissions counted so far, per agent and loop
-    log: Log
+    # Log (log_<field>)
+    log_pos: np.ndarray
+    log_vel: np.ndarray
+    log_quat: np.ndarray
+    log_euler: np.ndarray
+    log_omega: np.ndarray
+    log_thrust: np.ndarray
+    log_torque: np.ndarray
+    log_dist_true_p: np.ndarray
+    log_dist_true_att: np.ndarray
+    log_clipped: np.ndarray
+    log_signals: np.ndarray
+    log_transmitted: np.ndarray
     log_every: int
     env: Envelope
     sat_count: np.ndarray  # (N,) int64, steps on which an agent's command was clipped
     stop: np.ndarray  # (2,) int64, (agent, quantity) of a stage that stopped the run
+
+    @classmethod
+    def build(cls, *, h, mj: MjArrays, wrench_mode, idx: PlantIndex, buf: Buffers, leader_pos, leader_vel,
+              leader_acc, chunk: ChunkInputs, control_every, signals, transmitted, sent, log: Log, log_every, env,
+              sat_count, stop) -> StepData:
+        return cls(h, *mj, wrench_mode, *idx, *buf, leader_pos, leader_vel, leader_acc, *chunk, control_every,
+                   signals, transmitted, sent, *log, log_every, env, sat_count, stop)
+
+    def with_chunk(self, chunk: ChunkInputs) -> StepData:
+        return self._replace(chunk_first=chunk.first, chunk_D1=chunk.D1, chunk_D2=chunk.D2, chunk_wind=chunk.wind)
+
+    @property
+    def mj(self) -> MjArrays:
+        return MjArrays(*(getattr(self, f) for f in MjArrays._fields))
+
+    @property
+    def idx(self) -> PlantIndex:
+        return PlantIndex(*(getattr(self, f) for f in PlantIndex._fields))
+
+    @property
+    def buf(self) -> Buffers:
+        return Buffers(*(getattr(self, f) for f in Buffers._fields))
+
+    @property
+    def chunk(self) -> ChunkInputs:
+        return ChunkInputs(*(getattr(self, f"chunk_{f}") for f in ChunkInputs._fields))
+
+    @property
+    def log(self) -> Log:
+        return Log(*(getattr(self, f"log_{f}") for f in Log._fields))
 
 
 def make_buffers(n: int) -> Buffers:

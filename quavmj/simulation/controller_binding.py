@@ -31,13 +31,11 @@ def kernel_of(ctrl: Controller):
 
 
 def observation(w: StepData, k: int) -> Observation:
-    b = w.buf
-    return Observation(b.pos, b.vel, b.euler, b.omega, w.leader_pos[k], w.leader_vel[k], b.quat, b.R, w.leader_acc[k])
+    return Observation(w.pos, w.vel, w.euler, w.omega, w.leader_pos[k], w.leader_vel[k], w.quat, w.R, w.leader_acc[k])
 
 
 def airframe(w: StepData, sc: Scenario) -> Airframe:
-    idx = w.idx
-    return Airframe(idx.mass.copy(), idx.inertia.copy(), idx.thrust_max.copy(), idx.torque_max.copy(),
+    return Airframe(w.mass.copy(), w.inertia.copy(), w.thrust_max.copy(), w.torque_max.copy(),
                     float(sc.physics.gravity))
 
 

@@ -19,45 +19,45 @@ QUANTITIES = ("position", "velocity", "attitude", "body rate", "thrust", "torque
 
 
 @numba.njit(cache=True)
-def check_envelope(buf, leader_pos, offsets, env):
+def check_envelope(pos, vel, euler, omega, leader_pos, offsets, env):
     """(code, agent, quantity) of the first implausible value, code 0 if none."""
-    n = buf.pos.shape[0]
+    n = pos.shape[0]
     for i in range(n):
         for a in range(3):
-            if not (np.isfinite(buf.pos[i, a]) and np.isfinite(buf.vel[i, a])):
-                return NONFINITE, i, 0 if not np.isfinite(buf.pos[i, a]) else 1
-            if not (np.isfinite(buf.euler[i, a]) and np.isfinite(buf.omega[i, a])):
-                return NONFINITE, i, 2 if not np.isfinite(buf.euler[i, a]) else 3
-            if abs(buf.pos[i, a] - leader_pos[a] - offsets[i, a]) > env.max_distance:
+            if not (np.isfinite(pos[i, a]) and np.isfinite(vel[i, a])):
+                return NONFINITE, i, 0 if not np.isfinite(pos[i, a]) else 1
+            if not (np.isfinite(euler[i, a]) and np.isfinite(omega[i, a])):
+                return NONFINITE, i, 2 if not np.isfinite(euler[i, a]) else 3
+            if abs(pos[i, a] - leader_pos[a] - offsets[i, a]) > env.max_distance:
                 return OUTSIDE, i, 0
-            if abs(buf.vel[i, a]) > env.max_speed:
+            if abs(vel[i, a]) > env.max_speed:
                 return OUTSIDE, i, 1
-            if abs(buf.omega[i, a]) > env.max_rate:
+            if abs(omega[i, a]) > env.max_rate:
                 return OUTSIDE, i, 3
-        if abs(buf.euler[i, 0]) > env.max_tilt or abs(buf.euler[i, 1]) > env.max_tilt:
+        if abs(euler[i, 0]) > env.max_tilt or abs(euler[i, 1]) > env.max_tilt:
             return OUTSIDE, i, 2
     return OK, -1, -1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def envelope_stage(k, w):
     """Stage: check the state just read; a nonzero code stops the run, ``w.stop`` says where."""
-    code, agent, what = check_envelope(w.buf, w.leader_pos[k], w.idx.offsets, w.env)
+    code, agent, what = check_envelope(w.pos, w.vel, w.euler, w.omega, w.leader_pos[k], w.offsets, w.env)
     w.stop[0] = agent
     w.stop[1] = what
     return code
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def commands_stage(k, w):
     """Stage: a controller's command that is not a finite number stops the run (never reaches MuJoCo)."""
-    b = w.buf
-    for i in range(b.thrust.shape[0]):
-        if not np.isfinite(b.thrust[i]):
+    thrust, torque = w.thrust, w.torque
+    for i in range(thrust.shape[0]):
+        if not np.isfinite(thrust[i]):
             w.stop[0], w.stop[1] = i, 4
             return BAD_COMMAND
         for c in range(3):
-            if not np.isfinite(b.torque[i, c]):
+            if not np.isfinite(torque[i, c]):
                 w.stop[0], w.stop[1] = i, 5
                 return BAD_COMMAND
     return OK

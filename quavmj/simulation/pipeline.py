@@ -115,9 +115,8 @@ def _stage_call(stage: Stage, index: int, n_kargs: int) -> list[str]:
     if stage.kernel == CONTROL:
         kargs = "".join(f", ka{i}" for i in range(n_kargs))
         return ["if k % w.control_every == 0:",
-                "    b = w.buf",
-                "    control(k, k * w.h, b.pos, b.vel, b.quat, b.R, b.euler, b.omega, w.leader_pos[k], "
-                f"w.leader_vel[k], w.leader_acc[k], b.thrust, b.torque, w.signals, w.transmitted{kargs})"]
+                "    control(k, k * w.h, w.pos, w.vel, w.quat, w.R, w.euler, w.omega, w.leader_pos[k], "
+                f"w.leader_vel[k], w.leader_acc[k], w.thrust, w.torque, w.signals, w.transmitted{kargs})"]
     args = f"k, w, st{index}" if stage.state else "k, w"
     if stage.stops:
         return [f"code = stage{index}({args})", "if code != 0:", "    return {stop}"]

@@ -182,7 +182,7 @@ def _prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.
     s = sc.safety
     d = scene.data
     no_chunk = np.zeros((0, n, 3))
-    w = StepData(
+    w = StepData.build(
         h=float(h), mj=MjArrays(d.qpos, d.qvel, d.ctrl, d.xfrc_applied, d.userdata),
         wrench_mode=bool(scene.wrench_mode), idx=idx, buf=make_buffers(n),
         leader_pos=leader_pos, leader_vel=leader_vel, leader_acc=leader_acc,
@@ -232,8 +232,8 @@ def _hosted(r: _Run, w: StepData) -> dict[str, Callable[[int], int | None]]:
         def disturbances(k: int) -> int:
             # a user's callable: evaluated now, into this step's row, then the compiled stage
             D1, D2 = r.disturbance(k * h, b)
-            j = k - w.chunk.first[0]
-            w.chunk.D1[j], w.chunk.D2[j] = D1, D2
+            j = k - w.chunk_first[0]
+            w.chunk_D1[j], w.chunk_D2[j] = D1, D2
             return stages.disturbances(k, w)
 
         out["disturbances"] = disturbances
@@ -265,7 +265,7 @@ def _step_all(r: _Run, progress: Callable[[int], None] | None, recorder: Backgro
     try:
         for k0 in range(0, steps, CHUNK):
             k1 = min(steps, k0 + CHUNK)
-            r.w = r.w._replace(chunk=_chunk_inputs(r, k0, k1))
+            r.w = r.w.with_chunk(_chunk_inputs(r, k0, k1))
             args = (r.w, mj_step_c(), m_ptr, d_ptr, *r.states, *r.kernel_args)
             if recorder is not None:
                 recorder.stepping()

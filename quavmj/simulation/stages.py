@@ -16,15 +16,15 @@ from quavmj.physics.wind import drag_kernel
 __all__ = ["read_state", "transmissions", "disturbances", "actuation", "log"]
 
 
-@numba.njit(cache=True)
+# Inlined into the generated loop: a call would copy the whole StepData each time.
+@numba.njit(cache=True, inline="always")
 def read_state(k, w):
     """Positions, velocities, attitude (quaternion, R, ZYX Euler) and body rates of every agent."""
-    b, mj, idx = w.buf, w.mj, w.idx
-    read_state_kernel(mj.qpos, mj.qvel, idx.qpos_adr, idx.qvel_adr, b.pos, b.vel, b.quat, b.R, b.euler, b.omega)
+    read_state_kernel(w.qpos, w.qvel, w.qpos_adr, w.qvel_adr, w.pos, w.vel, w.quat, w.R, w.euler, w.omega)
     return 0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def transmissions(k, w):
     """At a control step, count each loop's transmissions from the controller's flags (any controller)."""
     if k % w.control_every == 0:
@@ -36,45 +36,44 @@ def transmissions(k, w):
     return 0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def disturbances(k, w):
     """``D1``, ``D2`` of this step: the chunk's precomputed row, plus drag on the airspeed."""
-    j = k - w.chunk.first[0]
-    b, idx = w.buf, w.idx
-    b.D1[:] = w.chunk.D1[j]
-    b.D2[:] = w.chunk.D2[j]
-    drag_kernel(b.vel, w.chunk.wind[j], idx.drag_lin, idx.drag_quad, idx.mass, b.D1)
+    j = k - w.chunk_first[0]
+    D1 = w.D1
+    D1[:] = w.chunk_D1[j]
+    w.D2[:] = w.chunk_D2[j]
+    drag_kernel(w.vel, w.chunk_wind[j], w.drag_lin, w.drag_quad, w.mass, D1)
     return 0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def actuation(k, w):
     """Commands (clipped to the limits) and the disturbance wrench into MuJoCo's arrays."""
-    b, mj, idx = w.buf, w.mj, w.idx
-    apply_kernel(mj.ctrl, mj.xfrc_applied, mj.userdata, idx.body_id, idx.qvel_adr, idx.ctrl_adr, b.R, idx.mass,
-                 idx.inertia, b.thrust, b.torque, idx.thrust_max, idx.torque_max, b.D1, b.D2, w.wrench_mode,
-                 b.clipped)  # fmt: skip
-    for i in range(b.clipped.shape[0]):
-        if b.clipped[i]:
-            w.sat_count[i] += 1
+    clipped, sat = w.clipped, w.sat_count
+    apply_kernel(w.ctrl, w.xfrc_applied, w.userdata, w.body_id, w.qvel_adr, w.ctrl_adr, w.R, w.mass, w.inertia,
+                 w.thrust, w.torque, w.thrust_max, w.torque_max, w.D1, w.D2, w.wrench_mode, clipped)  # fmt: skip
+    for i in range(clipped.shape[0]):
+        if clipped[i]:
+            sat[i] += 1
     return 0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def log(k, w):
     """Every ``log_every``-th step: the state, commands, disturbances and controller signals."""
     if k % w.log_every == 0:
-        r, b, lg = k // w.log_every, w.buf, w.log
-        lg.pos[r] = b.pos
-        lg.vel[r] = b.vel
-        lg.quat[r] = b.quat
-        lg.euler[r] = b.euler
-        lg.omega[r] = b.omega
-        lg.thrust[r] = b.thrust
-        lg.torque[r] = b.torque
-        lg.dist_true_p[r] = b.D1
-        lg.dist_true_att[r] = b.D2
-        lg.clipped[r] = b.clipped
-        lg.signals[r] = w.signals
-        lg.transmitted[r] = w.transmitted
+        r = k // w.log_every
+        w.log_pos[r] = w.pos
+        w.log_vel[r] = w.vel
+        w.log_quat[r] = w.quat
+        w.log_euler[r] = w.euler
+        w.log_omega[r] = w.omega
+        w.log_thrust[r] = w.thrust
+        w.log_torque[r] = w.torque
+        w.log_dist_true_p[r] = w.D1
+        w.log_dist_true_att[r] = w.D2
+        w.log_clipped[r] = w.clipped
+        w.log_signals[r] = w.signals
+        w.log_transmitted[r] = w.transmitted
     return 0
