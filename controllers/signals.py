@@ -8,7 +8,7 @@ of each, compile-time constants inside the kernels.
 
 from __future__ import annotations
 
-__all__ = ["SIGNAL_LAYOUT", "N_SIGNALS"]
+__all__ = ["SIGNAL_LAYOUT", "N_SIGNALS", "layout"]
 
 _SIGNALS = (
     ("e1", 3), ("e2", 3), ("e_att1", 3), ("e_att2", 3),
@@ -22,9 +22,10 @@ _SIGNALS = (
 )  # fmt: skip
 
 
-def _layout() -> tuple[dict[str, slice], int]:
+def layout(signals: tuple[tuple[str, int], ...]) -> tuple[dict[str, slice], int]:
+    """``((name, width), …)`` → (name → its columns, total width): a controller's ``signal_layout``."""
     out, c = {}, 0
-    for name, w in _SIGNALS:
+    for name, w in signals:
         out[name] = slice(c, c + w)
         c += w
     return out, c
@@ -32,7 +33,7 @@ def _layout() -> tuple[dict[str, slice], int]:
 
 #: name → columns of ``signals``. margin_* are k − |e| of the four barriers (p1 on the
 #: consensus error e₁, p2 on e₂, att1 on e_Θ1, att2 on e_Θ2).
-SIGNAL_LAYOUT, N_SIGNALS = _layout()
+SIGNAL_LAYOUT, N_SIGNALS = layout(_SIGNALS)
 _c = {k: v.start for k, v in SIGNAL_LAYOUT.items()}
 C_E1, C_E2, C_EA1, C_EA2 = _c["e1"], _c["e2"], _c["e_att1"], _c["e_att2"]
 C_A1, C_AP2, C_AA1, C_AA2 = _c["alpha1"], _c["alpha_p2"], _c["alpha_att1"], _c["alpha_att2"]

@@ -122,3 +122,13 @@ def test_an_installed_entry_point_names_a_controller(monkeypatch):
     sc = quavmj.load_scenario("paper", {"controller.kind": "mine", "controller.kp": 2.5})
     assert sc.controller.kind == "mine" and sc.controller.params.kp == 2.5
     assert controller_kinds.resolve("mine").__name__ == "CompiledPD"
+
+
+def test_a_users_controller_is_recorded_with_its_transmissions(tmp_path):
+    """`--record` with a controller named by module:Class: the rerun file is written and complete."""
+    res = quavmj.run("paper", overrides={"duration": 0.3, "controller.kind": COMPILED, "output.record": True},
+                     out_dir=tmp_path / "rec")
+    assert res.ok, res.message
+    rrd = tmp_path / "rec" / "recording.rrd"
+    assert rrd.stat().st_size > 10_000
+    assert res.series["trigger_cmd"].sum() == 4 * 6  # every 50 steps of 300, per agent

@@ -76,6 +76,7 @@ import numpy as np
 
 from quavmj.controllers.interface import Airframe, Formation, Observation
 from quavmj.controllers.records import TriggerRecord
+from quavmj.controllers.baselines.formation_input import formation_arrays
 from quavmj.controllers.baselines.pid_params import _AGENT_FIELDS, _AXIS_FIELDS, _TRIGGERS, PIDParams
 
 from quavmj.controllers.baselines.pid_kernel import (  # the compiled part (re-exported)
@@ -119,36 +120,12 @@ class PIDController:
         self.params = params if params is not None else PIDParams()
         if not isinstance(self.params, PIDParams):
             raise ValueError(f"pid.params: expected PIDParams, got {type(self.params).__name__}")
-        if formation is None:
-            raise ValueError("pid.formation: required (offsets, adjacency, pinning), got None")
-        offsets = np.asarray(formation.offsets, dtype=float)
-        if offsets.ndim != 2 or offsets.shape[1] != 3 or offsets.shape[0] < 1:
-            raise ValueError(f"pid.formation.offsets: shape {offsets.shape}, expected (N, 3)")
-        if not np.all(np.isfinite(offsets)):
-            i = int(np.argwhere(~np.isfinite(offsets))[0][0])
-            raise ValueError(f"pid.formation.offsets: agent {i}: must be finite, got {offsets[i].tolist()!r}")
-        n = offsets.shape[0]
-        adj = np.asarray(formation.adjacency, dtype=float)
-        if adj.shape != (n, n):
-            raise ValueError(f"pid.formation.adjacency: shape {adj.shape}, expected ({n}, {n})")
-        if not (np.all(np.isfinite(adj)) and np.all(adj >= 0)):
-            i, j = np.argwhere(~(np.isfinite(adj) & (adj >= 0)))[0]
-            raise ValueError(f"pid.formation.adjacency: a[{i},{j}] must be finite and ≥ 0, got {float(adj[i, j])!r}")
-        adj = adj.copy()
-        np.fill_diagonal(adj, 0.0)
         p = self.params
-        if p.consensus == 1.0 and np.any(adj.sum(axis=1) == 0):
-            i = int(np.argmax(adj.sum(axis=1) == 0))
-            raise ValueError(f"pid.consensus: 1 leaves agent {i} (no in-neighbours) without a position "
-                             f"reference, got {p.consensus!r}")
+        fa = formation_arrays("pid", formation, float(p.consensus))
+        n = fa.offsets.shape[0]
         self._axis = {name: _per_axis(name, getattr(p, name), n) for name, _, _ in _AXIS_FIELDS}
         self._agent = {name: _per_agent(name, getattr(p, name), n) for name, _, _ in _AGENT_FIELDS}
-        rows, cols = np.nonzero(adj)
-        counts = np.bincount(rows, minlength=n)
-        self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
-        self._indices = cols.astype(np.int64)  # np.nonzero is row-major: grouped by row
-        self._weights = adj[rows, cols].astype(float)
-        self._offsets = np.ascontiguousarray(offsets)
+        self._offsets, self._indptr, self._indices, self._weights = fa.offsets, fa.indptr, fa.indices, fa.weights
         self.formation = formation
         self.n = n
         self.period = None if p.period is None else float(p.period)

@@ -12,6 +12,7 @@ from numba import njit
 
 from quavmj.controllers.extraction import extract1
 from quavmj.controllers.records import TriggerRecord
+from quavmj.controllers.signals import layout
 from quavmj.controllers.trigger import trigger_stage
 
 
@@ -25,13 +26,6 @@ _SIGNALS = (
 )  # fmt: skip
 
 
-def _layout() -> tuple[dict[str, slice], int]:
-    out, c = {}, 0
-    for name, w in _SIGNALS:
-        out[name] = slice(c, c + w)
-        c += w
-    return out, c
-
 
 #: name → columns of ``signals``. e_p, e_v: the (mixed) errors fed back [m], [m/s]; int_p: I_p
 #: used at this call [m s]; acc_des: a_d after the tilt cone (continuous) [m/s²]; acc_cmd: the
@@ -40,7 +34,7 @@ def _layout() -> tuple[dict[str, slice], int]:
 #: the torque clip (continuous) [rad/s²]; alpha_cmd: the held u_Θ [rad/s²]; thrust_cmd: F [N];
 #: sat_p, sat_rate: 1 where that axis's integrator was frozen (conditional integration);
 #: trigger_*, trig_err_*, trig_thr_*, count_*: the columns of ``trigger.trigger_stage``.
-SIGNAL_LAYOUT, N_SIGNALS = _layout()
+SIGNAL_LAYOUT, N_SIGNALS = layout(_SIGNALS)
 _c = {k: v.start for k, v in SIGNAL_LAYOUT.items()}
 C_EP, C_EV, C_IP, C_AD, C_AC, C_SD = (_c[k] for k in ("e_p", "e_v", "int_p", "acc_des", "acc_cmd",
                                                       "euler_des"))

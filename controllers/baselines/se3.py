@@ -60,6 +60,7 @@ import numpy as np
 
 from quavmj.controllers.interface import Airframe, Formation, Observation
 from quavmj.controllers.records import TriggerRecord
+from quavmj.controllers.baselines.formation_input import formation_arrays
 from quavmj.controllers.baselines.se3_params import _TRIGGERS, SE3Params
 
 from quavmj.controllers.baselines.se3_kernel import (  # the compiled part (re-exported)
@@ -91,39 +92,13 @@ class SE3Controller:
         self.params = params if params is not None else SE3Params()
         if not isinstance(self.params, SE3Params):
             raise ValueError(f"se3.params: expected SE3Params, got {type(self.params).__name__}")
-        if formation is None:
-            raise ValueError("se3.formation: required (offsets and adjacency), got None")
-        offsets = np.asarray(formation.offsets, dtype=float)
-        if offsets.ndim != 2 or offsets.shape[1] != 3 or offsets.shape[0] < 1:
-            raise ValueError(f"se3.formation.offsets: shape {offsets.shape}, expected (N, 3)")
-        if not np.all(np.isfinite(offsets)):
-            i = int(np.argwhere(~np.isfinite(offsets))[0][0])
-            raise ValueError(f"se3.formation.offsets: non-finite value for agent {i}")
-        n = offsets.shape[0]
-        adj = np.asarray(formation.adjacency, dtype=float)
-        if adj.shape != (n, n):
-            raise ValueError(f"se3.formation.adjacency: shape {adj.shape}, expected ({n}, {n})")
-        if not np.all(np.isfinite(adj)) or np.any(adj < 0):
-            i, j = np.argwhere(~(np.isfinite(adj) & (adj >= 0)))[0]
-            raise ValueError(f"se3.formation.adjacency: a[{i},{j}] = {adj[i, j]!r} must be finite and >= 0")
-        adj = adj.copy()
-        np.fill_diagonal(adj, 0.0)  # a_ii contributes (p_i − χ_i) − (p_i − χ_i) = 0 anyway
-        w = float(self.params.consensus)
-        if w == 1.0 and np.any(adj.sum(axis=1) == 0):
-            i = int(np.argmax(adj.sum(axis=1) == 0))
-            raise ValueError(f"se3.consensus: 1 leaves agent {i} (no in-neighbours) without a position "
-                             f"reference, got {self.params.consensus!r}")
+        fa = formation_arrays("se3", formation, float(self.params.consensus))
+        n = fa.offsets.shape[0]
         psi = np.asarray(self.params.psi_d, dtype=float).ravel()
         if psi.size not in (1, n):
             raise ValueError(f"se3.psi_d: {psi.size} values for N={n} agents, expected 1 or {n}")
         self._psi = np.broadcast_to(psi, (n,)).copy()
-        self._offsets = np.ascontiguousarray(offsets)
-        rows, cols = np.nonzero(adj)
-        self._indptr = np.zeros(n + 1, dtype=np.int64)
-        np.add.at(self._indptr, rows + 1, 1)
-        self._indptr = np.cumsum(self._indptr).astype(np.int64)
-        self._indices = cols.astype(np.int64)  # np.nonzero is row-major: already grouped by row
-        self._weights = adj[rows, cols].astype(float)
+        self._offsets, self._indptr, self._indices, self._weights = fa.offsets, fa.indptr, fa.indices, fa.weights
         self.formation = formation
         self.n = n
         self.period = None if self.params.period is None else float(self.params.period)

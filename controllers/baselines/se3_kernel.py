@@ -11,6 +11,7 @@ import numpy as np
 from numba import njit
 
 from quavmj.controllers.records import TriggerRecord
+from quavmj.controllers.signals import layout
 from quavmj.controllers.trigger import trigger_stage
 
 
@@ -29,19 +30,12 @@ _SIGNALS = (
 )  # fmt: skip
 
 
-def _layout() -> tuple[dict[str, slice], int]:
-    out, c = {}, 0
-    for name, w in _SIGNALS:
-        out[name] = slice(c, c + w)
-        c += w
-    return out, c
-
 
 #: name → columns of ``signals``. e_x, e_v: the (mixed) errors fed back; force_des: A [N]
 #: (continuous); thrust_cmd: F [N]; tilt_des: ∠(b₃d, e₃) [rad] of the held u_p; omega_p / u_p:
 #: A/m continuous / held [m/s²]; omega_att / u_att: M/J continuous / held [rad/s²]; trigger_*,
 #: trig_err_*, trig_thr_*, count_*: the trigger columns of ``trigger.trigger_stage``.
-SIGNAL_LAYOUT, N_SIGNALS = _layout()
+SIGNAL_LAYOUT, N_SIGNALS = layout(_SIGNALS)
 _c = {k: v.start for k, v in SIGNAL_LAYOUT.items()}
 C_EX, C_EV, C_ER, C_EW, C_FD, C_F, C_TILT = (_c[k] for k in ("e_x", "e_v", "e_R", "e_Omega", "force_des",
                                                                  "thrust_cmd", "tilt_des"))
