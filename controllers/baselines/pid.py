@@ -77,10 +77,11 @@ import numpy as np
 from quavmj.controllers.interface import Airframe, Formation, Observation
 from quavmj.controllers.records import TriggerRecord
 from quavmj.controllers.baselines.formation_input import formation_arrays
+from quavmj.controllers.baselines.kernel_step import KernelStep
 from quavmj.controllers.baselines.pid_params import _AGENT_FIELDS, _AXIS_FIELDS, _TRIGGERS, PIDParams
 
 from quavmj.controllers.baselines.pid_kernel import (  # the compiled part (re-exported)
-    N_SIGNALS, SIGNAL_LAYOUT, PIDGains, PIDState, _rotation_from_euler, pid_step)
+    N_SIGNALS, SIGNAL_LAYOUT, PIDGains, PIDState, pid_step)
 
 __all__ = ["PIDParams", "PIDController", "PIDGains", "PIDState", "pid_step", "SIGNAL_LAYOUT",
            "N_SIGNALS"]
@@ -102,7 +103,7 @@ def _per_agent(name: str, value, n: int) -> np.ndarray:
     return np.ascontiguousarray(np.broadcast_to(a, (n,)), dtype=float)
 
 
-class PIDController:
+class PIDController(KernelStep):
     """Cascaded PID formation controller (protocol v2; module docstring for the laws).
 
     Args:
@@ -199,24 +200,6 @@ class PIDController:
         self._state.first[0] = 1
         self.signals[...] = 0.0
         self.transmitted[...] = 0.0
-
-    def step(self, k: int, t: float, obs: Observation, thrust: np.ndarray, torque: np.ndarray) -> None:
-        """One call via the compiled kernel; writes ``thrust (N,)`` [N] and ``torque (N,3)`` [N·m]."""
-        if not self.kernel_args:
-            raise RuntimeError("PIDController.step called before reset")
-        R = obs.R
-        if R is None:
-            _rotation_from_euler(obs.euler, self._R)
-            R = self._R
-        quat = self._quat if obs.quat is None else obs.quat
-        acc = self._acc0 if obs.leader_acc is None else obs.leader_acc
-        pid_step(k, t, obs.pos, obs.vel, quat, R, obs.euler, obs.omega, obs.leader_pos, obs.leader_vel,
-                 acc, thrust, torque, self.signals, self.transmitted, *self.kernel_args)
-
-    def counts(self) -> dict[str, np.ndarray]:
-        """Transmissions since reset per agent: ``{"p": (N,), "att": (N,)}``."""
-        c = self._state.counts
-        return {"p": c[0].copy(), "att": c[1].copy()}
 
     # ---- helpers -------------------------------------------------------------------------
     def _check_airframe(self, af: Airframe):

@@ -61,10 +61,11 @@ import numpy as np
 from quavmj.controllers.interface import Airframe, Formation, Observation
 from quavmj.controllers.records import TriggerRecord
 from quavmj.controllers.baselines.formation_input import formation_arrays
+from quavmj.controllers.baselines.kernel_step import KernelStep, rotation_into
 from quavmj.controllers.baselines.se3_params import _TRIGGERS, SE3Params
 
 from quavmj.controllers.baselines.se3_kernel import (  # the compiled part (re-exported)
-    A_MIN_REL, N_SIGNALS, SIGNAL_LAYOUT, SE3Record, SE3State, _rotation_from_euler, se3_step)
+    A_MIN_REL, N_SIGNALS, SIGNAL_LAYOUT, SE3Record, SE3State, se3_step)
 
 __all__ = ["SE3Params", "SE3Controller", "SE3Record", "SE3State", "se3_step", "SIGNAL_LAYOUT",
            "N_SIGNALS", "A_MIN_REL"]
@@ -74,7 +75,7 @@ def _per_axis(value, n: int) -> np.ndarray:
     return np.broadcast_to(np.asarray(value, dtype=float), (3,)).copy()[None, :].repeat(n, axis=0)
 
 
-class SE3Controller:
+class SE3Controller(KernelStep):
     """Lee et al.'s geometric SE(3) tracking controller as a formation controller (protocol v2).
 
     Args:
@@ -168,24 +169,6 @@ class SE3Controller:
         self.transmitted[...] = 0.0
         self.kernel_args = (rec, self._state)
 
-    def step(self, k: int, t: float, obs: Observation, thrust: np.ndarray, torque: np.ndarray) -> None:
-        """One call via the compiled kernel; writes ``thrust (N,)`` [N] and ``torque (N,3)`` [N·m]."""
-        if not self.kernel_args:
-            raise RuntimeError("SE3Controller.step called before reset")
-        R = obs.R
-        if R is None:
-            _rotation_from_euler(obs.euler, self._R)
-            R = self._R
-        quat = self._quat if obs.quat is None else obs.quat
-        acc = self._acc0 if obs.leader_acc is None else obs.leader_acc
-        se3_step(k, t, obs.pos, obs.vel, quat, R, obs.euler, obs.omega, obs.leader_pos, obs.leader_vel,
-                 acc, thrust, torque, self.signals, self.transmitted, *self.kernel_args)
-
-    def counts(self) -> dict[str, np.ndarray]:
-        """Transmissions since reset per agent: ``{"p": (N,), "att": (N,)}``."""
-        c = self._state.counts
-        return {"p": c[0].copy(), "att": c[1].copy()}
-
     # ---- helpers -------------------------------------------------------------------------
     def _check_airframe(self, af: Airframe) -> tuple[np.ndarray, np.ndarray, float]:
         n = self.n
@@ -217,7 +200,7 @@ class SE3Controller:
             if raw is None and name in ("quat", "R", "leader_acc"):
                 if name == "R":
                     raw = np.zeros((n, 3, 3))
-                    _rotation_from_euler(np.ascontiguousarray(vals["euler"]), raw)
+                    rotation_into(np.ascontiguousarray(vals["euler"]), raw)
                 else:
                     raw = np.zeros(shape)
             a = np.ascontiguousarray(raw, dtype=np.float64)

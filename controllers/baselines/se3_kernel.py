@@ -205,22 +205,4 @@ def se3_step(k, t, pos, vel, quat, R, euler, omega, leader_pos, leader_vel, lead
     S.first[0] = 0
 
 
-@njit(cache=True)
-def _rotation_from_euler(euler, R):
-    """R = R_z(ψ) R_y(θ) R_x(φ) (README §1) into ``R (N,3,3)``, for observations without R."""
-    for i in range(euler.shape[0]):
-        cf, sf = math.cos(euler[i, 0]), math.sin(euler[i, 0])
-        ct, st = math.cos(euler[i, 1]), math.sin(euler[i, 1])
-        cp, sp = math.cos(euler[i, 2]), math.sin(euler[i, 2])
-        R[i, 0, 0] = cp * ct
-        R[i, 0, 1] = cp * st * sf - sp * cf
-        R[i, 0, 2] = cp * st * cf + sp * sf
-        R[i, 1, 0] = sp * ct
-        R[i, 1, 1] = sp * st * sf + cp * cf
-        R[i, 1, 2] = sp * st * cf - cp * sf
-        R[i, 2, 0] = -st
-        R[i, 2, 1] = ct * sf
-        R[i, 2, 2] = ct * cf
-
-
 # ---- the controller ------------------------------------------------------------------------
