@@ -65,16 +65,11 @@ def test_a_two_run_sweep_of_a_users_controller_on_the_local_pool(tmp_path):
     assert [r["status"] for r in table] == ["ok", "ok"], table
     assert sorted(r["controller.kp"] for r in table) == [3.0, 6.0]
     assert [r["triggers_cmd.agent0"] for r in table] == [4, 4]
-    assert res is not None
-
-
-def test_builtin_kinds_are_listed_when_a_kind_is_unknown():
-    with pytest.raises(quavmj.load_scenario.__globals__["ConfigError"], match=r"controller.kind: 'nope' is not a built-in"):
-        quavmj.load_scenario("paper", {"controller.kind": "nope"})
+    assert (res.planned, res.executed, res.skipped) == (2, 2, 0)
 
 
 @pytest.mark.parametrize(("kind", "extra", "message"), [
-    ("nope", [], "controller.kind: 'nope' is not a built-in or installed controller"),
+    ("nope", [], "controller.kind: 'nope' is not a built-in or installed controller (formation, se3, pid)"),
     ("no_such_module:X", [], "controller.kind: importing 'no_such_module' failed: ModuleNotFoundError: No module named"),
     ("user_controller:Missing", [], "controller.kind: module 'user_controller' has no attribute 'Missing'"),
     ("user_controller:GainParams", [], "controller.kind: 'user_controller:GainParams' does not implement the controller"),

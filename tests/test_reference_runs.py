@@ -5,8 +5,7 @@ declared and the package split into subpackages; a refactor must reproduce them 
 is a property of one build of the numerical stack, so the check is exact only where the
 versions recorded beside the hashes are the ones installed; elsewhere it is skipped and says why
 (regenerate with ``python tests/data/make_reference.py`` after checking the change on purpose).
-On a mismatch the message gives the first differing member and, from the stored every-100th-row
-samples, the largest difference in the state.
+On a mismatch the message names every array that differs.
 """
 
 from __future__ import annotations
@@ -22,10 +21,9 @@ import pytest
 DATA = Path(__file__).parent / "data"
 sys.path.insert(0, str(DATA))
 
-from make_reference import EVERY, ROW_KEYS, array_digest, cases, run_case  # noqa: E402
+from make_reference import array_digest, cases, run_case  # noqa: E402
 
 REFERENCE = json.loads((DATA / "reference_runs.json").read_text())
-ROWS = np.load(DATA / "reference_rows.npz")
 
 
 def _versions() -> dict[str, str]:
@@ -54,15 +52,12 @@ def test_run_reproduces_its_reference_bit_for_bit(name, spec):
     assert res.status == ref["status"], res.message
     assert sorted(res.series) == sorted(ref["sha256"]), "the run's arrays differ from the reference's"
     differ = [k for k in sorted(ref["sha256"]) if array_digest(res.series[k]) != ref["sha256"][k]]
-    if differ:
-        gaps = {k: float(np.abs(res.series[k][::EVERY] - ROWS[f"{name}/{k}"]).max()) for k in ROW_KEYS}
-        pytest.fail(f"{len(differ)} arrays differ from the reference (first: {differ[0]}); "
-                    f"largest gap in the every-{EVERY}th-row samples: {gaps}")
+    assert not differ, f"{len(differ)} arrays differ from the reference: {differ}"
 
 
 def test_the_hash_sees_a_one_ulp_change():
     """The check can fail: one ulp in one element of one array changes its digest."""
-    a = ROWS["paper_2s/pos"].copy()
+    a = np.random.default_rng(0).normal(size=(20, 4, 3))
     before = array_digest(a)
     a[3, 1, 2] = np.nextafter(a[3, 1, 2], np.inf)
     assert array_digest(a) != before

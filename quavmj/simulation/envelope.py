@@ -16,6 +16,7 @@ __all__ = ["OK", "NONFINITE", "OUTSIDE", "BAD_COMMAND", "CONTROLLER_ERROR", "QUA
 #: Stop codes of a stage (0 = go on).
 OK, NONFINITE, OUTSIDE, BAD_COMMAND, CONTROLLER_ERROR = 0, 1, 2, 3, 4
 QUANTITIES = ("position", "velocity", "attitude", "body rate", "thrust", "torque")
+THRUST, TORQUE = QUANTITIES.index("thrust"), QUANTITIES.index("torque")
 
 
 @numba.njit(cache=True)
@@ -54,11 +55,11 @@ def commands_stage(k, w):
     thrust, torque = w.thrust, w.torque
     for i in range(thrust.shape[0]):
         if not np.isfinite(thrust[i]):
-            w.stop[0], w.stop[1] = i, 4
+            w.stop[0], w.stop[1] = i, THRUST
             return BAD_COMMAND
         for c in range(3):
             if not np.isfinite(torque[i, c]):
-                w.stop[0], w.stop[1] = i, 5
+                w.stop[0], w.stop[1] = i, TORQUE
                 return BAD_COMMAND
     return OK
 

@@ -1,9 +1,7 @@
 """Record the reference runs that pin the simulation bit for bit (tests/test_reference_runs.py).
 
 Run it only on purpose: when a change is *meant* to alter results, after checking the diff.
-It writes ``reference_runs.json``: per case, the SHA-256 of every member of the run's series and,
-for a readable diagnostic when a hash differs, ``reference_rows.npz``: every 100th row of the
-state and command arrays.
+It writes ``reference_runs.json``: per case, the SHA-256 of every member of the run's series.
 
     python tests/data/make_reference.py [--quick]   # --quick: every case except the 40 s run
 """
@@ -19,9 +17,6 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-EVERY = 100
-#: arrays kept in reference_rows.npz (subsampled) for the diagnostic of a mismatch
-ROW_KEYS = ("pos", "vel", "quat", "omega", "thrust", "torque")
 
 
 def array_digest(a: np.ndarray) -> str:
@@ -73,8 +68,6 @@ def main(quick: bool) -> None:
 
     ref_path = HERE / "reference_runs.json"
     old = json.loads(ref_path.read_text()) if ref_path.exists() else {"cases": {}}
-    rows_path = HERE / "reference_rows.npz"
-    rows = dict(np.load(rows_path)) if rows_path.exists() else {}
     out = {
         "versions": {"mujoco": mujoco.__version__, "numpy": np.__version__, "numba": numba.__version__,
                      "python": platform.python_version(), "machine": platform.machine()},
@@ -91,11 +84,8 @@ def main(quick: bool) -> None:
             "rows": int(res.series["t"].shape[0]),
             "sha256": {k: array_digest(v) for k, v in sorted(res.series.items())},
         }
-        for key in ROW_KEYS:
-            rows[f"{name}/{key}"] = res.series[key][::EVERY]
         print(f"{name}: {len(res.series)} arrays, {res.series['t'].shape[0]} rows")
     ref_path.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
-    np.savez_compressed(rows_path, **rows)
 
 
 if __name__ == "__main__":
