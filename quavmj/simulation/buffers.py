@@ -138,6 +138,18 @@ class StepData(NamedTuple):
     D1: np.ndarray
     D2: np.ndarray
     clipped: np.ndarray
+    # What the controller observes and what the airframe receives. By default these are the same
+    # arrays as pos … omega and thrust, torque (aliases: no copy, so an ideal run is bit for bit
+    # today's); a stage that declares them in ``Stage.writes`` (sensors, a command link) gets
+    # arrays of its own, which it fills before the stages that read them.
+    obs_pos: np.ndarray  # (N,3) what the controller is given as pos (control reads obs_*)
+    obs_vel: np.ndarray
+    obs_quat: np.ndarray
+    obs_R: np.ndarray
+    obs_euler: np.ndarray
+    obs_omega: np.ndarray
+    rx_thrust: np.ndarray  # (N,) N, the command as the airframe receives it (actuation reads rx_*)
+    rx_torque: np.ndarray  # (N,3) N m
     # the leader, over the whole run: (steps+1,3) m, m/s, m/s²
     leader_pos: np.ndarray
     leader_vel: np.ndarray
@@ -174,11 +186,16 @@ class StepData(NamedTuple):
     def build(cls, *, h, mj: MjArrays, wrench_mode, idx: PlantIndex, buf: Buffers, leader_pos, leader_vel,
               leader_acc, chunk: ChunkInputs, control_every, signals, transmitted, sent, log: Log, log_every, env,
               sat_count, stop) -> StepData:
-        return cls(h, *mj, wrench_mode, *idx, *buf, leader_pos, leader_vel, leader_acc, *chunk, control_every,
+        wires = (buf.pos, buf.vel, buf.quat, buf.R, buf.euler, buf.omega, buf.thrust, buf.torque)
+        return cls(h, *mj, wrench_mode, *idx, *buf, *wires, leader_pos, leader_vel, leader_acc, *chunk, control_every,
                    signals, transmitted, sent, *log, log_every, env, sat_count, stop)
 
     def with_chunk(self, chunk: ChunkInputs) -> StepData:
         return self._replace(chunk_first=chunk.first, chunk_D1=chunk.D1, chunk_D2=chunk.D2, chunk_wind=chunk.wind)
+
+    def rewired(self, fields: tuple[str, ...]) -> StepData:
+        """A copy whose ``fields`` (aliases such as ``obs_pos``) are arrays of their own, zero."""
+        return self._replace(**{f: np.zeros_like(getattr(self, f)) for f in fields})
 
     @property
     def mj(self) -> MjArrays:

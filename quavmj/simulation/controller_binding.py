@@ -31,7 +31,8 @@ def kernel_of(ctrl: Controller):
 
 
 def observation(w: StepData, k: int) -> Observation:
-    return Observation(w.pos, w.vel, w.euler, w.omega, w.leader_pos[k], w.leader_vel[k], w.quat, w.R, w.leader_acc[k])
+    return Observation(w.obs_pos, w.obs_vel, w.obs_euler, w.obs_omega, w.leader_pos[k], w.leader_vel[k], w.obs_quat,
+                       w.obs_R, w.leader_acc[k])
 
 
 def airframe(w: StepData, sc: Scenario) -> Airframe:

@@ -7,6 +7,7 @@ and first violation of each constraint group, transmissions, saturated steps.
 
 from __future__ import annotations
 
+import importlib
 import math
 from typing import Any
 
@@ -55,6 +56,9 @@ def series(r, r0: int, r1: int) -> dict[str, np.ndarray]:
     out.update(flags)
     for name in ("dist_est_p", "dist_est_att"):  # a controller without observers
         out.setdefault(name, np.full_like(out["dist_true_p"], np.nan))
+    for stage, state in r.plan.with_states(r.states):  # the enabled stages' own arrays
+        if stage.report:
+            out.update(importlib.import_module(stage.report).series(r, state, r0, r1))
     bounds = build_constraints(sc).evaluate(t, leader, sc.n)
     for group, (lo, hi) in bounds.items():
         out[f"lo_{group}"] = lo
@@ -99,6 +103,13 @@ def summary(r, series, status: str, message: str, wall: float, k_end: int) -> di
             "steps": int(k_end),
         }
         agents.append(agent)
+    extra: dict[str, Any] = {}
+    for stage, state in r.plan.with_states(r.states):
+        if stage.report:
+            run_level, per_agent = importlib.import_module(stage.report).summary(r, state, k_end)
+            extra.update(run_level)
+            for agent, more in zip(agents, per_agent):
+                agent.update(more)
     violated = [(g, i) for g in GROUP_STATE for i in range(n) if not math.isnan(margins[g][1][i])]
     return {
         "status": status,
@@ -116,6 +127,7 @@ def summary(r, series, status: str, message: str, wall: float, k_end: int) -> di
         "loop": "compiled" if r.compiled else "python",
         "actuation": "wrench" if r.scene.wrench_mode else "actuators",
         "quavmj_version": __version__,
+        **extra,
         "agents": agents,
     }
 

@@ -35,7 +35,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-__all__ = ["Stage", "PIPELINE", "CONTROL", "MJ_STEP", "Plan", "compile_plan", "run_python", "describe"]
+__all__ = ["Stage", "PIPELINE", "CONTROL", "MJ_STEP", "Plan", "compile_plan", "run_python", "describe",
+           "select"]
 
 #: Placeholder kernels of the two stages filled per run.
 CONTROL, MJ_STEP = "<controller>", "<mj_step>"
@@ -53,6 +54,14 @@ class Stage:
             the runner's run record; ``None`` for a stage without state of its own.
         stops: the loop checks the stage's return code and ends the run on a nonzero one.
         doc: one line for the README and :func:`describe`.
+        when: ``"module:function"`` of a predicate ``f(scenario) -> bool``: the stage is part of
+            a run only where it is true (a realism stage that is off is not in the loop at all,
+            so an ideal run is bit for bit what it was). ``None``: always.
+        writes: :class:`~quavmj.simulation.buffers.StepData` alias fields (``obs_*``, ``rx_*``)
+            the stage fills: a run that includes it gives them arrays of their own.
+        report: a module defining ``series(run, state, r0, r1) -> dict`` (the stage's arrays for
+            log rows ``[r0, r1)``, added to ``timeseries.npz``) and ``summary(run, state, k_end)
+            -> (run-level dict, per-agent list of dicts)`` (merged into ``summary.json``).
     """
 
     name: str
@@ -60,6 +69,9 @@ class Stage:
     state: str | None = None
     stops: bool = False
     doc: str = ""
+    when: str | None = None
+    writes: tuple[str, ...] = ()
+    report: str | None = None
 
 
 #: The step, in order (controllers/README.md "One step, in order" for what ``control`` does inside).
@@ -84,7 +96,24 @@ PIPELINE: tuple[Stage, ...] = (
 
 def describe(pipeline: tuple[Stage, ...] = PIPELINE) -> str:
     """The pipeline as a numbered list (``quavmj run --explain``-style help and the README)."""
-    return "\n".join(f"{i}. {s.name}: {s.doc}" for i, s in enumerate(pipeline, 1))
+    return "\n".join(f"{i}. {s.name}{' (when enabled)' if s.when else ''}: {s.doc}"
+                     for i, s in enumerate(pipeline, 1))
+
+
+def select(scenario, pipeline: tuple[Stage, ...] | None = None) -> tuple[Stage, ...]:
+    """The stages of one run: every stage whose ``when`` holds for ``scenario`` (or has none);
+    ``None`` stands for the paper scenario, where every realism stage is off."""
+    pipeline = PIPELINE if pipeline is None else pipeline
+    if scenario is None and any(s.when for s in pipeline):
+        from quavmj.config.scenario import load_scenario  # config sits below simulation
+
+        scenario = load_scenario("paper")
+    chosen = tuple(s for s in pipeline if s.when is None or bool(_resolve(s.when)(scenario)))
+    names = [s.name for s in chosen]
+    twice = sorted({x for x in names if names.count(x) > 1})
+    if twice:  # two variants of one stage enabled together: their predicates overlap
+        raise ValueError(f"pipeline: more than one variant of stage {twice} is enabled for this scenario")
+    return chosen
 
 
 def _resolve(ref: str) -> Any:
@@ -115,7 +144,7 @@ def _stage_call(stage: Stage, index: int, n_kargs: int) -> list[str]:
     if stage.kernel == CONTROL:
         kargs = "".join(f", ka{i}" for i in range(n_kargs))
         return ["if k % w.control_every == 0:",
-                "    control(k, k * w.h, w.pos, w.vel, w.quat, w.R, w.euler, w.omega, w.leader_pos[k], "
+                "    control(k, k * w.h, w.obs_pos, w.obs_vel, w.obs_quat, w.obs_R, w.obs_euler, w.obs_omega, w.leader_pos[k], "
                 f"w.leader_vel[k], w.leader_acc[k], w.thrust, w.torque, w.signals, w.transmitted{kargs})"]
     args = f"k, w, st{index}" if stage.state else "k, w"
     if stage.stops:
@@ -197,7 +226,7 @@ class Plan:
     ``part(k, bound) -> code`` with ``bound`` the run's arguments (see :meth:`bind`).
     """
 
-    pipeline: tuple[Stage, ...]
+    pipeline: tuple[Stage, ...]  # the stages of this run, in order (see :func:`select`)
     run_chunk: Callable | None
     parts: list[tuple[str, Any]]  # ("compiled", segment function) or ("python", stage name)
     state_factories: list[Callable]
@@ -206,13 +235,18 @@ class Plan:
     def compiled(self) -> bool:
         return self.run_chunk is not None
 
+    def with_states(self, states: tuple) -> list[tuple[Stage, Any]]:
+        """``(stage, state)`` of every stage of the plan (``state`` ``None`` for a stage without)."""
+        it = iter(states)
+        return [(s, next(it) if s.state else None) for s in self.pipeline]
+
 
 def compile_plan(kernel, n_kernel_args: int, python: frozenset[str] = frozenset(),
                  pipeline: tuple[Stage, ...] | None = None) -> Plan:
     """The run's plan: ``kernel`` is the controller's compiled kernel (``None``: ``control`` runs in
     Python), ``python`` the names of the other stages the run hosts in Python; ``pipeline``
-    defaults to :data:`PIPELINE` as it is when called."""
-    pipeline = PIPELINE if pipeline is None else pipeline
+    defaults to the stages of :data:`PIPELINE` (as it is when called) a paper run enables."""
+    pipeline = select(None) if pipeline is None else pipeline
     names = {s.name for s in pipeline}
     unknown = set(python) - names
     if unknown:

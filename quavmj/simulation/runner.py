@@ -194,6 +194,9 @@ def _prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.
         sat_count=np.zeros(n, np.int64), stop=np.full(2, -1, np.int64),
     )  # fmt: skip
 
+    chosen = pipeline.select(sc)  # the declared stages this scenario enables
+    w = w.rewired(tuple(f for st in chosen for f in st.writes))
+
     # Initial state, then the controller's own checks (constraints at t = 0, Sigma_d(0)).
     stages.read_state(0, w)
     try:
@@ -202,7 +205,7 @@ def _prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.
         raise ConfigError("initial state", str(err)) from None
     kernel = None if per_step else binding.kernel_of(ctrl)
     kargs = tuple(getattr(ctrl, "kernel_args", ())) if kernel is not None else ()
-    plan = pipeline.compile_plan(kernel, len(kargs), frozenset({"disturbances"} if per_step else ()))
+    plan = pipeline.compile_plan(kernel, len(kargs), frozenset({"disturbances"} if per_step else ()), chosen)
     name = type(ctrl).__name__ if controller is not None else getattr(sc.controller, "kind", "formation")
     run = _Run(sc, scene, ctrl, dist, w, plan, (), kargs, t, per_step, name)
     run.states = tuple(make(run) for make in plan.state_factories)
@@ -220,7 +223,7 @@ def _hosted(r: _Run, w: StepData) -> dict[str, Callable[[int], int | None]]:
     def control(k: int) -> int:
         if k % every == 0:  # between calls the outputs are held (zero-order hold)
             try:
-                ctrl.step(k, k * h, binding.observation(w, k), b.thrust, b.torque)
+                ctrl.step(k, k * h, binding.observation(w, k), w.thrust, w.torque)
             except Exception as err:  # the user's code: stop here, keep what is computed, say what
                 first = str(err).splitlines()[0] if str(err) else ""
                 r.failure = f"controller {r.controller_name} failed at t = {k * h:.3f} s: {type(err).__name__}: {first}"
