@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import functools
 import hashlib
 import math
 import tomllib
@@ -29,6 +30,7 @@ import tomli_w
 
 from quavmj.controllers.constraints import PAPER_HALF_WIDTH, Bound, ConstraintGroup
 from quavmj.controllers.graph import LeaderGraph
+from quavmj.physics.airframes import RotorAirframe, load_airframe
 from quavmj.physics.scene import PAPER_INERTIA, PAPER_MASS, THRUST_MAX, TORQUE_MAX
 from quavmj.config.disturbance_specs import (
     ConstantWindSpec, DisturbanceSpec, DrydenWindSpec, PaperDisturbanceSpec, SinusoidsSpec, StrongDisturbanceSpec,
@@ -93,30 +95,83 @@ class Physics:
 class Airframe:
     """Shared by all agents unless ``agents.mass`` / ``agents.inertia`` override per agent.
 
+    ``model = "ideal"`` (the paper's, the default): the commanded collective thrust and body
+    torques act as they are, clipped to ``thrust_max`` / ``torque_max`` (default the paper's m, J
+    and the limits of assets/quadrotor.xml, 48 N and 100 N m: :meth:`limits`). ``model = "rotors"``: four rotors of the ``preset``
+    (``paper``, ``cf2``, ``x2`` from ``assets/airframes/``, or a parameter file's path) with a mixer,
+    per-rotor limits and a first-order thrust lag (``tau_m`` overrides the preset's spin-up and
+    spin-down time constants); mass and inertia default to the preset's, and the limits are the
+    rotors' (``thrust_max`` / ``torque_max`` are then not set). See quavmj.physics.rotors.
+
     ``drag_lin`` [N s/m] and ``drag_quad`` [N s^2/m^2] act on the airspeed ``v - wind``
     (zero in the paper, which has no drag; a wind term needs them > 0 to act).
     """
 
-    mass: float = PAPER_MASS
-    inertia: Array = PAPER_INERTIA
-    thrust_max: float = THRUST_MAX  # the ctrlrange of assets/quadrotor.xml (reasons given there)
-    torque_max: Array = TORQUE_MAX
+    model: Literal["ideal", "rotors"] = "ideal"
+    preset: str = "paper"
+    mass: float | None = None
+    inertia: Array | None = None
+    thrust_max: float | None = None
+    torque_max: Array | None = None
+    tau_m: float | None = None  # s, both rotor time constants (model = "rotors"); None: the preset's
     drag_lin: Array = (0.0, 0.0, 0.0)
     drag_quad: Array = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
+        if self.model == "rotors":
+            rotors = self.rotors()  # checks the preset file
+            for name in ("thrust_max", "torque_max"):
+                if getattr(self, name) is not None:
+                    raise ConfigError(name, "is set by the rotors with model = 'rotors' (4 f_max and the "
+                                      "torques of the preset's geometry); leave it out")
+            if self.tau_m is not None and not self.tau_m >= 0:
+                raise ConfigError("tau_m", f"must be >= 0 s, got {self.tau_m}")
+            defaults = {"mass": rotors.mass, "inertia": tuple(rotors.inertia.tolist())}
+        else:
+            if self.preset != "paper":
+                raise ConfigError("preset", f"{self.preset!r} applies to model = 'rotors'; the ideal airframe "
+                                  "takes mass, inertia, thrust_max and torque_max")
+            if self.tau_m is not None:
+                raise ConfigError("tau_m", "applies to model = 'rotors' (the ideal airframe has no rotors)")
+            defaults = {"mass": PAPER_MASS, "inertia": PAPER_INERTIA}
+        for name, value in defaults.items():
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, value)
         if not self.mass > 0:
             raise ConfigError("mass", f"must be > 0 kg, got {self.mass}")
-        if not self.thrust_max > 0:
+        if self.thrust_max is not None and not self.thrust_max > 0:
             raise ConfigError("thrust_max", f"must be > 0 N, got {self.thrust_max}")
         for name, unit, strict in (("inertia", "kg m^2", True), ("torque_max", "N m", True),
                                    ("drag_lin", "N s/m", False), ("drag_quad", "N s^2/m^2", False)):  # fmt: skip
+            if getattr(self, name) is None:
+                continue
             arr = np.asarray(getattr(self, name), dtype=float)
             if arr.shape != (3,):
                 raise ConfigError(name, f"expected 3 numbers, got shape {list(arr.shape)}")
             bad = ~(arr > 0) if strict else ~(arr >= 0)
             if bad.any():
                 raise ConfigError(name, f"must be {'>' if strict else '>='} 0 {unit}, got {arr.tolist()}")
+
+    def rotors(self) -> RotorAirframe:
+        """The preset's rotors (``model = "rotors"``), with ``tau_m`` applied."""
+        rotors = _preset(self.preset)
+        if self.tau_m is not None:
+            rotors = dataclasses.replace(rotors, tau_up=float(self.tau_m), tau_down=float(self.tau_m))
+        return rotors
+
+    def limits(self) -> tuple[float, tuple[float, float, float]]:
+        """``(thrust_max [N], torque_max [N m] per axis)`` of this airframe."""
+        if self.model == "rotors":
+            r = self.rotors()
+            return r.thrust_max, tuple(r.torque_max.tolist())
+        thrust = THRUST_MAX if self.thrust_max is None else self.thrust_max
+        torque = TORQUE_MAX if self.torque_max is None else self.torque_max
+        return thrust, tuple(np.asarray(torque, float).tolist())
+
+
+@functools.lru_cache(maxsize=32)
+def _preset(preset: str) -> RotorAirframe:
+    return load_airframe(preset, gravity=0.0, where="preset")  # T/W is checked by Scenario (it knows g)
 
 
 @dataclass(frozen=True)
@@ -238,6 +293,15 @@ class Scenario:
     def __post_init__(self):
         if not self.duration > 0:
             raise ConfigError("duration", f"must be > 0 s, got {self.duration}")
+        if self.airframe.model == "rotors":  # every agent must be able to hover
+            f_max = self.airframe.rotors().f_max
+            mass = np.broadcast_to(np.asarray(self.airframe.mass if self.agents.mass is None else self.agents.mass,
+                                              float), (self.n,))
+            i = int(np.argmax(mass))
+            weight = mass[i] * self.physics.gravity
+            if not 4.0 * f_max > weight:
+                raise ConfigError("airframe.preset", f"agent {i}: 4 x f_max = {4 * f_max:.4g} N cannot lift "
+                                  f"{mass[i]:.4g} kg (weight {weight:.4g} N): thrust-to-weight < 1")
         steps = self.duration / self.physics.timestep
         if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
             raise ConfigError(

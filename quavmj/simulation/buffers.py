@@ -150,6 +150,7 @@ class StepData(NamedTuple):
     obs_omega: np.ndarray
     rx_thrust: np.ndarray  # (N,) N, the command as the airframe receives it (actuation reads rx_*)
     rx_torque: np.ndarray  # (N,3) N m
+    rotor_cmd: np.ndarray  # (N,4) N, a controller's own rotor commands (protocol v2 ``commands = "rotors"``)
     # the leader, over the whole run: (steps+1,3) m, m/s, m/s²
     leader_pos: np.ndarray
     leader_vel: np.ndarray
@@ -186,7 +187,8 @@ class StepData(NamedTuple):
     def build(cls, *, h, mj: MjArrays, wrench_mode, idx: PlantIndex, buf: Buffers, leader_pos, leader_vel,
               leader_acc, chunk: ChunkInputs, control_every, signals, transmitted, sent, log: Log, log_every, env,
               sat_count, stop) -> StepData:
-        wires = (buf.pos, buf.vel, buf.quat, buf.R, buf.euler, buf.omega, buf.thrust, buf.torque)
+        wires = (buf.pos, buf.vel, buf.quat, buf.R, buf.euler, buf.omega, buf.thrust, buf.torque,
+                 np.zeros((buf.thrust.shape[0], 4)))
         return cls(h, *mj, wrench_mode, *idx, *buf, *wires, leader_pos, leader_vel, leader_acc, *chunk, control_every,
                    signals, transmitted, sent, *log, log_every, env, sat_count, stop)
 

@@ -16,7 +16,7 @@ from quavmj.config.schema import ConfigError
 from quavmj.controllers.interface import Airframe, Controller, Observation
 from quavmj.simulation.buffers import StepData
 
-__all__ = ["kernel_of", "observation", "airframe", "control_every", "loops", "transmitted"]
+__all__ = ["kernel_of", "observation", "airframe", "control_every", "loops", "transmitted", "commands"]
 
 
 def kernel_of(ctrl: Controller):
@@ -71,3 +71,15 @@ def transmitted(ctrl: Controller, n: int, n_loops: int) -> np.ndarray:
         raise ConfigError("controller.transmitted", f"must be a C-contiguous float64 array of shape ({n}, {n_loops}) "
                           f"(agents, loops), got {got}")
     return flags
+
+
+def commands(ctrl: Controller, sc: Scenario) -> str:
+    """What the controller commands: ``"wrench"`` (collective thrust and body torques, the default)
+    or ``"rotors"`` (the four rotor thrusts, only on a rotor airframe)."""
+    kind = getattr(ctrl, "commands", "wrench")
+    if kind not in ("wrench", "rotors"):
+        raise ConfigError("controller.commands", f"must be 'wrench' or 'rotors', got {kind!r}")
+    if kind == "rotors" and sc.airframe.model != "rotors":
+        raise ConfigError("controller.commands", "'rotors' needs airframe.model = 'rotors' (the ideal airframe "
+                          "has no rotors to command)")
+    return kind

@@ -95,8 +95,8 @@ def _scene_config(sc: Scenario) -> SceneConfig:
         init_omega=None if ag.init_omega is None else np.broadcast_to(np.asarray(ag.init_omega, float), (n, 3)),
         mass=np.full(n, af.mass) if ag.mass is None else np.broadcast_to(np.asarray(ag.mass, float), (n,)),
         inertia=np.broadcast_to(np.asarray(af.inertia if ag.inertia is None else ag.inertia, float), (n, 3)),
-        thrust_max=np.full(n, af.thrust_max),
-        torque_max=np.broadcast_to(np.asarray(af.torque_max, float), (n, 3)),
+        thrust_max=np.full(n, af.limits()[0]),
+        torque_max=np.broadcast_to(np.asarray(af.limits()[1], float), (n, 3)),
         integrator=sc.physics.integrator,
         timestep=sc.physics.timestep,
         gravity=sc.physics.gravity,
@@ -205,7 +205,9 @@ def _prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.
         raise ConfigError("initial state", str(err)) from None
     kernel = None if per_step else binding.kernel_of(ctrl)
     kargs = tuple(getattr(ctrl, "kernel_args", ())) if kernel is not None else ()
-    plan = pipeline.compile_plan(kernel, len(kargs), frozenset({"disturbances"} if per_step else ()), chosen)
+    commands = binding.commands(ctrl, sc)
+    plan = pipeline.compile_plan(kernel, len(kargs), frozenset({"disturbances"} if per_step else ()), chosen,
+                                 commands)
     name = type(ctrl).__name__ if controller is not None else getattr(sc.controller, "kind", "formation")
     run = _Run(sc, scene, ctrl, dist, w, plan, (), kargs, t, per_step, name)
     run.states = tuple(make(run) for make in plan.state_factories)
@@ -219,11 +221,12 @@ def _hosted(r: _Run, w: StepData) -> dict[str, Callable[[int], int | None]]:
     if r.plan.compiled:
         return out
     every = w.control_every
+    commanded = w.rotor_cmd if binding.commands(ctrl, r.sc) == "rotors" else w.thrust
 
     def control(k: int) -> int:
         if k % every == 0:  # between calls the outputs are held (zero-order hold)
             try:
-                ctrl.step(k, k * h, binding.observation(w, k), w.thrust, w.torque)
+                ctrl.step(k, k * h, binding.observation(w, k), commanded, w.torque)
             except Exception as err:  # the user's code: stop here, keep what is computed, say what
                 first = str(err).splitlines()[0] if str(err) else ""
                 r.failure = f"controller {r.controller_name} failed at t = {k * h:.3f} s: {type(err).__name__}: {first}"

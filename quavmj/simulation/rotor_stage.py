@@ -1,0 +1,135 @@
+"""The actuation stage of a rotor airframe (``airframe.model = "rotors"``).
+
+Replaces the ideal actuation stage (same name in :data:`~quavmj.simulation.pipeline.PIPELINE`,
+selected by ``when``): the received command ``(rx_thrust, rx_torque)`` goes through the mixer to
+four rotor commands (or the controller commands the rotors itself: ``commands = "rotors"`` in
+protocol v2, see controllers/interface.py), each rotor's thrust follows its command through the lag,
+and the wrench of the rotors' mean thrusts over the step (their forces at the rotor positions and
+their drag torques, quavmj.physics.rotors) reaches MuJoCo through the same kernel as the ideal
+airframe's commands. Nothing is clipped there: the rotors' wrench is feasible by construction.
+
+This module is also the stage's report (``Stage.report``): ``rotor_cmd`` and ``rotor_thrust``
+``(T, N, 4)`` in the npz, per agent the saturated steps of each rotor in the summary.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+from quavmj.physics.actuation import apply_kernel
+from quavmj.physics.rotors import EPS, lag_coefficients, lag_step, mix, rotor_wrench
+from quavmj.simulation.envelope import BAD_COMMAND, THRUST
+from quavmj.simulation.memory import log_zeros
+
+__all__ = ["enabled", "RotorState", "make", "actuation", "series", "summary"]
+
+
+def enabled(sc) -> bool:
+    return sc.airframe.model == "rotors"
+
+
+def ideal(sc) -> bool:
+    return sc.airframe.model == "ideal"
+
+
+class RotorState(NamedTuple):
+    A: np.ndarray  # (N,4,4) allocation
+    Ainv: np.ndarray  # (N,4,4)
+    f_max: np.ndarray  # (N,) N per rotor
+    coef: np.ndarray  # (N,4) lag: decay and mean factor up, then down
+    direct: bool  # the controller commands the rotors (w.rotor_cmd), not (F, tau)
+    cmd: np.ndarray  # (N,4) N, the rotor commands of this step
+    f: np.ndarray  # (N,4) N, each rotor's thrust at the end of the step (the lag's state)
+    applied: np.ndarray  # (N,4) N, each rotor's mean thrust over this step
+    F: np.ndarray  # (N,) N, the rotors' collective thrust
+    tau: np.ndarray  # (N,3) N m, the rotors' body torque
+    no_limit_F: np.ndarray  # (N,) inf: the apply kernel clips nothing
+    no_limit_tau: np.ndarray  # (N,3) inf
+    unclipped: np.ndarray  # (N,) bool, the apply kernel's (always false) flags
+    work: np.ndarray  # (3,4) mixer scratch
+    sat_steps: np.ndarray  # (N,4) int64, steps on which each rotor was held at a limit
+    log_cmd: np.ndarray  # (T,N,4)
+    log_thrust: np.ndarray  # (T,N,4) mean thrust over the logged step
+
+
+def make(run) -> RotorState:
+    """The rotors of every agent, from the scenario's preset. The lag starts at the first step's
+    command (a quad that starts in the air does not first fall while its rotors spin up)."""
+    sc, w = run.sc, run.w
+    n, h = sc.n, sc.physics.timestep
+    rotors = sc.airframe.rotors()
+    A = np.ascontiguousarray(np.broadcast_to(rotors.A, (n, 4, 4)))
+    Ainv = np.ascontiguousarray(np.broadcast_to(np.linalg.inv(rotors.A), (n, 4, 4)))
+    coef = np.array([*lag_coefficients(rotors.tau_up, h), *lag_coefficients(rotors.tau_down, h)])
+    rows = w.log_pos.shape[0]
+    st = RotorState(
+        A=A, Ainv=Ainv, f_max=np.full(n, rotors.f_max), coef=np.ascontiguousarray(np.broadcast_to(coef, (n, 4))),
+        direct=getattr(run.controller, "commands", "wrench") == "rotors",
+        cmd=np.zeros((n, 4)), f=np.zeros((n, 4)), applied=np.zeros((n, 4)), F=np.zeros(n), tau=np.zeros((n, 3)),
+        no_limit_F=np.full(n, np.inf), no_limit_tau=np.full((n, 3), np.inf), unclipped=np.zeros(n, np.bool_),
+        work=np.zeros((3, 4)), sat_steps=np.zeros((n, 4), np.int64),
+        log_cmd=log_zeros((rows, n, 4)), log_thrust=log_zeros((rows, n, 4)),
+    )  # fmt: skip
+    st.f[:] = np.nan  # "not started": the first step sets it to its command (see actuation)
+    return st
+
+
+@numba.njit(cache=True, inline="always")
+def actuation(k, w, st):
+    """Mixer (or the controller's rotor commands), rotor lag, the rotors' wrench into MuJoCo."""
+    n = st.F.shape[0]
+    clipped, sat_count = w.clipped, w.sat_count
+    for i in range(n):
+        cmd, f_max = st.cmd[i], st.f_max[i]
+        if st.direct:  # the controller's four rotor thrusts, clipped to [0, f_max] (flagged)
+            sat = False
+            for r in range(4):
+                c = w.rotor_cmd[i, r]
+                if not np.isfinite(c):
+                    w.stop[0], w.stop[1] = i, THRUST
+                    return BAD_COMMAND
+                if c < 0.0 or c > f_max:
+                    sat = True
+                cmd[r] = min(max(c, 0.0), f_max)
+            F, tx, ty, tz = rotor_wrench(st.A[i], cmd)
+            w.thrust[i] = F  # the commanded wrench, for the log
+            w.torque[i, 0], w.torque[i, 1], w.torque[i, 2] = tx, ty, tz
+        else:
+            sat = mix(w.rx_thrust[i], w.rx_torque[i, 0], w.rx_torque[i, 1], w.rx_torque[i, 2], st.Ainv[i], f_max,
+                      cmd, st.work)
+        f = st.f[i]
+        if not np.isfinite(f[0]):  # first step: the rotors are already at their first command
+            for r in range(4):
+                f[r] = cmd[r]
+        lag_step(cmd, f, st.coef[i], st.applied[i])
+        F, tx, ty, tz = rotor_wrench(st.A[i], st.applied[i])
+        st.F[i] = F
+        st.tau[i, 0], st.tau[i, 1], st.tau[i, 2] = tx, ty, tz
+        clipped[i] = sat
+        if sat:
+            sat_count[i] += 1
+            for r in range(4):
+                if cmd[r] <= EPS or cmd[r] >= f_max - EPS:
+                    st.sat_steps[i, r] += 1
+    apply_kernel(w.ctrl, w.xfrc_applied, w.userdata, w.body_id, w.qvel_adr, w.ctrl_adr, w.R, w.mass, w.inertia,
+                 st.F, st.tau, st.no_limit_F, st.no_limit_tau, w.D1, w.D2, w.wrench_mode, st.unclipped)  # fmt: skip
+    if k % w.log_every == 0:
+        row = k // w.log_every
+        st.log_cmd[row] = st.cmd
+        st.log_thrust[row] = st.applied
+    return 0
+
+
+def series(run, st: RotorState, r0: int, r1: int) -> dict[str, np.ndarray]:
+    return {"rotor_cmd": st.log_cmd[r0:r1], "rotor_thrust": st.log_thrust[r0:r1]}
+
+
+def summary(run, st: RotorState, k_end: int) -> tuple[dict, list[dict]]:
+    rotors = run.sc.airframe.rotors()
+    run_level = {"airframe": {"model": "rotors", "preset": rotors.name, "tau_up_s": rotors.tau_up,
+                              "tau_down_s": rotors.tau_down, "f_max_N": rotors.f_max,
+                              "commands": "rotors" if st.direct else "wrench"}}
+    return run_level, [{"rotor_saturated_steps": st.sat_steps[i].tolist()} for i in range(st.F.shape[0])]
