@@ -83,6 +83,7 @@ class Physics:
     actuation: Literal["auto", "actuators", "wrench"] = "auto"
     auto_wrench_above: int = 4
     visual_geoms: bool = False  # keep the quads' visual geoms in the stepped model (for rendering)
+    collisions: Literal["auto", "on", "off"] = "auto"  # quad-quad contacts; auto: on for airframe.model = "rotors"
 
     def __post_init__(self):
         if not self.timestep > 0:
@@ -172,6 +173,18 @@ class Airframe:
 @functools.lru_cache(maxsize=32)
 def _preset(preset: str) -> RotorAirframe:
     return load_airframe(preset, gravity=0.0, where="preset")  # T/W is checked by Scenario (it knows g)
+
+
+@dataclass(frozen=True)
+class Aerodynamics:
+    """Rotor aerodynamics (quavmj.physics.aerodynamics; each needs ``airframe.model = "rotors"``),
+    all off by default: rotor drag and induced inflow on the airspeed, ground effect above the
+    plane ``z = ground_z`` [m] (the arena's floor), downwash between agents."""
+
+    rotor_drag: bool = False
+    ground_effect: bool = False
+    downwash: bool = False
+    ground_z: float = -20.0
 
 
 @dataclass(frozen=True)
@@ -281,6 +294,7 @@ class Scenario:
     duration: float = 40.0
     physics: Physics = field(default_factory=Physics)
     airframe: Airframe = field(default_factory=Airframe)
+    aerodynamics: Aerodynamics = field(default_factory=Aerodynamics)
     agents: Agents = field(default_factory=Agents)
     leader: LeaderSpec = field(default_factory=PaperLeader)
     graph: Graph = field(default_factory=Graph)
@@ -293,6 +307,11 @@ class Scenario:
     def __post_init__(self):
         if not self.duration > 0:
             raise ConfigError("duration", f"must be > 0 s, got {self.duration}")
+        a = self.aerodynamics
+        if self.airframe.model != "rotors":
+            for name in ("rotor_drag", "ground_effect", "downwash"):
+                if getattr(a, name):
+                    raise ConfigError(f"aerodynamics.{name}", "needs airframe.model = 'rotors' (it acts on the rotors)")
         if self.airframe.model == "rotors":  # every agent must be able to hover
             f_max = self.airframe.rotors().f_max
             mass = np.broadcast_to(np.asarray(self.airframe.mass if self.agents.mass is None else self.agents.mass,
@@ -401,6 +420,6 @@ def paper_file() -> Path:
     return Path(str(files("quavmj.experiments") / "paper.toml"))
 
 
-__all__ += ["read_toml", "paper_file", "Physics", "Airframe", "Agents", "Graph", "Constraints", "ControllerSpec",
+__all__ += ["read_toml", "paper_file", "Physics", "Airframe", "Aerodynamics", "Agents", "Graph", "Constraints", "ControllerSpec",
             "Output", "Safety", "PaperDisturbanceSpec", "SinusoidsSpec", "StrongDisturbanceSpec", "ConstantWindSpec",
             "DrydenWindSpec", "Circle", "Hover", "Line", "PaperLeader", "Parametric", "LeaderGraph"]

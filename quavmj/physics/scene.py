@@ -114,6 +114,9 @@ class SceneConfig:
             world torque R tau go into xfrc_applied; scales linearly in N).
         sensors: keep the IMU sensors of the quad part (gyro, accelerometer, framequat). Off by
             default: nothing in the loop reads them and the accelerometer costs an extra pass.
+        collision: ``(radius, half_height)`` [m]: give every quad a collision ellipsoid of that size,
+            switch MuJoCo's contacts on (between quads only: the floor stays contact-free) and add
+            one ``contact`` sensor per quad (``Scene.contact_sensor_adr``). ``None``: no contacts.
         visuals: keep the visual geoms (frame, arms, rotor discs). They are massless and collide
             with nothing, so they change no trajectory, but MuJoCo poses every geom in every RK4
             stage: dropping them saves ~12 % of the step at N = 64. Headless runs drop them
@@ -136,6 +139,7 @@ class SceneConfig:
     actuation: str = "actuators"
     sensors: bool = False
     visuals: bool = True
+    collision: tuple[float, float] | None = None  # (radius, half height) [m] of each quad's collision ellipsoid
 
     def __post_init__(self) -> None:
         n = self.n_agents
@@ -241,6 +245,7 @@ class Scene:
     h: float
     qpos0: NDArray[np.float64] = field(repr=False)
     qvel0: NDArray[np.float64] = field(repr=False)
+    contact_sensor_adr: NDArray[np.int64] | None = None  # (N,) sensordata index of each quad's contact sensor
 
     @property
     def wrench_mode(self) -> bool:
@@ -328,11 +333,20 @@ def build_scene(config: SceneConfig | None = None) -> Scene:
         if not config.visuals:
             for geom in quad.find_all("geom"):
                 geom.remove()
+        if config.collision is not None:
+            radius, half = config.collision
+            quad.worldbody.add("geom", name="collision", type="ellipsoid", size=[radius, radius, half], pos=com,
+                               contype=1, conaffinity=1, mass=0, group=3, rgba=[1, 0.4, 0.1, 0.2])
         frame = arena.attach(quad)
         frame.pos = config.init_pos[i]
         frame.add("freejoint")
         frame.add("inertial", pos=com, mass=config.mass[i], diaginertia=config.inertia[i])
 
+    if config.collision is not None:
+        arena.option.flag.contact = "enable"
+        for i in range(n):
+            arena.sensor.add("contact", name=f"contact_{i}", subtree1=f"quad_{i}/", data="found", reduce="mindist",
+                             num=1)
     if wrench:  # commands reach MuJoCo through the stage-force callback (quavmj.physics.wrench_callback)
         stage_forces.install()
         arena.size.nuserdata = stage_forces.userdata_size(n)
@@ -384,6 +398,9 @@ def build_scene(config: SceneConfig | None = None) -> Scene:
         h=float(model.opt.timestep),
         qpos0=qpos0,
         qvel0=qvel0,
+        contact_sensor_adr=None if config.collision is None else np.array(
+            [model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, f"contact_{i}")] for i in range(n)],
+            dtype=np.int64),
     )
     scene.reset()
     return scene

@@ -151,6 +151,7 @@ class StepData(NamedTuple):
     rx_thrust: np.ndarray  # (N,) N, the command as the airframe receives it (actuation reads rx_*)
     rx_torque: np.ndarray  # (N,3) N m
     rotor_cmd: np.ndarray  # (N,4) N, a controller's own rotor commands (protocol v2 ``commands = "rotors"``)
+    rotor_f: np.ndarray  # (N,4) N, each rotor's thrust now (a rotor airframe's lag state; NaN before its first step)
     # the leader, over the whole run: (steps+1,3) m, m/s, m/s²
     leader_pos: np.ndarray
     leader_vel: np.ndarray
@@ -188,7 +189,7 @@ class StepData(NamedTuple):
               leader_acc, chunk: ChunkInputs, control_every, signals, transmitted, sent, log: Log, log_every, env,
               sat_count, stop) -> StepData:
         wires = (buf.pos, buf.vel, buf.quat, buf.R, buf.euler, buf.omega, buf.thrust, buf.torque,
-                 np.zeros((buf.thrust.shape[0], 4)))
+                 np.zeros((buf.thrust.shape[0], 4)), np.full((buf.thrust.shape[0], 4), np.nan))
         return cls(h, *mj, wrench_mode, *idx, *buf, *wires, leader_pos, leader_vel, leader_acc, *chunk, control_every,
                    signals, transmitted, sent, *log, log_every, env, sat_count, stop)
 

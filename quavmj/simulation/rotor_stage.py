@@ -42,7 +42,6 @@ class RotorState(NamedTuple):
     coef: np.ndarray  # (N,4) lag: decay and mean factor up, then down
     direct: bool  # the controller commands the rotors (w.rotor_cmd), not (F, tau)
     cmd: np.ndarray  # (N,4) N, the rotor commands of this step
-    f: np.ndarray  # (N,4) N, each rotor's thrust at the end of the step (the lag's state)
     applied: np.ndarray  # (N,4) N, each rotor's mean thrust over this step
     F: np.ndarray  # (N,) N, the rotors' collective thrust
     tau: np.ndarray  # (N,3) N m, the rotors' body torque
@@ -68,12 +67,11 @@ def make(run) -> RotorState:
     st = RotorState(
         A=A, Ainv=Ainv, f_max=np.full(n, rotors.f_max), coef=np.ascontiguousarray(np.broadcast_to(coef, (n, 4))),
         direct=getattr(run.controller, "commands", "wrench") == "rotors",
-        cmd=np.zeros((n, 4)), f=np.zeros((n, 4)), applied=np.zeros((n, 4)), F=np.zeros(n), tau=np.zeros((n, 3)),
+        cmd=np.zeros((n, 4)), applied=np.zeros((n, 4)), F=np.zeros(n), tau=np.zeros((n, 3)),
         no_limit_F=np.full(n, np.inf), no_limit_tau=np.full((n, 3), np.inf), unclipped=np.zeros(n, np.bool_),
         work=np.zeros((3, 4)), sat_steps=np.zeros((n, 4), np.int64),
         log_cmd=log_zeros((rows, n, 4)), log_thrust=log_zeros((rows, n, 4)),
     )  # fmt: skip
-    st.f[:] = np.nan  # "not started": the first step sets it to its command (see actuation)
     return st
 
 
@@ -100,7 +98,7 @@ def actuation(k, w, st):
         else:
             sat = mix(w.rx_thrust[i], w.rx_torque[i, 0], w.rx_torque[i, 1], w.rx_torque[i, 2], st.Ainv[i], f_max,
                       cmd, st.work)
-        f = st.f[i]
+        f = w.rotor_f[i]  # the lag's state: each rotor's thrust, at the end of the step once advanced
         if not np.isfinite(f[0]):  # first step: the rotors are already at their first command
             for r in range(4):
                 f[r] = cmd[r]

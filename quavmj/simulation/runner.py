@@ -103,7 +103,19 @@ def _scene_config(sc: Scenario) -> SceneConfig:
         fluid=sc.physics.fluid,
         actuation=actuation,
         visuals=sc.physics.visual_geoms,
+        collision=_collision(sc),
     )
+
+
+def _collision(sc: Scenario) -> tuple[float, float] | None:
+    from quavmj.simulation.separation_stage import enabled
+
+    if not enabled(sc):
+        return None
+    if sc.airframe.model == "rotors":
+        r = sc.airframe.rotors()
+        return r.collision_radius, r.collision_half_height
+    return 0.35, 0.05  # the ideal paper quad's span (assets/airframes/paper.toml [collision])
 
 
 @dataclass

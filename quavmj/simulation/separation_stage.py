@@ -1,0 +1,95 @@
+"""The separation stage (``physics.collisions``, on by default for rotor airframes): the minimum
+distance between agents and the quad-quad contacts, as events.
+
+MuJoCo makes the contacts (each quad has a collision ellipsoid of its preset's size, see
+quavmj.physics.scene); one ``contact`` sensor per agent (``subtree1`` = the quad) reports whether it
+touches anything. A contact that starts is an event: (time, the agent, the nearest other agent
+— its partner —, their relative speed). The minimum COM distance over all pairs is tracked every
+step (O(N^2)).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+__all__ = ["enabled", "SeparationState", "make", "separation", "series", "summary"]
+
+#: Contact events kept per run (more are counted, not stored).
+MAX_EVENTS = 10_000
+
+
+def enabled(sc) -> bool:
+    return sc.physics.collisions == "on" or (sc.physics.collisions == "auto" and sc.airframe.model == "rotors")
+
+
+class SeparationState(NamedTuple):
+    sensordata: np.ndarray  # MjData.sensordata (view)
+    sensor_adr: np.ndarray  # (N,) int64, each agent's contact sensor ("found")
+    touching: np.ndarray  # (N,) int64, the partner of an ongoing contact, -1 if none
+    min_dist: np.ndarray  # (2,) the minimum COM distance so far [m] and the step it happened
+    events: np.ndarray  # (MAX_EVENTS, 4) step, agent, partner, relative speed [m/s]
+    n_events: np.ndarray  # (1,) int64
+
+
+def make(run) -> SeparationState:
+    scene = run.scene
+    adr = np.asarray(scene.contact_sensor_adr, dtype=np.int64)
+    n = run.sc.n
+    return SeparationState(scene.data.sensordata, adr, np.full(n, -1, np.int64), np.array([np.inf, -1.0]),
+                           np.zeros((MAX_EVENTS, 4)), np.zeros(1, np.int64))
+
+
+@numba.njit(cache=True, inline="always")
+def separation(k, w, st):
+    """Minimum distance so far; a contact that starts is an event. Reads the contacts MuJoCo found
+    in the previous step's forward pass (the state this step starts from)."""
+    pos, vel = w.pos, w.vel
+    n = pos.shape[0]
+    best = st.min_dist[0]
+    for i in range(n):
+        for j in range(i + 1, n):
+            d = np.sqrt((pos[i, 0] - pos[j, 0]) ** 2 + (pos[i, 1] - pos[j, 1]) ** 2 + (pos[i, 2] - pos[j, 2]) ** 2)
+            if d < best:
+                best = d
+                st.min_dist[0], st.min_dist[1] = d, k
+    for i in range(n):
+        if st.sensordata[st.sensor_adr[i]] > 0.0:
+            if st.touching[i] >= 0:
+                continue
+            partner, nearest = -1, np.inf
+            for j in range(n):
+                if j != i:
+                    d = (pos[i, 0] - pos[j, 0]) ** 2 + (pos[i, 1] - pos[j, 1]) ** 2 + (pos[i, 2] - pos[j, 2]) ** 2
+                    if d < nearest:
+                        partner, nearest = j, d
+            st.touching[i] = partner
+            if partner >= 0 and st.touching[partner] == i:  # the pair's event is already recorded
+                continue
+            e = st.n_events[0]
+            if e < st.events.shape[0]:
+                st.events[e, 0], st.events[e, 1], st.events[e, 2] = k, i, partner
+                st.events[e, 3] = np.sqrt((vel[i, 0] - vel[partner, 0]) ** 2 + (vel[i, 1] - vel[partner, 1]) ** 2
+                                          + (vel[i, 2] - vel[partner, 2]) ** 2) if partner >= 0 else 0.0
+            st.n_events[0] = e + 1
+        else:
+            st.touching[i] = -1
+    return 0
+
+
+def series(run, st: SeparationState, r0: int, r1: int) -> dict[str, np.ndarray]:
+    return {}
+
+
+def summary(run, st: SeparationState, k_end: int) -> tuple[dict, list[dict]]:
+    h = run.sc.physics.timestep
+    count = int(st.n_events[0])
+    kept = st.events[:min(count, MAX_EVENTS)]
+    events = [{"t": float(e[0] * h), "agents": [int(e[1]), int(e[2])], "relative_speed": float(e[3])} for e in kept]
+    d, step = st.min_dist
+    per_agent = [{"contacts": int(((kept[:, 1] == i) | (kept[:, 2] == i)).sum())} for i in range(run.sc.n)]
+    return {"collisions": {"count": count, "events": events,
+                           "min_distance_m": float(d) if np.isfinite(d) else None,
+                           "min_distance_t": float(step * h) if step >= 0 else None}}, per_agent
