@@ -194,3 +194,37 @@ def test_a_controller_can_command_the_rotors():
     np.testing.assert_allclose(run.series["thrust"][-1], 1.4 * 9.8, rtol=1e-6)  # logged as the commanded wrench
     with pytest.raises(ConfigError, match="controller.commands: 'rotors' needs airframe.model"):
         quavmj.run(quavmj.load_scenario("hover", {"duration": 0.1}), controller=RotorHover(4, sc.agents.offsets))
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda t: t.replace("k_f = 1.2e-5          # N / (rad/s)^2   (f = k_f ω²)\n", ""), "preset.rotors.k_f: missing"),
+    (lambda t: t.replace("k_tau = 0.0201", "k_tau = 0.0"), "preset.rotors.k_tau: must be > 0, got 0.0"),
+    (lambda t: t.replace("f_max = 12.0", "f_max = -1.0"), "preset.rotors.f_max: must be > 0, got -1.0"),
+    (lambda t: t.replace("tau_up = 0.02", "tau_up = -0.02"), "preset.rotors.tau_up: must be >= 0, got -0.02"),
+    # all four rotors on the x axis: no roll torque at all
+    (lambda t: t.replace("[[0.159, 0.159, 0.0], [0.159, -0.159, 0.0], [-0.159, -0.159, 0.0], [-0.159, 0.159, 0.0]]",
+                         "[[0.3, 0.0, 0.0], [0.1, 0.0, 0.0], [-0.1, 0.0, 0.0], [-0.3, 0.0, 0.0]]"),
+     "preset.rotors.positions: the rotors' allocation matrix is singular"),
+    # mujoco_menagerie's skydio_x2 yaw signs on an X: diagonal rotors opposite, yaw row = roll row
+    (lambda t: t.replace("spin = [1, -1, 1, -1]", "spin = [1, 1, -1, -1]"),
+     "preset.rotors.positions: the rotors' allocation matrix is singular"),
+    (lambda t: t.replace("f_max = 12.0", "f_max = 3.0"),
+     "airframe.preset: agent 0: 4 x f_max = 12 N cannot lift 1.4 kg (weight 13.72 N): thrust-to-weight < 1"),
+    (lambda t: t + "\nlift = 3\n", "preset.collision.lift: unknown key"),  # appended to the last table
+])
+def test_a_bad_parameter_file_is_one_line_naming_the_key(edit, message, tmp_path, capsys):
+    """quavmj run with a user's preset file: exit 2, one line naming the key, nothing written."""
+    from importlib.resources import files
+
+    from quavmj.cli import main
+
+    text = (files("quavmj.assets") / "airframes" / "paper.toml").read_text()
+    bad = edit(text)
+    assert bad != text
+    (tmp_path / "mine.toml").write_text(bad)
+    out = tmp_path / "out"
+    code = main(["run", "--out", str(out), "--quiet", "--set", "airframe.model='rotors'",
+                 "--set", f"airframe.preset='{tmp_path / 'mine.toml'}'"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and message in err[0], err
+    assert not out.exists()

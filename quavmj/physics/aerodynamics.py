@@ -34,6 +34,7 @@ __all__ = ["AIR_DENSITY", "rotor_drag", "ground_effect", "downwash"]
 
 AIR_DENSITY = 1.225  # kg/m^3
 JET_B, JET_S, PLATE_CD = 5.8, 0.094, 1.0  # Pope 2000 §5.1 round jet; flat plate drag coefficient
+LN2 = math.log(2.0)
 
 
 @numba.njit(cache=True, inline="always")
@@ -82,6 +83,8 @@ def downwash(dz, r, thrust_upper, radius_upper, radius_lower):
     r_w = 2.0 * radius_upper / math.sqrt(2.0)
     u_c = v_w * min(1.0, JET_B * 2.0 * r_w / dz)
     half = max(r_w, JET_S * dz)
-    u = u_c * math.exp(-math.log(2.0) * (r / half) ** 2)
+    if r > 4.0 * half:  # beyond four half-widths the force is below 2^-32 of the centreline's: skipped
+        return 0.0
+    u = u_c * math.exp(-LN2 * (r / half) ** 2)
     area_lower = 4.0 * math.pi * radius_lower * radius_lower
     return 0.5 * AIR_DENSITY * PLATE_CD * area_lower * u * u

@@ -80,6 +80,16 @@ CONTROLLER_ROWS = (
 )
 
 
+#: Rows of rotor airframes (issue: rotors N = 4 >= 25x, N = 64 >= 4x, with downwash N = 64 >= 3x), flown
+#: by the SE(3) baseline: the paper's controller does not survive the rotors' torque limits (README).
+AIRFRAME_ROWS = (
+    ("ideal", {}),
+    ("rotors (paper preset, 20 ms lag, mixer)", {"airframe.model": "rotors"}),
+    ("rotors + downwash + drag", {"airframe.model": "rotors", "aerodynamics.downwash": True,
+                                  "aerodynamics.rotor_drag": True}),
+)
+
+
 def bench_closed_loop(n: int, duration: float, repeats: int = 3, record: bool = False, **overrides) -> dict:
     """Rows (d) and (e): ``quavmj.run`` wall time per step, and with the recording on.
 
@@ -277,6 +287,13 @@ def run_bench(sizes=SIZES, repeats: int = 3, quick: bool = False, log: Callable[
             d = bench_closed_loop(n, _duration(n, quick), repeats=repeats, **{"controller.kind": kind})
             report["controllers"].append({"n": n, "controller": label, "kind": kind, **d})
             log(f"{n:>4} {label:>26} | {d['us_per_step']:>9.1f} {d['real_time_factor']:>6.1f}  {d['loop']}")
+    report["airframes"] = []
+    log(f"{'N':>4} {'airframe (SE(3) controller)':>34} | {'(d) loop':>9} {'RT x':>6}")
+    for n in sizes:
+        for label, overrides in AIRFRAME_ROWS:
+            d = bench_closed_loop(n, _duration(n, quick), repeats=repeats, **{"controller.kind": "se3", **overrides})
+            report["airframes"].append({"n": n, "airframe": label, **overrides, **d})
+            log(f"{n:>4} {label:>34} | {d['us_per_step']:>9.1f} {d['real_time_factor']:>6.1f}")
     if 4 in sizes:
         w = bench_whole_run(4, _duration(4, quick), repeats)
         report["whole_run"] = w
