@@ -79,6 +79,10 @@ class Controller(Protocol):
     transmitted: np.ndarray  # (N, len(loops)) float64, 1.0 = sent at this call
     kernel: Callable | None
     kernel_args: tuple
+    # Optional: ``commands = "rotors"`` (only on ``airframe.model = "rotors"``): the controller
+    # commands the four rotors itself. Its ``thrust`` argument (of ``step`` and of the kernel) is then
+    # an ``(N, 4)`` array of rotor thrusts [N] in the airframe's rotor order (assets/airframes/*.toml),
+    # clipped to ``[0, f_max]`` by the airframe; ``torque`` is unused. Default ``"wrench"``.
 
     def reset(self, t: float, obs: Observation, airframe: Airframe, h: float) -> None:
         """Validate the initial state and parameters against the airframe; initialise."""
