@@ -18,8 +18,9 @@ def test_downwash_is_zero_side_by_side_and_grows_as_one_flies_above_the_other():
     assert aero.downwash(0.0, 0.5, HOVER_T, R, R) == 0.0  # side by side
     assert aero.downwash(-1.0, 0.0, HOVER_T, R, R) == 0.0  # the other one is below
     # at 1 m below, moving in under the upper one: the force grows monotonically
-    beside = [aero.downwash(1.0, r, HOVER_T, R, R) for r in (1.5, 1.0, 0.5, 0.25, 0.0)]
-    assert all(a < b for a, b in zip(beside, beside[1:]))
+    beside = [aero.downwash(1.0, r, HOVER_T, R, R) for r in (0.7, 0.5, 0.25, 0.1, 0.0)]
+    assert all(a < b for a, b in zip(beside, beside[1:])) and beside[0] > 0
+    assert aero.downwash(1.0, 1.0, HOVER_T, R, R) == 0.0  # beyond four half-widths of the jet (0.18 m here)
     # directly below: decays with the vertical distance, and never exceeds the upper one's thrust
     below = [aero.downwash(dz, 0.0, HOVER_T, R, R) for dz in (0.5, 2.0, 4.0, 8.0)]
     assert all(a >= b for a, b in zip(below, below[1:])) and below[-1] < below[0]
@@ -37,14 +38,14 @@ def test_ground_effect_follows_cheeseman_bennett():
 def test_rotor_drag_opposes_the_airspeed_in_the_rotor_plane():
     out = np.zeros(6)
     f = np.full(4, 3.43)
-    aero.rotor_drag(np.eye(3), np.array([2.0, 0.0, 0.0]), np.zeros(3), np.zeros(3), PAPER.positions, f,
-                    PAPER.k_f, PAPER.k_d, PAPER.k_z, out)
+    aero.rotor_drag(np.eye(3)[None], np.array([[2.0, 0.0, 0.0]]), np.zeros((1, 3)), np.zeros((1, 3)), 0,
+                    PAPER.positions, f[None], PAPER.k_f, PAPER.k_d, PAPER.k_z, out)
     w = np.sqrt(3.43 / PAPER.k_f)
     assert out[0] == pytest.approx(-4 * w * PAPER.k_d * 2.0, rel=1e-12) and out[1] == out[2] == 0.0
     np.testing.assert_allclose(out[3:], 0.0, atol=1e-15)  # symmetric rotors: no moment
     # a wind equal to the velocity: no airspeed, no drag
-    aero.rotor_drag(np.eye(3), np.array([2.0, 0.0, 0.0]), np.zeros(3), np.array([2.0, 0.0, 0.0]), PAPER.positions,
-                    f, PAPER.k_f, PAPER.k_d, PAPER.k_z, out)
+    aero.rotor_drag(np.eye(3)[None], np.array([[2.0, 0.0, 0.0]]), np.zeros((1, 3)), np.array([[2.0, 0.0, 0.0]]), 0,
+                    PAPER.positions, f[None], PAPER.k_f, PAPER.k_d, PAPER.k_z, out)
     np.testing.assert_allclose(out, 0.0, atol=1e-15)
 
 

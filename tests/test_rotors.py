@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 import mujoco
+import numba
 import numpy as np
 import pytest
 
@@ -21,10 +22,20 @@ from quavmj.physics.airframes import PRESETS, load_airframe
 PAPER = load_airframe("paper")
 
 
+@numba.njit
+def _mix_one(F, tx, ty, tz, Ainv, f_max, f, work):
+    return R.mix(F, tx, ty, tz, Ainv, f_max, f, 0, work)
+
+
+@numba.njit
+def _lag_one(cmd, f, coef, applied):
+    R.lag_step(cmd, f, coef, applied, 0)
+
+
 def _mix(af, u):
-    f, work = np.zeros(4), np.zeros((3, 4))
-    sat = R.mix(*u, np.linalg.inv(af.A), af.f_max, f, work)
-    return f, sat
+    f, work = np.zeros((1, 4)), np.zeros((3, 4))
+    sat = _mix_one(*u, np.linalg.inv(af.A)[None], af.f_max, f, work)
+    return f[0], sat
 
 
 @pytest.mark.parametrize("preset", PRESETS)
@@ -85,24 +96,28 @@ def test_each_rotor_yaws_the_body_by_its_spin():
 def test_a_step_in_rotor_command_reaches_63_percent_at_tau(tau):
     h = 0.001
     decay, mean = R.lag_coefficients(tau, h)
-    coef = np.array([decay, mean, decay, mean])
-    f, applied, cmd = np.zeros(4), np.zeros(4), np.ones(4)
+    coef = np.array([[decay, mean, decay, mean]])
+    f, applied, cmd = np.zeros((1, 4)), np.zeros((1, 4)), np.ones((1, 4))
     k63 = None
     for k in range(1, 2000):
-        R.lag_step(cmd, f, coef, applied)
-        if k63 is None and f[0] >= 1 - math.exp(-1):
+        _lag_one(cmd, f, coef, applied)
+        if k63 is None and f[0, 0] >= 1 - math.exp(-1):
             k63 = k
     assert abs(k63 - round(tau / h)) <= 1  # steps: 63.2 % at t = tau, within one step
 
 
 def test_asymmetric_lag_uses_the_spin_down_constant_going_down():
     h, up, down = 0.001, 0.02, 0.1
-    coef = np.array([*R.lag_coefficients(up, h), *R.lag_coefficients(down, h)])
-    f, applied = np.ones(4), np.zeros(4)
-    R.lag_step(np.zeros(4), f, coef, applied)
-    assert f[0] == pytest.approx(math.exp(-h / down), rel=1e-15)
+    coef = np.array([[*R.lag_coefficients(up, h), *R.lag_coefficients(down, h)]])
+    f, applied = np.ones((1, 4)), np.zeros((1, 4))
+    _lag_one(np.zeros((1, 4)), f, coef, applied)
+    assert f[0, 0] == pytest.approx(math.exp(-h / down), rel=1e-15)
     # the applied thrust is the exact mean over the step
-    assert applied[0] == pytest.approx(down / h * (1 - math.exp(-h / down)), rel=1e-12)
+    assert applied[0, 0] == pytest.approx(down / h * (1 - math.exp(-h / down)), rel=1e-12)
+    # and going up, the spin-up constant
+    f[:] = 0.0
+    _lag_one(np.ones((1, 4)), f, coef, applied)
+    assert f[0, 0] == pytest.approx(1 - math.exp(-h / up), rel=1e-12)
 
 
 @pytest.mark.parametrize("actuation", ["actuators", "wrench"])

@@ -38,23 +38,24 @@ LN2 = math.log(2.0)
 
 
 @numba.njit(cache=True, inline="always")
-def rotor_drag(R, vel, omega, wind, positions, thrusts, k_f, k_d, k_z, out):
-    """Body-frame force and moment of rotor drag: ``out (6,)`` = (F_b, M_b) [N, N m].
+def rotor_drag(R, vel, omega, wind, i, positions, thrusts, k_f, k_d, k_z, out):
+    """Agent i's body-frame force and moment of rotor drag: ``out (6,)`` = (F_b, M_b) [N, N m].
 
-    ``R (3,3)`` body to world, ``vel (3,)`` world [m/s], ``omega (3,)`` body [rad/s], ``wind (3,)``
-    world [m/s], ``positions (4,3)`` [m], ``thrusts (4,)`` [N]."""
-    ax, ay, az = vel[0] - wind[0], vel[1] - wind[1], vel[2] - wind[2]
-    bx = R[0, 0] * ax + R[1, 0] * ay + R[2, 0] * az  # R^T (v - wind)
-    by = R[0, 1] * ax + R[1, 1] * ay + R[2, 1] * az
-    bz = R[0, 2] * ax + R[1, 2] * ay + R[2, 2] * az
+    Agent-first arrays: ``R (N,3,3)`` body to world, ``vel (N,3)`` world [m/s], ``omega (N,3)`` body
+    [rad/s], ``wind (N,3)`` world [m/s], ``thrusts (N,4)`` [N]; ``positions (4,3)`` [m]."""
+    ax, ay, az = vel[i, 0] - wind[i, 0], vel[i, 1] - wind[i, 1], vel[i, 2] - wind[i, 2]
+    bx = R[i, 0, 0] * ax + R[i, 1, 0] * ay + R[i, 2, 0] * az  # R^T (v - wind)
+    by = R[i, 0, 1] * ax + R[i, 1, 1] * ay + R[i, 2, 1] * az
+    bz = R[i, 0, 2] * ax + R[i, 1, 2] * ay + R[i, 2, 2] * az
+    wx, wy, wz = omega[i, 0], omega[i, 1], omega[i, 2]
     for c in range(6):
         out[c] = 0.0
     for r in range(4):
         px, py, pz = positions[r, 0], positions[r, 1], positions[r, 2]
-        hx = bx + omega[1] * pz - omega[2] * py  # + omega x p
-        hy = by + omega[2] * px - omega[0] * pz
-        hz = bz + omega[0] * py - omega[1] * px
-        w = math.sqrt(max(thrusts[r], 0.0) / k_f)
+        hx = bx + wy * pz - wz * py  # + omega x p
+        hy = by + wz * px - wx * pz
+        hz = bz + wx * py - wy * px
+        w = math.sqrt(max(thrusts[i, r], 0.0) / k_f)
         fx, fy, fz = -w * k_d * hx, -w * k_d * hy, -w * k_z * hz
         out[0] += fx
         out[1] += fy

@@ -58,78 +58,81 @@ def lag_coefficients(tau: float, h: float) -> tuple[float, float]:
 
 
 @numba.njit(cache=True, inline="always")
-def _largest_step(base, direction, f_max, scale_max):
-    """The largest s in [0, scale_max] with base + s direction in [0, f_max] for all 4 rotors."""
+def _largest_step(work, base, direction, f_max, scale_max):
+    """The largest s in [0, scale_max] with ``work[base] + s work[direction]`` in [0, f_max] for all 4 rotors."""
     s = scale_max
     for r in range(4):
-        d = direction[r]
+        d = work[direction, r]
         if d > 0.0:
-            s = min(s, (f_max - base[r]) / d)
+            s = min(s, (f_max - work[base, r]) / d)
         elif d < 0.0:
-            s = min(s, base[r] / -d)
+            s = min(s, work[base, r] / -d)
     return max(s, 0.0)
 
 
-@numba.njit(cache=True)
-def mix(F, tx, ty, tz, Ainv, f_max, f, work) -> bool:
-    """Rotor thrusts ``f (4,)`` (written) for the command ``(F, tx, ty, tz)``; True if saturated.
+# The kernels index whole (N, ...) arrays with the agent i: a per-agent view (``f[i]``) costs a
+# reference-count pair each in compiled code, several times per agent and step.
+@numba.njit(cache=True, inline="always")
+def mix(F, tx, ty, tz, Ainv, f_max, f, i, work) -> bool:
+    """Agent i's rotor thrusts ``f[i] (4,)`` (written) for the command ``(F, tx, ty, tz)``; True if saturated.
 
-    ``Ainv (4,4)`` is ``A^-1``, ``f_max`` the per-rotor limit [N], ``work (3,4)`` scratch space.
-    A non-finite command is treated as zero and reported as saturated (never passed on).
+    ``Ainv (N,4,4)`` holds ``A^-1`` of each agent, ``f_max`` is agent i's per-rotor limit [N],
+    ``f (N,4)``, ``work (3,4)`` scratch space. A non-finite command is treated as zero and reported
+    as saturated (never passed on).
     """
     sat = False
     if not (math.isfinite(F) and math.isfinite(tx) and math.isfinite(ty) and math.isfinite(tz)):
         F, tx, ty, tz, sat = 0.0, 0.0, 0.0, 0.0, True
     inside = True
     for r in range(4):
-        v = Ainv[r, 0] * F + Ainv[r, 1] * tx + Ainv[r, 2] * ty + Ainv[r, 3] * tz
-        f[r] = v
+        v = Ainv[i, r, 0] * F + Ainv[i, r, 1] * tx + Ainv[i, r, 2] * ty + Ainv[i, r, 3] * tz
+        f[i, r] = v
         if not (-EPS <= v <= f_max + EPS):
             inside = False
     if inside:
         for r in range(4):
-            f[r] = min(max(f[r], 0.0), f_max)
+            f[i, r] = min(max(f[i, r], 0.0), f_max)
         return sat
-    base, rp, yaw = work[0], work[1], work[2]
+    # rows of work: 0 the base, 1 the direction being scaled, 2 the yaw direction
     # 1. collective thrust: the largest F' in [0, F] (or 0) with A^-1 (F', 0, 0, 0) feasible
     for r in range(4):
-        base[r] = 0.0
-        rp[r] = Ainv[r, 0]
-    Fc = _largest_step(base, rp, f_max, max(F, 0.0))
+        work[0, r] = 0.0
+        work[1, r] = Ainv[i, r, 0]
+    Fc = _largest_step(work, 0, 1, f_max, max(F, 0.0))
     for r in range(4):
-        base[r] = Ainv[r, 0] * Fc
-        rp[r] = Ainv[r, 1] * tx + Ainv[r, 2] * ty
-        yaw[r] = Ainv[r, 3] * tz
+        work[0, r] = Ainv[i, r, 0] * Fc
+        work[1, r] = Ainv[i, r, 1] * tx + Ainv[i, r, 2] * ty
+        work[2, r] = Ainv[i, r, 3] * tz
     # 2. roll and pitch, direction kept; 3. yaw on what is left
-    s = _largest_step(base, rp, f_max, 1.0)
+    s = _largest_step(work, 0, 1, f_max, 1.0)
     for r in range(4):
-        base[r] += s * rp[r]
-    t = _largest_step(base, yaw, f_max, 1.0)
+        work[0, r] += s * work[1, r]
+    t = _largest_step(work, 0, 2, f_max, 1.0)
     for r in range(4):
-        f[r] = min(max(base[r] + t * yaw[r], 0.0), f_max)
+        f[i, r] = min(max(work[0, r] + t * work[2, r], 0.0), f_max)
     return True
 
 
 @numba.njit(cache=True, inline="always")
-def lag_step(cmd, f, coef, applied):
-    """One step of the four rotors' lag: ``f (4,)`` advances to the end of the step (in place),
-    ``applied (4,)`` gets the step's mean thrust. ``coef (4,)``: decay and mean factor spinning
-    up, then spinning down (:func:`lag_coefficients`)."""
+def lag_step(cmd, f, coef, applied, i):
+    """One step of agent i's four rotors' lag: ``f[i]`` advances to the end of the step (in place),
+    ``applied[i]`` gets the step's mean thrust. ``coef (N,4)``: decay and mean factor spinning up,
+    then spinning down (:func:`lag_coefficients`); ``cmd``, ``f``, ``applied`` ``(N,4)``."""
     for r in range(4):
-        c, x = cmd[r], f[r]
+        c, x = cmd[i, r], f[i, r]
         if c >= x:
-            decay, mean = coef[0], coef[1]
+            decay, mean = coef[i, 0], coef[i, 1]
         else:
-            decay, mean = coef[2], coef[3]
-        applied[r] = c + (x - c) * mean
-        f[r] = c + (x - c) * decay
+            decay, mean = coef[i, 2], coef[i, 3]
+        applied[i, r] = c + (x - c) * mean
+        f[i, r] = c + (x - c) * decay
 
 
 @numba.njit(cache=True, inline="always")
-def rotor_wrench(A, thrusts):
-    """``(F, tau_x, tau_y, tau_z)`` of rotor thrusts ``(4,)``: the rows of ``A`` applied to them."""
-    F = A[0, 0] * thrusts[0] + A[0, 1] * thrusts[1] + A[0, 2] * thrusts[2] + A[0, 3] * thrusts[3]
-    tx = A[1, 0] * thrusts[0] + A[1, 1] * thrusts[1] + A[1, 2] * thrusts[2] + A[1, 3] * thrusts[3]
-    ty = A[2, 0] * thrusts[0] + A[2, 1] * thrusts[1] + A[2, 2] * thrusts[2] + A[2, 3] * thrusts[3]
-    tz = A[3, 0] * thrusts[0] + A[3, 1] * thrusts[1] + A[3, 2] * thrusts[2] + A[3, 3] * thrusts[3]
+def rotor_wrench(A, thrusts, i):
+    """``(F, tau_x, tau_y, tau_z)`` of agent i's rotor thrusts ``thrusts[i] (4,)``: the rows of ``A[i]``."""
+    F = A[i, 0, 0] * thrusts[i, 0] + A[i, 0, 1] * thrusts[i, 1] + A[i, 0, 2] * thrusts[i, 2] + A[i, 0, 3] * thrusts[i, 3]
+    tx = A[i, 1, 0] * thrusts[i, 0] + A[i, 1, 1] * thrusts[i, 1] + A[i, 1, 2] * thrusts[i, 2] + A[i, 1, 3] * thrusts[i, 3]
+    ty = A[i, 2, 0] * thrusts[i, 0] + A[i, 2, 1] * thrusts[i, 1] + A[i, 2, 2] * thrusts[i, 2] + A[i, 2, 3] * thrusts[i, 3]
+    tz = A[i, 3, 0] * thrusts[i, 0] + A[i, 3, 1] * thrusts[i, 1] + A[i, 3, 2] * thrusts[i, 2] + A[i, 3, 3] * thrusts[i, 3]
     return F, tx, ty, tz

@@ -51,36 +51,34 @@ def aerodynamics(k, w, st):
     if not np.isfinite(f[0, 0]):  # the rotors have not run yet
         return 0
     n = f.shape[0]
-    j = k - w.chunk_first[0]
-    wind = w.chunk_wind[j]
-    P, R, m, J = st.positions, w.R, w.mass, w.inertia
+    wind = w.chunk_wind[k - w.chunk_first[0]]
+    P, R, m, J, pos, D1, D2, out = st.positions, w.R, w.mass, w.inertia, w.pos, w.D1, w.D2, st.scratch
     k_f, k_d, k_z, radius = st.coef[0], st.coef[1], st.coef[2], st.coef[3]
-    out = st.scratch
     for i in range(n):
         Fb0 = Fb1 = Fb2 = M0 = M1 = M2 = 0.0
         if st.rotor_drag:
-            rotor_drag(R[i], w.vel[i], w.omega[i], wind[i], P, f[i], k_f, k_d, k_z, out)
+            rotor_drag(R, w.vel, w.omega, wind, i, P, f, k_f, k_d, k_z, out)
             Fb0, Fb1, Fb2, M0, M1, M2 = out[0], out[1], out[2], out[3], out[4], out[5]
         if st.ground_effect:
             for r in range(4):
-                height = w.pos[i, 2] + R[i, 2, 0] * P[r, 0] + R[i, 2, 1] * P[r, 1] + R[i, 2, 2] * P[r, 2] - st.ground_z
+                height = pos[i, 2] + R[i, 2, 0] * P[r, 0] + R[i, 2, 1] * P[r, 1] + R[i, 2, 2] * P[r, 2] - st.ground_z
                 extra = ground_effect(height, f[i, r], radius)
                 Fb2 += extra
                 M0 += P[r, 1] * extra
                 M1 -= P[r, 0] * extra
         # body force to world, then per unit mass; body moment per unit inertia
         for c in range(3):
-            w.D1[i, c] += (R[i, c, 0] * Fb0 + R[i, c, 1] * Fb1 + R[i, c, 2] * Fb2) / m[i]
-        w.D2[i, 0] += M0 / J[i, 0]
-        w.D2[i, 1] += M1 / J[i, 1]
-        w.D2[i, 2] += M2 / J[i, 2]
+            D1[i, c] += (R[i, c, 0] * Fb0 + R[i, c, 1] * Fb1 + R[i, c, 2] * Fb2) / m[i]
+        D2[i, 0] += M0 / J[i, 0]
+        D2[i, 1] += M1 / J[i, 1]
+        D2[i, 2] += M2 / J[i, 2]
     if st.downwash:
         for i in range(n):  # i below ...
             for q in range(n):  # ... q above
-                dz = w.pos[q, 2] - w.pos[i, 2]
+                dz = pos[q, 2] - pos[i, 2]
                 if q == i or dz <= 0.0:
                     continue
-                dx, dy = w.pos[q, 0] - w.pos[i, 0], w.pos[q, 1] - w.pos[i, 1]
+                dx, dy = pos[q, 0] - pos[i, 0], pos[q, 1] - pos[i, 1]
                 T = f[q, 0] + f[q, 1] + f[q, 2] + f[q, 3]
-                w.D1[i, 2] -= downwash(dz, np.sqrt(dx * dx + dy * dy), T, radius, radius) / m[i]
+                D1[i, 2] -= downwash(dz, np.sqrt(dx * dx + dy * dy), T, radius, radius) / m[i]
     return 0

@@ -78,46 +78,49 @@ def make(run) -> RotorState:
 @numba.njit(cache=True, inline="always")
 def actuation(k, w, st):
     """Mixer (or the controller's rotor commands), rotor lag, the rotors' wrench into MuJoCo."""
-    n = st.F.shape[0]
-    clipped, sat_count = w.clipped, w.sat_count
+    # every array taken out of its tuple once (each take is a reference-count pair in compiled code)
+    A, Ainv, f_max, coef, cmd, applied, Fs, tau, work = st.A, st.Ainv, st.f_max, st.coef, st.cmd, st.applied, \
+        st.F, st.tau, st.work
+    f, rx_thrust, rx_torque, clipped, sat_count, sat_steps = w.rotor_f, w.rx_thrust, w.rx_torque, w.clipped, \
+        w.sat_count, st.sat_steps
+    n = Fs.shape[0]
     for i in range(n):
-        cmd, f_max = st.cmd[i], st.f_max[i]
+        fm = f_max[i]
         if st.direct:  # the controller's four rotor thrusts, clipped to [0, f_max] (flagged)
+            rc = w.rotor_cmd
             sat = False
             for r in range(4):
-                c = w.rotor_cmd[i, r]
+                c = rc[i, r]
                 if not np.isfinite(c):
                     w.stop[0], w.stop[1] = i, THRUST
                     return BAD_COMMAND
-                if c < 0.0 or c > f_max:
+                if c < 0.0 or c > fm:
                     sat = True
-                cmd[r] = min(max(c, 0.0), f_max)
-            F, tx, ty, tz = rotor_wrench(st.A[i], cmd)
+                cmd[i, r] = min(max(c, 0.0), fm)
+            F, tx, ty, tz = rotor_wrench(A, cmd, i)
             w.thrust[i] = F  # the commanded wrench, for the log
             w.torque[i, 0], w.torque[i, 1], w.torque[i, 2] = tx, ty, tz
         else:
-            sat = mix(w.rx_thrust[i], w.rx_torque[i, 0], w.rx_torque[i, 1], w.rx_torque[i, 2], st.Ainv[i], f_max,
-                      cmd, st.work)
-        f = w.rotor_f[i]  # the lag's state: each rotor's thrust, at the end of the step once advanced
-        if not np.isfinite(f[0]):  # first step: the rotors are already at their first command
+            sat = mix(rx_thrust[i], rx_torque[i, 0], rx_torque[i, 1], rx_torque[i, 2], Ainv, fm, cmd, i, work)
+        if not np.isfinite(f[i, 0]):  # first step: the rotors are already at their first command
             for r in range(4):
-                f[r] = cmd[r]
-        lag_step(cmd, f, st.coef[i], st.applied[i])
-        F, tx, ty, tz = rotor_wrench(st.A[i], st.applied[i])
-        st.F[i] = F
-        st.tau[i, 0], st.tau[i, 1], st.tau[i, 2] = tx, ty, tz
+                f[i, r] = cmd[i, r]
+        lag_step(cmd, f, coef, applied, i)  # f: the lag's state, each rotor's thrust at the end of the step
+        F, tx, ty, tz = rotor_wrench(A, applied, i)
+        Fs[i] = F
+        tau[i, 0], tau[i, 1], tau[i, 2] = tx, ty, tz
         clipped[i] = sat
         if sat:
             sat_count[i] += 1
             for r in range(4):
-                if cmd[r] <= EPS or cmd[r] >= f_max - EPS:
-                    st.sat_steps[i, r] += 1
+                if cmd[i, r] <= EPS or cmd[i, r] >= fm - EPS:
+                    sat_steps[i, r] += 1
     apply_kernel(w.ctrl, w.xfrc_applied, w.userdata, w.body_id, w.qvel_adr, w.ctrl_adr, w.R, w.mass, w.inertia,
-                 st.F, st.tau, st.no_limit_F, st.no_limit_tau, w.D1, w.D2, w.wrench_mode, st.unclipped)  # fmt: skip
+                 Fs, tau, st.no_limit_F, st.no_limit_tau, w.D1, w.D2, w.wrench_mode, st.unclipped)  # fmt: skip
     if k % w.log_every == 0:
         row = k // w.log_every
-        st.log_cmd[row] = st.cmd
-        st.log_thrust[row] = st.applied
+        st.log_cmd[row] = cmd
+        st.log_thrust[row] = applied
     return 0
 
 
