@@ -78,6 +78,9 @@ def test_two_agents_flown_into_each_other_make_a_contact_event():
     c = run.summary["collisions"]
     assert c["count"] >= 1 and c["events"][0]["agents"] == [0, 1] and c["events"][0]["relative_speed"] > 0
     assert c["min_distance_m"] < 2 * load_airframe("paper").collision_radius
+    k = int(round(c["events"][0]["t"] / 0.001))
+    assert run.series["contact"][k, :2].tolist() == [1.0, 1.0] and run.series["contact"][k, 2:].sum() == 0
+    assert run.series["contact"][0].sum() == 0
     far = quavmj.run(sc, overrides={"agents.offsets": [[0, 0, 0], [1.5, 0, 0], [3, 0, 0], [-3, 0, 0]],
                                     "agents.init_pos": [[0, 0, 1], [1.5, 0, 1], [3, 0, 1], [-3, 0, 1]]})
     assert far.summary["collisions"]["count"] == 0

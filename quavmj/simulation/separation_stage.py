@@ -5,7 +5,8 @@ MuJoCo makes the contacts (each quad has a collision ellipsoid of its preset's s
 quavmj.physics.scene); one ``contact`` sensor per agent (``subtree1`` = the quad) reports whether it
 touches anything. A contact that starts is an event: (time, the agent, the nearest other agent
 — its partner —, their relative speed). The minimum COM distance over all pairs is tracked every
-step (O(N^2)).
+step (O(N^2)). ``contact (T, N)`` in the npz (and the recording) marks the steps an agent touches
+another.
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
+
+from quavmj.simulation.memory import log_zeros
 
 __all__ = ["enabled", "SeparationState", "make", "separation", "series", "summary"]
 
@@ -32,6 +35,7 @@ class SeparationState(NamedTuple):
     min_dist: np.ndarray  # (2,) the minimum COM distance so far [m] and the step it happened
     events: np.ndarray  # (MAX_EVENTS, 4) step, agent, partner, relative speed [m/s]
     n_events: np.ndarray  # (1,) int64
+    log_contact: np.ndarray  # (T,N) 1.0 where the agent touches another quad at that step
 
 
 def make(run) -> SeparationState:
@@ -39,7 +43,8 @@ def make(run) -> SeparationState:
     adr = np.asarray(scene.contact_sensor_adr, dtype=np.int64)
     n = run.sc.n
     return SeparationState(scene.data.sensordata, adr, np.full(n, -1, np.int64), np.array([np.inf, -1.0]),
-                           np.zeros((MAX_EVENTS, 4)), np.zeros(1, np.int64))
+                           np.zeros((MAX_EVENTS, 4)), np.zeros(1, np.int64),
+                           log_zeros((run.w.log_pos.shape[0], n)))
 
 
 @numba.njit(cache=True, inline="always")
@@ -76,11 +81,15 @@ def separation(k, w, st):
             st.n_events[0] = e + 1
         else:
             st.touching[i] = -1
+    if k % w.log_every == 0:
+        row = k // w.log_every
+        for i in range(n):
+            st.log_contact[row, i] = 1.0 if st.touching[i] >= 0 else 0.0
     return 0
 
 
 def series(run, st: SeparationState, r0: int, r1: int) -> dict[str, np.ndarray]:
-    return {}
+    return {"contact": st.log_contact[r0:r1]}
 
 
 def summary(run, st: SeparationState, k_end: int) -> tuple[dict, list[dict]]:
