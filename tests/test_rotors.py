@@ -174,6 +174,26 @@ def test_rotor_series_and_summary():
     assert agent["saturated_steps"] > 0 and len(agent["rotor_saturated_steps"]) == 4
     assert max(agent["rotor_saturated_steps"]) > 0
     assert run.summary["airframe"]["preset"] == "paper"
+    # the achieved wrench is the rotors' (A f), and differs from the command where it saturated
+    A = PAPER.A
+    wrench = np.einsum("rc,tnc->tnr", A, run.series["rotor_thrust"])
+    np.testing.assert_allclose(run.series["thrust_achieved"], wrench[..., 0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(run.series["torque_achieved"], wrench[..., 1:], rtol=0, atol=1e-12)
+    assert np.abs(run.series["torque_achieved"] - run.series["torque"]).max() > 1.0
+
+
+@pytest.mark.parametrize("preset", ["paper", "x2"])
+def test_the_large_presets_hover_under_the_se3_baseline(preset):
+    sc = quavmj.load_scenario("hover", {
+        "duration": 6.0, "airframe.model": "rotors", "airframe.preset": preset, "disturbance": [],
+        "controller": {"kind": "se3"},
+        "agents.init_pos": [[1.2, -1.0, 0.9], [-1.0, 1.2, 1.0], [2.0, -2.2, 1.0], [-2.0, 2.0, 1.2]]})  # fmt: skip
+    run = quavmj.run(sc)
+    err = np.linalg.norm(run.series["pos"] - run.series["ref_pos"], axis=2)
+    assert run.status == "ok", run.message
+    assert err[-1].max() < 5e-3, err[-1]
+    af = load_airframe(preset)
+    np.testing.assert_allclose(run.series["rotor_thrust"][-1].sum(axis=1), af.mass * 9.8, rtol=1e-3)
 
 
 def test_a_crazyflie_hovers_under_the_se3_baseline():

@@ -9,7 +9,9 @@ their drag torques, quavmj.physics.rotors) reaches MuJoCo through the same kerne
 airframe's commands. Nothing is clipped there: the rotors' wrench is feasible by construction.
 
 This module is also the stage's report (``Stage.report``): ``rotor_cmd`` and ``rotor_thrust``
-``(T, N, 4)`` in the npz, per agent the saturated steps of each rotor in the summary.
+``(T, N, 4)``, the achieved ``thrust_achieved (T, N)`` and ``torque_achieved (T, N, 3)`` in the npz
+(``thrust``/``torque`` stay the commanded ones), per agent the saturated steps of each rotor in the
+summary.
 """
 
 from __future__ import annotations
@@ -52,6 +54,8 @@ class RotorState(NamedTuple):
     sat_steps: np.ndarray  # (N,4) int64, steps on which each rotor was held at a limit
     log_cmd: np.ndarray  # (T,N,4)
     log_thrust: np.ndarray  # (T,N,4) mean thrust over the logged step
+    log_F: np.ndarray  # (T,N) N, the rotors' collective thrust over the logged step (achieved)
+    log_tau: np.ndarray  # (T,N,3) N m, their body torque (achieved)
 
 
 def make(run) -> RotorState:
@@ -70,7 +74,8 @@ def make(run) -> RotorState:
         cmd=np.zeros((n, 4)), applied=np.zeros((n, 4)), F=np.zeros(n), tau=np.zeros((n, 3)),
         no_limit_F=np.full(n, np.inf), no_limit_tau=np.full((n, 3), np.inf), unclipped=np.zeros(n, np.bool_),
         work=np.zeros((3, 4)), sat_steps=np.zeros((n, 4), np.int64),
-        log_cmd=log_zeros((rows, n, 4)), log_thrust=log_zeros((rows, n, 4)),
+        log_cmd=log_zeros((rows, n, 4)), log_thrust=log_zeros((rows, n, 4)), log_F=log_zeros((rows, n)),
+        log_tau=log_zeros((rows, n, 3)),
     )  # fmt: skip
     return st
 
@@ -121,11 +126,14 @@ def actuation(k, w, st):
         row = k // w.log_every
         st.log_cmd[row] = cmd
         st.log_thrust[row] = applied
+        st.log_F[row] = Fs
+        st.log_tau[row] = tau
     return 0
 
 
 def series(run, st: RotorState, r0: int, r1: int) -> dict[str, np.ndarray]:
-    return {"rotor_cmd": st.log_cmd[r0:r1], "rotor_thrust": st.log_thrust[r0:r1]}
+    return {"rotor_cmd": st.log_cmd[r0:r1], "rotor_thrust": st.log_thrust[r0:r1],
+            "thrust_achieved": st.log_F[r0:r1], "torque_achieved": st.log_tau[r0:r1]}
 
 
 def summary(run, st: RotorState, k_end: int) -> tuple[dict, list[dict]]:
