@@ -17,10 +17,33 @@ from conftest import HoverPD
 
 def test_the_pipeline_is_the_documented_order():
     assert [s.name for s in PIPELINE] == [
-        "read_state", "check_envelope", "control", "check_commands", "transmissions", "disturbances", "actuation",
-        "log", "mj_step"]
+        "read_state", "check_envelope", "control", "check_commands", "transmissions", "disturbances", "aerodynamics",
+        "separation", "actuation", "actuation", "log", "mj_step"]
     text = pipeline.describe()
     assert text.splitlines()[2].startswith("3. control: ")
+    assert text.splitlines()[6].startswith("7. aerodynamics (when enabled): ")
+
+
+def test_a_scenario_enables_its_stages_and_only_those():
+    """The paper run has no realism stage in its loop; a rotor airframe swaps the actuation variant and
+    brings the separation stage (collisions on by default); aerodynamics only when asked."""
+    paper = pipeline.select(quavmj.load_scenario("paper"))
+    assert [s.name for s in paper] == ["read_state", "check_envelope", "control", "check_commands", "transmissions",
+                                       "disturbances", "actuation", "log", "mj_step"]
+    assert [s.kernel for s in paper if s.name == "actuation"] == ["quavmj.simulation.stages:actuation"]
+    assert pipeline.select(None) == paper
+    rotors = pipeline.select(quavmj.load_scenario("paper", {"airframe.model": "rotors"}))
+    assert [s.name for s in rotors if s not in paper] == ["separation", "actuation"]
+    assert [s.kernel for s in rotors if s.name == "actuation"] == ["quavmj.simulation.rotor_stage:actuation"]
+    aero = pipeline.select(quavmj.load_scenario("paper", {"airframe.model": "rotors", "physics.collisions": "off",
+                                                          "aerodynamics.ground_effect": True}))
+    assert [s.name for s in aero if s not in paper] == ["aerodynamics", "actuation"]
+
+
+def test_two_enabled_variants_of_one_stage_are_refused():
+    both = (*PIPELINE, Stage("actuation", "quavmj.simulation.stages:actuation"))
+    with pytest.raises(ValueError, match=r"more than one variant of stage \['actuation'\]"):
+        pipeline.select(quavmj.load_scenario("paper"), both)
 
 
 def test_generated_loop_calls_the_stages_in_declared_order():
@@ -29,7 +52,7 @@ def test_generated_loop_calls_the_stages_in_declared_order():
     plan = pipeline.compile_plan(formation_step, 2)
     source = Path(plan.run_chunk.py_func.__code__.co_filename).read_text()
     body = source[source.index("def run_chunk"):]
-    calls = [body.index(f"stage{i}(") for i, s in enumerate(PIPELINE) if ":" in s.kernel]
+    calls = [body.index(f"stage{i}(") for i, s in enumerate(pipeline.select(None)) if ":" in s.kernel]
     assert calls == sorted(calls)
     assert body.index("stage1(") < body.index("control(") < body.index("stage3(") < body.index("stage4(")
     assert body.index("stage7(") < body.index("mj_step(")

@@ -82,6 +82,7 @@ CONTROLLER_ROWS = (
 
 #: Rows of rotor airframes (issue: rotors N = 4 >= 25x, N = 64 >= 4x, with downwash N = 64 >= 3x), flown
 #: by the SE(3) baseline: the paper's controller does not survive the rotors' torque limits (README).
+AIRFRAME_SIZES = (4, 64)
 AIRFRAME_ROWS = (
     ("ideal", {}),
     ("rotors (paper preset, 20 ms lag, mixer)", {"airframe.model": "rotors"}),
@@ -289,7 +290,7 @@ def run_bench(sizes=SIZES, repeats: int = 3, quick: bool = False, log: Callable[
             log(f"{n:>4} {label:>26} | {d['us_per_step']:>9.1f} {d['real_time_factor']:>6.1f}  {d['loop']}")
     report["airframes"] = []
     log(f"{'N':>4} {'airframe (SE(3) controller)':>34} | {'(d) loop':>9} {'RT x':>6}")
-    for n in sizes:
+    for n in [n for n in sizes if n in AIRFRAME_SIZES]:
         for label, overrides in AIRFRAME_ROWS:
             d = bench_closed_loop(n, _duration(n, quick), repeats=repeats, **{"controller.kind": "se3", **overrides})
             report["airframes"].append({"n": n, "airframe": label, **overrides, **d})
