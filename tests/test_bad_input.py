@@ -91,11 +91,11 @@ CASES = [
      "agents.offsets: must be finite, got nan"),
     # --- scenario values: unknown keys ----------------------------------------------------
     ("unknown-top-level-key", sets("nonsense.key=1"),
-     "nonsense: unknown key (known: agents, airframe, constraints, controller, disturbance, duration, graph, "
-     "leader, name, output, physics, safety, seed)"),
+     "nonsense: unknown key (known: aerodynamics, agents, airframe, constraints, controller, disturbance, duration, "
+     "graph, leader, name, output, physics, safety, seed)"),
     ("unknown-nested-key", sets("physics.timestepp=0.001"),
-     "physics.timestepp: unknown key (known: actuation, auto_wrench_above, fluid, gravity, integrator, timestep, "
-     "visual_geoms)"),
+     "physics.timestepp: unknown key (known: actuation, auto_wrench_above, collisions, fluid, gravity, integrator, "
+     "timestep, visual_geoms)"),
     ("leader-key-of-another-kind", sets("leader.radius=2.0"),
      "leader.radius: unknown key (known: kind)"),
     # --- scenario values: shapes ------------------------------------------------------------
@@ -250,8 +250,8 @@ CASES = [
     ("scenario-table-is-a-number", ScenarioFile("physics = 3\n"),
      "physics: expected a table, got int 3"),
     ("scenario-unknown-key", ScenarioFile("[physics]\ntimestep = 0.001\nsubsteps = 4\n"),
-     "physics.substeps: unknown key (known: actuation, auto_wrench_above, fluid, gravity, integrator, timestep, "
-     "visual_geoms)"),
+     "physics.substeps: unknown key (known: actuation, auto_wrench_above, collisions, fluid, gravity, integrator, "
+     "timestep, visual_geoms)"),
     # --- output directory -------------------------------------------------------------------
     ("out-exists-without-force", ["run", "--out", "{existing_dir}", "--quiet", "--duration", "0.01"],
      "--out {tmp}/existing: directory exists (use --force to write into it)"),

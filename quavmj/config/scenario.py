@@ -69,7 +69,8 @@ def _agent_array(value: Any, n: int, tail: tuple[int, ...], name: str) -> np.nda
 @dataclass(frozen=True)
 class Physics:
     """MuJoCo options. ``actuation = "auto"`` picks the MJCF site actuators up to
-    ``auto_wrench_above`` agents (the paper's four) and the wrench path above: site transmission
+    ``auto_wrench_above`` agents (the paper's four) and the wrench path above (and for every rotor
+    airframe, which has no reference run to keep bit for bit): site transmission
     makes ``mj_step`` O(N^2), and the wrench path (quavmj.physics.wrench_callback) gives the same trajectory to
     rounding while costing less at every size measured (closed loop, µs per step: N = 4 23.7 vs
     15.7, N = 8 46.5 vs 24.2, N = 16 106 vs 42).
@@ -334,6 +335,15 @@ class Scenario:
     @property
     def n(self) -> int:
         return self.agents.n
+
+    @property
+    def actuation(self) -> str:
+        """``physics.actuation`` resolved: ``"auto"`` is the MJCF actuators up to
+        ``auto_wrench_above`` agents of the ideal airframe, the wrench path otherwise."""
+        if self.physics.actuation != "auto":
+            return self.physics.actuation
+        wrench = self.n > self.physics.auto_wrench_above or self.airframe.model == "rotors"
+        return "wrench" if wrench else "actuators"
 
 
 BUILTINS = ("paper", "hover")

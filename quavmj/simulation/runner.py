@@ -83,9 +83,7 @@ class Result:
 def _scene_config(sc: Scenario) -> SceneConfig:
     n = sc.n
     ag, af = sc.agents, sc.airframe
-    actuation = sc.physics.actuation
-    if actuation == "auto":
-        actuation = "wrench" if n > sc.physics.auto_wrench_above else "actuators"
+    actuation = sc.actuation
     offsets = np.asarray(ag.offsets, dtype=float)
     return SceneConfig(
         n_agents=n,

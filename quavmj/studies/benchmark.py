@@ -147,10 +147,7 @@ def bench_whole_run(n: int, duration: float, repeats: int = 3) -> dict:
 
 
 def _actuation(sc) -> str:
-    a = sc.physics.actuation
-    if a == "auto":
-        return "wrench" if sc.n > sc.physics.auto_wrench_above else "actuators"
-    return a
+    return sc.actuation
 
 
 @numba.njit(cache=True)
