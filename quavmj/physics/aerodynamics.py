@@ -34,7 +34,7 @@ __all__ = ["AIR_DENSITY", "rotor_drag", "ground_effect", "downwash"]
 
 AIR_DENSITY = 1.225  # kg/m^3
 JET_B, JET_S, PLATE_CD = 5.8, 0.094, 1.0  # Pope 2000 §5.1 round jet; flat plate drag coefficient
-LN2 = math.log(2.0)
+LN2, SQRT2 = math.log(2.0), math.sqrt(2.0)
 
 
 @numba.njit(cache=True, inline="always")
@@ -76,16 +76,17 @@ def ground_effect(height, thrust, prop_radius):
 @numba.njit(cache=True, inline="always")
 def downwash(dz, r, thrust_upper, radius_upper, radius_lower):
     """Downward force [N] (returned positive) on an agent ``dz`` [m] below and ``r`` [m] beside an
-    agent of collective thrust ``thrust_upper`` [N]; rotor radii in m. Zero for ``dz <= 0``."""
+    agent of collective thrust ``thrust_upper`` [N]; rotor radii in m. Zero for ``dz <= 0``, and
+    beyond four half-widths of the jet (where it is below 2^-32 of the centreline's)."""
     if dz <= 0.0 or thrust_upper <= 0.0:
+        return 0.0
+    r_w = SQRT2 * radius_upper  # the contracted wake of the equivalent disk of radius 2 R
+    half = max(r_w, JET_S * dz)
+    if r > 4.0 * half:  # the test first: most pairs of a large formation end here
         return 0.0
     area_upper = 4.0 * math.pi * radius_upper * radius_upper
     v_w = 2.0 * math.sqrt(thrust_upper / (2.0 * AIR_DENSITY * area_upper))
-    r_w = 2.0 * radius_upper / math.sqrt(2.0)
     u_c = v_w * min(1.0, JET_B * 2.0 * r_w / dz)
-    half = max(r_w, JET_S * dz)
-    if r > 4.0 * half:  # beyond four half-widths the force is below 2^-32 of the centreline's: skipped
-        return 0.0
     u = u_c * math.exp(-LN2 * (r / half) ** 2)
     area_lower = 4.0 * math.pi * radius_lower * radius_lower
     return 0.5 * AIR_DENSITY * PLATE_CD * area_lower * u * u
