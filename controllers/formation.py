@@ -24,7 +24,7 @@ from quavmj.controllers.attitude import attitude_law
 from quavmj.controllers.constraints import AXES, GROUPS, evaluate_bounds
 from quavmj.controllers.extraction import extraction_stage
 from quavmj.controllers.filters import filters_stage
-from quavmj.controllers.interface import Airframe, Observation
+from quavmj.controllers.interface import Airframe, NeighbourChannel, Observation
 from quavmj.controllers.kinematics import CPHI, CPSI, CTH, SPHI, SPSI, STH, thrust_axis3
 from quavmj.controllers.observer import observe_attitude, observe_position
 from quavmj.controllers.params import FormationParams
@@ -110,7 +110,11 @@ class FormationController:
         self.dt = kp.h
         self.period = None  # every physics step: the observers and filters are discretised at h
         self.loops = ("p", "att")
-        self._state = FormationState.zeros(kp.n)
+        self._state = FormationState.zeros(kp.n, len(kp.graph.indices))
+        S, G = self._state, kp.graph  # the neighbour-channel extension of the protocol
+        self.neighbour_channel = NeighbourChannel(G.indptr, G.indices, S.nb_pos, S.nb_vel, S.nb_age, S.nb_live,
+                                                  S.nb_on)
+        self.loop_outputs = {"p": ("thrust",), "att": ("torque",)}
         self.signals = np.zeros((kp.n, N_SIGNALS))
         self.transmitted = np.zeros((kp.n, 2))
         self.signal_layout = dict(SIGNAL_LAYOUT)
@@ -134,7 +138,7 @@ class FormationController:
         for g, x in zip(GROUPS, (obs.pos, obs.vel, obs.euler, obs.omega)):
             lo, hi = bounds[g][0][0], bounds[g][1][0]
             self._inside(x, lo, hi, f"initial state outside constraint group {g}")
-        for a in self._state:
+        for a in self._state[:6]:  # the neighbour channel's arrays belong to the network stage
             a[...] = 0
         # Dry run of step 0 on copies: Σ_d(0) and the barrier errors must be admissible.
         S = self._state.copy()

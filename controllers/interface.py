@@ -17,6 +17,22 @@ by ``signal_layout``) and ``transmitted`` after each call. Arrays carry the agen
 
   with any number of ``kernel_args`` (NamedTuples of arrays, arrays, scalars). A kernel defined
   at module level of an importable module with ``cache=True`` is compiled once and cached.
+
+Two optional attributes connect a controller to the network of a run (``[network]``, issue 16);
+a controller without them works as before:
+
+* ``loop_outputs``: ``{loop: ("thrust",) | ("torque",) | ("thrust", "torque")}``, which part of
+  the command each loop's transmission carries to the actuator over the command channel
+  (``network.command_link = "radio"``). Left out, every loop carries the whole command; a
+  controller with no loops sends the whole command at every call.
+* ``neighbour_channel``: a :class:`NeighbourChannel` of arrays the controller reads in its
+  consensus. With ``network.enabled`` the runner's network stage fills them before every control
+  call and sets ``on[0] = 1``: the last position and velocity received over each in-edge (i ← j,
+  in the CSR order ``indptr``/``indices`` the controller gives), their age, and whether the link
+  is in range. The controller must use them in place of ``pos[j]``, ``vel[j]`` when ``on[0] == 1``
+  and read ``pos[j]``, ``vel[j]`` exactly as without a network when it is 0. A controller without
+  it has no neighbour channel: under ``network.enabled`` it still reads every agent's exact
+  observation (the SE(3) and PID baselines, which use no neighbour state, are such controllers).
 """
 
 from __future__ import annotations
@@ -25,7 +41,7 @@ from typing import Callable, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Observation", "Airframe", "Formation", "Controller"]
+__all__ = ["Observation", "Airframe", "Formation", "NeighbourChannel", "Controller"]
 
 
 class Observation(NamedTuple):
@@ -65,6 +81,21 @@ class Formation(NamedTuple):
     offsets: np.ndarray  # (N,3) m, χ_i: agent i's reference is y₀ + χ_i
     adjacency: np.ndarray  # (N,N) a_ij > 0: agent i receives agent j's state
     pinning: np.ndarray  # (N,) b_i > 0: agent i receives the leader's state
+
+
+class NeighbourChannel(NamedTuple):
+    """The neighbour-state channel of a controller (the protocol's optional extension, above).
+
+    One row per in-edge e of agent i from sender j = ``indices[e]``, ``indptr[i] <= e <
+    indptr[i+1]``; every array is the controller's own (the network stage writes in place)."""
+
+    indptr: np.ndarray  # (N+1,) int64
+    indices: np.ndarray  # (E,) int64, the sender j of each edge
+    pos: np.ndarray  # (E,3) m, world: the last position of j that i received
+    vel: np.ndarray  # (E,3) m/s, world
+    age: np.ndarray  # (E,) s, now minus the time that value was sent
+    live: np.ndarray  # (E,) 1.0 while the link is in range, 0.0 while it is gone from the graph
+    on: np.ndarray  # (1,) int64, set to 1 by the network stage
 
 
 @runtime_checkable

@@ -64,6 +64,8 @@ def position_law(first, pos, vel, leader_pos, leader_vel, P, G, g, ref_clip, cli
     # One array per record, indexed directly (no view per gain: each view costs a reference-count pair).
     offsets, indptr, indices, weights, pin, gam = G.offsets, G.indptr, G.indices, G.weights, G.pin, G.gamma_deg
     q, z, bnd = P.gains, S.z, S.bnd
+    net = S.nb_on[0] == 1  # the neighbour channel: received values, links out of range weigh 0
+    nb_pos, nb_vel, nb_live = S.nb_pos, S.nb_vel, S.nb_live
     for i in range(pos.shape[0]):
         for c in range(3):
             # (34): e₁ = Σ_j a_ij[(p_i − χ_i) − (p_j − χ_j)] + b_i(p_i − χ_i − y₀)
@@ -72,8 +74,13 @@ def position_law(first, pos, vel, leader_pos, leader_vel, P, G, g, ref_clip, cli
             f = pin[i] * leader_vel[c]
             for ed in range(indptr[i], indptr[i + 1]):
                 j = indices[ed]
-                e1 += weights[ed] * (qi - (pos[j, c] - offsets[j, c]))
-                f += weights[ed] * vel[j, c]
+                if net:
+                    a = weights[ed] * nb_live[ed]
+                    e1 += a * (qi - (nb_pos[ed, c] - offsets[j, c]))
+                    f += a * nb_vel[ed, c]
+                else:
+                    e1 += weights[ed] * (qi - (pos[j, c] - offsets[j, c]))
+                    f += weights[ed] * vel[j, c]
             vhi, vhi_d, vlo, vlo_d = bnd[1, 0, 0, i, c], bnd[1, 0, 1, i, c], bnd[1, 1, 0, i, c], bnd[1, 1, 1, i, c]
             al1, m1 = virtual_velocity1(
                 e1, f, bnd[0, 0, 0, i, c] - offsets[i, c], offsets[i, c] - bnd[0, 1, 0, i, c],

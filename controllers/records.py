@@ -145,11 +145,19 @@ class FormationState(NamedTuple):
     counts: np.ndarray  # (2,N) int64: transmissions of the position and the attitude loop
     t_prev: np.ndarray  # (1,) s
     bnd: np.ndarray  # (4,2,2,N,3) (b, ḃ) of every group and side at t_k
+    # The neighbour channel (quavmj.controllers.interface.NeighbourChannel), one row per edge of
+    # GraphRecord's CSR order: used in (34) in place of pos[j], vel[j] only when nb_on[0] == 1.
+    nb_pos: np.ndarray  # (E,3) m, the last received position of the edge's sender
+    nb_vel: np.ndarray  # (E,3) m/s
+    nb_age: np.ndarray  # (E,) s, how old that value is
+    nb_live: np.ndarray  # (E,) 1.0 while the link is in range, 0.0 while it is gone from the graph
+    nb_on: np.ndarray  # (1,) int64, 1 = a network stage fills the arrays above
 
     @classmethod
-    def zeros(cls, n: int) -> FormationState:
+    def zeros(cls, n: int, edges: int = 0) -> FormationState:
         return cls(np.zeros((len(Z), n, 3)), np.zeros((7, n)), np.zeros((7, n)), np.zeros((2, n), dtype=np.int64),
-                   np.zeros(1), np.zeros((4, 2, 2, n, 3)))
+                   np.zeros(1), np.zeros((4, 2, 2, n, 3)), np.zeros((edges, 3)), np.zeros((edges, 3)),
+                   np.zeros(edges), np.ones(edges), np.zeros(1, np.int64))
 
     def copy(self) -> FormationState:
         return FormationState(*(a.copy() for a in self))

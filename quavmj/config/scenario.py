@@ -35,6 +35,7 @@ from quavmj.config.disturbance_specs import (
 )  # fmt: skip
 from quavmj.config.controller_specs import ControllerSpec, PluginControllerSpec, plugin_controller
 from quavmj.config.schema import Array, ConfigError, from_dict, replace_path, to_dict
+from quavmj.config.sensing_specs import Network, Sensors, check_rates
 from quavmj.physics.leader import Circle, Hover, LeaderSpec, Line, PaperLeader, Parametric
 
 __all__ = [
@@ -234,6 +235,8 @@ class Scenario:
     controller: ControllerSpec | PluginControllerSpec = field(default_factory=ControllerSpec)
     output: Output = field(default_factory=Output)
     safety: Safety = field(default_factory=Safety)
+    sensors: Sensors = field(default_factory=Sensors)  # quavmj.config.sensing_specs (off: the exact state)
+    network: Network = field(default_factory=Network)  # quavmj.config.sensing_specs (off: ideal links)
 
     def __post_init__(self):
         if not self.duration > 0:
@@ -243,6 +246,7 @@ class Scenario:
             raise ConfigError(
                 "duration", f"{self.duration} s is not a multiple of physics.timestep = {self.physics.timestep} s"
             )
+        check_rates(self.sensors, self.network, self.physics.timestep)
 
     @property
     def steps(self) -> int:

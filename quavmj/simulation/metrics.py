@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from quavmj import __version__
+from quavmj.simulation import trigger_metrics
 from quavmj.simulation.compose import build_constraints
 
 __all__ = ["GROUP_STATE", "series", "first_violation", "summary"]
@@ -103,13 +104,15 @@ def summary(r, series, status: str, message: str, wall: float, k_end: int) -> di
             "steps": int(k_end),
         }
         agents.append(agent)
+    for agent, more in zip(agents, trigger_metrics.events(r, series, k_end)):
+        agent.update(more)
     extra: dict[str, Any] = {}
     for stage, state in r.plan.with_states(r.states):
         if stage.report:
             run_level, per_agent = importlib.import_module(stage.report).summary(r, state, k_end)
             extra.update(run_level)
             for agent, more in zip(agents, per_agent):
-                agent.update(more)
+                _merge(agent, more)
     violated = [(g, i) for g in GROUP_STATE for i in range(n) if not math.isnan(margins[g][1][i])]
     return {
         "status": status,
@@ -130,6 +133,15 @@ def summary(r, series, status: str, message: str, wall: float, k_end: int) -> di
         **extra,
         "agents": agents,
     }
+
+
+def _merge(into: dict, more: dict) -> None:
+    """``into.update(more)``, merging tables that both have (a stage's per-loop ``events``)."""
+    for key, value in more.items():
+        if isinstance(value, dict) and isinstance(into.get(key), dict):
+            _merge(into[key], value)
+        else:
+            into[key] = value
 
 
 def _num(x: float) -> float | None:

@@ -197,8 +197,11 @@ def _prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.
     chosen = pipeline.select(sc)  # the declared stages this scenario enables
     w = w.rewired(tuple(f for st in chosen for f in st.writes))
 
-    # Initial state, then the controller's own checks (constraints at t = 0, Sigma_d(0)).
+    # Initial state, then the controller's own checks (constraints at t = 0, Sigma_d(0)). A stage's
+    # own observation arrays start from the exact state (what the controller's reset is given).
     stages.read_state(0, w)
+    for alias in {f for st in chosen for f in st.writes}:
+        getattr(w, alias)[...] = getattr(w, alias.split("_", 1)[1])
     try:
         ctrl.reset(0.0, binding.observation(w, 0), binding.airframe(w, sc), float(h))
     except ValueError as err:

@@ -1,0 +1,230 @@
+"""The scenario's ``[sensors]`` and ``[network]`` tables: what the controller measures and how
+agents talk (issue 16). Both are off by default, and off means absent from the step: the paper
+run is bit for bit what it was.
+
+* ``[sensors]``: per agent a motion-capture-like source of position, velocity and attitude
+  (white noise, a latency, a sample rate) and an IMU for the body rates (white noise density,
+  bias random walk, a sample rate); the controller is given the last sample (held between).
+* ``[network]``: the neighbour-state channel (every agent broadcasts its measured position and
+  velocity; an in-neighbour's controller uses the last value it received) and the command channel
+  (``command_link = "radio"``: each transmission of a controller loop is a packet to the agent's
+  actuator, which holds the last command it received; ``"onboard"``, the default, is ideal).
+  Each channel's links share one :class:`LinkSpec`: latency (fixed + jitter), loss (Bernoulli or
+  Gilbert–Elliott), range (hard disk or log-distance path loss as gz-sim ``RFComms``) and
+  capacity. The kernels are in :mod:`quavmj.network.links`; their equations and sources there.
+
+Rates must divide the physics rate (checked against ``physics.timestep`` by :func:`check_rates`,
+which the scenario calls); latencies are rounded to whole physics steps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+from quavmj.config.schema import ConfigError
+
+__all__ = ["Mocap", "Imu", "Sensors", "LossSpec", "RangeSpec", "LinkSpec", "Network", "check_rates",
+           "JITTER_DISTRIBUTIONS"]
+
+#: The named jitter distributions (quavmj.network.links.JITTER_*), scale = ``jitter`` [s].
+JITTER_DISTRIBUTIONS = ("none", "uniform", "exponential", "halfnormal")
+
+
+def _nonneg(obj, names: tuple[str, ...], unit: str) -> None:
+    for name in names:
+        v = getattr(obj, name)
+        if not v >= 0:
+            raise ConfigError(name, f"must be >= 0 {unit}, got {v}")
+
+
+def _probability(obj, names: tuple[str, ...]) -> None:
+    for name in names:
+        v = getattr(obj, name)
+        if not 0.0 <= v <= 1.0:
+            raise ConfigError(name, f"must lie in [0, 1], got {v}")
+
+
+def _rate(obj, name: str = "rate") -> None:
+    v = getattr(obj, name)
+    if not v > 0:
+        raise ConfigError(name, f"must be > 0 Hz, got {v}")
+
+
+# --------------------------------------------------------------------------------------------
+# Sensors
+
+
+@dataclass(frozen=True)
+class Mocap:
+    """Position, velocity and attitude as a motion-capture system gives them.
+
+    Every ``1/rate`` s a sample of the true state of ``latency`` s ago is taken with white noise
+    added: ``p + N(0, sigma_pos² I)`` [m], ``v + N(0, sigma_vel² I)`` [m/s] (a mocap system's own
+    velocity estimate), and the attitude turned by a body-frame rotation vector
+    ``N(0, sigma_att² I)`` [rad] (quaternion, R and ZYX Euler angles stay consistent).
+    """
+
+    sigma_pos: float = 0.0  # m
+    sigma_vel: float = 0.0  # m/s
+    sigma_att: float = 0.0  # rad, per body axis
+    latency: float = 0.0  # s, rounded to whole physics steps
+    rate: float = 1000.0  # Hz, must divide the physics rate
+
+    def __post_init__(self):
+        _nonneg(self, ("sigma_pos", "sigma_vel", "sigma_att"), "")
+        _nonneg(self, ("latency",), "s")
+        _rate(self)
+
+
+@dataclass(frozen=True)
+class Imu:
+    """Body rates as a gyroscope gives them (the Kalibr / Allan-variance model): at each sample,
+    ``ω + b + σ_g √rate · n`` with ``b ← b + σ_b / √rate · n'`` (n, n' standard normal), where
+    ``noise_density`` σ_g [rad/s/√Hz] and ``bias_walk`` σ_b [rad/s²/√Hz]; ``bias_init`` b(0) [rad/s]."""
+
+    noise_density: float = 0.0  # rad/s/sqrt(Hz)
+    bias_walk: float = 0.0  # rad/s^2/sqrt(Hz)
+    bias_init: float = 0.0  # rad/s, on every axis
+    rate: float = 1000.0  # Hz, must divide the physics rate
+
+    def __post_init__(self):
+        _nonneg(self, ("noise_density", "bias_walk"), "")
+        _rate(self)
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """``enabled = false`` (the default): the controller is given the exact state."""
+
+    enabled: bool = False
+    mocap: Mocap = field(default_factory=Mocap)
+    imu: Imu = field(default_factory=Imu)
+
+
+# --------------------------------------------------------------------------------------------
+# Network
+
+
+@dataclass(frozen=True)
+class LossSpec:
+    """Packet loss of a link, drawn per packet.
+
+    ``"bernoulli"``: each packet lost with probability ``p``. ``"gilbert_elliott"``: a two-state
+    Markov chain per link, stepped once per packet (good → bad with ``p_gb``, bad → good with
+    ``p_bg``), losing with ``loss_good`` / ``loss_bad`` in each state; with the defaults
+    (0 and 1) the mean loss burst is ``1/p_bg`` packets and the loss rate
+    ``p_gb / (p_gb + p_bg)`` (Gilbert 1960, Elliott 1963).
+    """
+
+    kind: Literal["none", "bernoulli", "gilbert_elliott"] = "none"
+    p: float = 0.0
+    p_gb: float = 0.0
+    p_bg: float = 1.0
+    loss_good: float = 0.0
+    loss_bad: float = 1.0
+
+    def __post_init__(self):
+        _probability(self, ("p", "p_gb", "p_bg", "loss_good", "loss_bad"))
+        if self.kind == "gilbert_elliott" and self.p_bg == 0 and self.p_gb > 0:
+            raise ConfigError("p_bg", "is 0: the Gilbert-Elliott channel never leaves the bad state")
+
+
+@dataclass(frozen=True)
+class RangeSpec:
+    """Range of a link from the distance d between the two agents (true positions).
+
+    ``"none"``: no limit. ``"disk"``: delivered only when d <= ``max_range`` [m]. ``"pathloss"``
+    (gz-sim ``RFComms``): beyond ``max_range`` nothing; within it, per packet the path loss
+    ``PL = l0 + 10 n log10(d / 1 m) + N(0, sigma_db²)`` [dB], the received power
+    ``P = tx_power − PL`` [dBm], the QPSK bit error ``BER = erfc(sqrt(P / N0))`` with the powers
+    in mW and N0 the ``noise_floor``, and the packet lost with ``1 − (1 − BER)^(8 packet_bytes)``.
+    A link beyond ``max_range`` is gone from the consensus graph until it is back in range.
+    """
+
+    kind: Literal["none", "disk", "pathloss"] = "none"
+    max_range: float = 50.0  # m
+    exponent: float = 2.5  # n, path-loss exponent
+    l0: float = 40.0  # dB at 1 m
+    sigma_db: float = 10.0  # dB, log-normal shadowing
+    tx_power: float = 27.0  # dBm
+    noise_floor: float = -90.0  # dBm
+    packet_bytes: int = 64
+
+    def __post_init__(self):
+        if not self.max_range > 0:
+            raise ConfigError("max_range", f"must be > 0 m, got {self.max_range}")
+        _nonneg(self, ("exponent", "sigma_db"), "")
+        if self.packet_bytes < 1:
+            raise ConfigError("packet_bytes", f"must be >= 1, got {self.packet_bytes}")
+
+
+@dataclass(frozen=True)
+class LinkSpec:
+    """One channel's links: each packet is delayed by ``latency + J`` [s] (J >= 0 from
+    ``jitter_dist`` with scale ``jitter``: ``"uniform"`` U[0, jitter], ``"exponential"`` mean
+    jitter, ``"halfnormal"`` |N(0, jitter²)|; draws are capped at 10 jitter), rounded to whole
+    physics steps. Packets can overtake each other; a receiver keeps a packet only when it is newer
+    than the one it holds (an older one arriving late is counted ``stale`` and discarded), so what
+    it uses is always in send order.
+
+    ``capacity`` [packets/s]: per sender (``capacity_shared = false``) or for the whole channel
+    (``true``, senders served in agent order within a step); a packet beyond it is dropped at the
+    sender (``dropped_capacity``), never queued. ``None``: unlimited.
+    """
+
+    latency: float = 0.0  # s
+    jitter: float = 0.0  # s
+    jitter_dist: Literal["none", "uniform", "exponential", "halfnormal"] = "none"
+    loss: LossSpec = field(default_factory=LossSpec)
+    range: RangeSpec = field(default_factory=RangeSpec)
+    capacity: float | None = None  # packets/s
+    capacity_shared: bool = False
+
+    def __post_init__(self):
+        _nonneg(self, ("latency", "jitter"), "s")
+        if self.capacity is not None and not self.capacity > 0:
+            raise ConfigError("capacity", f"must be > 0 packets/s (or left out: unlimited), got {self.capacity}")
+
+
+@dataclass(frozen=True)
+class Network:
+    """``enabled``: neighbour states go through the network (``neighbours`` links, every agent
+    broadcasting at ``neighbour_rate``). ``command_link = "radio"``: commands go through the
+    ``commands`` links; ``"onboard"`` (the default): the controller runs on the quad, ideal."""
+
+    enabled: bool = False
+    neighbour_rate: float = 1000.0  # Hz, must divide the physics rate
+    neighbours: LinkSpec = field(default_factory=LinkSpec)
+    command_link: Literal["onboard", "radio"] = "onboard"
+    commands: LinkSpec = field(default_factory=LinkSpec)
+
+    def __post_init__(self):
+        _rate(self, "neighbour_rate")
+
+
+def check_rates(sensors: Sensors, network: Network, timestep: float) -> None:
+    """Every sample rate must divide the physics rate 1/timestep (ConfigError naming the key)."""
+    checks = (("sensors.mocap.rate", sensors.mocap.rate, sensors.enabled),
+              ("sensors.imu.rate", sensors.imu.rate, sensors.enabled),
+              ("network.neighbour_rate", network.neighbour_rate, network.enabled))
+    for key, rate, on in checks:
+        if not on:
+            continue
+        ratio = 1.0 / (rate * timestep)
+        if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
+            raise ConfigError(key, f"{rate} Hz does not divide the physics rate {1.0 / timestep:g} Hz")
+
+
+def steps_of(seconds: float, timestep: float) -> int:
+    """A latency in whole physics steps (rounded to the nearest)."""
+    return int(math.floor(seconds / timestep + 0.5))
+
+
+def every_of(rate: float, timestep: float) -> int:
+    """Physics steps per sample of a rate that divides the physics rate."""
+    return max(1, int(round(1.0 / (rate * timestep))))
+
+
+__all__ += ["steps_of", "every_of"]

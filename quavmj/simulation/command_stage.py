@@ -1,0 +1,150 @@
+"""The ``command_link`` stage: commands over a radio (``network.command_link = "radio"``).
+
+At a control step every loop l of agent i that transmits (``w.transmitted[i, l]``, the flags the
+runner counts) sends one packet from the controller to agent i's actuator over link ``i·L + l``
+of ``network.commands``; it carries the parts of the command the controller's ``loop_outputs``
+names for that loop (left out: the whole command; a controller without loops sends the whole
+command at every call). The actuator holds the last command it received (``rx_thrust``,
+``rx_torque``, which the actuation stage applies); before its first packet it holds hover thrust
+``m g`` and zero torque. The capacity budget is per agent (all its loops), or shared.
+Logs ``rx_thrust``, ``rx_torque`` and ``delivered_<loop>``.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+from quavmj.config.schema import ConfigError
+from quavmj.network.links import LinkModel, Links, attempt, deliver, enqueue, link_model, link_stats, make_links
+from quavmj.network.links import refill_tokens, take_token
+from quavmj.physics.random_streams import stream_keys
+from quavmj.simulation.memory import log_zeros
+
+__all__ = ["CommandState", "enabled", "make", "command_link", "series", "summary", "WRITES", "loop_names"]
+
+TAG = 16_201  # stream tag of the command links
+SENT, CAP = 0, 4  # quavmj.network.links.STAT_FIELDS columns counted here
+WRITES = ("rx_thrust", "rx_torque")
+IMPLICIT = "command"  # the one loop of a controller that names none
+
+
+class CommandState(NamedTuple):
+    model: LinkModel
+    links: Links  # E = N·L links, e = i·L + l
+    implicit: bool  # the controller has no loops: send at every call
+    shared: bool
+    carries: np.ndarray  # (L,2) bool: loop l carries the thrust, the torque
+    hist_thrust: np.ndarray  # (H,N) what the controller commanded at the last H steps
+    hist_torque: np.ndarray  # (H,N,3)
+    log_thrust: np.ndarray  # (T,N) the command as received
+    log_torque: np.ndarray  # (T,N,3)
+    log_delivered: np.ndarray  # (T,N,L) bool
+
+
+def enabled(sc) -> bool:
+    return sc.network.command_link == "radio"
+
+
+def loop_names(controller) -> tuple[str, ...]:
+    return tuple(getattr(controller, "loops", ())) or (IMPLICIT,)
+
+
+def _carries(controller, loops: tuple[str, ...]) -> np.ndarray:
+    outputs = getattr(controller, "loop_outputs", None) or {}
+    out = np.ones((len(loops), 2), np.bool_)
+    for l, loop in enumerate(loops):
+        parts = tuple(outputs.get(loop, ("thrust", "torque")))
+        if not parts or any(p not in ("thrust", "torque") for p in parts):
+            raise ConfigError("controller.loop_outputs", f"loop {loop!r}: expected parts of ('thrust', 'torque'), "
+                              f"got {parts!r}")
+        out[l] = ("thrust" in parts, "torque" in parts)
+    return out
+
+
+def make(run) -> CommandState:
+    sc, w = run.sc, run.w
+    n, h = sc.n, sc.physics.timestep
+    model = link_model(sc.network.commands, h)
+    loops = loop_names(run.controller)
+    implicit = not getattr(run.controller, "loops", ())
+    e = n * len(loops)
+    depth = model.max_delay + 2
+    w.rx_thrust[:] = w.mass * float(sc.physics.gravity)  # hover until the first packet
+    w.rx_torque[:] = 0.0
+    rows = w.log_pos.shape[0]
+    return CommandState(
+        model=model, links=make_links(model, stream_keys(sc.seed, TAG, e), w.control_every, n),
+        implicit=bool(implicit), shared=bool(sc.network.commands.capacity_shared),
+        carries=_carries(run.controller, loops), hist_thrust=np.zeros((depth, n)), hist_torque=np.zeros((depth, n, 3)),
+        log_thrust=log_zeros((rows, n)), log_torque=log_zeros((rows, n, 3)),
+        log_delivered=log_zeros((rows, n, len(loops)), dtype=np.bool_),
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, inline="always")
+def command_link(k, w, st):
+    """Send the transmitting loops' packets, deliver what is due, hold the last received command."""
+    m, L = st.model, st.links
+    stats, carries = L.stats, st.carries
+    n, nl = w.thrust.shape[0], carries.shape[0]
+    depth = st.hist_thrust.shape[0]
+    r = k % depth
+    st.hist_thrust[r] = w.thrust
+    st.hist_torque[r] = w.torque
+    refill_tokens(m, L.tokens)
+    if k % w.control_every == 0:
+        tr = w.transmitted
+        for i in range(n):
+            for l in range(nl):
+                if st.implicit or tr[i, l] > 0.5:
+                    e = i * nl + l
+                    stats[e, SENT] += 1
+                    if not take_token(m, L.tokens, 0 if st.shared else i):
+                        stats[e, CAP] += 1
+                        continue
+                    delay = attempt(m, L, e, 0.0)
+                    if delay >= 0:
+                        enqueue(L, e, k, delay)
+    log = k % w.log_every == 0
+    row = k // w.log_every
+    for i in range(n):
+        for l in range(nl):
+            s = deliver(L, i * nl + l, k)
+            if log:
+                st.log_delivered[row, i, l] = s >= 0
+            if s < 0:
+                continue
+            if carries[l, 0]:
+                w.rx_thrust[i] = st.hist_thrust[s % depth, i]
+            if carries[l, 1]:
+                for c in range(3):
+                    w.rx_torque[i, c] = st.hist_torque[s % depth, i, c]
+    if log:
+        st.log_thrust[row] = w.rx_thrust
+        st.log_torque[row] = w.rx_torque
+    return 0
+
+
+def series(run, st: CommandState, r0: int, r1: int) -> dict:
+    out = {"rx_thrust": st.log_thrust[r0:r1], "rx_torque": st.log_torque[r0:r1]}
+    for l, loop in enumerate(loop_names(run.controller)):
+        out[f"delivered_{loop}"] = st.log_delivered[r0:r1, :, l]
+    return out
+
+
+def summary(run, st: CommandState, k_end: int) -> tuple[dict, list[dict]]:
+    """Per agent and loop: what reached the actuator (merged into the ``events`` of each loop)."""
+    h, n = run.sc.physics.timestep, run.sc.n
+    loops = loop_names(run.controller)
+    per_agent = []
+    for i in range(n):
+        ev = {}
+        for l, loop in enumerate(loops):
+            row = link_stats(st.links, i * len(loops) + l, k_end, h)
+            row.pop("sent")  # the transmissions, counted by the runner for every controller
+            ev[loop] = row
+        per_agent.append({"events": ev})
+    return {"command_link": "radio"}, per_agent
