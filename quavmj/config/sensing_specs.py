@@ -36,7 +36,7 @@ def _nonneg(obj, names: tuple[str, ...], unit: str) -> None:
     for name in names:
         v = getattr(obj, name)
         if not v >= 0:
-            raise ConfigError(name, f"must be >= 0 {unit}, got {v}")
+            raise ConfigError(name, f"must be >= 0{' ' + unit if unit else ''}, got {v}")
 
 
 def _probability(obj, names: tuple[str, ...]) -> None:
@@ -73,8 +73,8 @@ class Mocap:
     rate: float = 1000.0  # Hz, must divide the physics rate
 
     def __post_init__(self):
-        _nonneg(self, ("sigma_pos", "sigma_vel", "sigma_att"), "")
-        _nonneg(self, ("latency",), "s")
+        for name, unit in (("sigma_pos", "m"), ("sigma_vel", "m/s"), ("sigma_att", "rad"), ("latency", "s")):
+            _nonneg(self, (name,), unit)
         _rate(self)
 
 
@@ -90,7 +90,8 @@ class Imu:
     rate: float = 1000.0  # Hz, must divide the physics rate
 
     def __post_init__(self):
-        _nonneg(self, ("noise_density", "bias_walk"), "")
+        _nonneg(self, ("noise_density",), "rad/s/sqrt(Hz)")
+        _nonneg(self, ("bias_walk",), "rad/s^2/sqrt(Hz)")
         _rate(self)
 
 
@@ -206,12 +207,9 @@ class Network:
 
 def check_rates(sensors: Sensors, network: Network, timestep: float) -> None:
     """Every sample rate must divide the physics rate 1/timestep (ConfigError naming the key)."""
-    checks = (("sensors.mocap.rate", sensors.mocap.rate, sensors.enabled),
-              ("sensors.imu.rate", sensors.imu.rate, sensors.enabled),
-              ("network.neighbour_rate", network.neighbour_rate, network.enabled))
-    for key, rate, on in checks:
-        if not on:
-            continue
+    checks = (("sensors.mocap.rate", sensors.mocap.rate), ("sensors.imu.rate", sensors.imu.rate),
+              ("network.neighbour_rate", network.neighbour_rate))
+    for key, rate in checks:  # checked whether or not the section is enabled: the file is wrong either way
         ratio = 1.0 / (rate * timestep)
         if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
             raise ConfigError(key, f"{rate} Hz does not divide the physics rate {1.0 / timestep:g} Hz")
