@@ -116,6 +116,7 @@ class PIDController(KernelStep):
 
     Params = PIDParams  # the scenario's [controller] keys when kind = "pid"
     loops = ("p", "att")
+    loop_outputs = {"p": ("thrust",), "att": ("torque",)}  # what a transmission carries over a radio link
 
     def __init__(self, params: PIDParams | None = None, formation: Formation | None = None) -> None:
         self.params = params if params is not None else PIDParams()

@@ -88,6 +88,7 @@ class SE3Controller(KernelStep):
 
     Params = SE3Params  # the scenario's [controller] keys when kind = "se3"
     loops = ("p", "att")
+    loop_outputs = {"p": ("thrust",), "att": ("torque",)}  # what a transmission carries over a radio link
 
     def __init__(self, params: SE3Params | None = None, formation: Formation | None = None) -> None:
         self.params = params if params is not None else SE3Params()

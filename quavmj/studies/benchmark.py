@@ -12,6 +12,8 @@ Rows, per number of agents N:
     every step), wall time of the stepping only
 (e) (d) with the rerun recording on (default decimation), written while the loop steps: the
     stepping plus what is left to write when it ends
+(f) (d) with sensors and both network channels on (:data:`REALISM`: noise, latency, jitter,
+    loss, path-loss range, a radio command link)
 
 Every figure is the median of ``repeats`` with its (min, max) spread, in µs per physics step, with
 the real-time factor ``h / (wall per step)``. A benchmark, never a timed test.
@@ -78,6 +80,21 @@ CONTROLLER_ROWS = (
     ("PID (compiled)", "pid"),
     ("example PD (pure Python)", "quavmj.experiments.example_controller:PDFormation"),
 )
+
+
+#: Row (f): the closed loop of (d) with sensors and both network channels on (issue 16): mocap noise
+#: and latency, gyro noise, neighbour states with latency + jitter, Bernoulli loss and path-loss
+#: range, commands over a radio with latency and loss. Chosen so that the paper's controller
+#: keeps flying (a row that diverged would time a short run): the command latency is 2 ms.
+REALISM = {
+    "sensors.enabled": True, "sensors.mocap.sigma_pos": 5e-4, "sensors.mocap.sigma_att": 1e-3,
+    "sensors.mocap.latency": 0.002, "sensors.imu.noise_density": 1e-4,
+    "network.enabled": True, "network.neighbours.latency": 0.01, "network.neighbours.jitter": 0.002,
+    "network.neighbours.jitter_dist": "uniform", "network.neighbours.loss.kind": "bernoulli",
+    "network.neighbours.loss.p": 0.05, "network.neighbours.range.kind": "pathloss",
+    "network.command_link": "radio", "network.commands.latency": 0.002, "network.commands.loss.kind": "bernoulli",
+    "network.commands.loss.p": 0.05,
+}  # fmt: skip
 
 
 def bench_closed_loop(n: int, duration: float, repeats: int = 3, record: bool = False, **overrides) -> dict:
@@ -268,6 +285,15 @@ def run_bench(sizes=SIZES, repeats: int = 3, quick: bool = False, log: Callable[
             f" {d['with_recording']['us_per_step']:>9.1f} {100 * d['recording_overhead']:>5.1f}% |"
             f" {row['d_per_agent_us']:>6.2f}")  # fmt: skip
     log("µs per physics step, median of repeats (spread in --json); RT x = real-time factor of (d).")
+    report["realism"] = []
+    log(f"{'N':>4} {'(f) sensors + network':>26} | {'(f) loop':>9} {'RT x':>6} {'(f)/(d)':>7}  status")
+    for row in report["rows"]:
+        n = row["n"]
+        f = bench_closed_loop(n, _duration(n, quick), repeats=repeats, **REALISM)
+        f["f_over_d"] = f["us_per_step"] / row["d_closed_loop"]["us_per_step"]
+        report["realism"].append(f)
+        log(f"{n:>4} {'':>26} | {f['us_per_step']:>9.1f} {f['real_time_factor']:>6.1f} {f['f_over_d']:>7.2f}  "
+            f"{f['status']}")  # fmt: skip
     report["controllers"] = []
     log(f"{'N':>4} {'controller':>26} | {'(d) loop':>9} {'RT x':>6}  loop")
     for n in sizes:
