@@ -17,10 +17,15 @@ from conftest import HoverPD
 
 def test_the_pipeline_is_the_documented_order():
     assert [s.name for s in PIPELINE] == [
+        "read_state", "check_envelope", "sensors", "neighbours", "control", "check_commands", "transmissions",
+        "command_link", "disturbances", "actuation", "log", "mj_step"]
+    text = pipeline.describe()
+    assert text.splitlines()[4].startswith("5. control: ")
+    assert text.splitlines()[2].startswith("3. sensors (when enabled): ")
+    # the paper scenario enables none of the realism stages: its loop is the one it always was
+    assert [s.name for s in pipeline.select(None)] == [
         "read_state", "check_envelope", "control", "check_commands", "transmissions", "disturbances", "actuation",
         "log", "mj_step"]
-    text = pipeline.describe()
-    assert text.splitlines()[2].startswith("3. control: ")
 
 
 def test_generated_loop_calls_the_stages_in_declared_order():
@@ -29,7 +34,7 @@ def test_generated_loop_calls_the_stages_in_declared_order():
     plan = pipeline.compile_plan(formation_step, 2)
     source = Path(plan.run_chunk.py_func.__code__.co_filename).read_text()
     body = source[source.index("def run_chunk"):]
-    calls = [body.index(f"stage{i}(") for i, s in enumerate(PIPELINE) if ":" in s.kernel]
+    calls = [body.index(f"stage{i}(") for i, s in enumerate(pipeline.select(None)) if ":" in s.kernel]
     assert calls == sorted(calls)
     assert body.index("stage1(") < body.index("control(") < body.index("stage3(") < body.index("stage4(")
     assert body.index("stage7(") < body.index("mj_step(")
