@@ -241,3 +241,23 @@ def test_the_same_seed_gives_the_same_packets_on_the_local_pool_and_on_ray(tmp_p
     assert net_l == net_r and ev_l == ev_r
     assert all(np.array_equal(arr_l[k], arr_r[k]) for k in arr_l)
     assert sum(x["lost"] for x in net_l["neighbour_links"]) > 0
+
+
+def test_a_controller_without_loops_or_neighbour_channel_flies_over_the_network():
+    """A user's Python controller: no neighbour channel (it reads the exact observation), no loops
+    (it sends the whole command at every call); with a 3-step command latency the airframe applies
+    the command of 3 steps before, and the sensors' measurements are what it was given."""
+    from conftest import HoverPD
+    from quavmj.config.scenario import PAPER_OFFSETS
+
+    ov = {"duration": 0.3, "network.enabled": True, "network.command_link": "radio", "network.commands.latency": 3 * H,
+          "sensors.enabled": True, "sensors.mocap.sigma_pos": 1e-4}
+    r = quavmj.run("hover", overrides=ov, controller=HoverPD(4, [list(o) for o in PAPER_OFFSETS]))
+    assert r.ok and r.summary["loop"] == "python"
+    s = r.series
+    assert r.summary["network"]["neighbour_channel"] == "absent" and r.summary["network"]["neighbour_links"] == []
+    assert np.array_equal(s["rx_thrust"][3:], s["thrust"][:-3])
+    assert s["delivered_command"][3:].all() and not s["delivered_command"][:3].any()
+    ev = r.summary["agents"][0]["events"]["command"]
+    assert ev["delivered"] == 297 and ev["latency_max_s"] == pytest.approx(3 * H)
+    assert not np.array_equal(s["meas_pos"], s["pos"])

@@ -238,6 +238,52 @@ def fig19(runs: Mapping[str, RunData], path: Path, agent: int = 1) -> Path:
     return _save(fig, path)
 
 
+TRIGGER_RUNS = (("nominal_aetm", "AETM"), ("nominal_fixed", "fixed threshold"), ("nominal_time", "time-driven"))
+
+
+def fig20(runs: Mapping[str, RunData], path: Path, window: float = 2.0) -> Path:
+    """Trigger raster (not a paper figure): every transmission of every agent and loop over the
+    first ``window`` seconds, one panel per trigger mechanism."""
+    fig, axs = _fig(3, 1, 12, 9, sharex=True)
+    for ax, (name, label) in zip(axs.ravel(), TRIGGER_RUNS):
+        run = runs[name]
+        keep = run.t < window
+        rows, colors, ticks = [], [], []
+        for i in range(run["trigger_att"].shape[1]):
+            for key, loop in (("trigger_p", "p"), ("trigger_att", "Θ")):
+                rows.append(run.t[keep][run[key][keep, i]])
+                colors.append(AGENT_COLORS[i % 4])
+                ticks.append(f"QUAV {i + 1} u_{loop}")
+        ax.eventplot(rows, colors=colors, linelengths=0.8, linewidths=0.4)
+        ax.set_yticks(range(len(ticks)), ticks, fontsize=7)
+        total = sum(int(run[k].sum()) for k in ("trigger_p", "trigger_att"))
+        ax.set(title=f"{label}: {total} transmissions in the whole run")
+    axs.ravel()[-1].set(xlabel="t [s]")
+    fig.suptitle(f"Trigger raster — every transmission, first {window:g} s")
+    return _save(fig, path)
+
+
+def fig21(runs: Mapping[str, RunData], path: Path) -> Path:
+    """Histograms of the inter-event times (not a paper figure), all agents pooled, per loop and
+    trigger mechanism, on logarithmic bins from one physics step."""
+    fig, axs = _fig(1, 2, 12, 4.5)
+    for ax, (key, loop) in zip(axs.ravel(), (("trigger_p", "position loop u_p"), ("trigger_att", "attitude loop u_Θ"))):
+        pooled = {name: np.concatenate(inter_event_times(runs[name], key)) for name, _ in TRIGGER_RUNS}
+        h = float(np.diff(runs["nominal_aetm"].t[:2])[0])
+        top = max(float(v.max()) for v in pooled.values() if v.size)
+        # intervals are whole physics steps: bin edges half-way between steps, about log-spaced
+        bins = (np.unique(np.round(np.geomspace(1.0, top / h + 1.0, 40))) - 0.5) * h
+        for (name, label), color in zip(TRIGGER_RUNS, ("tab:red", "tab:blue", "k")):
+            iv = pooled[name]
+            ax.hist(iv, bins=bins, histtype="step", color=color, lw=1.2,
+                    label=f"{label} ({iv.size} intervals, min {iv.min() * 1e3:.0f} ms)" if iv.size else label)
+        ax.set(xscale="log", yscale="log", xlabel="inter-event time [s]", ylabel="count", title=loop)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle("Inter-event times under the three trigger mechanisms")
+    return _save(fig, path)
+
+
 FIGURES = (
     "fig03_formation_3d.png", "fig04_formation_2d.png",
     *(f"fig{5 + i:02d}_tracking_quav{i + 1}.png" for i in range(4)),
@@ -245,6 +291,7 @@ FIGURES = (
     *(f"fig{12 + i:02d}_estimation_quav{i + 1}.png" for i in range(4)),
     "fig16_strong_estimation.png", "fig17_strong_estimation_error.png",
     "fig18_torque_quav2.png", "fig19_triggers.png",
+    "fig20_trigger_raster.png", "fig21_inter_event_histogram.png",
 )  # fmt: skip
 
 
@@ -266,4 +313,6 @@ def write_all(runs: Mapping[str, RunData], out: Path) -> list[Path]:
     paths.append(fig17(runs["strong_d2"], runs["strong_d1d2"], out / FIGURES[14]))
     paths.append(fig18(runs, out / FIGURES[15]))
     paths.append(fig19(runs, out / FIGURES[16]))
+    paths.append(fig20(runs, out / FIGURES[17]))
+    paths.append(fig21(runs, out / FIGURES[18]))
     return paths
