@@ -131,6 +131,9 @@ CASES = [
      "network.neighbours.jitter_dist: expected one of ['none', 'uniform', 'exponential', 'halfnormal'], got 'gamma'"),
     ("command-link-unknown", sets("network.command_link=wifi"),
      "network.command_link: expected one of ['onboard', 'radio'], got 'wifi'"),
+    ("command-link-with-range", sets("network.commands.range.kind=disk"),
+     "network.commands.range.kind: the command channel has no range model (only latency, loss and capacity): "
+     "leave it \"none\""),
     ("sensors-unknown-key", sets("sensors.gps=1"),
      "sensors.gps: unknown key (known: enabled, imu, mocap)"),
     # --- scenario values: shapes ------------------------------------------------------------

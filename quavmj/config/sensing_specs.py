@@ -26,7 +26,7 @@ from typing import Literal
 from quavmj.config.schema import ConfigError
 
 __all__ = ["Mocap", "Imu", "Sensors", "LossSpec", "RangeSpec", "LinkSpec", "Network", "check_rates",
-           "JITTER_DISTRIBUTIONS"]
+           "steps_of", "every_of", "JITTER_DISTRIBUTIONS"]
 
 #: The named jitter distributions (quavmj.network.links.JITTER_*), scale = ``jitter`` [s].
 JITTER_DISTRIBUTIONS = ("none", "uniform", "exponential", "halfnormal")
@@ -203,6 +203,9 @@ class Network:
 
     def __post_init__(self):
         _rate(self, "neighbour_rate")
+        if self.commands.range.kind != "none":  # the controller's end of a command link has no position
+            raise ConfigError("commands.range.kind", "the command channel has no range model (only latency, loss "
+                              "and capacity): leave it \"none\"")
 
 
 def check_rates(sensors: Sensors, network: Network, timestep: float) -> None:
@@ -224,5 +227,3 @@ def every_of(rate: float, timestep: float) -> int:
     """Physics steps per sample of a rate that divides the physics rate."""
     return max(1, int(round(1.0 / (rate * timestep))))
 
-
-__all__ += ["steps_of", "every_of"]
