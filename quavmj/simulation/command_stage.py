@@ -23,7 +23,7 @@ from quavmj.network.links import refill_tokens, take_token
 from quavmj.physics.random_streams import stream_keys
 from quavmj.simulation.memory import log_zeros
 
-__all__ = ["CommandState", "enabled", "make", "command_link", "series", "summary", "WRITES", "loop_names"]
+__all__ = ["CommandState", "make", "command_link", "series", "summary", "WRITES", "loop_names"]
 
 TAG = 16_201  # stream tag of the command links
 SENT, CAP = 0, 4  # quavmj.network.links.STAT_FIELDS columns counted here
@@ -42,10 +42,6 @@ class CommandState(NamedTuple):
     log_thrust: np.ndarray  # (T,N) the command as received
     log_torque: np.ndarray  # (T,N,3)
     log_delivered: np.ndarray  # (T,N,L) bool
-
-
-def enabled(sc) -> bool:
-    return sc.network.command_link == "radio"
 
 
 def loop_names(controller) -> tuple[str, ...]:

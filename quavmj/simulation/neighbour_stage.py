@@ -28,7 +28,7 @@ from quavmj.physics.random_streams import stream_keys
 from quavmj.simulation.compose import build_graph
 from quavmj.simulation.memory import log_zeros
 
-__all__ = ["NeighbourState", "enabled", "make", "neighbours", "series", "summary"]
+__all__ = ["NeighbourState", "make", "neighbours", "series", "summary"]
 
 TAG = 16_101  # stream tag of the neighbour links
 SENT, CAP = 0, 4  # quavmj.network.links.STAT_FIELDS columns counted here
@@ -54,10 +54,6 @@ class NeighbourState(NamedTuple):
     log_age: np.ndarray  # (T,E) s
     log_live: np.ndarray  # (T,E) bool
     log_tree: np.ndarray  # (T,) bool
-
-
-def enabled(sc) -> bool:
-    return bool(sc.network.enabled)
 
 
 def make(run) -> NeighbourState:

@@ -21,7 +21,7 @@ from quavmj.physics.random_streams import stream_keys
 from quavmj.physics.sensors import gyro_sample, mocap_sample
 from quavmj.simulation.memory import log_zeros
 
-__all__ = ["SensorState", "enabled", "make", "sensors", "series", "summary"]
+__all__ = ["SensorState", "make", "sensors", "series", "summary"]
 
 TAG_MOCAP, TAG_GYRO = 16_001, 16_002  # stream tags (quavmj.physics.random_streams.stream_keys)
 
@@ -48,10 +48,6 @@ class SensorState(NamedTuple):
     log_vel: np.ndarray
     log_euler: np.ndarray
     log_omega: np.ndarray
-
-
-def enabled(sc) -> bool:
-    return bool(sc.sensors.enabled)
 
 
 def make(run) -> SensorState:
