@@ -138,8 +138,9 @@ class FormationController:
         for g, x in zip(GROUPS, (obs.pos, obs.vel, obs.euler, obs.omega)):
             lo, hi = bounds[g][0][0], bounds[g][1][0]
             self._inside(x, lo, hi, f"initial state outside constraint group {g}")
-        for a in self._state[:6]:  # the neighbour channel's arrays belong to the network stage
+        for a in self._state:
             a[...] = 0
+        self._state.nb_live[:] = 1.0  # no network until a network stage turns the channel on (after reset)
         # Dry run of step 0 on copies: Σ_d(0) and the barrier errors must be admissible.
         S = self._state.copy()
         sig = np.zeros_like(self.signals)

@@ -129,6 +129,19 @@ def test_ideal_sensors_and_network_are_the_paper_run_bit_for_bit(base):
     assert np.all(s["link_age"] == 0) and np.all(s["link_live"]) and np.all(s["tree_ok"])
 
 
+def test_a_controller_flown_over_a_network_is_the_exact_consensus_again_in_the_next_run(base):
+    from quavmj.config.scenario import load_scenario
+    from quavmj.simulation.compose import build_controller
+
+    ctrl = build_controller(load_scenario("paper"))
+    quavmj.run("paper", overrides={"duration": 0.2, "network.enabled": True, "network.neighbours.latency": 5 * H},
+               controller=ctrl)
+    assert ctrl.neighbour_channel.on[0] == 1
+    r = quavmj.run("paper", overrides={"duration": 1.0}, controller=ctrl)
+    assert ctrl.neighbour_channel.on[0] == 0
+    assert [k for k in base.series if not np.array_equal(base.series[k], r.series[k])] == []
+
+
 def test_fixed_latency_in_a_run_delays_commands_and_neighbour_states_by_d_steps():
     d = 6
     r = quavmj.run("paper", overrides={"duration": 0.5, "controller.trigger": "time", "network.enabled": True,
