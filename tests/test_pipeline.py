@@ -17,11 +17,12 @@ from conftest import HoverPD
 
 def test_the_pipeline_is_the_documented_order():
     assert [s.name for s in PIPELINE] == [
-        "read_state", "check_envelope", "control", "check_commands", "transmissions", "disturbances", "aerodynamics",
-        "separation", "actuation", "actuation", "log", "mj_step"]
+        "read_state", "check_envelope", "sensors", "neighbours", "control", "check_commands", "transmissions",
+        "command_link", "disturbances", "aerodynamics", "separation", "actuation", "actuation", "log", "mj_step"]
     text = pipeline.describe()
-    assert text.splitlines()[2].startswith("3. control: ")
-    assert text.splitlines()[6].startswith("7. aerodynamics (when enabled): ")
+    assert text.splitlines()[4].startswith("5. control: ")
+    assert text.splitlines()[2].startswith("3. sensors (when enabled): ")
+    assert text.splitlines()[9].startswith("10. aerodynamics (when enabled): ")
 
 
 def test_a_scenario_enables_its_stages_and_only_those():

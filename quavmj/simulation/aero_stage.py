@@ -17,12 +17,7 @@ import numpy as np
 
 from quavmj.physics.aerodynamics import downwash, ground_effect, rotor_drag
 
-__all__ = ["enabled", "AeroState", "make", "aerodynamics"]
-
-
-def enabled(sc) -> bool:
-    a = sc.aerodynamics
-    return a.rotor_drag or a.ground_effect or a.downwash
+__all__ = ["AeroState", "make", "aerodynamics"]
 
 
 class AeroState(NamedTuple):

@@ -26,15 +26,7 @@ from quavmj.physics.rotors import EPS, lag_coefficients, lag_step, mix, rotor_wr
 from quavmj.simulation.envelope import BAD_COMMAND, THRUST
 from quavmj.simulation.memory import log_zeros
 
-__all__ = ["enabled", "RotorState", "make", "actuation", "series", "summary"]
-
-
-def enabled(sc) -> bool:
-    return sc.airframe.model == "rotors"
-
-
-def ideal(sc) -> bool:
-    return sc.airframe.model == "ideal"
+__all__ = ["RotorState", "make", "actuation", "series", "summary"]
 
 
 class RotorState(NamedTuple):

@@ -32,6 +32,7 @@ from quavmj.physics import wrench_callback
 from quavmj.physics.mjlib import mj_step_c, pointers
 from quavmj.physics.scene import Scene, SceneConfig, build_scene
 from quavmj.simulation import controller_binding as binding
+from quavmj.simulation.stage_switches import collisions_on
 from quavmj.simulation import envelope, metrics, pipeline, stages
 from quavmj.simulation.buffers import (
     ChunkInputs, Envelope, MjArrays, PlantIndex, StepData, make_buffers, make_log)
@@ -106,9 +107,7 @@ def _scene_config(sc: Scenario) -> SceneConfig:
 
 
 def _collision(sc: Scenario) -> tuple[float, float] | None:
-    from quavmj.simulation.separation_stage import enabled
-
-    if not enabled(sc):
+    if not collisions_on(sc):
         return None
     if sc.airframe.model == "rotors":
         r = sc.airframe.rotors()
@@ -207,8 +206,11 @@ def _prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.
     chosen = pipeline.select(sc)  # the declared stages this scenario enables
     w = w.rewired(tuple(f for st in chosen for f in st.writes))
 
-    # Initial state, then the controller's own checks (constraints at t = 0, Sigma_d(0)).
+    # Initial state, then the controller's own checks (constraints at t = 0, Sigma_d(0)). A stage's
+    # own observation arrays start from the exact state (what the controller's reset is given).
     stages.read_state(0, w)
+    for alias in {f for st in chosen for f in st.writes}:
+        getattr(w, alias)[...] = getattr(w, alias.split("_", 1)[1])
     try:
         ctrl.reset(0.0, binding.observation(w, 0), binding.airframe(w, sc), float(h))
     except ValueError as err:

@@ -18,14 +18,10 @@ import numpy as np
 
 from quavmj.simulation.memory import log_zeros
 
-__all__ = ["enabled", "SeparationState", "make", "separation", "series", "summary"]
+__all__ = ["SeparationState", "make", "separation", "series", "summary"]
 
 #: Contact events kept per run (more are counted, not stored).
 MAX_EVENTS = 10_000
-
-
-def enabled(sc) -> bool:
-    return sc.physics.collisions == "on" or (sc.physics.collisions == "auto" and sc.airframe.model == "rotors")
 
 
 class SeparationState(NamedTuple):

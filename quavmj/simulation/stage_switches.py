@@ -1,0 +1,46 @@
+"""Which realism stages a scenario enables (``Stage.when`` of ``quavmj.simulation.pipeline``).
+
+Kept apart from the stages themselves so that deciding imports none of their kernels: a run
+that enables none of them (the paper's) pays nothing for them, not even the import.
+"""
+
+from __future__ import annotations
+
+__all__ = ["sensors_on", "neighbours_on", "command_link_on", "ideal_airframe", "rotor_airframe", "aerodynamics_on",
+           "collisions_on"]
+
+
+def sensors_on(sc) -> bool:
+    """``[sensors] enabled``: the controller is given measurements (``sensing_stage``)."""
+    return bool(sc.sensors.enabled)
+
+
+def neighbours_on(sc) -> bool:
+    """``[network] enabled``: neighbour states over the network (``neighbour_stage``)."""
+    return bool(sc.network.enabled)
+
+
+def command_link_on(sc) -> bool:
+    """``network.command_link = "radio"``: commands over a radio link (``command_stage``)."""
+    return sc.network.command_link == "radio"
+
+
+def ideal_airframe(sc) -> bool:
+    """``airframe.model = "ideal"``: the commands act as they are (``stages.actuation``)."""
+    return sc.airframe.model == "ideal"
+
+
+def rotor_airframe(sc) -> bool:
+    """``airframe.model = "rotors"``: mixer, rotor lag, the rotors' wrench (``rotor_stage``)."""
+    return sc.airframe.model == "rotors"
+
+
+def aerodynamics_on(sc) -> bool:
+    """Any of ``[aerodynamics]`` on (rotor airframes only): ``aero_stage``."""
+    a = sc.aerodynamics
+    return bool(a.rotor_drag or a.ground_effect or a.downwash)
+
+
+def collisions_on(sc) -> bool:
+    """``physics.collisions = "on"``, or ``"auto"`` on a rotor airframe: ``separation_stage``."""
+    return sc.physics.collisions == "on" or (sc.physics.collisions == "auto" and sc.airframe.model == "rotors")
