@@ -1,9 +1,10 @@
-"""The ``quavmj`` command: ``run``, ``view``, ``reproduce``, ``compare``, ``sweep``, ``bench``, ``cache``.
+"""The quavmj command: run, view, reproduce, compare, sweep, bench, cache, scenario.
 
 Each subcommand is a thin layer over a Python function that the tests call
 directly. Errors are one line on stderr (``quavmj: error: <key path>: ...``)
-with a non-zero exit status and no traceback: 2 for bad input, 3 for a run
-that diverged, 4 for a constraint violation under ``--strict``.
+with a non-zero exit status and no traceback: 2 for bad input (argparse's
+own errors included), 3 for a run that diverged, 4 for a constraint violation
+under ``--strict``. Help texts are plain text: ``--help`` prints them as written.
 """
 
 from __future__ import annotations
@@ -22,6 +23,14 @@ EXIT_INPUT, EXIT_DIVERGED, EXIT_VIOLATED = 2, 3, 4
 
 class CliError(Exception):
     """Bad command-line input; the message is printed as one line."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with our error contract: one line, no usage block above it, exit 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        line = message.splitlines()[0] if message else "bad arguments"
+        self.exit(EXIT_INPUT, f"quavmj: error: {line}; see {self.prog} --help\n")
 
 
 def parse_set(items: Sequence[str]) -> dict[str, Any]:
@@ -119,16 +128,22 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
+    path = Path(args.dir)
+    if not path.exists():
+        raise CliError(f"view: no such directory: {path}")
+    recording = path if path.suffix == ".rrd" else path / "recording.rrd"
+    if not recording.is_file():
+        raise CliError(f"view: no recording at {recording} (run with --record)")
     from quavmj.outputs.recording import view
 
-    view(args.dir)
+    view(path)
     return 0
 
 
 def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     from quavmj import __version__
 
-    parser = argparse.ArgumentParser(prog="quavmj", description=__doc__.split("\n")[0])
+    parser = _Parser(prog="quavmj", description=__doc__.split("\n")[0])
     parser.add_argument("--version", action="version", version=f"quavmj {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -136,11 +151,17 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     p.add_argument("scenario", nargs="?", default="paper", help="a TOML file or a built-in name (paper, hover); default paper")
     p.add_argument("--out", type=Path, default=None, help="output directory (scenario.toml, timeseries.npz, summary.json)")
     p.add_argument("--force", action="store_true", help="write into an existing non-empty directory")
-    p.add_argument("--trigger", choices=["aetm", "fixed", "time"])
-    p.add_argument("--observer", choices=["tgeso", "eso"])
-    p.add_argument("--init", choices=["warm", "cold"], help="observer initialisation")
-    p.add_argument("--duration", type=float, help="simulated seconds")
-    p.add_argument("--seed", type=int)
+    p.add_argument("--trigger", choices=["aetm", "fixed", "time"],
+                   help="when both loops transmit: aetm (the paper's adaptive event trigger), fixed (a fixed "
+                        "threshold) or time (every control step); sets controller.trigger")
+    p.add_argument("--observer", choices=["tgeso", "eso"],
+                   help="disturbance observer of both loops: tgeso (the paper's time-varying gain) or eso "
+                        "(fixed gain); sets controller.observer")
+    p.add_argument("--init", choices=["warm", "cold"],
+                   help="observer initialisation: warm (from the measured state) or cold (from zero); sets "
+                        "controller.init")
+    p.add_argument("--duration", type=float, help="simulated seconds; sets duration")
+    p.add_argument("--seed", type=int, help="seed of every random draw of the run (wind turbulence); sets seed")
     p.add_argument("--record", action="store_true", help="also write recording.rrd (rerun)")
     p.add_argument("--strict", action="store_true", help="a constraint violation is fatal (exit 4)")
     p.add_argument("--set", action="append", metavar="KEY.PATH=VALUE", help="override any scenario value (repeatable)")
@@ -148,7 +169,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("view", help="open a run's recording.rrd in the rerun viewer")
-    p.add_argument("dir", type=Path)
+    p.add_argument("dir", type=Path, help="a run directory written with --record (or a .rrd file)")
     p.set_defaults(func=cmd_view)
 
     # reproduce, sweep and bench live in their own modules; only the one asked for is imported

@@ -17,6 +17,11 @@ input is an argv list (after ``quavmj``), a :class:`ScenarioFile` (``quavmj run 
 
 The cases run in-process through ``quavmj.cli.main``, the function the console script calls
 (``test_console_script_prints_the_same`` checks a few through a real process).
+
+Bad input found NOT to get this treatment goes here as a strict xfail on the contract (exit 2, one
+``quavmj: error:`` line, nothing written) until it is fixed and becomes a case with its message;
+every such gap found so far (argparse's usage block, directories given as files, ``view`` without
+a recording, safety limits <= 0) is fixed.
 """
 
 from __future__ import annotations
@@ -91,11 +96,11 @@ CASES = [
      "agents.offsets: must be finite, got nan"),
     # --- scenario values: unknown keys ----------------------------------------------------
     ("unknown-top-level-key", sets("nonsense.key=1"),
-     "nonsense: unknown key (known: agents, airframe, constraints, controller, disturbance, duration, graph, "
-     "leader, name, output, physics, safety, seed)"),
+     "nonsense: unknown key (known: aerodynamics, agents, airframe, constraints, controller, disturbance, duration, "
+     "graph, leader, name, output, physics, safety, seed)"),
     ("unknown-nested-key", sets("physics.timestepp=0.001"),
-     "physics.timestepp: unknown key (known: actuation, auto_wrench_above, fluid, gravity, integrator, timestep, "
-     "visual_geoms)"),
+     "physics.timestepp: unknown key (known: actuation, auto_wrench_above, collisions, fluid, gravity, integrator, "
+     "timestep, visual_geoms)"),
     ("leader-key-of-another-kind", sets("leader.radius=2.0"),
      "leader.radius: unknown key (known: kind)"),
     # --- scenario values: shapes ------------------------------------------------------------
@@ -157,6 +162,10 @@ CASES = [
      "leader.terms[0]: freq: must be >= 0 rad/s, got -1.0"),
     ("strong-disturbance-not-finite", sets("disturbance=[{kind='strong', scale=nan}]"),
      "disturbance[0].scale: must be finite, got nan"),
+    ("safety-envelope-zero", sets("safety.max_speed=0", "duration=0.01"),
+     "safety.max_speed: must be > 0 m/s, got 0.0"),
+    ("safety-envelope-negative", sets("safety.max_distance=-1", "duration=0.01"),
+     "safety.max_distance: must be > 0 m, got -1.0"),
     # --- duration and timestep --------------------------------------------------------------
     ("duration-not-a-multiple-of-timestep", run("--duration", "1.0001"),
      "duration: 1.0001 s is not a multiple of physics.timestep = 0.001 s"),
@@ -185,18 +194,18 @@ CASES = [
      'graph: kind = "custom" needs adjacency and pinning'),
     ("graph-no-spanning-tree", sets(CUSTOM, "graph.adjacency=[[0,0,0,0],[0,0,0,0],[0,0,0,0],[0,0,0,0]]",
                                     "graph.pinning=[1,1,1,0]"),
-     "graph: graph: no spanning tree rooted at the leader (Assumption 3); agents [3] cannot receive the leader's "
+     "graph: no spanning tree rooted at the leader (Assumption 3); agents [3] cannot receive the leader's "
      "state"),
     ("graph-cycle", sets(CUSTOM, "graph.adjacency=[[0,1,0,0],[1,0,0,0],[0,0,0,0],[0,0,0,0]]",
                          "graph.pinning=[1,1,1,1]"),
-     "graph: graph: cycle through agents [0, 1]; controllers/README.md §4: graphs with cycles make the formation oscillate (use a "
+     "graph: cycle through agents [0, 1]; controllers/README.md §4: graphs with cycles make the formation oscillate (use a "
      "directed acyclic graph) or set allow_cycles=True"),
     ("graph-self-loop", sets(CUSTOM, "graph.adjacency=[[1,0,0,0],[0,0,0,0],[0,0,0,0],[0,0,0,0]]",
                              "graph.pinning=[1,1,1,1]"),
-     "graph: graph.adjacency: self-loop a_ii for agent 0"),
+     "graph.adjacency: self-loop a_ii for agent 0"),
     ("graph-negative-weight", sets(CUSTOM, "graph.adjacency=[[0,0,0,0],[-1,0,0,0],[0,0,0,0],[0,0,0,0]]",
                                    "graph.pinning=[1,1,1,1]"),
-     "graph: graph.adjacency: entry for agent 1 must be finite and ≥ 0"),
+     "graph.adjacency: entry for agent 1 must be finite and ≥ 0"),
     ("graph-adjacency-wrong-shape", sets(CUSTOM, "graph.adjacency=[[0,0],[0,0]]", "graph.pinning=[1,1,1,1]"),
      "graph.adjacency: expected shape [4, 4], got [2, 2]"),
     ("graph-pinning-wrong-shape", sets(CUSTOM, "graph.adjacency=[[0,0,0,0],[1,0,0,0],[0,1,0,0],[0,0,1,0]]",
@@ -215,17 +224,20 @@ CASES = [
      "controller: filters.eta_p: value np.float64(0.0001) for agent 0, axis 0 must be ≥ 0.001"),
     ("tilt-max-too-large", sets("controller.guards.tilt_max=1.6"),
      "controller: guards.tilt_max: agent 0 must be < π/2"),
+    ("controller-missing-protocol-member", sets("controller.kind='incomplete_controller:NoLayout'"),
+     "controller.kind: 'incomplete_controller:NoLayout' does not implement the controller protocol (no signal_layout; "
+     "see quavmj.controllers.interface)"),
     # --- constraints and the initial state --------------------------------------------------
     ("constraint-wrong-shape", sets("constraints.velocity.upper.const=[1, 2]"),
-     "constraints: constraints.p2.upper.const: shape (2,) does not broadcast to (4, 3)"),
+     "constraints.velocity.upper.const: shape (2,) does not broadcast to (4, 3)"),
     ("constraint-bounds-inverted", sets("constraints.attitude.upper.const=[-0.1,-0.1,-0.1]"),
-     "initial state: initial state outside constraint group att1 for agent 0, axis roll: 0 not in (0, -0.1)"),
+     "initial state: outside constraint group att1 for agent 0, axis roll: 0 not in (0, -0.1)"),
     ("init-pos-outside-constraint", sets("agents.init_pos=[[1,-1,0],[-1,1,0],[2,-2,0],[-2,2,5]]"),
-     "initial state: initial state outside constraint group p1 for agent 3, axis z: 5 not in (-2, 2)"),
+     "initial state: outside constraint group p1 for agent 3, axis z: 5 not in (-2, 2)"),
     ("init-vel-outside-constraint", sets("agents.init_vel=[[0,0,0],[6,0,0],[0,0,0],[0,0,0]]"),
-     "initial state: initial state outside constraint group p2 for agent 1, axis vx: 6 not in (-4, 4)"),
+     "initial state: outside constraint group p2 for agent 1, axis vx: 6 not in (-4, 4)"),
     ("init-euler-outside-constraint", sets("agents.init_euler=[[0,0,0],[0,0,0],[0.7,0,0],[0,0,0]]"),
-     "initial state: initial state outside constraint group att1 for agent 2, axis roll: 0.7 not in (-0.523599, "
+     "initial state: outside constraint group att1 for agent 2, axis roll: 0.7 not in (-0.523599, "
      "0.523599)"),
     # --- --set ------------------------------------------------------------------------------
     ("set-without-equals", sets("physics.timestep"),
@@ -242,7 +254,11 @@ CASES = [
     ("scenario-file-missing", run("{tmp}/nosuch.toml"),
      "scenario: no such file: {tmp}/nosuch.toml"),
     ("builtin-unknown", run("nosuch"),
-     "scenario: no such file: nosuch"),
+     "scenario: no such file or built-in: 'nosuch' (built-ins: paper, hover)"),
+    ("builtin-mistyped", run("papr"),
+     "scenario: no such file or built-in: 'papr' (built-ins: paper, hover; did you mean 'paper'?)"),
+    ("scenario-is-a-directory", run("{tmp}"),
+     "scenario: {tmp}: is a directory, not a TOML file"),
     ("scenario-malformed-toml", ScenarioFile("[physics\ntimestep = 0.001\n"),
      "scenario: {tmp}/bad.toml: malformed TOML: Expected ']' at the end of a table declaration (at line 1, column 9)"),
     ("scenario-not-utf8", ScenarioFile("\udcff\udcfe bad"),
@@ -250,8 +266,8 @@ CASES = [
     ("scenario-table-is-a-number", ScenarioFile("physics = 3\n"),
      "physics: expected a table, got int 3"),
     ("scenario-unknown-key", ScenarioFile("[physics]\ntimestep = 0.001\nsubsteps = 4\n"),
-     "physics.substeps: unknown key (known: actuation, auto_wrench_above, fluid, gravity, integrator, timestep, "
-     "visual_geoms)"),
+     "physics.substeps: unknown key (known: actuation, auto_wrench_above, collisions, fluid, gravity, integrator, "
+     "timestep, visual_geoms)"),
     # --- output directory -------------------------------------------------------------------
     ("out-exists-without-force", ["run", "--out", "{existing_dir}", "--quiet", "--duration", "0.01"],
      "--out {tmp}/existing: directory exists (use --force to write into it)"),
@@ -265,6 +281,8 @@ CASES = [
      "7)"),
     ("sweep-file-missing", ["sweep", "{tmp}/nosuch.toml", "--out", "{out}", "--quiet"],
      "sweep: no such file: {tmp}/nosuch.toml"),
+    ("sweep-file-is-a-directory", ["sweep", "{tmp}", "--out", "{out}", "--quiet"],
+     "sweep: {tmp}: is a directory, not a TOML file"),
     ("sweep-unknown-key", SweepFile("gird = []\n"),
      "gird: unknown key (allowed: base, base_overrides, count, duration, grid, metrics, name, random, sample_seed, "
      "seeds)"),
@@ -272,6 +290,8 @@ CASES = [
      "name: expected a string, got integer"),
     ("sweep-base-missing", SweepFile('base = "no_such.toml"\n'),
      "base: no such scenario file: {tmp}/no_such.toml (built-ins: paper, hover)"),
+    ("sweep-base-is-a-directory", SweepFile('base = "existing"\n'),
+     "base: {tmp}/existing: is a directory, not a TOML file"),
     ("sweep-base-not-a-string", SweepFile("base = 3\n"),
      "base: expected a built-in name or a scenario path, got integer"),
     ("sweep-base-overrides-not-a-table", SweepFile("base_overrides = 3\n"),
@@ -373,6 +393,22 @@ CASES = [
      "--sizes: every N must be >= 1, got [0]"),
     ("bench-repeats-zero", ["bench", "--repeats", "0", "--quiet"],
      "--repeats: must be >= 1, got 0"),
+    # --- quavmj view ------------------------------------------------------------------------
+    ("view-missing-directory", ["view", "{tmp}/nosuch"],
+     "view: no such directory: {tmp}/nosuch"),
+    ("view-directory-without-recording", ["view", "{existing_dir}"],
+     "view: no recording at {tmp}/existing/recording.rrd (run with --record)"),
+    # --- the command line itself (argparse: one line, no usage block) ------------------------
+    ("argparse-bad-choice", run("--trigger", "sometimes"),
+     "argument --trigger: invalid choice: 'sometimes' (choose from 'aetm', 'fixed', 'time'); see quavmj run --help"),
+    ("argparse-bad-float", run("--duration", "abc"),
+     "argument --duration: invalid float value: 'abc'; see quavmj run --help"),
+    ("argparse-bad-int", run("--seed", "abc"),
+     "argument --seed: invalid int value: 'abc'; see quavmj run --help"),
+    ("argparse-unknown-option", run("--nonsense"),
+     "unrecognized arguments: --nonsense; see quavmj --help"),
+    ("argparse-missing-required-option", ["sweep", "{tmp}/sweep.toml"],
+     "the following arguments are required: --out; see quavmj sweep --help"),
 ]
 
 BY_ID = {case_id: (case_input, message) for case_id, case_input, message in CASES}
@@ -452,50 +488,4 @@ def test_console_script_prints_the_same(case_id, tmp_path):
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.replace(str(tmp_path), "{tmp}") == PREFIX + message + "\n"
     assert proc.stdout == ""
-    _assert_nothing_written(tmp_path, before)
-
-
-# Bad input that does NOT get the clean treatment today (found while writing the catalogue). Each
-# is a strict xfail on the contract (exit 2, one "quavmj: error:" line, nothing written): when one
-# is fixed it XPASSes, and its case moves into CASES with its message.
-GAPS = [
-    pytest.param(run("--trigger", "sometimes"), id="argparse-bad-choice",
-                 marks=pytest.mark.xfail(strict=True, reason="exit 2, but argparse's usage precedes the error")),
-    pytest.param(run("--duration", "abc"), id="argparse-bad-float",
-                 marks=pytest.mark.xfail(strict=True, reason="exit 2, but argparse's usage precedes the error")),
-    pytest.param(run("--seed", "abc"), id="argparse-bad-int",
-                 marks=pytest.mark.xfail(strict=True, reason="exit 2, but argparse's usage precedes the error")),
-    pytest.param(run("--nonsense"), id="argparse-unknown-option",
-                 marks=pytest.mark.xfail(strict=True, reason="exit 2, but argparse's usage precedes the error")),
-    pytest.param(["sweep", "{tmp}/sweep.toml"], id="argparse-missing-required-option",
-                 marks=pytest.mark.xfail(strict=True, reason="exit 2, but argparse's usage precedes the error")),
-    pytest.param(run("{tmp}"), id="scenario-is-a-directory",
-                 marks=pytest.mark.xfail(strict=True, reason="IsADirectoryError escapes: exit 1 with a traceback")),
-    pytest.param(["sweep", "{tmp}", "--out", "{out}", "--quiet"], id="sweep-file-is-a-directory",
-                 marks=pytest.mark.xfail(strict=True, reason="IsADirectoryError escapes: exit 1 with a traceback")),
-    pytest.param(SweepFile('base = "{tmp}"\n'), id="sweep-base-is-a-directory",
-                 marks=pytest.mark.xfail(strict=True, reason="IsADirectoryError escapes: exit 1 with a traceback")),
-    pytest.param(["view", "{tmp}/nosuch"], id="view-missing-directory",
-                 marks=pytest.mark.xfail(strict=True, reason="FileNotFoundError escapes: exit 1 with a traceback")),
-    pytest.param(["view", "{existing_dir}"], id="view-directory-without-recording",
-                 marks=pytest.mark.xfail(strict=True, reason="FileNotFoundError escapes: exit 1 with a traceback")),
-    pytest.param(sets("safety.max_speed=0", "duration=0.01"), id="safety-envelope-zero",
-                 marks=pytest.mark.xfail(strict=True, reason="not validated: the run starts, diverges at once (exit 3) "
-                                                              "and writes its partial results")),
-    pytest.param(sets("safety.max_distance=-1", "duration=0.01"), id="safety-envelope-negative",
-                 marks=pytest.mark.xfail(strict=True, reason="not validated: diverges at t = 0, exit 3, writes files")),
-]
-
-
-@pytest.mark.parametrize("case_input", GAPS)
-def test_known_gaps_in_the_bad_input_contract(case_input, tmp_path, monkeypatch, capfd):
-    monkeypatch.chdir(tmp_path)
-    if isinstance(case_input, SweepFile):
-        case_input = case_input._replace(text=case_input.text.replace("{tmp}", str(tmp_path)))
-    argv = _setup(tmp_path, case_input)
-    before = _tree(tmp_path)
-    code = _main(argv)
-    _, err = capfd.readouterr()
-    assert code == 2
-    assert len(err.splitlines()) == 1 and err.startswith(PREFIX), err
     _assert_nothing_written(tmp_path, before)

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import argparse
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -34,7 +36,7 @@ def one_error_line(proc: subprocess.CompletedProcess) -> str:
         (["--set", "graph.kind='custom'", "--set", "graph.adjacency=[[0,0,0,0],[0,0,0,0],[0,0,0,0],[0,0,0,0]]",
           "--set", "graph.pinning=[1,1,1,0]"], "agents [3] cannot receive the leader's state"),
         (["--set", "agents.init_pos=[[1,-1,0],[-1,1,0],[2,-2,0],[-2,2,5]]"],
-         "initial state outside constraint group p1 for agent 3, axis z"),
+         "initial state: outside constraint group p1 for agent 3, axis z"),
     ],
 )
 def test_bad_input_is_one_line_and_writes_nothing(tmp_path, args, key):
@@ -96,3 +98,55 @@ def test_each_subcommand_help_exits_0(name):
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.startswith(f"usage: quavmj {name} "), proc.stdout
     assert proc.stderr == ""
+
+
+def _parser(name: str) -> argparse.ArgumentParser:
+    """The parser of ``quavmj`` (name "quavmj") or of ``quavmj NAME``, as the command builds it."""
+    from quavmj.cli import build_parser
+
+    top = build_parser([] if name == "quavmj" else [name])
+    if name == "quavmj":
+        return top
+    sub = next(a for a in top._actions if isinstance(a, argparse._SubParsersAction))
+    return sub.choices[name]
+
+
+@pytest.mark.parametrize("name", ("quavmj", *SUBCOMMANDS))
+def test_every_option_and_command_has_plain_text_help(name):
+    """Each option, argument and subcommand says what it is, in plain text (no reST ``markup``)."""
+    parser = _parser(name)
+    undocumented = []
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):  # its commands carry the help
+            undocumented += [c.dest for c in action._choices_actions if not c.help]
+        elif not action.help or action.help == argparse.SUPPRESS:
+            undocumented.append("/".join(action.option_strings) or action.dest)
+    assert not undocumented, f"quavmj {name}: no help for {undocumented}"
+    text = parser.format_help()
+    assert "``" not in text and ":func:" not in text and ":class:" not in text, text
+
+
+def test_a_run_directory_given_as_the_scenario_points_at_its_file(tmp_path):
+    (tmp_path / "scenario.toml").write_text('name = "x"\n')
+    proc = quavmj("run", str(tmp_path), "--out", str(tmp_path / "run"), "--quiet")
+    assert proc.returncode == 2
+    assert one_error_line(proc) == (f"quavmj: error: scenario: {tmp_path}: is a directory, not a TOML file "
+                                    f"(its scenario is {tmp_path / 'scenario.toml'})")
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_user_controller_object_missing_a_member_is_named(tmp_path):
+    """Passed as an object (quavmj.run(controller=...)), the same check as by kind: the member named."""
+    import quavmj
+    from quavmj.config.schema import ConfigError
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    try:
+        from incomplete_controller import NoLayout
+    finally:
+        sys.path.pop(0)
+    ctrl = NoLayout(NoLayout.Params(), type("F", (), {"offsets": [[0, 0, 0]] * 4})())
+    with pytest.raises(ConfigError, match=r"^controller: 'NoLayout' does not implement the controller protocol "
+                                          r"\(no signal_layout;"):
+        quavmj.run("paper", overrides={"duration": 0.01}, controller=ctrl, out_dir=tmp_path / "run")
+    assert not (tmp_path / "run").exists()

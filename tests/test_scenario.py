@@ -76,8 +76,15 @@ def test_malformed_toml_names_the_file(tmp_path):
 
 
 def test_unknown_builtin():
-    with pytest.raises(ConfigError, match="no such file: nosuch"):
+    with pytest.raises(ConfigError, match=r"no such file or built-in: 'nosuch' \(built-ins: paper, hover\)$"):
         load_scenario("nosuch")
+
+
+def test_a_mistyped_builtin_lists_the_builtins_and_the_closest():
+    with pytest.raises(ConfigError, match=r"'papr' \(built-ins: paper, hover; did you mean 'paper'\?\)$"):
+        load_scenario("papr")
+    with pytest.raises(ConfigError, match=r"'hovr' \(built-ins: paper, hover; did you mean 'hover'\?\)$"):
+        load_scenario("hovr")
 
 
 def test_leader_kinds_are_expression_free_and_differentiated():

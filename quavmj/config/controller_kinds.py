@@ -27,7 +27,7 @@ from typing import Any
 
 from quavmj.config.schema import ConfigError
 
-__all__ = ["BUILTIN", "ENTRY_POINT_GROUP", "resolve", "params_type"]
+__all__ = ["BUILTIN", "ENTRY_POINT_GROUP", "resolve", "params_type", "check_protocol"]
 
 #: Built-in kinds other than "formation" (whose table is the scenario's ControllerSpec).
 BUILTIN = {
@@ -36,6 +36,8 @@ BUILTIN = {
 }
 ENTRY_POINT_GROUP = "quavmj.controllers"
 _REQUIRED = ("reset", "step")
+#: What the runner reads from a built controller without a default (quavmj.controllers.interface).
+_REQUIRED_ATTRIBUTES = ("n", "signals", "signal_layout")
 
 
 def _entry_point(kind: str) -> str | None:
@@ -67,12 +69,20 @@ def resolve(kind: str) -> type:
             raise ConfigError("controller.kind", f"module {module_name!r} has no attribute {attr!r}")
     if not isinstance(obj, type):
         raise ConfigError("controller.kind", f"{target!r} is not a class")
-    missing = [m for m in _REQUIRED if not callable(getattr(obj, m, None))]
-    if missing:
-        raise ConfigError("controller.kind", f"{target!r} does not implement the controller protocol "
-                          f"(no {', '.join(missing)}; see quavmj.controllers.interface)")
+    check_protocol(obj, target, built=False)
     params_type(obj, target)
     return obj
+
+
+def check_protocol(obj: Any, name: str, *, built: bool = True, path: str = "controller.kind") -> None:
+    """ConfigError naming the protocol members ``obj`` lacks: the methods of a class, and once it is
+    ``built`` also the attributes its ``__init__`` sets (a run would otherwise fail mid-way)."""
+    missing = [m for m in _REQUIRED if not callable(getattr(obj, m, None))]
+    if built:
+        missing += [m for m in _REQUIRED_ATTRIBUTES if not hasattr(obj, m)]
+    if missing:
+        raise ConfigError(path, f"{name!r} does not implement the controller protocol "
+                          f"(no {', '.join(missing)}; see quavmj.controllers.interface)")
 
 
 def params_type(cls: type, target: str | None = None) -> type:

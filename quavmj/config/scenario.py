@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import difflib
 import functools
 import hashlib
 import math
@@ -284,6 +285,11 @@ class Safety:
     max_rate: float = 200.0  # rad/s
     strict: bool = False  # a constraint violation is fatal
 
+    def __post_init__(self):
+        for name, unit in (("max_distance", "m"), ("max_speed", "m/s"), ("max_tilt", "rad"), ("max_rate", "rad/s")):
+            if not getattr(self, name) > 0:  # an envelope of zero stops every run at t = 0
+                raise ConfigError(name, f"must be > 0 {unit}, got {getattr(self, name)}")
+
 
 @dataclass(frozen=True)
 class Scenario:
@@ -349,7 +355,14 @@ def _builtin(name: str) -> dict:
             "leader": {"kind": "hover", "position": [0.0, 0.0, 1.0]},
             "agents": {"init_pos": [[1.0, -1.0, 1.0], [-1.0, 1.0, 1.0], [2.0, -2.0, 1.0], [-2.0, 2.0, 1.0]]},
         }
-    raise ConfigError("scenario", f"unknown built-in {name!r} (built-ins: {', '.join(BUILTINS)})")
+    raise ConfigError("scenario", _unknown_source(name))
+
+
+def _unknown_source(name: str) -> str:
+    """What to say about a scenario argument that is neither a file nor a built-in."""
+    close = difflib.get_close_matches(name, BUILTINS, n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    return f"no such file or built-in: {name!r} (built-ins: {', '.join(BUILTINS)}{hint})"
 
 
 def parse_scenario(data: dict, overrides: dict[str, Any] | None = None) -> Scenario:
@@ -383,6 +396,9 @@ def read_toml(path: str | Path) -> dict:
             return tomllib.load(fh)
     except FileNotFoundError:
         raise ConfigError("scenario", f"no such file: {path}") from None
+    except IsADirectoryError:
+        hint = f" (its scenario is {path / 'scenario.toml'})" if (path / "scenario.toml").is_file() else ""
+        raise ConfigError("scenario", f"{path}: is a directory, not a TOML file{hint}") from None
     except tomllib.TOMLDecodeError as err:
         raise ConfigError("scenario", f"{path}: malformed TOML: {err}") from None
 
@@ -398,6 +414,9 @@ def load_scenario(source: str | Path | dict | Scenario = "paper", overrides: dic
     text = str(source)
     if text in BUILTINS and not Path(text).exists():
         return parse_scenario(_builtin(text), overrides)
+    path = Path(text)
+    if not path.exists() and not path.suffix and len(path.parts) == 1:  # a name, not a path: a mistyped built-in?
+        raise ConfigError("scenario", _unknown_source(text))
     return parse_scenario(read_toml(text), overrides)
 
 

@@ -34,6 +34,24 @@ class ConfigError(ValueError):
         self.detail = message
         super().__init__(f"{path}: {message}" if path else message)
 
+    @classmethod
+    def within(cls, path: str, message: str) -> "ConfigError":
+        """``path: message``, without saying the path twice when the owner's message starts with it.
+
+        ``("graph", "graph: no spanning tree")`` -> ``graph: no spanning tree``;
+        ``("graph", "graph.adjacency: self-loop")`` -> ``graph.adjacency: self-loop``;
+        ``("initial state", "initial state outside ...")`` -> ``initial state: outside ...``.
+        """
+        if message.startswith(path + ": "):
+            return cls(path, message[len(path) + 2:])
+        if message.startswith(path + "."):
+            head, sep, rest = message.partition(": ")
+            if sep and " " not in head:
+                return cls(head, rest)
+        if message.startswith(path + " "):
+            return cls(path, message[len(path) + 1:])
+        return cls(path, message)
+
 
 class _ArrayMarker:
     """Annotation for a number or nested list of numbers (validated by its owner)."""

@@ -105,7 +105,7 @@ def build_graph(sc: Scenario) -> LeaderGraph:
     except ConfigError:
         raise
     except ValueError as err:
-        raise ConfigError("graph", str(err)) from None
+        raise ConfigError.within("graph", str(err)) from None
 
 
 def _shift(bound: Bound, offsets: np.ndarray) -> Bound:
@@ -122,9 +122,16 @@ def build_constraints(sc: Scenario) -> StateConstraints:
     try:
         cons = StateConstraints(p1=p1, p2=c.velocity, att1=c.attitude, att2=c.rate)
         cons.pack(sc.n, "constraints")
-    except ValueError as err:
-        raise ConfigError("constraints", str(err)) from None
+    except ValueError as err:  # the controller names its groups p1 ... att2; the scenario's keys
+        message = str(err)
+        for group, key in _GROUP_KEYS.items():
+            message = message.replace(f"constraints.{group}.", f"constraints.{key}.")
+        raise ConfigError.within("constraints", message) from None
     return cons
+
+
+#: The controller's constraint groups (controllers/README.md §3) and their scenario tables.
+_GROUP_KEYS = {"p1": "position", "p2": "velocity", "att1": "attitude", "att2": "rate"}
 
 
 def build_controller(sc: Scenario) -> Controller:
@@ -132,17 +139,19 @@ def build_controller(sc: Scenario) -> Controller:
     or the class its ``kind`` names, built as ``Class(params, formation)``."""
     ctl = sc.controller
     if isinstance(ctl, PluginControllerSpec):
-        from quavmj.config.controller_kinds import resolve
+        from quavmj.config.controller_kinds import check_protocol, resolve
 
         adjacency, pinning = build_graph(sc).arrays()
         formation = Formation(np.asarray(sc.agents.offsets, float).copy(), np.asarray(adjacency, float).copy(),
                               np.asarray(pinning, float).copy())
         try:
-            return resolve(ctl.kind)(ctl.params, formation)
+            built = resolve(ctl.kind)(ctl.params, formation)
         except ConfigError:
             raise
         except ValueError as err:
             raise ConfigError("controller", f"{ctl.kind}: {err}") from None
+        check_protocol(built, ctl.kind)
+        return built
     n = sc.n
     inertia = sc.airframe.inertia if sc.agents.inertia is None else sc.agents.inertia
     try:

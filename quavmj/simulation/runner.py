@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any, Callable
 import mujoco
 import numpy as np
 
+from quavmj.config.controller_kinds import check_protocol
 from quavmj.config.scenario import Scenario, dump_scenario, load_scenario
 from quavmj.config.schema import ConfigError
 from quavmj.controllers.interface import Controller
@@ -167,6 +168,8 @@ def _prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.
     # Let non-finite accelerations reach our envelope check instead of MuJoCo's silent reset.
     scene.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
     dist = disturbance if disturbance is not None else build_disturbance(sc)
+    if controller is not None:
+        check_protocol(controller, type(controller).__name__, path="controller")
     ctrl = controller if controller is not None else build_controller(sc)
     if ctrl.n != n:
         raise ValueError(f"controller: built for {ctrl.n} agents, the scenario has {n}")
@@ -214,7 +217,7 @@ def _prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.
     try:
         ctrl.reset(0.0, binding.observation(w, 0), binding.airframe(w, sc), float(h))
     except ValueError as err:
-        raise ConfigError("initial state", str(err)) from None
+        raise ConfigError.within("initial state", str(err)) from None
     kernel = None if per_step else binding.kernel_of(ctrl)
     kargs = tuple(getattr(ctrl, "kernel_args", ())) if kernel is not None else ()
     commands = binding.commands(ctrl, sc)

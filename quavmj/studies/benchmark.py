@@ -304,10 +304,10 @@ def run_bench(sizes=SIZES, repeats: int = 3, quick: bool = False, log: Callable[
 
 def add_cli(parser) -> None:
     parser.add_argument("--sizes", type=int, nargs="+", default=list(SIZES), help="numbers of agents (default 4 16 64 256)")
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=3, help="timed repetitions per row; the median is shown (default 3)")
     parser.add_argument("--quick", action="store_true", help="1/8 of the default durations")
     parser.add_argument("--json", type=Path, default=None, help="also write the report as JSON")
-    parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--quiet", action="store_true", help="print nothing (with --json: only the file)")
     parser.set_defaults(func=_cli)
 
 

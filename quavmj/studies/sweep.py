@@ -227,7 +227,9 @@ def add_cli(parser: argparse.ArgumentParser) -> None:
     """Register ``quavmj sweep`` (found by quavmj.cli)."""
     parser.add_argument("sweep", type=Path, help="the sweep TOML file")
     parser.add_argument("--out", type=Path, required=True, help="output directory (re-run the same command to resume)")
-    parser.add_argument("--backend", choices=["local", "ray"], default="local")
+    parser.add_argument("--backend", choices=["local", "ray"], default="local",
+                        help="where the runs execute: local (a process pool, the default) or ray (needs the ray "
+                             "extra: pip install 'quavmj[ray]')")
     parser.add_argument("--workers", type=int, default=None, help="parallel runs (default: all cores)")
     parser.add_argument("--address", default=None, help="Ray cluster address (auto, HOST:6379, ray://HOST:10001)")
     parser.add_argument("--keep-runs", action="store_true", help="also write each run's directory DIR/runs/<key>/")

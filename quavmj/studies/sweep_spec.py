@@ -238,7 +238,10 @@ def _base_table(base: Any, root: Path | None) -> tuple[dict, str]:
         path = root / path
     if not path.exists():
         raise ConfigError("base", f"no such scenario file: {path} (built-ins: {', '.join(BUILTINS)})")
-    return read_toml(path), str(path)
+    try:
+        return read_toml(path), str(path)
+    except ConfigError as err:
+        raise ConfigError("base", err.detail) from None
 
 
 def parse_sweep(data: dict, root: str | Path | None = None) -> SweepSpec:
