@@ -70,7 +70,7 @@ def format_summary(summary: dict[str, Any], out_dir: Path | None) -> str:
         + (f" - {summary['message']}" if summary["message"] else "")
         + f"  ({summary['sim_s']:.2f} s simulated in {summary['wall_s']:.2f} s wall, "
         f"{_fmt(summary['real_time_factor'], spec='.1f')}x real time, {summary['loop']} loop)",
-        f"tracking after {summary['settle_s']:g} s [mm] and minimum constraint margins "
+        f"tracking after {summary.get('settle_s_used', summary['settle_s']):g} s [mm] and minimum constraint margins "
         "(position m, velocity m/s, attitude deg, rate rad/s):",
         "  agent   rms    max  |  pos   vel   att   rate | trig_p trig_att | sat",
     ]
@@ -88,6 +88,15 @@ def format_summary(summary: dict[str, Any], out_dir: Path | None) -> str:
     if out_dir is not None:
         lines.append(f"wrote {out_dir}/")
     return "\n".join(lines)
+
+
+def settle_warning(summary: dict[str, Any]) -> str:
+    """What to say when the run ended before ``output.settle_s`` (empty when it did not)."""
+    used, asked = summary.get("settle_s_used"), summary["settle_s"]
+    if used is None or used == asked:
+        return ""
+    return (f"output.settle_s = {asked:g} s is not shorter than the run ({summary['sim_s']:g} s): the tracking "
+            f"metrics are over its second half, from t = {used:g} s (settle_s_used in summary.json)")
 
 
 # --------------------------------------------------------------------------------------------
@@ -113,6 +122,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         result = run(scenario, out_dir=args.out, force=args.force, progress=tick)
     finally:
         close()
+    warning = settle_warning(result.summary)
+    if warning:
+        print(f"quavmj: warning: {warning}", file=sys.stderr)
     if not args.quiet:
         print(format_summary(result.summary, result.out_dir))
     if result.status == "diverged":

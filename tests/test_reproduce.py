@@ -75,6 +75,17 @@ def test_short_command_writes_every_file(short_dir):
 
 
 @pytest.mark.slow
+def test_a_short_run_judges_the_tracking_claims_whose_values_it_shows(short_dir, tmp_path):
+    """Shorter than the 10 s settling window, the report measures over the run's second half and
+    says from when; those values get a verdict, not "not measured" (issue 17, item 3)."""
+    copy = tmp_path / "copy"
+    shutil.copytree(short_dir, copy)
+    claims = {c.key: c for c in write_outputs(copy, figures=False).claims}
+    for key in ("tracking", "strong_d2"):
+        assert "for t ≥ " in claims[key].measured and claims[key].holds is not None, claims[key]
+
+
+@pytest.mark.slow
 def test_report_numbers_are_computed_from_the_run_files(short_dir, tmp_path):
     # A claim recomputed here from the npz appears verbatim in the report.
     run = RunData(short_dir / "runs" / "nominal_aetm")

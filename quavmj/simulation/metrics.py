@@ -16,7 +16,7 @@ import numpy as np
 from quavmj import __version__
 from quavmj.simulation.compose import build_constraints
 
-__all__ = ["GROUP_STATE", "series", "first_violation", "summary"]
+__all__ = ["GROUP_STATE", "series", "first_violation", "settle_used", "summary"]
 
 #: The state array each constraint group bounds.
 GROUP_STATE = {"p1": "pos", "p2": "vel", "att1": "euler", "att2": "omega"}
@@ -78,12 +78,21 @@ def first_violation(series: dict[str, np.ndarray], group: str) -> tuple[np.ndarr
     return margin.min(axis=0), first
 
 
+def settle_used(t: np.ndarray, settle_s: float) -> float:
+    """Where the tracking metrics start: ``settle_s``, or on a run that ends before it (a short run,
+    a divergence) the run's second half (as the reports' windows), so that no metric goes missing."""
+    if t.size == 0 or (t >= settle_s).any():
+        return float(settle_s)
+    return 0.5 * float(t[-1])
+
+
 def summary(r, series, status: str, message: str, wall: float, k_end: int) -> dict[str, Any]:
     sc = r.sc
     n, h = sc.n, sc.physics.timestep
     t = series["t"]
     err = np.linalg.norm(series["pos"] - series["ref_pos"], axis=2)  # (T, N)
-    late = t >= sc.output.settle_s
+    settle = settle_used(t, sc.output.settle_s)
+    late = t >= settle
     loops = tuple(getattr(r.controller, "loops", ()))
     counts = {loop: r.w.sent[:, j] for j, loop in enumerate(loops)}  # counted by the runner
     agents = []
@@ -121,6 +130,7 @@ def summary(r, series, status: str, message: str, wall: float, k_end: int) -> di
         "wall_s": wall,
         "real_time_factor": (k_end * h / wall) if wall > 0 else None,
         "settle_s": sc.output.settle_s,
+        "settle_s_used": settle,  # < settle_s when the run ended before it (see settle_used)
         "constraints_held": not violated,
         "saturated": bool(r.sat_count.any()),
         "seed": sc.seed,

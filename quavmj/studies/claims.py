@@ -50,7 +50,9 @@ class Claim:
 
 
 def _judged(run: RunData, needs_s: float, holds: bool) -> bool | None:
-    """A verdict only when the run is long enough for the claim's window (shortened runs: None)."""
+    """A verdict only when the run reaches the start ``needs_s`` of the window its value is measured
+    over (None: "not measured"). A shortened run measures over its second half (``window``) and
+    states that start, so its values are judged on what they show."""
     return holds if run.summary["sim_s"] > needs_s else None
 
 
@@ -129,7 +131,7 @@ def _tracking(runs) -> Claim:
     return Claim(
         "tracking", "The formation tracks the virtual leader with the prescribed offsets (Figs 3–8)",
         f"max ‖p_i − y_i^d‖ for t ≥ {t0:g} s (AETM): {per}",
-        "qualitative (figures only)", _judged(run, SETTLE_S, bool(mx.max() < 0.01)),
+        "qualitative (figures only)", _judged(run, t0, bool(mx.max() < 0.01)),
         f"criterion: < 1 cm for every agent (controllers/README.md §14). Time-driven: {1e3 * tm:.2f} mm "
         f"({'tighter' if tm < mx.max() else 'not tighter'} than AETM's {1e3 * mx.max():.2f} mm).",
     )
@@ -217,8 +219,8 @@ def _strong(runs) -> list[Claim]:
         f"{RAMP_LAG_BOUND:.3g} (ratio {mx / RAMP_LAG_BOUND:.2f}); max tracking error for t ≥ {float(run.t[trk][0]):g} s "
         f"{100 * trk_max:.2f} cm; constraints held: {run.summary['constraints_held']}",
         "qualitative ('good tracking performance')",
-        _judged(run, SETTLE_S, bool(run.status == "ok" and run.summary["constraints_held"]
-                                    and mx <= 1.1 * RAMP_LAG_BOUND)),
+        _judged(run, t0, bool(run.status == "ok" and run.summary["constraints_held"]
+                              and mx <= 1.1 * RAMP_LAG_BOUND)),
         "criterion: flown within all constraints and error ≤ 1.1 × ḋ_max γ₂/(γ₃ε₀) = 1.1 × 1.25",
     ))  # fmt: skip
     both = runs["strong_d1d2"]

@@ -44,7 +44,7 @@ def metrics_of(run: RunData) -> dict[str, Any]:
     s = run.summary
     agents = s["agents"]
     t, h = run.t, run.h
-    late = t >= s["settle_s"]
+    late = t >= s.get("settle_s_used", s["settle_s"])  # summaries before settle_s_used: settle_s
 
     def worst(key, fn=max):
         vals = [a[key] for a in agents if a.get(key) is not None]
