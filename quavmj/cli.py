@@ -49,14 +49,33 @@ def parse_set(items: Sequence[str]) -> dict[str, Any]:
     return out
 
 
-def _progress(total: int, quiet: bool, desc: str) -> tuple[Callable[[int], None] | None, Callable[[], None]]:
-    """A tqdm bar on a terminal; nothing when quiet or when stderr is not a TTY."""
-    if quiet or not sys.stderr.isatty():
-        return None, lambda: None
-    from tqdm import tqdm
+class _Progress:
+    """A tqdm bar on a terminal (nothing when quiet or when stderr is not a TTY) that can also say
+    what happens after the loop (``phase``), where the bar would otherwise sit still."""
 
-    bar = tqdm(total=total, desc=desc, unit="step", unit_scale=True, leave=False, dynamic_ncols=True)
-    return bar.update, bar.close
+    def __init__(self, total: int, quiet: bool, desc: str):
+        self.desc = desc
+        self.bar = None
+        if not quiet and sys.stderr.isatty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, desc=desc, unit="step", unit_scale=True, leave=False, dynamic_ncols=True)
+        self.tick = self.bar.update if self.bar is not None else None
+        self.phase = self._phase if self.bar is not None else None
+
+    def _phase(self, what: str) -> None:
+        self.bar.set_description_str(f"{self.desc}: {what}")
+        self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _progress(total: int, quiet: bool, desc: str) -> tuple[Callable[[int], None] | None, Callable[[], None]]:
+    """``(tick, close)`` of a :class:`_Progress` (reproduce and sweep)."""
+    shown = _Progress(total, quiet, desc)
+    return shown.tick, shown.close
 
 
 def _fmt(x: float | None, scale: float = 1.0, spec: str = ".2f") -> str:
@@ -68,7 +87,8 @@ def format_summary(summary: dict[str, Any], out_dir: Path | None) -> str:
     lines = [
         f"{summary['scenario']}: {summary['status']}"
         + (f" - {summary['message']}" if summary["message"] else "")
-        + f"  ({summary['sim_s']:.2f} s simulated in {summary['wall_s']:.2f} s wall, "
+        + f"  ({summary['sim_s']:.2f} s simulated in {summary['wall_s']:.2f} s wall"
+        + (f" after {summary['compile_s']:.1f} s compiling" if (summary.get("compile_s") or 0) >= 1 else "") + ", "
         f"{_fmt(summary['real_time_factor'], spec='.1f')}x real time, {summary['loop']} loop)",
         f"tracking after {summary.get('settle_s_used', summary['settle_s']):g} s [mm] and minimum constraint margins "
         "(position m, velocity m/s, attitude deg, rate rad/s):",
@@ -117,11 +137,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.strict:
         overrides["safety.strict"] = True
     scenario = load_scenario(args.scenario, overrides)
-    tick, close = _progress(scenario.steps, args.quiet, scenario.name)
+    display = _Progress(scenario.steps, args.quiet, scenario.name)
     try:
-        result = run(scenario, out_dir=args.out, force=args.force, progress=tick)
+        result = run(scenario, out_dir=args.out, force=args.force, progress=display.tick, phase=display.phase)
     finally:
-        close()
+        display.close()
     warning = settle_warning(result.summary)
     if warning:
         print(f"quavmj: warning: {warning}", file=sys.stderr)

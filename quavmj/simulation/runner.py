@@ -33,7 +33,7 @@ from quavmj.physics import wrench_callback
 from quavmj.physics.mjlib import mj_step_c, pointers
 from quavmj.physics.scene import Scene, SceneConfig, build_scene
 from quavmj.simulation import controller_binding as binding
-from quavmj.simulation import envelope, metrics, pipeline, stages
+from quavmj.simulation import envelope, metrics, pipeline, stages, warmup
 from quavmj.simulation.buffers import (
     ChunkInputs, Envelope, MjArrays, PlantIndex, StepData, make_buffers, make_log)
 from quavmj.simulation.compose import build_controller, build_disturbance
@@ -274,12 +274,39 @@ def _chunk_inputs(r: _Run, k0: int, k1: int) -> ChunkInputs:
     return ChunkInputs(first, D1, D2, wind)
 
 
+def _loop_args(r: _Run, m_ptr: int, d_ptr: int) -> tuple:
+    """The arguments of the compiled loop (and of each compiled segment) after the step indices."""
+    return (r.w, mj_step_c(), m_ptr, d_ptr, *r.states, *r.kernel_args)
+
+
+def _warm_up(r: _Run) -> float:
+    """Compile the run's loop (or load it from the cache) before the clock starts; its seconds.
+
+    The loop is compiled for the types of the first chunk's arguments, which every chunk shares,
+    so nothing compiles once the steps are timed (``compile_s`` apart from ``wall_s``).
+    """
+    start = time.perf_counter()
+    if r.scene.wrench_mode:  # the commands reach MuJoCo only through it (quavmj.physics.wrench_callback)
+        wrench_callback.install()
+    m_ptr, d_ptr = pointers(r.scene.model, r.scene.data)
+    w = r.w
+    r.w = w.with_chunk(_chunk_inputs(r, 0, min(r.sc.steps, CHUNK)))
+    args = _loop_args(r, m_ptr, d_ptr)
+    r.w = w
+    if r.plan.compiled:
+        calls = [(r.plan.run_chunk, (0, 0, *args))]
+    else:
+        calls = [(fn, (0, *args)) for kind, fn in r.plan.parts if kind == "compiled"]
+    warmup.warm_up(calls)
+    return time.perf_counter() - start
+
+
 def _step_all(r: _Run, progress: Callable[[int], None] | None, recorder: BackgroundRecorder | None = None) -> tuple[int, int]:
     """Run every step in chunks; returns ``(k_end, code)``. After each chunk the rows it logged are
     handed to ``recorder``, which writes them while the next chunk steps (the compiled loop
     releases the GIL)."""
     steps, every = r.sc.steps, r.sc.output.log_every
-    if r.scene.wrench_mode:  # the commands reach MuJoCo only through it (quavmj.physics.wrench_callback)
+    if r.scene.wrench_mode:  # installed by _warm_up; idempotent
         wrench_callback.install()
     m_ptr, d_ptr = pointers(r.scene.model, r.scene.data)
     done = 0
@@ -287,7 +314,7 @@ def _step_all(r: _Run, progress: Callable[[int], None] | None, recorder: Backgro
         for k0 in range(0, steps, CHUNK):
             k1 = min(steps, k0 + CHUNK)
             r.w = r.w.with_chunk(_chunk_inputs(r, k0, k1))
-            args = (r.w, mj_step_c(), m_ptr, d_ptr, *r.states, *r.kernel_args)
+            args = _loop_args(r, m_ptr, d_ptr)
             if recorder is not None:
                 recorder.stepping()
             if r.plan.compiled:
@@ -317,6 +344,7 @@ def run(
     progress: Callable[[int], None] | None = None,
     controller: Controller | None = None,
     disturbance: dist_mod.Disturbance | None = None,
+    phase: Callable[[str], None] | None = None,
 ) -> Result:
     """Run one scenario headless and return its Result (and write DIR/ files if ``out_dir``).
 
@@ -327,6 +355,8 @@ def run(
             ``recording.rrd`` when ``output.record``, written while the loop steps) there, each
             atomically. An existing non-empty directory is refused unless ``force``.
         progress: called with the number of steps done after each chunk.
+        phase: called with what the run does after the loop (``"writing timeseries.npz …"``), for
+            a progress display that would otherwise sit still while the files are written.
         controller: any object with the ``quavmj.controllers.interface.Controller`` protocol,
             instead of the scenario's formation controller.
         disturbance: a ``quavmj.physics.disturbances.Disturbance`` instead of the scenario's terms.
@@ -338,6 +368,7 @@ def run(
     if out_dir is not None:
         check_out_dir(out_dir, force)
     r = _prepare(sc, controller, disturbance)
+    compile_s = _warm_up(r)  # bad input is rejected above: a compile announced is a run that starts
     out = prepare_out_dir(out_dir, force) if out_dir is not None else None
     recorder = _recorder(r, out / "recording.rrd") if out is not None and sc.output.record else None
 
@@ -354,6 +385,8 @@ def run(
     h = sc.physics.timestep
     recording_error, recording_s = None, None
     if recorder is not None:  # the rows of the last window and rerun's footer are left to write
+        if phase is not None:
+            phase("finishing recording.rrd …")
         t0 = time.perf_counter()
         try:
             recorder.finish(rows, lambda r0, r1: {k: v[r0:r1] for k, v in series.items()})
@@ -368,6 +401,7 @@ def run(
         status, message = "diverged", (r.failure if code == envelope.CONTROLLER_ERROR else
                                        envelope.divergence_message(k_end, code, agent, what, h, r.controller_name))
     summary = metrics.summary(r, series, status, message, wall, k_end)
+    summary = _insert_after(summary, "real_time_factor", compile_s=compile_s)
     if recording_s is not None:
         summary["recording_finish_s"] = recording_s
     if status == "ok" and sc.safety.strict and not summary["constraints_held"]:
@@ -380,10 +414,23 @@ def run(
         summary["status"], summary["message"] = status, message
     result = Result(sc, status, message, series, summary, out)
     if out is not None:
+        if phase is not None:
+            phase("writing timeseries.npz …")
         write_outputs(result, recording=recorder is None)
     if recording_error is not None:
         raise RuntimeError(f"recording: {recording_error} (the run's other files are in {out})") from recording_error
     return result
+
+
+def _insert_after(summary: dict[str, Any], key: str, **more: Any) -> dict[str, Any]:
+    """``summary`` with ``more`` right after ``key`` (summary.json reads in the order it is written)."""
+    out: dict[str, Any] = {}
+    for k, v in summary.items():
+        out[k] = v
+        if k == key:
+            out.update(more)
+    out.update({k: v for k, v in more.items() if k not in out})
+    return out
 
 
 def _recorder(r: _Run, path: Path) -> BackgroundRecorder:
