@@ -172,6 +172,20 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_scenario_keys(args: argparse.Namespace) -> int:
+    from quavmj.config import reference
+
+    if args.update is None:
+        print(reference.markdown(), end="")
+        return 0
+    try:
+        changed = reference.update_readme(args.update)
+    except (OSError, ValueError) as err:
+        raise CliError(f"--update: {err}") from None
+    print(f"{args.update}: {'updated' if changed else 'up to date'}")
+    return 0
+
+
 def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     from quavmj import __version__
 
@@ -211,6 +225,14 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
         sp = sub.add_parser(name, help=help_)
         if name == chosen:
             importlib.import_module(module).add_cli(sp)
+
+    p = sub.add_parser("scenario", help="about scenario files: 'quavmj scenario keys' lists every key")
+    what = p.add_subparsers(dest="what", required=True, metavar="WHAT")
+    k = what.add_parser("keys", help="every scenario key with its type, default, unit and meaning, and the "
+                                     "allowed kinds (Markdown, generated from the dataclasses)")
+    k.add_argument("--update", type=Path, metavar="README", default=None,
+                   help="rewrite the generated block of this README instead of printing")
+    k.set_defaults(func=cmd_scenario_keys)
     return parser
 
 

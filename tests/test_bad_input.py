@@ -182,7 +182,9 @@ CASES = [
      "disturbance[0].kind: expected one of ['constant_wind', 'dryden', 'paper', 'sinusoids', 'strong'], got "
      "'tornado'"),
     ("wind-without-drag", sets("disturbance=[{kind='constant_wind'}]"),
-     "disturbance[0]: wind acts through drag, but airframe.drag_lin and airframe.drag_quad are zero"),
+     "disturbance[0]: wind acts through drag, but airframe.drag_lin and airframe.drag_quad are zero: set e.g. "
+     "airframe.drag_lin = [0.25, 0.25, 0.1] and airframe.drag_quad = [0.03, 0.03, 0.06] (a 1.4 kg, 450 mm quad: "
+     "quavmj.physics.wind.DragModel)"),
     ("sinusoid-wrong-shape", sets("disturbance=[{kind='sinusoids', a1=[1, 2]}]"),
      "disturbance[0]: Sinusoids.a1: expected shape (4, 3), got (2,)"),
     ("paper-disturbance-with-3-agents", sets(*N3, "graph.kind=chain"),

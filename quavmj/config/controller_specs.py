@@ -11,7 +11,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from quavmj.config.schema import ConfigError, from_dict
+from quavmj.config.schema import ConfigError, from_dict, key
 from quavmj.controllers.params import ControllerGains
 
 __all__ = ["ControllerSpec", "PluginControllerSpec", "plugin_controller"]
@@ -29,9 +29,12 @@ class ControllerSpec(ControllerGains):
     """
 
     kind: Literal["formation"] = "formation"
-    observer: Literal["tgeso", "eso"] | None = None
-    init: Literal["warm", "cold"] | None = None
-    trigger: Literal["aetm", "fixed", "time"] | None = None
+    observer: Literal["tgeso", "eso"] | None = key(None, shown="unset", doc="shortcut: the observer of both loops "
+                                                   "(sets observer_p.mode and observer_att.mode), as --observer")
+    init: Literal["warm", "cold"] | None = key(None, shown="unset", doc="shortcut: both observers' initialisation "
+                                               "(observer_*.init), as --init")
+    trigger: Literal["aetm", "fixed", "time"] | None = key(None, shown="unset", doc="shortcut: both loops' trigger "
+                                                           "(trigger_*.mode), as --trigger")
 
     def __post_init__(self):
         fold = {}

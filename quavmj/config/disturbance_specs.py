@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from quavmj.config.schema import Array
+from quavmj.config.schema import Array, key
 
 __all__ = ["DisturbanceSpec", "PaperDisturbanceSpec", "SinusoidsSpec", "StrongDisturbanceSpec", "ConstantWindSpec",
            "DrydenWindSpec"]
@@ -22,7 +22,7 @@ class PaperDisturbanceSpec:
     """The nominal sinusoids of controllers/README.md §3 (four agents), scaled by ``scale``."""
 
     kind: Literal["paper"] = "paper"
-    scale: float = 1.0
+    scale: float = key(1.0, doc="factor on the paper's amplitudes")
 
 
 @dataclass(frozen=True)
@@ -30,12 +30,12 @@ class SinusoidsSpec:
     """``D1 = a1 sin(w1 t + ph1)``, ``D2 = a2 cos(w2 t + ph2)``, each (3,) or (N,3)."""
 
     kind: Literal["sinusoids"] = "sinusoids"
-    a1: Array = (0.0, 0.0, 0.0)
-    w1: Array = (0.0, 0.0, 0.0)
-    a2: Array = (0.0, 0.0, 0.0)
-    w2: Array = (0.0, 0.0, 0.0)
-    ph1: Array = (0.0, 0.0, 0.0)
-    ph2: Array = (0.0, 0.0, 0.0)
+    a1: Array = key((0.0, 0.0, 0.0), unit="m/s^2", shape="(3,) or (N,3)", doc="amplitude of D1 (translational)")
+    w1: Array = key((0.0, 0.0, 0.0), unit="rad/s", shape="(3,) or (N,3)", doc="frequency of D1")
+    a2: Array = key((0.0, 0.0, 0.0), unit="rad/s^2", shape="(3,) or (N,3)", doc="amplitude of D2 (rotational)")
+    w2: Array = key((0.0, 0.0, 0.0), unit="rad/s", shape="(3,) or (N,3)", doc="frequency of D2")
+    ph1: Array = key((0.0, 0.0, 0.0), unit="rad", shape="(3,) or (N,3)", doc="phase of D1")
+    ph2: Array = key((0.0, 0.0, 0.0), unit="rad", shape="(3,) or (N,3)", doc="phase of D2")
 
 
 @dataclass(frozen=True)
@@ -43,15 +43,16 @@ class StrongDisturbanceSpec:
     """The paper's strong case (controllers/README.md §3): amplitude ``scale`` on D1 and/or D2."""
 
     kind: Literal["strong"] = "strong"
-    d1: bool = True
-    d2: bool = True
-    scale: float = 100.0
+    d1: bool = key(True, doc="the strong term on D1 (translational)")
+    d2: bool = key(True, doc="the strong term on D2 (rotational)")
+    scale: float = key(100.0, doc="amplitude of the strong terms")
 
 
 @dataclass(frozen=True)
 class ConstantWindSpec:
     kind: Literal["constant_wind"] = "constant_wind"
-    velocity: Array = (2.0, 0.0, 0.0)  # m/s, (3,) or (N,3)
+    velocity: Array = key((2.0, 0.0, 0.0), unit="m/s", shape="(3,) or (N,3)",
+                          doc="wind velocity (acts through airframe.drag_lin / drag_quad)")
 
 
 @dataclass(frozen=True)
@@ -59,10 +60,10 @@ class DrydenWindSpec:
     """Seeded Dryden turbulence on top of a mean wind (uses the scenario seed)."""
 
     kind: Literal["dryden"] = "dryden"
-    mean: Array = (0.0, 0.0, 0.0)  # m/s
-    sigma: Array = (1.0, 1.0, 0.5)  # m/s
-    length_scale: Array = (200.0, 200.0, 50.0)  # m
-    airspeed: float = 5.0  # m/s, the frozen-turbulence convection speed
+    mean: Array = key((0.0, 0.0, 0.0), unit="m/s", shape="(3,)", doc="mean wind the gusts add to")
+    sigma: Array = key((1.0, 1.0, 0.5), unit="m/s", shape="(3,)", doc="gust intensity per axis")
+    length_scale: Array = key((200.0, 200.0, 50.0), unit="m", shape="(3,)", doc="turbulence length scales")
+    airspeed: float = key(5.0, unit="m/s", doc="the frozen-turbulence convection speed")
 
 
 DisturbanceSpec = PaperDisturbanceSpec | SinusoidsSpec | StrongDisturbanceSpec | ConstantWindSpec | DrydenWindSpec

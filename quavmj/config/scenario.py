@@ -37,7 +37,7 @@ from quavmj.config.disturbance_specs import (
     ConstantWindSpec, DisturbanceSpec, DrydenWindSpec, PaperDisturbanceSpec, SinusoidsSpec, StrongDisturbanceSpec,
 )  # fmt: skip
 from quavmj.config.controller_specs import ControllerSpec, PluginControllerSpec, plugin_controller
-from quavmj.config.schema import Array, ConfigError, from_dict, replace_path, to_dict
+from quavmj.config.schema import Array, ConfigError, from_dict, key, replace_path, to_dict
 from quavmj.physics.leader import Circle, Hover, LeaderSpec, Line, PaperLeader, Parametric
 
 __all__ = [
@@ -77,14 +77,16 @@ class Physics:
     ``visual_geoms``: the stepped model has no visual geoms unless asked for (they are massless
     and contact-free, so no trajectory changes; the recording draws the quads from the MJCF)."""
 
-    integrator: Literal["RK4", "Euler", "implicit", "implicitfast"] = "RK4"
-    timestep: float = 0.001
-    gravity: float = 9.8
-    fluid: bool = False
-    actuation: Literal["auto", "actuators", "wrench"] = "auto"
-    auto_wrench_above: int = 4
-    visual_geoms: bool = False  # keep the quads' visual geoms in the stepped model (for rendering)
-    collisions: Literal["auto", "on", "off"] = "auto"  # quad-quad contacts; auto: on for airframe.model = "rotors"
+    integrator: Literal["RK4", "Euler", "implicit", "implicitfast"] = key("RK4", doc="MuJoCo's integrator")
+    timestep: float = key(0.001, unit="s", doc="physics step h (the duration must be a multiple of it)")
+    gravity: float = key(9.8, unit="m/s^2", doc="g, acting along -z")
+    fluid: bool = key(False, doc="MuJoCo's fluid forces on the bodies (the paper has none)")
+    actuation: Literal["auto", "actuators", "wrench"] = key(
+        "auto", doc="how commands reach MuJoCo: MJCF site actuators or the wrench callback; auto picks by N")
+    auto_wrench_above: int = key(4, doc="with actuation = auto, the wrench path above this many agents")
+    visual_geoms: bool = key(False, doc="keep the quads' visual geoms in the stepped model (for rendering)")
+    collisions: Literal["auto", "on", "off"] = key(
+        "auto", doc="quad-quad contacts; auto: on for airframe.model = rotors")
 
     def __post_init__(self):
         if not self.timestep > 0:
@@ -109,15 +111,23 @@ class Airframe:
     (zero in the paper, which has no drag; a wind term needs them > 0 to act).
     """
 
-    model: Literal["ideal", "rotors"] = "ideal"
-    preset: str = "paper"
-    mass: float | None = None
-    inertia: Array | None = None
-    thrust_max: float | None = None
-    torque_max: Array | None = None
-    tau_m: float | None = None  # s, both rotor time constants (model = "rotors"); None: the preset's
-    drag_lin: Array = (0.0, 0.0, 0.0)
-    drag_quad: Array = (0.0, 0.0, 0.0)
+    model: Literal["ideal", "rotors"] = key("ideal", doc="ideal: commanded thrust and torques act as they are; "
+                                            "rotors: four rotors with a mixer and a thrust lag")
+    preset: str = key("paper", doc="rotor parameters (model = rotors): paper, cf2, x2 or the path of a .toml file")
+    mass: float | None = key(None, unit="kg", shown="1.4 (rotors: the preset's)", doc="mass of every agent")
+    inertia: Array | None = key(None, unit="kg m^2", shape="(3,)", shown="[0.0211, 0.0219, 0.0366] (rotors: the "
+                                "preset's)", doc="diagonal of the body inertia J")
+    thrust_max: float | None = key(None, unit="N", shown="48 (rotors: from the rotors)",
+                                   doc="collective thrust limit of the ideal airframe")
+    torque_max: Array | None = key(None, unit="N m", shape="(3,)", shown="[100, 100, 100] (rotors: from the rotors)",
+                                   doc="body torque limit per axis of the ideal airframe")
+    tau_m: float | None = key(None, unit="s", shown="the preset's",
+                              doc="both rotor time constants (spin-up and spin-down), model = rotors")
+    drag_lin: Array = key((0.0, 0.0, 0.0), unit="N s/m", shape="(3,)",
+                          doc="linear drag on the airspeed v - wind; wind needs drag_lin or drag_quad > 0 (the "
+                              "paper's 1.4 kg quad: [0.25, 0.25, 0.1])")
+    drag_quad: Array = key((0.0, 0.0, 0.0), unit="N s^2/m^2", shape="(3,)",
+                           doc="quadratic drag on the airspeed (the paper's 1.4 kg quad: [0.03, 0.03, 0.06])")
 
     def __post_init__(self):
         if self.model == "rotors":
@@ -182,24 +192,29 @@ class Aerodynamics:
     all off by default: rotor drag and induced inflow on the airspeed, ground effect above the
     plane ``z = ground_z`` [m] (the arena's floor), downwash between agents."""
 
-    rotor_drag: bool = False
-    ground_effect: bool = False
-    downwash: bool = False
-    ground_z: float = -20.0
+    rotor_drag: bool = key(False, doc="rotor drag and induced inflow on the airspeed (model = rotors)")
+    ground_effect: bool = key(False, doc="Cheeseman-Bennett ground effect above ground_z (model = rotors)")
+    downwash: bool = key(False, doc="the upper quad's wake on the ones below it (model = rotors)")
+    ground_z: float = key(-20.0, unit="m", doc="height of the ground plane (the arena's floor)")
 
 
 @dataclass(frozen=True)
 class Agents:
     """N agents: formation offsets chi_i and initial states (default p_i(0) = chi_i, at rest)."""
 
-    n: int = 4
-    offsets: Array = PAPER_OFFSETS
-    init_pos: Array | None = None
-    init_vel: Array | None = None
-    init_euler: Array | None = None
-    init_omega: Array | None = None
-    mass: Array | None = None
-    inertia: Array | None = None
+    n: int = key(4, doc="number of agents N")
+    offsets: Array = key(PAPER_OFFSETS, unit="m", shape="(N,3)", doc="formation offsets chi_i: agent i's reference "
+                         "is the leader's position + chi_i")
+    init_pos: Array | None = key(None, unit="m", shape="(N,3) or (3,)", shown="the offsets (at t = 0 the leader "
+                                 "is at [0, 0.5, 0] in the paper)", doc="initial positions")
+    init_vel: Array | None = key(None, unit="m/s", shape="(N,3) or (3,)", shown="at rest", doc="initial velocities")
+    init_euler: Array | None = key(None, unit="rad", shape="(N,3) or (3,)", shown="level, yaw 0",
+                                   doc="initial ZYX Euler angles (roll, pitch, yaw)")
+    init_omega: Array | None = key(None, unit="rad/s", shape="(N,3) or (3,)", shown="at rest",
+                                   doc="initial body rates")
+    mass: Array | None = key(None, unit="kg", shape="(N,) or ()", shown="airframe.mass", doc="per-agent masses")
+    inertia: Array | None = key(None, unit="kg m^2", shape="(N,3) or (3,)", shown="airframe.inertia",
+                                doc="per-agent inertia diagonals")
 
     def __post_init__(self):
         if self.n < 1:
@@ -231,10 +246,13 @@ class Graph:
     ``"chain"`` is L -> 0 -> 1 -> ... ; ``"tree"`` a directed binary tree rooted at agent 0
     (depth log2 N, for large formations); ``"custom"`` takes the two arrays."""
 
-    kind: Literal["paper", "chain", "tree", "custom"] = "paper"
-    adjacency: Array | None = None
-    pinning: Array | None = None
-    allow_cycles: bool = False
+    kind: Literal["paper", "chain", "tree", "custom"] = key(
+        "paper", doc="paper (4 agents), chain (L -> 0 -> 1 ...), tree (binary, rooted at agent 0) or custom")
+    adjacency: Array | None = key(None, shape="(N,N)", shown="from kind",
+                                  doc="a_ij > 0: agent i receives agent j's state (kind = custom)")
+    pinning: Array | None = key(None, shape="(N,)", shown="from kind", doc="b_i > 0: agent i receives the leader's "
+                                "state (kind = custom)")
+    allow_cycles: bool = key(False, doc="accept a graph with cycles (they make the formation oscillate)")
 
 
 @dataclass(frozen=True)
@@ -242,19 +260,19 @@ class Constraints:
     """State constraints (controllers/README.md §3). ``position`` bounds are *relative to each agent's
     reference* y_i^d = y0 + chi_i (so a box centred on it is symmetric); the others are absolute."""
 
-    position: ConstraintGroup = ConstraintGroup(
+    position: ConstraintGroup = key(ConstraintGroup(
         upper=Bound(const=PAPER_HALF_WIDTH), lower=Bound(const=tuple(-v for v in PAPER_HALF_WIDTH))
-    )
-    velocity: ConstraintGroup = ConstraintGroup(
+    ), unit="m", doc="position bounds, relative to each agent's reference")
+    velocity: ConstraintGroup = key(ConstraintGroup(
         upper=Bound(const=4.0, sin_amp=1.0, sin_freq=0.4), lower=Bound(const=-4.0, sin_amp=-1.0, sin_freq=0.4)
-    )
-    attitude: ConstraintGroup = ConstraintGroup(
+    ), unit="m/s", doc="velocity bounds")
+    attitude: ConstraintGroup = key(ConstraintGroup(
         upper=Bound(const=(math.pi / 6, math.pi / 6, math.pi)),
         lower=Bound(const=(-math.pi / 6, -math.pi / 6, -math.pi)),
-    )
-    rate: ConstraintGroup = ConstraintGroup(
+    ), unit="rad", doc="ZYX Euler angle bounds")
+    rate: ConstraintGroup = key(ConstraintGroup(
         upper=Bound(const=4.0, exp_amp=10.0, exp_rate=1.0), lower=Bound(const=-4.0, exp_amp=-10.0, exp_rate=1.0)
-    )
+    ), unit="rad/s", doc="body rate bounds")
 
 
 @dataclass(frozen=True)
@@ -262,10 +280,10 @@ class Output:
     """What is logged and written. ``log_every`` decimates the npz log (1 = every physics step);
     ``record_every`` decimates the rerun recording (trigger instants are always kept)."""
 
-    log_every: int = 1
-    record: bool = False
-    record_every: int = 20
-    settle_s: float = 10.0
+    log_every: int = key(1, doc="log every k-th physics step into timeseries.npz")
+    record: bool = key(False, doc="also write recording.rrd (rerun), as --record")
+    record_every: int = key(20, doc="decimation of the recording's continuous signals (trigger instants are kept)")
+    settle_s: float = key(10.0, unit="s", doc="tracking metrics are taken after it (a shorter run: its second half)")
 
     def __post_init__(self):
         for name in ("log_every", "record_every"):
@@ -279,11 +297,11 @@ class Output:
 class Safety:
     """Divergence envelope: leaving it stops the run (status "diverged")."""
 
-    max_distance: float = 100.0  # m from the agent's reference
-    max_speed: float = 100.0  # m/s
-    max_tilt: float = 1.5  # rad (|roll|, |pitch|); ZYX angles are singular at pi/2
-    max_rate: float = 200.0  # rad/s
-    strict: bool = False  # a constraint violation is fatal
+    max_distance: float = key(100.0, unit="m", doc="distance from the agent's reference that stops the run")
+    max_speed: float = key(100.0, unit="m/s", doc="speed that stops the run")
+    max_tilt: float = key(1.5, unit="rad", doc="|roll| or |pitch| that stops the run (ZYX is singular at pi/2)")
+    max_rate: float = key(200.0, unit="rad/s", doc="body rate that stops the run")
+    strict: bool = key(False, doc="a constraint violation is fatal (exit 4), as --strict")
 
     def __post_init__(self):
         for name, unit in (("max_distance", "m"), ("max_speed", "m/s"), ("max_tilt", "rad"), ("max_rate", "rad/s")):
@@ -295,9 +313,9 @@ class Safety:
 class Scenario:
     """A whole run. Every field has the paper scenario's value by default."""
 
-    name: str = "paper"
-    seed: int = 0
-    duration: float = 40.0
+    name: str = key("paper", doc="the run's name (in its summary and the progress bar)")
+    seed: int = key(0, doc="seed of every random draw of the run (wind turbulence)")
+    duration: float = key(40.0, unit="s", doc="simulated time (a multiple of physics.timestep)")
     physics: Physics = field(default_factory=Physics)
     airframe: Airframe = field(default_factory=Airframe)
     aerodynamics: Aerodynamics = field(default_factory=Aerodynamics)
@@ -305,7 +323,8 @@ class Scenario:
     leader: LeaderSpec = field(default_factory=PaperLeader)
     graph: Graph = field(default_factory=Graph)
     constraints: Constraints = field(default_factory=Constraints)
-    disturbance: tuple[DisturbanceSpec, ...] = (PaperDisturbanceSpec(),)
+    disturbance: tuple[DisturbanceSpec, ...] = key((PaperDisturbanceSpec(),), doc="the disturbance terms, summed; "
+                                                   "[] for none ([[disturbance]] tables in a file)")
     controller: ControllerSpec | PluginControllerSpec = field(default_factory=ControllerSpec)
     output: Output = field(default_factory=Output)
     safety: Safety = field(default_factory=Safety)

@@ -23,7 +23,7 @@ import types
 import typing
 from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
 
-__all__ = ["Array", "ConfigError", "from_dict", "to_dict", "replace_path"]
+__all__ = ["Array", "ConfigError", "from_dict", "to_dict", "replace_path", "key"]
 
 
 class ConfigError(ValueError):
@@ -58,6 +58,21 @@ class _ArrayMarker:
 
 
 Array = typing.Annotated[Any, _ArrayMarker]
+
+
+def key(default: Any = dataclasses.MISSING, *, doc: str, unit: str = "", shape: str = "", shown: str = "",
+        factory: Any = dataclasses.MISSING) -> Any:
+    """A scenario field with its entry in the key reference (``quavmj scenario keys``, README).
+
+    ``doc`` is the one-line meaning, ``unit`` the SI unit ("" for none), ``shape`` what an array
+    takes (``"(3,) or (N,3)"``), ``shown`` the default as a reader should read it where the value
+    itself says little (``None`` meaning "the preset's"). Kept on the field so that the reference
+    cannot drift from the dataclass (quavmj.config.reference).
+    """
+    meta = {"doc": doc, "unit": unit, "shape": shape, "shown": shown}
+    if factory is not dataclasses.MISSING:
+        return dataclasses.field(default_factory=factory, metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
 
 
 def _join(path: str, key: str | int) -> str:

@@ -18,7 +18,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from quavmj.config.schema import Array
+from quavmj.config.schema import Array, key
 
 __all__ = ["SineTerm", "Parametric", "PaperLeader", "Hover", "Line", "Circle", "LeaderSpec", "leader_form", "evaluate",
            "evaluate_all"]
@@ -37,9 +37,9 @@ def _vec3(value, name: str) -> tuple[float, float, float]:
 class SineTerm:
     """One term ``amp * sin(freq * t + phase)``; ``amp`` and ``phase`` per axis."""
 
-    amp: Array = (0.0, 0.0, 0.0)
-    freq: float = 0.0  # rad/s
-    phase: Array = (0.0, 0.0, 0.0)  # rad
+    amp: Array = key((0.0, 0.0, 0.0), unit="m", shape="(3,)", doc="amplitude per axis")
+    freq: float = key(0.0, unit="rad/s", doc="angular frequency")
+    phase: Array = key((0.0, 0.0, 0.0), unit="rad", shape="(3,)", doc="phase per axis")
 
     def __post_init__(self):
         object.__setattr__(self, "amp", _vec3(self.amp, "amp"))
@@ -53,9 +53,9 @@ class Parametric:
     """``const + rate t + sum of SineTerms`` [m], the general form."""
 
     kind: Literal["parametric"] = "parametric"
-    const: Array = (0.0, 0.0, 0.0)
-    rate: Array = (0.0, 0.0, 0.0)
-    terms: tuple[SineTerm, ...] = ()
+    const: Array = key((0.0, 0.0, 0.0), unit="m", shape="(3,)", doc="constant part")
+    rate: Array = key((0.0, 0.0, 0.0), unit="m/s", shape="(3,)", doc="linear part (rate * t)")
+    terms: tuple[SineTerm, ...] = key((), doc="sine terms amp * sin(freq t + phase), an array of tables")
 
     def __post_init__(self):
         object.__setattr__(self, "const", _vec3(self.const, "const"))
@@ -72,7 +72,7 @@ class PaperLeader:
 @dataclass(frozen=True)
 class Hover:
     kind: Literal["hover"] = "hover"
-    position: Array = (0.0, 0.0, 1.0)
+    position: Array = key((0.0, 0.0, 1.0), unit="m", shape="(3,)", doc="where the leader stays")
 
     def __post_init__(self):
         object.__setattr__(self, "position", _vec3(self.position, "position"))
@@ -81,8 +81,8 @@ class Hover:
 @dataclass(frozen=True)
 class Line:
     kind: Literal["line"] = "line"
-    start: Array = (0.0, 0.0, 0.0)
-    velocity: Array = (0.5, 0.0, 0.1)  # m/s
+    start: Array = key((0.0, 0.0, 0.0), unit="m", shape="(3,)", doc="position at t = 0")
+    velocity: Array = key((0.5, 0.0, 0.1), unit="m/s", shape="(3,)", doc="constant velocity")
 
     def __post_init__(self):
         object.__setattr__(self, "start", _vec3(self.start, "start"))
@@ -94,11 +94,11 @@ class Circle:
     """Horizontal circle of ``radius`` about ``center``, angular rate ``omega``, optional climb."""
 
     kind: Literal["circle"] = "circle"
-    center: Array = (0.0, 0.0, 1.0)
-    radius: float = 1.0
-    omega: float = 0.5  # rad/s
-    phase: float = 0.0
-    climb: float = 0.0  # m/s
+    center: Array = key((0.0, 0.0, 1.0), unit="m", shape="(3,)", doc="centre of the circle")
+    radius: float = key(1.0, unit="m", doc="radius")
+    omega: float = key(0.5, unit="rad/s", doc="angular rate")
+    phase: float = key(0.0, unit="rad", doc="angle at t = 0")
+    climb: float = key(0.0, unit="m/s", doc="vertical speed")
 
     def __post_init__(self):
         object.__setattr__(self, "center", _vec3(self.center, "center"))

@@ -63,7 +63,9 @@ def _one_disturbance(spec, sc: Scenario, drag: W.DragModel | None, path: str) ->
             return D.StrongDisturbance(n, amplitude=spec.scale, position=spec.d1, attitude=spec.d2)
         if isinstance(spec, (ConstantWindSpec, DrydenWindSpec)):
             if drag is None:
-                raise ConfigError(path, "wind acts through drag, but airframe.drag_lin and airframe.drag_quad are zero")
+                raise ConfigError(path, "wind acts through drag, but airframe.drag_lin and airframe.drag_quad are "
+                                  f"zero: set e.g. airframe.drag_lin = {list(W.C1_DEFAULT)} and airframe.drag_quad "
+                                  f"= {list(W.C2_DEFAULT)} (a 1.4 kg, 450 mm quad: quavmj.physics.wind.DragModel)")
             if isinstance(spec, ConstantWindSpec):
                 return W.ConstantWind(spec.velocity, drag=drag, n=n)
             return W.DrydenWind(spec.mean, spec.sigma, spec.length_scale, spec.airspeed, seed=sc.seed, drag=drag, n=n)

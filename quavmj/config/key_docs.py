@@ -1,0 +1,93 @@
+"""Units and meanings of the scenario keys whose dataclasses live in ``quavmj.controllers``.
+
+The testbed's own scenario dataclasses carry theirs on the field (``quavmj.config.schema.key``);
+the controller's parameter classes stay free of testbed helpers (controllers/ imports numpy and
+numba only), so their entries are kept here, one table per class, beside the scenario's
+``[controller]`` and ``[constraints]`` specs. ``"@"`` as a unit means "the unit of the constraint
+group" (m, m/s, rad or rad/s). tests/test_scenario_reference.py fails when a field has no entry.
+"""
+
+from __future__ import annotations
+
+from quavmj.controllers.constraints import Bound, ConstraintGroup
+from quavmj.controllers.params import (
+    AttitudeGains, ControllerGains, FilterParams, GuardParams, ObserverParams, PositionGains, TriggerParams,
+)  # fmt: skip
+
+__all__ = ["DOCS"]
+
+PER = "scalar, (N,) or (N,3)"
+
+#: class -> field -> (unit, shape, one-line meaning)
+DOCS: dict[type, dict[str, tuple[str, str, str]]] = {
+    ControllerGains: {
+        "psi_d": ("rad", "scalar or (N,)", "desired yaw psi_d"),
+        "literal_signs": ("", "", "the paper's + signs in (44)/(65) (diverges; correction #5)"),
+    },
+    ObserverParams: {
+        "gamma": ("", "(3,) or (N,3)", "ESO gains (g1, g2, g3), L_j = g_j eps^j (must be Hurwitz)"),
+        "kappa": ("1/s", "scalar or (N,)", "growth rate kappa of the time-varying gain eps(t), (14)"),
+        "eps0": ("", "scalar or (N,)", "final gain eps0 of (14)"),
+        "mode": ("", "", "tgeso (eps(t) of (14)) or fixed (eps = eps0, the comparison ESO)"),
+        "gain_form": ("", "", "power (L_j = g_j eps^j) or linear (L_j = g_j eps)"),
+        "init": ("", "", "warm (from the measured state) or cold (all zero)"),
+        "disc": ("", "", "discretisation: trap (matches RK4), semi (MuJoCo Euler) or euler (errata only)"),
+        "innovation": ("", "", "hinv (M = H^-1, correction #16) or identity (M = I)"),
+        "allow_non_hurwitz": ("", "", "run gains that fail the Routh test anyway"),
+    },
+    PositionGains: {
+        "k1": ("1/s", PER, "position backstepping gain k1 (36)"),
+        "k2": ("1/s", PER, "velocity backstepping gain k2 (44)"),
+        "beta1": ("", PER, "TBLF weight beta1"),
+        "beta2": ("", PER, "TBLF weight beta2"),
+        "delta_k": ("", PER, "adaptive law leakage delta_k (45)"),
+        "delta_c": ("", PER, "adaptive law gain delta_c (45)"),
+        "delta_d": ("", PER, "adaptive law gain delta_d (45)"),
+        "chibar": ("", PER, "chi-bar_p of (44)"),
+        "rho": ("", PER, "rho_p of (44)"),
+    },
+    AttitudeGains: {
+        "k3": ("1/s", PER, "attitude backstepping gain k3 (57)"),
+        "k4": ("1/s", PER, "rate backstepping gain k4 (65)"),
+        "beta3": ("", PER, "TBLF weight beta3"),
+        "beta4": ("", PER, "TBLF weight beta4"),
+        "delta_k": ("", PER, "adaptive law leakage delta_k (66)"),
+        "delta_c": ("", PER, "adaptive law gain delta_c (66)"),
+        "delta_d": ("", PER, "adaptive law gain delta_d (66)"),
+        "chibar": ("", PER, "chi-bar_Theta of (65)"),
+        "rho": ("", PER, "rho_Theta of (65)"),
+    },
+    TriggerParams: {
+        "mode": ("", "", "aetm (adaptive event trigger), fixed (fixed threshold) or time (every step)"),
+        "chi": ("", "scalar or (N,)", "AETM threshold floor chi"),
+        "sigma1": ("", "scalar or (N,)", "AETM sigma1 of chi + sigma1 / (alpha |e1| + sigma2)"),
+        "sigma2": ("", "scalar or (N,)", "AETM sigma2"),
+        "alpha": ("", "scalar or (N,)", "AETM alpha"),
+        "threshold": ("", "scalar or (N,)", "threshold of mode = fixed"),
+    },
+    FilterParams: {
+        "eta_p": ("s", PER, "time constant of the position DSC filter (41); >= physics.timestep"),
+        "eta_att1": ("s", PER, "time constant of the attitude DSC filter (55)"),
+        "eta_att2": ("s", PER, "time constant of the rate DSC filter (62)"),
+    },
+    GuardParams: {
+        "tilt_clamp": ("", "", "G1: clamp the commanded tilt at tilt_max"),
+        "tilt_max": ("rad", "scalar or (N,)", "G1's tilt limit (< pi/2)"),
+        "u3_min": ("", "scalar or (N,)", "G2: floor of the vertical command, a fraction of g"),
+        "ref_clip": ("", "", "G3: fraction of the velocity and rate bounds a reference may reach"),
+        "barrier_clip": ("", "", "G5: fraction of the barrier width the error may reach"),
+    },
+    ConstraintGroup: {
+        "upper": ("@", "", "upper bound b(t)"),
+        "lower": ("@", "", "lower bound b(t)"),
+    },
+    Bound: {
+        "const": ("@", "scalar, (3,), (N,) or (N,3)", "constant part of b(t) = const + sin_amp sin(sin_freq t + "
+                  "sin_phase) + exp_amp exp(-exp_rate t)"),
+        "sin_amp": ("@", "scalar, (3,), (N,) or (N,3)", "amplitude of the sine part"),
+        "sin_freq": ("rad/s", "scalar, (3,), (N,) or (N,3)", "frequency of the sine part"),
+        "sin_phase": ("rad", "scalar, (3,), (N,) or (N,3)", "phase of the sine part"),
+        "exp_amp": ("@", "scalar, (3,), (N,) or (N,3)", "amplitude of the decaying part"),
+        "exp_rate": ("1/s", "scalar, (3,), (N,) or (N,3)", "decay rate of the decaying part"),
+    },
+}
