@@ -252,6 +252,10 @@ def _chosen_command(argv: Sequence[str] | None) -> str | None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    # Line by line even into a pipe or a file: a long command (bench, sweep) shows its rows as they come.
+    reconfigure = getattr(sys.stdout, "reconfigure", None)
+    if reconfigure is not None:
+        reconfigure(line_buffering=True)
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     from quavmj.outputs.files import OutputDirError

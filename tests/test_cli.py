@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import subprocess
 import sys
@@ -150,3 +151,34 @@ def test_a_user_controller_object_missing_a_member_is_named(tmp_path):
                                           r"\(no signal_layout;"):
         quavmj.run("paper", overrides={"duration": 0.01}, controller=ctrl, out_dir=tmp_path / "run")
     assert not (tmp_path / "run").exists()
+
+
+def test_bench_prints_each_line_into_a_pipe_as_it_is_measured(tmp_path):
+    """Piped (no TTY), `quavmj bench` must not hold its table in a buffer until it ends: the first
+    line has to arrive while the command is still measuring (here: a stand-in that then sleeps)."""
+    import select
+
+    script = tmp_path / "slow_bench.py"
+    script.write_text(
+        "import sys, time\n"
+        "import quavmj.studies.benchmark as b\n"
+        "def measuring(sizes, repeats, quick, log):\n"
+        "    log('first row')\n"
+        "    time.sleep(60)\n"
+        "    return {}\n"
+        "b.run_bench = measuring\n"
+        "from quavmj.cli import main\n"
+        "sys.exit(main(['bench', '--quick', '--sizes', '4']))\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}  # a user's default: buffered pipes
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                            text=True, env=env)
+    try:
+        ready, _, _ = select.select([proc.stdout], [], [], 45)
+        assert ready, "nothing on the pipe while bench runs"
+        assert proc.stdout.readline() == "first row\n"
+        assert proc.poll() is None  # still measuring: the line was not written at exit
+    finally:
+        proc.kill()
+        proc.wait()
+        proc.stdout.close()

@@ -205,7 +205,7 @@ def test_cli_bad_sweep_file_is_one_line_exit_2(tmp_path):
 
 @pytest.mark.slow
 def test_ray_backend_gives_the_same_rows(tiny, tmp_path):
-    ray = pytest.importorskip("ray")
+    ray = pytest.importorskip("ray", reason="Ray is an optional extra, not in [test]: pip install -e '.[ray]'")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         res = sweep(TINY, tmp_path / "ray", backend="ray")

@@ -318,7 +318,9 @@ def _cli(args) -> int:
         raise ValueError(f"--sizes: every N must be >= 1, got {args.sizes}")
     if args.repeats < 1:
         raise ValueError(f"--repeats: must be >= 1, got {args.repeats}")
-    report = run_bench(args.sizes, args.repeats, args.quick, log=(lambda s: None) if args.quiet else print)
+    # flushed line by line: piped into a file or `tee`, the table appears as each row is measured
+    report = run_bench(args.sizes, args.repeats, args.quick,
+                       log=(lambda s: None) if args.quiet else (lambda s: print(s, flush=True)))
     if args.json is not None:
         write_atomic(args.json, json.dumps(report, indent=2) + "\n")
     return 0
