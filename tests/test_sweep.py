@@ -60,7 +60,10 @@ def test_local_sweep_writes_one_row_per_run(tiny):
         assert r["rate_att.agent1"] == pytest.approx(r["triggers_att.agent1"] / 200)
     for name in ("sweep.toml", "rows.jsonl", "aggregate.csv", "aggregate.md"):
         assert (tiny.out_dir / name).stat().st_size > 0
-    assert len(list(tiny.out_dir.glob("plot_*.png"))) == 2
+    # one plot per swept parameter, and the trade-off: its tracking metric is measured on 0.2 s runs too
+    assert sorted(p.name for p in tiny.out_dir.glob("plot_*.png")) == [
+        "plot_controller.filters.eta_p.png", "plot_controller.trigger.png", "plot_rate_att.agent1_vs_max_track_err.max.png"]
+    assert all(r["max_track_err.max"] is not None for r in table)
     assert not (tiny.out_dir / "runs").exists()
     # DIR/sweep.toml is the resolved sweep: it plans exactly these runs again.
     assert sorted(r.key for r in plan_runs(load_sweep(tiny.out_dir / "sweep.toml"))) == sorted(r["key"] for r in table)

@@ -18,6 +18,23 @@ __all__ = ["DOCS"]
 
 PER = "scalar, (N,) or (N,3)"
 
+
+
+def _backstepping(loop: str, gains: tuple[str, str], betas: tuple[str, str], eqs: tuple[str, str, str],
+                  sub: str) -> dict[str, tuple[str, str, str]]:
+    """The position and attitude loops' tables: the same gains of the paper's two backstepping loops."""
+    outer, inner = ("position", "velocity") if loop == "position" else ("attitude", "rate")
+    table = {gains[0]: ("1/s", PER, f"{outer} backstepping gain {gains[0]} ({eqs[0]})"),
+             gains[1]: ("1/s", PER, f"{inner} backstepping gain {gains[1]} ({eqs[1]})")}
+    table.update({b: ("", PER, f"TBLF weight {b}") for b in betas})
+    table.update({"delta_k": ("", PER, f"adaptive law leakage delta_k ({eqs[2]})"),
+                  "delta_c": ("", PER, f"adaptive law gain delta_c ({eqs[2]})"),
+                  "delta_d": ("", PER, f"adaptive law gain delta_d ({eqs[2]})"),
+                  "chibar": ("", PER, f"chi-bar_{sub} of ({eqs[1]})"),
+                  "rho": ("", PER, f"rho_{sub} of ({eqs[1]})")})
+    return table
+
+
 #: class -> field -> (unit, shape, one-line meaning)
 DOCS: dict[type, dict[str, tuple[str, str, str]]] = {
     ControllerGains: {
@@ -35,28 +52,8 @@ DOCS: dict[type, dict[str, tuple[str, str, str]]] = {
         "innovation": ("", "", "hinv (M = H^-1, correction #16) or identity (M = I)"),
         "allow_non_hurwitz": ("", "", "run gains that fail the Routh test anyway"),
     },
-    PositionGains: {
-        "k1": ("1/s", PER, "position backstepping gain k1 (36)"),
-        "k2": ("1/s", PER, "velocity backstepping gain k2 (44)"),
-        "beta1": ("", PER, "TBLF weight beta1"),
-        "beta2": ("", PER, "TBLF weight beta2"),
-        "delta_k": ("", PER, "adaptive law leakage delta_k (45)"),
-        "delta_c": ("", PER, "adaptive law gain delta_c (45)"),
-        "delta_d": ("", PER, "adaptive law gain delta_d (45)"),
-        "chibar": ("", PER, "chi-bar_p of (44)"),
-        "rho": ("", PER, "rho_p of (44)"),
-    },
-    AttitudeGains: {
-        "k3": ("1/s", PER, "attitude backstepping gain k3 (57)"),
-        "k4": ("1/s", PER, "rate backstepping gain k4 (65)"),
-        "beta3": ("", PER, "TBLF weight beta3"),
-        "beta4": ("", PER, "TBLF weight beta4"),
-        "delta_k": ("", PER, "adaptive law leakage delta_k (66)"),
-        "delta_c": ("", PER, "adaptive law gain delta_c (66)"),
-        "delta_d": ("", PER, "adaptive law gain delta_d (66)"),
-        "chibar": ("", PER, "chi-bar_Theta of (65)"),
-        "rho": ("", PER, "rho_Theta of (65)"),
-    },
+    PositionGains: _backstepping("position", ("k1", "k2"), ("beta1", "beta2"), ("36", "44", "45"), "p"),
+    AttitudeGains: _backstepping("attitude", ("k3", "k4"), ("beta3", "beta4"), ("57", "65", "66"), "Theta"),
     TriggerParams: {
         "mode": ("", "", "aetm (adaptive event trigger), fixed (fixed threshold) or time (every step)"),
         "chi": ("", "scalar or (N,)", "AETM threshold floor chi"),
