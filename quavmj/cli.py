@@ -1,9 +1,10 @@
-"""The ``quavmj`` command: ``run``, ``view``, ``reproduce``, ``compare``, ``sweep``, ``bench``, ``cache``.
+"""The quavmj command: run, view, reproduce, compare, sweep, bench, cache, scenario.
 
 Each subcommand is a thin layer over a Python function that the tests call
 directly. Errors are one line on stderr (``quavmj: error: <key path>: ...``)
-with a non-zero exit status and no traceback: 2 for bad input, 3 for a run
-that diverged, 4 for a constraint violation under ``--strict``.
+with a non-zero exit status and no traceback: 2 for bad input (argparse's
+own errors included), 3 for a run that diverged, 4 for a constraint violation
+under ``--strict``. Help texts are plain text: ``--help`` prints them as written.
 """
 
 from __future__ import annotations
@@ -24,6 +25,14 @@ class CliError(Exception):
     """Bad command-line input; the message is printed as one line."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with our error contract: one line, no usage block above it, exit 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        line = message.splitlines()[0] if message else "bad arguments"
+        self.exit(EXIT_INPUT, f"quavmj: error: {line}; see {self.prog} --help\n")
+
+
 def parse_set(items: Sequence[str]) -> dict[str, Any]:
     """``["a.b=1", "c=fixed"]`` -> ``{"a.b": 1, "c": "fixed"}``; values are TOML, bare words strings."""
     out: dict[str, Any] = {}
@@ -40,14 +49,33 @@ def parse_set(items: Sequence[str]) -> dict[str, Any]:
     return out
 
 
-def _progress(total: int, quiet: bool, desc: str) -> tuple[Callable[[int], None] | None, Callable[[], None]]:
-    """A tqdm bar on a terminal; nothing when quiet or when stderr is not a TTY."""
-    if quiet or not sys.stderr.isatty():
-        return None, lambda: None
-    from tqdm import tqdm
+class _Progress:
+    """A tqdm bar on a terminal (nothing when quiet or when stderr is not a TTY) that can also say
+    what happens after the loop (``phase``), where the bar would otherwise sit still."""
 
-    bar = tqdm(total=total, desc=desc, unit="step", unit_scale=True, leave=False, dynamic_ncols=True)
-    return bar.update, bar.close
+    def __init__(self, total: int, quiet: bool, desc: str):
+        self.desc = desc
+        self.bar = None
+        if not quiet and sys.stderr.isatty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, desc=desc, unit="step", unit_scale=True, leave=False, dynamic_ncols=True)
+        self.tick = self.bar.update if self.bar is not None else None
+        self.phase = self._phase if self.bar is not None else None
+
+    def _phase(self, what: str) -> None:
+        self.bar.set_description_str(f"{self.desc}: {what}")
+        self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _progress(total: int, quiet: bool, desc: str) -> tuple[Callable[[int], None] | None, Callable[[], None]]:
+    """``(tick, close)`` of a :class:`_Progress` (reproduce and sweep)."""
+    shown = _Progress(total, quiet, desc)
+    return shown.tick, shown.close
 
 
 def _fmt(x: float | None, scale: float = 1.0, spec: str = ".2f") -> str:
@@ -59,9 +87,10 @@ def format_summary(summary: dict[str, Any], out_dir: Path | None) -> str:
     lines = [
         f"{summary['scenario']}: {summary['status']}"
         + (f" - {summary['message']}" if summary["message"] else "")
-        + f"  ({summary['sim_s']:.2f} s simulated in {summary['wall_s']:.2f} s wall, "
+        + f"  ({summary['sim_s']:.2f} s simulated in {summary['wall_s']:.2f} s wall"
+        + (f" after {summary['compile_s']:.1f} s compiling" if (summary.get("compile_s") or 0) >= 1 else "") + ", "
         f"{_fmt(summary['real_time_factor'], spec='.1f')}x real time, {summary['loop']} loop)",
-        f"tracking after {summary['settle_s']:g} s [mm] and minimum constraint margins "
+        f"tracking after {summary.get('settle_s_used', summary['settle_s']):g} s [mm] and minimum constraint margins "
         "(position m, velocity m/s, attitude deg, rate rad/s):",
         "  agent   rms    max  |  pos   vel   att   rate | trig_p trig_att | sat",
     ]
@@ -79,6 +108,15 @@ def format_summary(summary: dict[str, Any], out_dir: Path | None) -> str:
     if out_dir is not None:
         lines.append(f"wrote {out_dir}/")
     return "\n".join(lines)
+
+
+def settle_warning(summary: dict[str, Any]) -> str:
+    """What to say when the run ended before ``output.settle_s`` (empty when it did not)."""
+    used, asked = summary.get("settle_s_used"), summary["settle_s"]
+    if used is None or used == asked:
+        return ""
+    return (f"output.settle_s = {asked:g} s is not shorter than the run ({summary['sim_s']:g} s): the tracking "
+            f"metrics are over its second half, from t = {used:g} s (settle_s_used in summary.json)")
 
 
 # --------------------------------------------------------------------------------------------
@@ -99,11 +137,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.strict:
         overrides["safety.strict"] = True
     scenario = load_scenario(args.scenario, overrides)
-    tick, close = _progress(scenario.steps, args.quiet, scenario.name)
+    display = _Progress(scenario.steps, args.quiet, scenario.name)
     try:
-        result = run(scenario, out_dir=args.out, force=args.force, progress=tick)
+        result = run(scenario, out_dir=args.out, force=args.force, progress=display.tick, phase=display.phase)
     finally:
-        close()
+        display.close()
+    warning = settle_warning(result.summary)
+    if warning:
+        print(f"quavmj: warning: {warning}", file=sys.stderr)
     if not args.quiet:
         print(format_summary(result.summary, result.out_dir))
     if result.status == "diverged":
@@ -119,16 +160,36 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_view(args: argparse.Namespace) -> int:
+    path = Path(args.dir)
+    if not path.exists():
+        raise CliError(f"view: no such directory: {path}")
+    recording = path if path.suffix == ".rrd" else path / "recording.rrd"
+    if not recording.is_file():
+        raise CliError(f"view: no recording at {recording} (run with --record)")
     from quavmj.outputs.recording import view
 
-    view(args.dir)
+    view(path)
+    return 0
+
+
+def cmd_scenario_keys(args: argparse.Namespace) -> int:
+    from quavmj.config import reference
+
+    if args.update is None:
+        print(reference.markdown(), end="")
+        return 0
+    try:
+        changed = reference.update_readme(args.update)
+    except (OSError, ValueError) as err:
+        raise CliError(f"--update: {err}") from None
+    print(f"{args.update}: {'updated' if changed else 'up to date'}")
     return 0
 
 
 def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     from quavmj import __version__
 
-    parser = argparse.ArgumentParser(prog="quavmj", description=__doc__.split("\n")[0])
+    parser = _Parser(prog="quavmj", description=__doc__.split("\n")[0])
     parser.add_argument("--version", action="version", version=f"quavmj {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -136,11 +197,17 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     p.add_argument("scenario", nargs="?", default="paper", help="a TOML file or a built-in name (paper, hover); default paper")
     p.add_argument("--out", type=Path, default=None, help="output directory (scenario.toml, timeseries.npz, summary.json)")
     p.add_argument("--force", action="store_true", help="write into an existing non-empty directory")
-    p.add_argument("--trigger", choices=["aetm", "fixed", "time"])
-    p.add_argument("--observer", choices=["tgeso", "eso"])
-    p.add_argument("--init", choices=["warm", "cold"], help="observer initialisation")
-    p.add_argument("--duration", type=float, help="simulated seconds")
-    p.add_argument("--seed", type=int)
+    p.add_argument("--trigger", choices=["aetm", "fixed", "time"],
+                   help="when both loops transmit: aetm (the paper's adaptive event trigger), fixed (a fixed "
+                        "threshold) or time (every control step); sets controller.trigger")
+    p.add_argument("--observer", choices=["tgeso", "eso"],
+                   help="disturbance observer of both loops: tgeso (the paper's time-varying gain) or eso "
+                        "(fixed gain); sets controller.observer")
+    p.add_argument("--init", choices=["warm", "cold"],
+                   help="observer initialisation: warm (from the measured state) or cold (from zero); sets "
+                        "controller.init")
+    p.add_argument("--duration", type=float, help="simulated seconds; sets duration")
+    p.add_argument("--seed", type=int, help="seed of every random draw of the run (wind turbulence); sets seed")
     p.add_argument("--record", action="store_true", help="also write recording.rrd (rerun)")
     p.add_argument("--strict", action="store_true", help="a constraint violation is fatal (exit 4)")
     p.add_argument("--set", action="append", metavar="KEY.PATH=VALUE", help="override any scenario value (repeatable)")
@@ -148,7 +215,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("view", help="open a run's recording.rrd in the rerun viewer")
-    p.add_argument("dir", type=Path)
+    p.add_argument("dir", type=Path, help="a run directory written with --record (or a .rrd file)")
     p.set_defaults(func=cmd_view)
 
     # reproduce, sweep and bench live in their own modules; only the one asked for is imported
@@ -158,6 +225,14 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
         sp = sub.add_parser(name, help=help_)
         if name == chosen:
             importlib.import_module(module).add_cli(sp)
+
+    p = sub.add_parser("scenario", help="about scenario files: 'quavmj scenario keys' lists every key")
+    what = p.add_subparsers(dest="what", required=True, metavar="WHAT")
+    k = what.add_parser("keys", help="every scenario key with its type, default, unit and meaning, and the "
+                                     "allowed kinds (Markdown, generated from the dataclasses)")
+    k.add_argument("--update", type=Path, metavar="README", default=None,
+                   help="rewrite the generated block of this README instead of printing")
+    k.set_defaults(func=cmd_scenario_keys)
     return parser
 
 
@@ -177,6 +252,10 @@ def _chosen_command(argv: Sequence[str] | None) -> str | None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    # Line by line even into a pipe or a file: a long command (bench, sweep) shows its rows as they come.
+    reconfigure = getattr(sys.stdout, "reconfigure", None)
+    if reconfigure is not None:
+        reconfigure(line_buffering=True)
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     from quavmj.outputs.files import OutputDirError

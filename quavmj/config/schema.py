@@ -23,7 +23,7 @@ import types
 import typing
 from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
 
-__all__ = ["Array", "ConfigError", "from_dict", "to_dict", "replace_path"]
+__all__ = ["Array", "ConfigError", "from_dict", "to_dict", "replace_path", "key"]
 
 
 class ConfigError(ValueError):
@@ -34,12 +34,45 @@ class ConfigError(ValueError):
         self.detail = message
         super().__init__(f"{path}: {message}" if path else message)
 
+    @classmethod
+    def within(cls, path: str, message: str) -> "ConfigError":
+        """``path: message``, without saying the path twice when the owner's message starts with it.
+
+        ``("graph", "graph: no spanning tree")`` -> ``graph: no spanning tree``;
+        ``("graph", "graph.adjacency: self-loop")`` -> ``graph.adjacency: self-loop``;
+        ``("initial state", "initial state outside ...")`` -> ``initial state: outside ...``.
+        """
+        if message.startswith(path + ": "):
+            return cls(path, message[len(path) + 2:])
+        if message.startswith(path + "."):
+            head, sep, rest = message.partition(": ")
+            if sep and " " not in head:
+                return cls(head, rest)
+        if message.startswith(path + " "):
+            return cls(path, message[len(path) + 1:])
+        return cls(path, message)
+
 
 class _ArrayMarker:
     """Annotation for a number or nested list of numbers (validated by its owner)."""
 
 
 Array = typing.Annotated[Any, _ArrayMarker]
+
+
+def key(default: Any = dataclasses.MISSING, *, doc: str, unit: str = "", shape: str = "", shown: str = "",
+        factory: Any = dataclasses.MISSING) -> Any:
+    """A scenario field with its entry in the key reference (``quavmj scenario keys``, README).
+
+    ``doc`` is the one-line meaning, ``unit`` the SI unit ("" for none), ``shape`` what an array
+    takes (``"(3,) or (N,3)"``), ``shown`` the default as a reader should read it where the value
+    itself says little (``None`` meaning "the preset's"). Kept on the field so that the reference
+    cannot drift from the dataclass (quavmj.config.reference).
+    """
+    meta = {"doc": doc, "unit": unit, "shape": shape, "shown": shown}
+    if factory is not dataclasses.MISSING:
+        return dataclasses.field(default_factory=factory, metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
 
 
 def _join(path: str, key: str | int) -> str:

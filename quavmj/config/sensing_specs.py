@@ -23,7 +23,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
-from quavmj.config.schema import ConfigError
+from quavmj.config.schema import ConfigError, key
 
 __all__ = ["Mocap", "Imu", "Sensors", "LossSpec", "RangeSpec", "LinkSpec", "Network", "check_rates",
            "steps_of", "every_of", "JITTER_DISTRIBUTIONS"]
@@ -66,11 +66,11 @@ class Mocap:
     ``N(0, sigma_att² I)`` [rad] (quaternion, R and ZYX Euler angles stay consistent).
     """
 
-    sigma_pos: float = 0.0  # m
-    sigma_vel: float = 0.0  # m/s
-    sigma_att: float = 0.0  # rad, per body axis
-    latency: float = 0.0  # s, rounded to whole physics steps
-    rate: float = 1000.0  # Hz, must divide the physics rate
+    sigma_pos: float = key(0.0, unit="m", doc="white noise on the measured position")
+    sigma_vel: float = key(0.0, unit="m/s", doc="white noise on the measured velocity")
+    sigma_att: float = key(0.0, unit="rad", doc="white noise on the measured attitude, per body axis (a rotation vector)")
+    latency: float = key(0.0, unit="s", doc="age of a mocap sample when the controller gets it (whole physics steps)")
+    rate: float = key(1000.0, unit="Hz", doc="mocap sample rate (must divide the physics rate), held between samples")
 
     def __post_init__(self):
         for name, unit in (("sigma_pos", "m"), ("sigma_vel", "m/s"), ("sigma_att", "rad"), ("latency", "s")):
@@ -84,10 +84,10 @@ class Imu:
     ``ω + b + σ_g √rate · n`` with ``b ← b + σ_b / √rate · n'`` (n, n' standard normal), where
     ``noise_density`` σ_g [rad/s/√Hz] and ``bias_walk`` σ_b [rad/s²/√Hz]; ``bias_init`` b(0) [rad/s]."""
 
-    noise_density: float = 0.0  # rad/s/sqrt(Hz)
-    bias_walk: float = 0.0  # rad/s^2/sqrt(Hz)
-    bias_init: float = 0.0  # rad/s, on every axis
-    rate: float = 1000.0  # Hz, must divide the physics rate
+    noise_density: float = key(0.0, unit="rad/s/sqrt(Hz)", doc="gyro white-noise density sigma_g")
+    bias_walk: float = key(0.0, unit="rad/s^2/sqrt(Hz)", doc="gyro bias random walk sigma_b")
+    bias_init: float = key(0.0, unit="rad/s", doc="gyro bias at t = 0, on every axis")
+    rate: float = key(1000.0, unit="Hz", doc="gyro sample rate (must divide the physics rate), held between samples")
 
     def __post_init__(self):
         _nonneg(self, ("noise_density",), "rad/s/sqrt(Hz)")
@@ -99,7 +99,7 @@ class Imu:
 class Sensors:
     """``enabled = false`` (the default): the controller is given the exact state."""
 
-    enabled: bool = False
+    enabled: bool = key(False, doc="the controller is given measurements instead of the true state")
     mocap: Mocap = field(default_factory=Mocap)
     imu: Imu = field(default_factory=Imu)
 
@@ -119,12 +119,12 @@ class LossSpec:
     ``p_gb / (p_gb + p_bg)`` (Gilbert 1960, Elliott 1963).
     """
 
-    kind: Literal["none", "bernoulli", "gilbert_elliott"] = "none"
-    p: float = 0.0
-    p_gb: float = 0.0
-    p_bg: float = 1.0
-    loss_good: float = 0.0
-    loss_bad: float = 1.0
+    kind: Literal["none", "bernoulli", "gilbert_elliott"] = key("none", doc="packet loss model of every link of the channel")
+    p: float = key(0.0, doc="bernoulli: probability that a packet is lost")
+    p_gb: float = key(0.0, doc="gilbert_elliott: probability per packet of going from the good to the bad state")
+    p_bg: float = key(1.0, doc="gilbert_elliott: probability per packet of going from the bad to the good state")
+    loss_good: float = key(0.0, doc="gilbert_elliott: loss probability in the good state")
+    loss_bad: float = key(1.0, doc="gilbert_elliott: loss probability in the bad state")
 
     def __post_init__(self):
         _probability(self, ("p", "p_gb", "p_bg", "loss_good", "loss_bad"))
@@ -144,14 +144,14 @@ class RangeSpec:
     A link beyond ``max_range`` is gone from the consensus graph until it is back in range.
     """
 
-    kind: Literal["none", "disk", "pathloss"] = "none"
-    max_range: float = 50.0  # m
-    exponent: float = 2.5  # n, path-loss exponent
-    l0: float = 40.0  # dB at 1 m
-    sigma_db: float = 10.0  # dB, log-normal shadowing
-    tx_power: float = 27.0  # dBm
-    noise_floor: float = -90.0  # dBm
-    packet_bytes: int = 64
+    kind: Literal["none", "disk", "pathloss"] = key("none", doc="range model: none, disk (hard maximum) or pathloss (gz-sim RFComms)")
+    max_range: float = key(50.0, unit="m", doc="no packet beyond this distance")
+    exponent: float = key(2.5, doc="pathloss: path-loss exponent n")
+    l0: float = key(40.0, unit="dB", doc="pathloss: loss at 1 m")
+    sigma_db: float = key(10.0, unit="dB", doc="pathloss: log-normal shadowing")
+    tx_power: float = key(27.0, unit="dBm", doc="pathloss: transmit power")
+    noise_floor: float = key(-90.0, unit="dBm", doc="pathloss: receiver noise floor")
+    packet_bytes: int = key(64, unit="B", doc="pathloss: packet size (packet error = 1 - (1 - BER)^bits)")
 
     def __post_init__(self):
         if not self.max_range > 0:
@@ -175,13 +175,15 @@ class LinkSpec:
     sender (``dropped_capacity``), never queued. ``None``: unlimited.
     """
 
-    latency: float = 0.0  # s
-    jitter: float = 0.0  # s
-    jitter_dist: Literal["none", "uniform", "exponential", "halfnormal"] = "none"
+    latency: float = key(0.0, unit="s", doc="fixed delay of every packet (whole physics steps)")
+    jitter: float = key(0.0, unit="s", doc="scale of the extra delay J >= 0 drawn per packet")
+    jitter_dist: Literal["none", "uniform", "exponential", "halfnormal"] = key(
+        "none", doc="distribution of J: uniform U[0, jitter], exponential (mean jitter), halfnormal |N(0, jitter^2)|")
     loss: LossSpec = field(default_factory=LossSpec)
     range: RangeSpec = field(default_factory=RangeSpec)
-    capacity: float | None = None  # packets/s
-    capacity_shared: bool = False
+    capacity: float | None = key(None, unit="packets/s", shown="unlimited",
+                                 doc="packets a sender (or the channel) may send per second; the excess is dropped")
+    capacity_shared: bool = key(False, doc="capacity is for the whole channel rather than per sender")
 
     def __post_init__(self):
         _nonneg(self, ("latency", "jitter"), "s")
@@ -195,10 +197,11 @@ class Network:
     broadcasting at ``neighbour_rate``). ``command_link = "radio"``: commands go through the
     ``commands`` links; ``"onboard"`` (the default): the controller runs on the quad, ideal."""
 
-    enabled: bool = False
-    neighbour_rate: float = 1000.0  # Hz, must divide the physics rate
+    enabled: bool = key(False, doc="neighbour states travel over the network.neighbours links")
+    neighbour_rate: float = key(1000.0, unit="Hz", doc="broadcast rate of each agent's state (must divide the physics rate)")
     neighbours: LinkSpec = field(default_factory=LinkSpec)
-    command_link: Literal["onboard", "radio"] = "onboard"
+    command_link: Literal["onboard", "radio"] = key(
+        "onboard", doc="onboard: commands reach the actuator at once; radio: over the network.commands links")
     commands: LinkSpec = field(default_factory=LinkSpec)
 
     def __post_init__(self):
