@@ -87,6 +87,7 @@ def _scene_config(sc: Scenario) -> SceneConfig:
     ag, af = sc.agents, sc.airframe
     actuation = sc.actuation
     offsets = np.asarray(ag.offsets, dtype=float)
+    thrust_max, torque_max = af.limits()
     return SceneConfig(
         n_agents=n,
         init_pos=offsets if ag.init_pos is None else np.broadcast_to(np.asarray(ag.init_pos, float), (n, 3)),
@@ -95,8 +96,8 @@ def _scene_config(sc: Scenario) -> SceneConfig:
         init_omega=None if ag.init_omega is None else np.broadcast_to(np.asarray(ag.init_omega, float), (n, 3)),
         mass=np.full(n, af.mass) if ag.mass is None else np.broadcast_to(np.asarray(ag.mass, float), (n,)),
         inertia=np.broadcast_to(np.asarray(af.inertia if ag.inertia is None else ag.inertia, float), (n, 3)),
-        thrust_max=np.full(n, af.limits()[0]),
-        torque_max=np.broadcast_to(np.asarray(af.limits()[1], float), (n, 3)),
+        thrust_max=np.full(n, thrust_max),
+        torque_max=np.broadcast_to(np.asarray(torque_max, float), (n, 3)),
         integrator=sc.physics.integrator,
         timestep=sc.physics.timestep,
         gravity=sc.physics.gravity,
@@ -110,10 +111,8 @@ def _scene_config(sc: Scenario) -> SceneConfig:
 def _collision(sc: Scenario) -> tuple[float, float] | None:
     if not collisions_on(sc):
         return None
-    if sc.airframe.model == "rotors":
-        r = sc.airframe.rotors()
-        return r.collision_radius, r.collision_half_height
-    return 0.35, 0.05  # the ideal paper quad's span (assets/airframes/paper.toml [collision])
+    r = sc.airframe.rotors()  # the preset's collision size (an ideal airframe's preset is "paper")
+    return r.collision_radius, r.collision_half_height
 
 
 @dataclass

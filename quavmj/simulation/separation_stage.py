@@ -49,13 +49,13 @@ def separation(k, w, st):
     in the previous step's forward pass (the state this step starts from)."""
     pos, vel = w.pos, w.vel
     n = pos.shape[0]
-    best = st.min_dist[0]
+    best = st.min_dist[0] ** 2  # compared squared: the root only for a new minimum
     for i in range(n):
         for j in range(i + 1, n):
-            d = np.sqrt((pos[i, 0] - pos[j, 0]) ** 2 + (pos[i, 1] - pos[j, 1]) ** 2 + (pos[i, 2] - pos[j, 2]) ** 2)
-            if d < best:
-                best = d
-                st.min_dist[0], st.min_dist[1] = d, k
+            d2 = (pos[i, 0] - pos[j, 0]) ** 2 + (pos[i, 1] - pos[j, 1]) ** 2 + (pos[i, 2] - pos[j, 2]) ** 2
+            if d2 < best:
+                best = d2
+                st.min_dist[0], st.min_dist[1] = np.sqrt(d2), k
     for i in range(n):
         if st.sensordata[st.sensor_adr[i]] > 0.0:
             if st.touching[i] >= 0:
