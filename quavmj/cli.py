@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import time
 import tomllib
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -90,17 +91,18 @@ def format_summary(summary: dict[str, Any], out_dir: Path | None) -> str:
         + f"  ({summary['sim_s']:.2f} s simulated in {summary['wall_s']:.2f} s wall"
         + (f" after {summary['compile_s']:.1f} s compiling" if (summary.get("compile_s") or 0) >= 1 else "") + ", "
         f"{_fmt(summary['real_time_factor'], spec='.1f')}x real time, {summary['loop']} loop)",
-        f"tracking after {summary.get('settle_s_used', summary['settle_s']):g} s [mm] and minimum constraint margins "
-        "(position m, velocity m/s, attitude deg, rate rad/s):",
-        "  agent   rms    max  |  pos   vel   att   rate | trig_p trig_att | sat",
+        f"tracking error after {summary.get('settle_s_used', summary['settle_s']):g} s and the tightest constraint "
+        "margins (SI units, as in summary.json):",
+        "  agent (QUAV)   rms [m]   max [m] | pos [m] vel [m/s] att [rad] rate [rad/s] | tx_p  tx_att | sat [steps]",
     ]
     for a in summary["agents"]:
         m = a["min_margin"]
         lines.append(
-            f"  {a['agent']:>5} {_fmt(a['rms_track_err'], 1e3):>6} {_fmt(a['max_track_err'], 1e3):>6} |"
-            f" {_fmt(m['p1']):>5} {_fmt(m['p2']):>5} {_fmt(m['att1'], 57.29577951308232, '.1f'):>5}"
-            f" {_fmt(m['att2']):>5} | {a['triggers_p'] if a['triggers_p'] is not None else '-':>6}"
-            f" {a['triggers_att'] if a['triggers_att'] is not None else '-':>8} | {a['saturated_steps']}"
+            f"  {a['agent']:>5} ({a['agent'] + 1:>2}) {_fmt(a['rms_track_err'], spec='.5f'):>9}"
+            f" {_fmt(a['max_track_err'], spec='.5f'):>9} | {_fmt(m['p1'], spec='.3f'):>7} {_fmt(m['p2'], spec='.3f'):>9}"
+            f" {_fmt(m['att1'], spec='.3f'):>9} {_fmt(m['att2'], spec='.3f'):>11} |"
+            f" {a['triggers_p'] if a['triggers_p'] is not None else '-':>5} {a['triggers_att'] if a['triggers_att'] is not None else '-':>7}"
+            f" | {a['saturated_steps']}"
         )
     lines.append("constraints held" if summary["constraints_held"] else "constraints VIOLATED (see summary.json)")
     if summary.get("saturated"):
@@ -122,6 +124,16 @@ def settle_warning(summary: dict[str, Any]) -> str:
 # --------------------------------------------------------------------------------------------
 
 
+def default_out_dir(name: str, root: Path = Path("runs")) -> Path:
+    """``runs/<scenario>-<YYYYmmdd-HHMMSS>`` (``-2``, ``-3`` … when that second is taken)."""
+    base = root / f"{Path(name).stem}-{time.strftime('%Y%m%d-%H%M%S')}"
+    out, i = base, 1
+    while out.exists():
+        i += 1
+        out = base.with_name(f"{base.name}-{i}")
+    return out
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from quavmj.simulation.runner import run
     from quavmj.config.scenario import load_scenario
@@ -137,9 +149,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.strict:
         overrides["safety.strict"] = True
     scenario = load_scenario(args.scenario, overrides)
+    out = args.out
+    if out is None:  # never compute for nothing: a default directory, said before the run starts
+        out = default_out_dir(scenario.name)
+        print(f"quavmj: writing to {out}/ (no --out given)", file=sys.stderr)
     display = _Progress(scenario.steps, args.quiet, scenario.name)
     try:
-        result = run(scenario, out_dir=args.out, force=args.force, progress=display.tick, phase=display.phase)
+        result = run(scenario, out_dir=out, force=args.force, progress=display.tick, phase=display.phase)
     finally:
         display.close()
     warning = settle_warning(result.summary)
@@ -195,7 +211,8 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="run one scenario headless and write its results")
     p.add_argument("scenario", nargs="?", default="paper", help="a TOML file or a built-in name (paper, hover); default paper")
-    p.add_argument("--out", type=Path, default=None, help="output directory (scenario.toml, timeseries.npz, summary.json)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output directory (scenario.toml, timeseries.npz, summary.json); default runs/<scenario>-<time>")
     p.add_argument("--force", action="store_true", help="write into an existing non-empty directory")
     p.add_argument("--trigger", choices=["aetm", "fixed", "time"],
                    help="when both loops transmit: aetm (the paper's adaptive event trigger), fixed (a fixed "

@@ -18,7 +18,7 @@ from conftest import HoverPD
 def test_the_pipeline_is_the_documented_order():
     assert [s.name for s in PIPELINE] == [
         "read_state", "check_envelope", "sensors", "neighbours", "control", "check_commands", "transmissions",
-        "command_link", "disturbances", "aerodynamics", "separation", "actuation", "actuation", "log", "mj_step"]
+        "command_link", "disturbances", "aerodynamics", "separation", "actuation", "actuation", "log", "measure", "mj_step"]
     text = pipeline.describe()
     assert text.splitlines()[4].startswith("5. control: ")
     assert text.splitlines()[2].startswith("3. sensors (when enabled): ")
@@ -30,7 +30,7 @@ def test_a_scenario_enables_its_stages_and_only_those():
     brings the separation stage (collisions on by default); aerodynamics only when asked."""
     paper = pipeline.select(quavmj.load_scenario("paper"))
     assert [s.name for s in paper] == ["read_state", "check_envelope", "control", "check_commands", "transmissions",
-                                       "disturbances", "actuation", "log", "mj_step"]
+                                       "disturbances", "actuation", "log", "measure", "mj_step"]
     assert [s.kernel for s in paper if s.name == "actuation"] == ["quavmj.simulation.stages:actuation"]
     assert pipeline.select(None) == paper
     rotors = pipeline.select(quavmj.load_scenario("paper", {"airframe.model": "rotors"}))

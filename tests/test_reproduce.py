@@ -69,7 +69,8 @@ def test_short_command_writes_every_file(short_dir):
     assert both["status"] == "ok"
     assert (group, agent, round(t_first, 3), box_agent, round(t_box, 3)) == ("p2", 3, 0.509, 3, 0.966)
     row = (f"| … with D₁ and D₂ both strong | status ok: first crosses the velocity constraint at t = {t_first:.3f} s "
-           f"(QUAV {agent + 1}), leaves its position box at t = {t_box:.3f} s (QUAV {box_agent + 1}) "
+           f"agent {agent} (QUAV {agent + 1}), leaves its position box at t = {t_box:.3f} s "
+           f"agent {box_agent} (QUAV {box_agent + 1}) "
            "| qualitative ('good tracking performance') | **does not hold** |")
     assert row in report.splitlines(), report
 
@@ -94,8 +95,8 @@ def test_report_numbers_are_computed_from_the_run_files(short_dir, tmp_path):
     err = np.linalg.norm(run["pos"] - run["ref_pos"], axis=2)[late].max(axis=0)
     run.close()
     report = (short_dir / "report.md").read_text()
-    assert f"QUAV 1 {1e3 * err[0]:.2f} mm" in report
-    assert f"QUAV 4 {1e3 * err[3]:.2f} mm" in report
+    assert f"agent 0 (QUAV 1) {1e3 * err[0]:.2f} mm" in report
+    assert f"agent 3 (QUAV 4) {1e3 * err[3]:.2f} mm" in report
 
     # Perturbing a summary's transmission count changes Table 1 and the report accordingly.
     copy = tmp_path / "copy"
@@ -107,7 +108,7 @@ def test_report_numbers_are_computed_from_the_run_files(short_dir, tmp_path):
     path.write_text(json.dumps(summary))
     res = write_outputs(copy, figures=False)
     rows = list(csv.DictReader((copy / "table1.csv").read_text().splitlines()))
-    row = next(r for r in rows if r["method"] == "Fixed threshold" and r["agent"] == "2" and r["loop"] == "attitude")
+    row = next(r for r in rows if r["method"] == "Fixed threshold" and r["agent"] == "1" and r["quav"] == "2" and r["loop"] == "attitude")
     assert int(row["n"]) == old + 12345
     assert f"{old + 12345:,}" in (copy / "report.md").read_text()
     assert f"{old + 12345:,}" not in report
@@ -143,6 +144,6 @@ def test_full_duration_table1_ordering_quav2(tmp_path):
     runs = {e.name: RunData(tmp_path / "runs" / e.name) for e in trig}
     rows = {(r["method"], r["agent"], r["loop"]): r["n"] for r in table1_rows(runs)}
     for loop in ("attitude", "position"):
-        time_, fixed, aetm = (rows[(m, 2, loop)] for m in ("Time-driven", "Fixed threshold", "AETM"))
+        time_, fixed, aetm = (rows[(m, 1, loop)] for m in ("Time-driven", "Fixed threshold", "AETM"))
         assert time_ == 40_000
         assert time_ > fixed > aetm, (loop, time_, fixed, aetm)

@@ -280,11 +280,13 @@ class Constraints:
 @dataclass(frozen=True)
 class Output:
     """What is logged and written. ``log_every`` decimates the npz log (1 = every physics step);
-    ``record_every`` decimates the rerun recording (trigger instants are always kept)."""
+    the summary's metrics and every transmission are taken at every step whatever it is
+    (quavmj.simulation.measure_stage). ``record_every`` decimates the rerun recording's continuous
+    signals further, in logged rows (trigger instants are always kept)."""
 
-    log_every: int = key(1, doc="log every k-th physics step into timeseries.npz")
+    log_every: int = key(10, doc="log every k-th physics step into timeseries.npz (metrics and transmissions: every step)")
     record: bool = key(False, doc="also write recording.rrd (rerun), as --record")
-    record_every: int = key(20, doc="decimation of the recording's continuous signals (trigger instants are kept)")
+    record_every: int = key(2, doc="the recording keeps every k-th logged row of its continuous signals (trigger instants are kept)")
     settle_s: float = key(10.0, unit="s", doc="tracking metrics are taken after it (a shorter run: its second half)")
 
     def __post_init__(self):

@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 from quavmj.studies.claims import RAMP_LAG_BOUND, inter_event_times
 from quavmj.outputs.files import write_png_atomic
 from quavmj.outputs.run_data import RunData
+from quavmj.outputs.labels import agent_label
 
 __all__ = ["write_all", "FIGURES"]
 
@@ -50,7 +51,7 @@ def fig03(run: RunData, path: Path) -> Path:
     ax.plot(ld[:, 0], ld[:, 1], ld[:, 2], "k-", lw=1.5, label="virtual leader")
     pos = run["pos"]
     for i in range(pos.shape[1]):
-        ax.plot(pos[:, i, 0], pos[:, i, 1], pos[:, i, 2], color=AGENT_COLORS[i % 4], lw=1.2, label=f"QUAV {i + 1}")
+        ax.plot(pos[:, i, 0], pos[:, i, 1], pos[:, i, 2], color=AGENT_COLORS[i % 4], lw=1.2, label=f"{agent_label(i)}")
         ax.scatter(*pos[0, i], color=AGENT_COLORS[i % 4], marker="o", s=12)
     ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]", title="Fig. 3 — 3D formation trajectories (AETM)")
     ax.legend(loc="upper left")
@@ -63,7 +64,7 @@ def fig04(run: RunData, path: Path) -> Path:
     for ax, (a, b) in zip(axs[0], ((0, 2), (1, 2), (0, 1))):
         ax.plot(ld[:, a], ld[:, b], "k-", lw=1.5, label="virtual leader")
         for i in range(pos.shape[1]):
-            ax.plot(pos[:, i, a], pos[:, i, b], color=AGENT_COLORS[i % 4], lw=1.1, label=f"QUAV {i + 1}")
+            ax.plot(pos[:, i, a], pos[:, i, b], color=AGENT_COLORS[i % 4], lw=1.1, label=f"{agent_label(i)}")
         ax.set(xlabel=f"{AXES[a]} [m]", ylabel=f"{AXES[b]} [m]", title=f"{AXES[a]}–{AXES[b]} view")
         ax.grid(alpha=0.3)
     axs[0, 0].legend(fontsize=8)
@@ -77,11 +78,11 @@ def fig_tracking(run: RunData, agent: int, path: Path, number: int) -> Path:
     lo, hi = run["lo_p1"][:, agent], run["hi_p1"][:, agent]
     for a, ax in enumerate(axs[:, 0]):
         ax.plot(t, ref[:, a], "k-", lw=1.0, label="reference y₀ + χ")
-        ax.plot(t, pos[:, a], color=AGENT_COLORS[agent % 4], lw=1.3, ls="-.", label=f"QUAV {agent + 1}")
+        ax.plot(t, pos[:, a], color=AGENT_COLORS[agent % 4], lw=1.3, ls="-.", label=f"{agent_label(agent)}")
         _bounds(ax, t, lo[:, a], hi[:, a])
         ax.set_ylabel(f"{AXES[a]} [m]")
         ax.grid(alpha=0.3)
-    fig.suptitle(f"Fig. {number} — position of QUAV {agent + 1} under state constraints (AETM)")
+    fig.suptitle(f"Fig. {number} — position of {agent_label(agent)} under state constraints (AETM)")
     fig.legend(*axs[0, 0].get_legend_handles_labels(), loc="outside lower center", ncol=3, fontsize=9)
     axs[-1, 0].set_xlabel("t [s]")
     return _save(fig, path)
@@ -96,7 +97,7 @@ def _per_agent_state(run: RunData, key: str, group: str, labels, unit: str, titl
         if ref is not None:
             ax.plot(t, ref[:, a] * scale, color="0.4", lw=1.0, ls=":", label="leader")
         for i in range(x.shape[1]):
-            ax.plot(t, x[:, i, a], color=AGENT_COLORS[i % 4], lw=1.0, label=f"QUAV {i + 1}")
+            ax.plot(t, x[:, i, a], color=AGENT_COLORS[i % 4], lw=1.0, label=f"{agent_label(i)}")
         _bounds(ax, t, lo[:, a], hi[:, a])
         ax.set_ylabel(f"{labels[a]} [{unit}]")
         ax.grid(alpha=0.3)
@@ -129,7 +130,7 @@ def fig_estimation(runs: Mapping[str, RunData], agent: int, path: Path, number: 
         axs[0, c].set_title(f"{'position' if loop == 'p' else 'attitude'} loop, {init} start")
         axs[-1, c].set_xlabel("t [s]")
     axs[0, 0].legend(fontsize=8)
-    fig.suptitle(f"Fig. {number} — disturbance estimation error, ESO vs TGESO, QUAV {agent + 1} "
+    fig.suptitle(f"Fig. {number} — disturbance estimation error, ESO vs TGESO, {agent_label(agent)} "
                  f"(first {t_max:g} s; symlog where it peaks; after t_s ≈ 2 s the two coincide)")  # fmt: skip
     return _save(fig, path)
 
@@ -147,7 +148,7 @@ def fig16(run: RunData, path: Path, agent: int = 0) -> Path:
             ax.grid(alpha=0.3)
         axs[-1, c].set_xlabel("t [s]")
     axs[0, 0].legend(fontsize=8)
-    fig.suptitle(f"Fig. 16 — TGESO under the strong attitude disturbance, QUAV {agent + 1} ({run.status})")
+    fig.suptitle(f"Fig. 16 — TGESO under the strong attitude disturbance, {agent_label(agent)} ({run.status})")
     return _save(fig, path)
 
 
@@ -156,7 +157,7 @@ def fig17(strong: RunData, both: RunData, path: Path) -> Path:
     ax = axs[0, 0]
     err = np.abs(strong["dist_true_att"] - strong["dist_est_att"]).max(axis=2)
     for i in range(err.shape[1]):
-        ax.plot(strong.t, err[:, i], color=AGENT_COLORS[i % 4], lw=1.0, label=f"QUAV {i + 1}")
+        ax.plot(strong.t, err[:, i], color=AGENT_COLORS[i % 4], lw=1.0, label=f"{agent_label(i)}")
     ax.axhline(RAMP_LAG_BOUND, **BOUND, label=f"ramp-lag bound ḋγ₂/(γ₃ε₀) = {RAMP_LAG_BOUND:.3g}")
     ax.set_yscale("log")
     ax.set(xlabel="t [s]", ylabel="max axis |D₂ − D̂₂| [rad/s²]",
@@ -172,8 +173,8 @@ def fig17(strong: RunData, both: RunData, path: Path) -> Path:
     for group, what, ls in (("p2", "velocity", ":"), ("p1", "position box", "-.")):
         ex = both.first_exit(group)
         if ex is not None:
-            ax.axvline(ex[0], color="k", ls=ls, lw=1.0, label=f"leaves its {what}, t = {ex[0]:.2f} s (QUAV {ex[1] + 1})")
-    ax.set(xlabel="t [s]", ylabel="D₁ of QUAV 1 [m/s²]",
+            ax.axvline(ex[0], color="k", ls=ls, lw=1.0, label=f"leaves its {what}, t = {ex[0]:.2f} s {agent_label(ex[1])}")
+    ax.set(xlabel="t [s]", ylabel="D₁ of agent 0 (QUAV 1) [m/s²]",
            title=f"strong D₁ and D₂: not flyable ({both.status}{': ' + both.summary['message'] if both.summary['message'] else ''})")  # fmt: skip
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=4)
@@ -209,7 +210,7 @@ def fig18(runs: Mapping[str, RunData], path: Path, agent: int = 1) -> Path:
     axs[0, 1].set_title(f"zoom {z0:g}–{z1:g} s (held values)")
     axs[-1, 0].set_xlabel("t [s]")
     axs[-1, 1].set_xlabel("t [s]")
-    fig.suptitle(f"Fig. 18 — torque of QUAV {agent + 1}: time-driven vs AETM vs fixed threshold")
+    fig.suptitle(f"Fig. 18 — torque of {agent_label(agent)}: time-driven vs AETM vs fixed threshold")
     return _save(fig, path)
 
 
@@ -223,13 +224,13 @@ def fig19(runs: Mapping[str, RunData], path: Path, agent: int = 1) -> Path:
             te = run.t[run[key][:, agent]][1:]
             ax.scatter(te, iv * 1e3, s=3, color=color, label=f"{loop} loop ({iv.size + 1} events)")
         ax.set_yscale("log")
-        ax.set(xlabel="t [s]", ylabel="inter-event interval [ms]", title=f"{label}: QUAV {agent + 1}")
+        ax.set(xlabel="t [s]", ylabel="inter-event interval [ms]", title=f"{label}: {agent_label(agent)}")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, markerscale=3)
         ax = axs[1, c]
         for i in range(run["count_att"].shape[1]):
-            ax.plot(run.t, run["count_att"][:, i], color=AGENT_COLORS[i % 4], lw=1.2, label=f"QUAV {i + 1} attitude")
-            ax.plot(run.t, run["count_p"][:, i], color=AGENT_COLORS[i % 4], lw=1.0, ls="--", label=f"QUAV {i + 1} position")
+            ax.plot(run.t, run["count_att"][:, i], color=AGENT_COLORS[i % 4], lw=1.2, label=f"{agent_label(i)} attitude")
+            ax.plot(run.t, run["count_p"][:, i], color=AGENT_COLORS[i % 4], lw=1.0, ls="--", label=f"{agent_label(i)} position")
         ax.plot(run.t, np.arange(run.t.size) + 1, "k:", lw=0.8, label="time-driven")
         ax.set(xlabel="t [s]", ylabel="cumulative transmissions", title=f"{label}: trigger counts")
         ax.grid(alpha=0.3)
@@ -253,7 +254,7 @@ def fig20(runs: Mapping[str, RunData], path: Path, window: float = 2.0) -> Path:
             for key, loop in (("trigger_p", "p"), ("trigger_att", "Θ")):
                 rows.append(run.t[keep][run[key][keep, i]])
                 colors.append(AGENT_COLORS[i % 4])
-                ticks.append(f"QUAV {i + 1} u_{loop}")
+                ticks.append(f"{agent_label(i)} u_{loop}")
         ax.eventplot(rows, colors=colors, linelengths=0.8, linewidths=0.4)
         ax.set_yticks(range(len(ticks)), ticks, fontsize=7)
         total = sum(int(run[k].sum()) for k in ("trigger_p", "trigger_att"))

@@ -51,12 +51,25 @@ def prepare_out_dir(path: str | Path, force: bool = False) -> Path:
     return path
 
 
+def _read_umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+#: The mode of every output file: what ``open`` gives under the user's umask (0644 for 022), as for
+#: the recording rerun writes — ``mkstemp`` alone would make the npz and summary 0600. Read once, at
+#: import (setting the umask to read it is not thread-safe, and the writers run in threads).
+FILE_MODE = 0o666 & ~_read_umask()
+
+
 def _replace_into(path: Path, write) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
             fh.flush()
+            os.fchmod(fh.fileno(), FILE_MODE)
             os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:

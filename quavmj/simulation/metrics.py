@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 
 from quavmj import __version__
-from quavmj.simulation import trigger_metrics
+from quavmj.simulation import measure_stage, trigger_metrics
 from quavmj.simulation.compose import build_constraints
 
-__all__ = ["GROUP_STATE", "series", "first_violation", "settle_used", "summary"]
+__all__ = ["GROUP_STATE", "series", "first_violation", "settle_used", "measured", "summary"]
 
 #: The state array each constraint group bounds.
 GROUP_STATE = {"p1": "pos", "p2": "vel", "att1": "euler", "att2": "omega"}
@@ -87,21 +87,31 @@ def settle_used(t: np.ndarray, settle_s: float) -> float:
     return 0.5 * float(t[-1])
 
 
+def measured(r):
+    """The measure stage's state (quavmj.simulation.measure_stage): the metrics at full rate."""
+    return next(state for stage, state in r.plan.with_states(r.states) if stage.name == "measure")
+
+
 def summary(r, series, status: str, message: str, wall: float, k_end: int) -> dict[str, Any]:
+    """summary.json: every metric from the measure stage (every step, whatever ``log_every``)."""
     sc = r.sc
     n, h = sc.n, sc.physics.timestep
-    t = series["t"]
-    err = np.linalg.norm(series["pos"] - series["ref_pos"], axis=2)  # (T, N)
+    m = measured(r)
+    t = np.arange(k_end) * h
+    err = m.track_err[:k_end]  # (k_end, N)
     settle = settle_used(t, sc.output.settle_s)
     late = t >= settle
     loops = tuple(getattr(r.controller, "loops", ()))
     counts = {loop: r.w.sent[:, j] for j, loop in enumerate(loops)}  # counted by the runner
+    first = np.where(m.first_bad >= 0, m.first_bad * h, np.nan)  # (N, 4) s
+    margins = {g: (m.min_margin[:, gi] if k_end else np.full(n, np.nan), first[:, gi])
+               for gi, g in enumerate(measure_stage.GROUPS)}
     agents = []
-    margins = {g: first_violation(series, g) for g in GROUP_STATE}
     for i in range(n):
         e = err[late, i]
         agent = {
             "agent": i,
+            "quav": i + 1,
             "rms_track_err": float(np.sqrt(np.mean(e**2))) if e.size else None,
             "max_track_err": float(e.max()) if e.size else None,
             "min_margin": {g: _num(margins[g][0][i]) for g in GROUP_STATE},
@@ -113,7 +123,7 @@ def summary(r, series, status: str, message: str, wall: float, k_end: int) -> di
             "steps": int(k_end),
         }
         agents.append(agent)
-    for agent, more in zip(agents, trigger_metrics.events(r, series, k_end)):
+    for agent, more in zip(agents, trigger_metrics.events(r, m.transmit, k_end)):
         agent.update(more)
     extra: dict[str, Any] = {}
     for stage, state in r.plan.with_states(r.states):

@@ -113,6 +113,8 @@ PIPELINE: tuple[Stage, ...] = (
           stops=True, when="quavmj.simulation.stage_switches:rotor_airframe", report="quavmj.simulation.rotor_stage",
           doc="rotor airframe: mixer, rotor lag, the rotors' wrench and the disturbance wrench into MjData"),
     Stage("log", "quavmj.simulation.stages:log", doc="every log_every-th step: one row of the run log"),
+    Stage("measure", "quavmj.simulation.measure_stage:measure", state="quavmj.simulation.measure_stage:make",
+          doc="every step, whatever is logged: tracking error, constraint margins, transmissions (summary.json)"),
     Stage("mj_step", MJ_STEP, doc="MuJoCo advances the physics by h"),
 )
 

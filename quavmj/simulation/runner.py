@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
@@ -27,13 +27,14 @@ from quavmj.config.scenario import Scenario, dump_scenario, load_scenario
 from quavmj.config.schema import ConfigError
 from quavmj.controllers.interface import Controller
 from quavmj.outputs.files import check_out_dir, prepare_out_dir, write_atomic, write_npz_atomic
+from quavmj.outputs.units import units_table
 from quavmj.physics import disturbances as dist_mod
 from quavmj.physics import leader as leader_mod
 from quavmj.physics import wrench_callback
 from quavmj.physics.mjlib import mj_step_c, pointers
 from quavmj.physics.scene import Scene, SceneConfig, build_scene
 from quavmj.simulation import controller_binding as binding
-from quavmj.simulation import envelope, metrics, pipeline, stages, warmup
+from quavmj.simulation import envelope, measure_stage, metrics, pipeline, stages, warmup
 from quavmj.simulation.stage_switches import collisions_on
 from quavmj.simulation.buffers import (
     ChunkInputs, Envelope, MjArrays, PlantIndex, StepData, make_buffers, make_log)
@@ -62,9 +63,11 @@ class Result:
             non-finite: the series stop there) or ``"violated"`` (a constraint was crossed and
             ``safety.strict`` asked for that to be fatal).
         message: one line saying what happened (empty when ok).
-        series: the arrays of ``timeseries.npz``.
+        series: the arrays of ``timeseries.npz`` with one row per logged step (``output.log_every``).
         summary: the content of ``summary.json``.
         out_dir: where the files were written, if anywhere.
+        events: the arrays of ``timeseries.npz`` with one row per physics step, whatever is
+            logged (``transmit_<loop>``: every transmission of every loop).
     """
 
     scenario: Scenario
@@ -73,6 +76,7 @@ class Result:
     series: dict[str, np.ndarray]
     summary: dict[str, Any]
     out_dir: Path | None = None
+    events: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -411,7 +415,9 @@ def run(
         status = "violated"
         message = f"constraint violated at t = {first[0]:.3f} s: agent {first[1]} group {first[2]}"
         summary["status"], summary["message"] = status, message
-    result = Result(sc, status, message, series, summary, out)
+    summary["units"] = units_table(summary)
+    events = measure_stage.events(r, metrics.measured(r), k_end)
+    result = Result(sc, status, message, series, summary, out, events)
     if out is not None:
         if phase is not None:
             phase("writing timeseries.npz …")
@@ -459,7 +465,7 @@ def write_outputs(result: Result, *, recording: bool = True) -> None:
     sc = result.scenario
     write_atomic(out / "scenario.toml", dump_scenario(sc))
     with ThreadPoolExecutor(max_workers=2) as pool:
-        jobs = [pool.submit(write_npz_atomic, out / "timeseries.npz", result.series)]
+        jobs = [pool.submit(write_npz_atomic, out / "timeseries.npz", {**result.series, **result.events})]
         if sc.output.record and recording:
             from quavmj.outputs.recording import write_recording
 

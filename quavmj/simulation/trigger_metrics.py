@@ -1,13 +1,12 @@
 """Event-trigger metrics of any controller, per agent and loop (summary.json ``events``).
 
-From the transmissions the runner counted (``w.sent``) and the logged flags ``trigger_<loop>``
-(a loop transmits at a control step where its flag is up):
+From the transmissions the runner counted (``w.sent``) and the measure stage's flags of every
+step (``transmit_<loop>``: a loop transmits at a control step where its flag is up):
 
 * ``transmissions``, ``control_calls`` and ``rate_vs_time_driven`` = transmissions / calls (a
   time-driven loop sends at every call: 1.0);
 * inter-event times [s] between successive transmissions: ``iet_mean_s``, ``iet_min_s``,
-  ``iet_p5_s`` (5th percentile, numpy's linear interpolation); exact only when every step is
-  logged (``output.log_every = 1``), ``None`` otherwise;
+  ``iet_p5_s`` (5th percentile, numpy's linear interpolation), exact whatever ``log_every``;
 * what reached the actuator: with the ideal onboard link every transmission is ``delivered`` at
   once (``dropped`` 0, latency 0) and ``longest_gap_s`` is the longest time without a
   transmission (from t = 0 and to the end included); with ``network.command_link = "radio"`` the
@@ -22,12 +21,10 @@ import numpy as np
 __all__ = ["events"]
 
 
-def _loop_events(flags: np.ndarray | None, sent: int, calls: int, h: float, k_end: int) -> dict:
+def _loop_events(flags: np.ndarray, sent: int, calls: int, h: float, k_end: int) -> dict:
     out = {"transmissions": sent, "control_calls": calls, "rate_vs_time_driven": sent / calls if calls else None,
            "iet_mean_s": None, "iet_min_s": None, "iet_p5_s": None, "delivered": sent, "dropped": 0,
            "latency_mean_s": 0.0 if sent else None, "latency_max_s": 0.0 if sent else None, "longest_gap_s": None}
-    if flags is None:
-        return out
     ks = np.flatnonzero(flags)
     if ks.size >= 2:
         iet = np.diff(ks) * h
@@ -37,18 +34,17 @@ def _loop_events(flags: np.ndarray | None, sent: int, calls: int, h: float, k_en
     return out
 
 
-def events(r, series: dict, k_end: int) -> list[dict]:
-    """Per agent ``{"events": {loop: {...}}}`` (the module docstring)."""
+def events(r, transmit: np.ndarray, k_end: int) -> list[dict]:
+    """Per agent ``{"events": {loop: {...}}}`` (the module docstring); ``transmit`` ``(steps, N,
+    loops)`` the flags of every step."""
     sc = r.sc
     h, every = sc.physics.timestep, r.w.control_every
     loops = tuple(getattr(r.controller, "loops", ()))
     calls = -(-k_end // every)
-    exact = sc.output.log_every == 1
     out = []
     for i in range(sc.n):
         ev = {}
         for j, loop in enumerate(loops):
-            flags = series[f"trigger_{loop}"][:k_end, i] if exact else None
-            ev[loop] = _loop_events(flags, int(r.w.sent[i, j]), calls, h, k_end)
+            ev[loop] = _loop_events(transmit[:k_end, i, j], int(r.w.sent[i, j]), calls, h, k_end)
         out.append({"events": ev})
     return out

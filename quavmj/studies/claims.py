@@ -14,13 +14,14 @@ from typing import Mapping
 import numpy as np
 
 from quavmj.outputs.run_data import GROUP_LABEL, GROUPS, RunData, window
+from quavmj.outputs.labels import agent_label
 
 __all__ = [
     "Claim", "PAPER_TABLE1", "METHODS", "RAMP_LAG_BOUND", "table1_rows", "paper_claims",
     "ErrataOutcome", "errata_outcome", "peak_est_err", "inter_event_times",
 ]  # fmt: skip
 
-#: Table 1 of the paper: method -> (n, r) over 40 s at h = 1 ms (QUAV 2's torque).
+#: Table 1 of the paper: method -> (n, r) over 40 s at h = 1 ms (agent 1 (QUAV 2)'s torque).
 PAPER_TABLE1 = {"time": (40000, 1.00), "fixed": (14595, 0.36), "aetm": (13419, 0.33)}
 #: (key, label, run name) in the paper's row order.
 METHODS = (("time", "Time-driven", "nominal_time"), ("fixed", "Fixed threshold", "nominal_fixed"),
@@ -76,7 +77,7 @@ def table1_rows(runs: Mapping[str, RunData]) -> list[dict]:
                 n = a[skey]
                 paper = PAPER_TABLE1[key] if (a["agent"] == 1 and loop == "attitude") else (None, None)
                 rows.append({
-                    "method": label, "agent": a["agent"] + 1, "loop": loop, "n": n, "h": h,
+                    "method": label, "agent": a["agent"], "quav": a["agent"] + 1, "loop": loop, "n": n, "h": h,
                     "r": n / steps if steps else float("nan"), "steps": steps,
                     "paper_n": paper[0], "paper_r": paper[1],
                 })  # fmt: skip
@@ -84,12 +85,11 @@ def table1_rows(runs: Mapping[str, RunData]) -> list[dict]:
 
 
 def inter_event_times(run: RunData, series_key: str) -> list[np.ndarray]:
-    """Per agent, the intervals between consecutive transmissions (s), from the logged flags.
-
-    Exact only when every step is logged (``output.log_every = 1``); the caller checks that.
-    """
-    t, trig = run.t, run[series_key]
-    return [np.diff(t[trig[:, i]]) for i in range(trig.shape[1])]
+    """Per agent, the intervals between consecutive transmissions (s) of the loop ``series_key``
+    (``trigger_<loop>``) names, from its flags of every physics step (``transmit_<loop>``: exact
+    whatever ``output.log_every``)."""
+    trig = run["transmit_" + series_key.removeprefix("trigger_")]
+    return [np.diff(np.flatnonzero(trig[:, i])) * run.h for i in range(trig.shape[1])]
 
 
 # --------------------------------------------------------------------------------------------
@@ -127,7 +127,7 @@ def _tracking(runs) -> Claim:
     t0 = float(run.t[late][0])
     mx = run.track_err()[late].max(axis=0)
     tm = runs["nominal_time"].track_err()[window(runs["nominal_time"].t, SETTLE_S)].max()
-    per = ", ".join(f"QUAV {i + 1} {1e3 * v:.2f} mm" for i, v in enumerate(mx))
+    per = ", ".join(f"{agent_label(i)} {1e3 * v:.2f} mm" for i, v in enumerate(mx))
     return Claim(
         "tracking", "The formation tracks the virtual leader with the prescribed offsets (Figs 3–8)",
         f"max ‖p_i − y_i^d‖ for t ≥ {t0:g} s (AETM): {per}",
@@ -161,7 +161,7 @@ def _violation_text(run: RunData, who: str) -> str:
     if fv is None:
         return f"{who} keeps every constraint"
     m = float(run.margin(fv[2]).min())
-    return (f"{who} crosses the {GROUP_LABEL[fv[2]]} constraint of QUAV {fv[1] + 1} at t = {fv[0]:.3f} s "
+    return (f"{who} crosses the {GROUP_LABEL[fv[2]]} constraint of {agent_label(fv[1])} at t = {fv[0]:.3f} s "
             f"(worst margin {m:.3g})")
 
 
@@ -225,11 +225,11 @@ def _strong(runs) -> list[Claim]:
     ))  # fmt: skip
     both = runs["strong_d1d2"]
     fv = both.first_violation()
-    exit_ = (f"first crosses the {GROUP_LABEL[fv[2]]} constraint at t = {fv[0]:.3f} s (QUAV {fv[1] + 1})" if fv
+    exit_ = (f"first crosses the {GROUP_LABEL[fv[2]]} constraint at t = {fv[0]:.3f} s {agent_label(fv[1])}" if fv
              else "never crosses a constraint")
     box = both.first_exit("p1")
     if box is not None:
-        exit_ += f", leaves its position box at t = {box[0]:.3f} s (QUAV {box[1] + 1})"
+        exit_ += f", leaves its position box at t = {box[0]:.3f} s {agent_label(box[1])}"
     div = f"; {both.summary['message']}" if both.status == "diverged" else ""
     flown = both.status == "ok" and both.summary["constraints_held"]
     out.append(Claim(
@@ -245,13 +245,13 @@ def _strong(runs) -> list[Claim]:
 def _transmissions(runs) -> list[Claim]:
     rows = table1_rows(runs)
     get = {(r["method"], r["agent"], r["loop"]): r for r in rows}
-    a, f, t = (get[(m, 2, "attitude")] for m in ("AETM", "Fixed threshold", "Time-driven"))
+    a, f, t = (get[(m, 1, "attitude")] for m in ("AETM", "Fixed threshold", "Time-driven"))
     pairs = [(get[("AETM", i, lp)]["n"], get[("Fixed threshold", i, lp)]["n"])
-             for i in range(1, runs["nominal_aetm"].summary["n_agents"] + 1) for lp in ("position", "attitude")]
+             for i in range(runs["nominal_aetm"].summary["n_agents"]) for lp in ("position", "attitude")]
     fewer = sum(x < y for x, y in pairs)
     out = [Claim(
         "aetm_vs_fixed", "AETM transmits less than the fixed threshold (Table 1, Fig 19)",
-        f"QUAV 2 torque loop: AETM n = {a['n']} (r = {_pct(a['r'])}), fixed n = {f['n']} (r = {_pct(f['r'])}), "
+        f"agent 1 (QUAV 2) torque loop: AETM n = {a['n']} (r = {_pct(a['r'])}), fixed n = {f['n']} (r = {_pct(f['r'])}), "
         f"time-driven n = {t['n']}; AETM < fixed in {fewer} of {len(pairs)} agent-loops",
         "AETM 13,419 (33 %), fixed 14,595 (36 %), time-driven 40,000",
         bool(a["n"] < f["n"]),
@@ -330,7 +330,7 @@ def errata_outcome(run: RunData, reading: str, nominal: RunData | None = None, l
         late_max = float(np.linalg.norm(e, axis=2).max())
         late_ptp = float((e.max(axis=0) - e.min(axis=0)).max())
         tilt = float(np.degrees(np.abs(run["euler"][late][..., :2]).max()))
-    viol = (f"violates the {GROUP_LABEL[fv[2]]} constraint (QUAV {fv[1] + 1}) at t = {fv[0]:.3f} s" if fv else "")
+    viol = (f"violates the {GROUP_LABEL[fv[2]]} constraint {agent_label(fv[1])} at t = {fv[0]:.3f} s" if fv else "")
     if diverged:
         text = f"diverges at t = {run.summary['sim_s']:.3f} s"
         if est_blowup is not None:

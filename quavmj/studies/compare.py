@@ -5,7 +5,7 @@ controller under AETM, fixed-threshold and time-driven triggering, geometric SE(
 cascaded PID (``controllers/baselines``), each at its default gains. Every number of the table is
 computed from the run files: tracking error after ``settle_s`` (max and RMS, worst agent), the
 tightest margin of each constraint group and its first violation, the peak tilt and body rate,
-QUAV 2's torque-loop transmissions and the control effort ∫‖τ‖² dt, ∫F² dt (mean over agents).
+agent 1 (QUAV 2)'s torque-loop transmissions and the control effort ∫‖τ‖² dt, ∫F² dt (mean over agents).
 ``compare.md`` says in words where a baseline beats the paper's controller and where it breaks a
 constraint; ``compare.csv`` has every agent; ``compare_tracking.png`` the tracking errors.
 """
@@ -24,6 +24,7 @@ import numpy as np
 from quavmj.outputs.files import check_out_dir, prepare_out_dir, write_atomic
 from quavmj.outputs.run_data import RunData
 from quavmj.studies.paper_experiments import Experiment
+from quavmj.outputs.labels import agent_label
 
 __all__ = ["CONTROLLERS", "compare", "metrics_of", "add_cli"]
 
@@ -40,7 +41,7 @@ CONTROLLERS = (
 
 
 def metrics_of(run: RunData) -> dict[str, Any]:
-    """The comparison's numbers for one run directory (worst agent, and QUAV 2's transmissions)."""
+    """The comparison's numbers for one run directory (worst agent, and agent 1 (QUAV 2)'s transmissions)."""
     s = run.summary
     agents = s["agents"]
     t, h = run.t, run.h
@@ -74,13 +75,13 @@ def _fmt(x, spec=".3g") -> str:
 
 
 def _violation(v) -> str:
-    return "held" if v is None else f"t = {v[0]:.3f} s (QUAV {v[1] + 1})"
+    return "held" if v is None else f"t = {v[0]:.3f} s {agent_label(v[1])}"
 
 
 def _table(rows: dict[str, dict], titles: dict[str, str]) -> list[str]:
     head = ("| controller | status | max / RMS track err after 10 s [mm] | " + " | ".join(
         f"min margin {g} [{UNITS[g]}]" for g in GROUPS) + " | peak tilt [°] | peak rate [rad/s] | "
-        "QUAV 2 torque tx | ∫‖τ‖² dt [N²m²s] | ∫F² dt [N²s] |")
+        "agent 1 (QUAV 2) torque tx | ∫‖τ‖² dt [N²m²s] | ∫F² dt [N²s] |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for name, m in rows.items():
         err = "–" if m["max_track_err"] is None else f"{m['max_track_err'] * 1e3:.2f} / {m['rms_track_err'] * 1e3:.2f}"
@@ -109,7 +110,7 @@ def _findings(rows: dict[str, dict], titles: dict[str, str]) -> list[str]:
         said.append("It breaks the " + ", ".join(broken) + " constraint." if broken else
                     "It keeps every constraint (it does not know them: the margins are what its gains leave).")
         if m["tx_att_q2"] is not None and ref["tx_att_q2"] is not None:
-            said.append(f"QUAV 2's torque loop transmits {m['tx_att_q2']} times against AETM's {ref['tx_att_q2']}.")
+            said.append(f"agent 1 (QUAV 2)'s torque loop transmits {m['tx_att_q2']} times against AETM's {ref['tx_att_q2']}.")
         if m["effort_tau"] is not None and ref["effort_tau"] is not None:
             said.append(f"Torque effort {m['effort_tau'] / ref['effort_tau']:.2g}×, thrust effort "
                         f"{m['effort_F'] / ref['effort_F']:.3g}× the paper's controller's.")
@@ -131,11 +132,11 @@ def write_outputs(out: Path, experiments=CONTROLLERS) -> dict[str, dict]:
     write_atomic(out / "compare.md", "\n".join(md))
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow(["controller", "agent", "status", "max_track_err_m", "rms_track_err_m", *(f"min_margin_{g}" for g in GROUPS),
+    w.writerow(["controller", "agent", "quav", "status", "max_track_err_m", "rms_track_err_m", *(f"min_margin_{g}" for g in GROUPS),
                 *(f"first_violation_{g}_s" for g in GROUPS), "triggers_p", "triggers_att"])
     for name, run in runs.items():
         for a in run.summary["agents"]:
-            w.writerow([name, a["agent"] + 1, run.summary["status"], a["max_track_err"], a["rms_track_err"],
+            w.writerow([name, a["agent"], a["agent"] + 1, run.summary["status"], a["max_track_err"], a["rms_track_err"],
                         *(a["min_margin"][g] for g in GROUPS), *(a["first_violation_s"][g] for g in GROUPS),
                         a.get("triggers_p"), a.get("triggers_att")])
     write_atomic(out / "compare.csv", buf.getvalue())
@@ -157,7 +158,7 @@ def _figure(runs: dict[str, RunData], titles: dict[str, str], path: Path) -> Non
         if err.size:
             ax.semilogy(run.t, np.maximum(err[:, 1], 1e-6), label=titles[name], lw=1.0)
     ax.set_xlabel("t [s]")
-    ax.set_ylabel("QUAV 2 tracking error ‖p − p_ref‖ [m]")
+    ax.set_ylabel("agent 1 (QUAV 2) tracking error ‖p − p_ref‖ [m]")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, loc="upper right")
     write_png_atomic(fig, path)

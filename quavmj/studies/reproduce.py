@@ -23,6 +23,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 from quavmj.outputs.files import check_out_dir, prepare_out_dir, write_atomic
 from quavmj.studies.paper_experiments import ERRATA, MAIN, Experiment
+from quavmj.outputs.labels import agent_label
 
 __all__ = ["ReproduceResult", "reproduce", "write_outputs", "add_cli"]
 
@@ -116,28 +117,28 @@ def _table1_md(rows: list[dict]) -> str:
         "# Table 1 — transmissions under the three trigger mechanisms",
         "",
         "Counting (controllers/README.md §9): one transmission is one update of one agent's held 3-vector; the two loops",
-        "are counted separately. The paper's Table 1 is QUAV 2's torque (attitude) loop over 40 s.",
+        "are counted separately. The paper's Table 1 is agent 1 (QUAV 2)'s torque (attitude) loop over 40 s.",
         "",
-        "## QUAV 2, attitude (torque) loop, beside the paper",
+        "## agent 1 (QUAV 2), attitude (torque) loop, beside the paper",
         "",
         "| method | n (measured) | h [s] | r (measured) | n (paper) | r (paper) |",
         "|---|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
-        if r["agent"] == 2 and r["loop"] == "attitude":
+        if r["agent"] == 1 and r["loop"] == "attitude":
             lines.append(f"| {r['method']} | {r['n']:,} | {r['h']:g} | {100 * r['r']:.1f} % | "
                          f"{r['paper_n']:,} | {100 * r['paper_r']:.0f} % |")  # fmt: skip
     steps = rows[0]["steps"] if rows else 0
     lines += ["", f"Run length: {steps:,} steps.", "", "## Every agent and both loops", "",
-              "| method | QUAV | loop | n | h [s] | r |", "|---|---:|---|---:|---:|---:|"]  # fmt: skip
+              "| method | agent (QUAV) | loop | n | h [s] | r |", "|---|---:|---|---:|---:|---:|"]  # fmt: skip
     for r in rows:
-        lines.append(f"| {r['method']} | {r['agent']} | {r['loop']} | {r['n']:,} | {r['h']:g} | {100 * r['r']:.1f} % |")
+        lines.append(f"| {r['method']} | {r['agent']} ({r['quav']}) | {r['loop']} | {r['n']:,} | {r['h']:g} | {100 * r['r']:.1f} % |")
     return "\n".join(lines) + "\n"
 
 
 def _table1_csv(rows: list[dict]) -> str:
     buf = io.StringIO()
-    cols = ["method", "agent", "loop", "n", "h", "r", "steps", "paper_n", "paper_r"]
+    cols = ["method", "agent", "quav", "loop", "n", "h", "r", "steps", "paper_n", "paper_r"]
     w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
     w.writeheader()
     for r in rows:
@@ -179,7 +180,7 @@ def _errata_md(outcomes, summaries: Mapping[str, dict]) -> str:
             from quavmj.outputs.run_data import GROUP_LABEL
 
             tv, ag, g = o.first_violation
-            lines.append(f"* first constraint crossed: {GROUP_LABEL[g]} of QUAV {ag + 1} at t = {tv:.3f} s")
+            lines.append(f"* first constraint crossed: {GROUP_LABEL[g]} of {agent_label(ag)} at t = {tv:.3f} s")
         if o.est_blowup_at is not None:
             lines.append(f"* disturbance-estimate error first exceeds 10 at t = {o.est_blowup_at:.3f} s")
         if o.late_ptp is not None:
@@ -209,10 +210,10 @@ def _report_md(claims, rows, outcomes, summaries: Mapping[str, dict], titles: Ma
         lines.append(f"| {_cell(c.claim)} | {_cell(c.measured)} | {_cell(c.paper)} | **{c.verdict}** |")
     lines += ["", "Notes:", ""]
     lines += [f"* {c.key}: {c.note}" for c in claims if c.note]
-    lines += ["", "## Table 1 (QUAV 2, attitude/torque loop)", "",
+    lines += ["", "## Table 1 (agent 1 = QUAV 2, attitude/torque loop)", "",
               "| method | n | h [s] | r | paper n | paper r |", "|---|---:|---:|---:|---:|---:|"]  # fmt: skip
     for r in rows:
-        if r["agent"] == 2 and r["loop"] == "attitude":
+        if r["agent"] == 1 and r["loop"] == "attitude":
             lines.append(f"| {r['method']} | {r['n']:,} | {r['h']:g} | {100 * r['r']:.1f} % | "
                          f"{r['paper_n']:,} | {100 * r['paper_r']:.0f} % |")  # fmt: skip
     lines += ["", "Every agent and both loops: `table1.md`, `table1.csv`.", ""]

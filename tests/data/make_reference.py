@@ -28,24 +28,28 @@ def array_digest(a: np.ndarray) -> str:
 
 
 def cases() -> dict[str, dict]:
-    """name -> keyword arguments of ``quavmj.run`` (plus ``slow``)."""
+    """name -> keyword arguments of ``quavmj.run`` (plus ``slow``). Every case logs every step
+    (``output.log_every = 1``), as when the references were recorded; the shipped scenarios now
+    log every 10th (their metrics are taken at every step either way)."""
     from conftest import hover_pd, python_formation, wobble
 
+    every = {"output.log_every": 1}
     return {
-        "paper_40s": {"scenario": "paper", "slow": True},
-        "paper_2s": {"scenario": "paper", "overrides": {"duration": 2.0}},
+        "paper_40s": {"scenario": "paper", "overrides": every, "slow": True},
+        "paper_2s": {"scenario": "paper", "overrides": {"duration": 2.0, **every}},
         "paper_fixed_eso_cold_2s": {
             "scenario": "paper",
             "overrides": {"duration": 2.0, "controller.trigger": "fixed", "controller.observer": "eso",
-                          "controller.init": "cold"},
+                          "controller.init": "cold", **every},
         },
-        "paper_time_2s": {"scenario": "paper", "overrides": {"duration": 2.0, "controller.trigger": "time"}},
-        "paper_python_loop_1s": {"scenario": "paper", "overrides": {"duration": 1.0}, "controller": python_formation},
+        "paper_time_2s": {"scenario": "paper", "overrides": {"duration": 2.0, "controller.trigger": "time", **every}},
+        "paper_python_loop_1s": {"scenario": "paper", "overrides": {"duration": 1.0, **every},
+                                 "controller": python_formation},
         "hover_pd_custom_disturbance_1s": {
-            "scenario": "paper", "overrides": {"duration": 1.0}, "controller": hover_pd, "disturbance": wobble,
+            "scenario": "paper", "overrides": {"duration": 1.0, **every}, "controller": hover_pd, "disturbance": wobble,
         },
-        "hover_2s": {"scenario": "hover", "overrides": {"duration": 2.0}},
-        "swarm64_wrench_2s": {"scenario": str(HERE / "swarm64.toml")},
+        "hover_2s": {"scenario": "hover", "overrides": {"duration": 2.0, **every}},
+        "swarm64_wrench_2s": {"scenario": str(HERE / "swarm64.toml"), "overrides": every},
     }
 
 
