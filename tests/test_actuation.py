@@ -171,6 +171,7 @@ def test_the_wrench_callback_passes_its_self_test_on_this_build():
     assert ok, why
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_a_failed_self_test_falls_back_to_the_actuators_with_a_warning(monkeypatch):
     import quavmj
     from quavmj.physics import wrench_callback

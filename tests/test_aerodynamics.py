@@ -58,6 +58,7 @@ def _stacked(**extra):
     return quavmj.load_scenario("hover", table)
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_downwash_in_a_run_pushes_only_the_lower_quad():
     on = quavmj.run(_stacked(**{"aerodynamics.downwash": True}), controller=None)
     off = quavmj.run(_stacked(), controller=None)
@@ -69,6 +70,7 @@ def test_downwash_in_a_run_pushes_only_the_lower_quad():
     np.testing.assert_array_equal(off.series["dist_true_p"], 0.0)
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_two_agents_flown_into_each_other_make_a_contact_event():
     sc = quavmj.load_scenario("hover", {
         "duration": 1.5, "disturbance": [], "airframe.model": "rotors", "graph.kind": "chain",

@@ -19,6 +19,7 @@ HERE = Path(__file__).resolve().parent
 COMPILED = "user_controller:CompiledPD"
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_a_users_compiled_controller_runs_through_the_cli(tmp_path, capfd):
     out = tmp_path / "run"
     code = main(["run", "paper", "--duration", "2", "--set", f"controller.kind={COMPILED}",
@@ -28,7 +29,7 @@ def test_a_users_compiled_controller_runs_through_the_cli(tmp_path, capfd):
     assert summary["loop"] == "compiled" and summary["status"] == "ok"
     assert [a["triggers_cmd"] for a in summary["agents"]] == [40] * 4  # every 50 steps of 2000
     with np.load(out / "timeseries.npz") as npz:
-        assert npz["pd_err"].shape == (2000, 4, 3)
+        assert npz["pd_err"].shape == (200, 4, 3)  # every 10th step logged
         np.testing.assert_allclose(npz["pd_err"][-1], (npz["pos"] - npz["ref_pos"])[-1], atol=1e-12)
         assert npz["trigger_cmd"].sum() == 160
     resolved = (out / "scenario.toml").read_text()
@@ -47,6 +48,7 @@ def test_its_kernel_is_imported_by_name_so_numba_caches_the_loop():
         Path(os.environ["NUMBA_CACHE_DIR"]).rglob(f"{sources[0].stem}.run_chunk-*.nbi"))
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_python_and_compiled_paths_of_the_same_controller_agree():
     fast = quavmj.run("paper", overrides={"duration": 0.5, "controller.kind": COMPILED})
     slow = quavmj.run("paper", overrides={"duration": 0.5, "controller.kind": "user_controller:PythonPD"})
@@ -94,6 +96,7 @@ def test_bad_controller_kinds_are_one_line_and_write_nothing(tmp_path, capfd, ki
     # PID's integrator removes the slow part of the paper's sinusoids
     ("pid", 0.01),
 ])
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_the_builtin_baselines_fly_the_paper_scenario_by_kind(kind, bound):
     """Through the runner (MuJoCo, the paper's disturbances): compiled, inside every bound, and from
     0.5 m off to within the error its structure allows after 3 s."""

@@ -26,6 +26,7 @@ def _fresh_controller() -> CompiledPD:
     return ctrl
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_a_fresh_compile_is_announced_and_kept_out_of_wall_s_and_the_real_time_factor(monkeypatch, capfd):
     """The first run compiles its loop; the second, same loop, does not. Their real-time factors
     agree within a factor of 2 (the issue asks 20 %; two cores shared with other jobs vary more than

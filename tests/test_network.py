@@ -42,6 +42,7 @@ def _link(spec: LinkSpec, seed: int = 0):
     return m, make_links(m, stream_keys(seed, 99, 1), 1, 1)
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_fixed_latency_delays_every_received_value_by_exactly_d_steps():
     for d in (0, 1, 5, 37):
         m, L = _link(LinkSpec(latency=d * H))
@@ -120,6 +121,7 @@ def base():
     return quavmj.run("paper", overrides={"duration": 1.0})
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_ideal_sensors_and_network_are_the_paper_run_bit_for_bit(base):
     r = quavmj.run("paper", overrides={"duration": 1.0, "sensors.enabled": True, "network.enabled": True,
                                        "network.command_link": "radio"})
@@ -129,6 +131,7 @@ def test_ideal_sensors_and_network_are_the_paper_run_bit_for_bit(base):
     assert np.all(s["link_age"] == 0) and np.all(s["link_live"]) and np.all(s["tree_ok"])
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_a_controller_flown_over_a_network_is_the_exact_consensus_again_in_the_next_run(base):
     from quavmj.config.scenario import load_scenario
     from quavmj.simulation.compose import build_controller
@@ -142,6 +145,7 @@ def test_a_controller_flown_over_a_network_is_the_exact_consensus_again_in_the_n
     assert [k for k in base.series if not np.array_equal(base.series[k], r.series[k])] == []
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_fixed_latency_in_a_run_delays_commands_and_neighbour_states_by_d_steps():
     d = 6
     r = quavmj.run("paper", overrides={"duration": 0.5, "controller.trigger": "time", "network.enabled": True,
@@ -256,6 +260,7 @@ def test_the_same_seed_gives_the_same_packets_on_the_local_pool_and_on_ray(tmp_p
     assert sum(x["lost"] for x in net_l["neighbour_links"]) > 0
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_a_controller_without_loops_or_neighbour_channel_flies_over_the_network():
     """A user's Python controller: no neighbour channel (it reads the exact observation), no loops
     (it sends the whole command at every call); with a 3-step command latency the airframe applies

@@ -70,10 +70,11 @@ def test_python_hosted_stages_split_the_pipeline_into_compiled_segments():
 
 
 @pytest.mark.parametrize("loop", ["compiled", "python"])
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_a_new_stage_is_one_line_and_runs_where_declared(monkeypatch, loop):
     """A stage with its own state, inserted after `control`: it sees this step's command (the one
     the log stage records) in the compiled and in the Python loop, and changes nothing else."""
-    sc = quavmj.load_scenario("paper", {"duration": 0.2})
+    sc = quavmj.load_scenario("paper", {"duration": 0.2, "output.log_every": 1})  # the tap records every step
     ctrl = HoverPD(4, offsets=sc.agents.offsets) if loop == "python" else None
     ref = quavmj.run(sc, controller=ctrl)
     i = [s.name for s in PIPELINE].index("control") + 1

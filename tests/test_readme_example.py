@@ -7,12 +7,14 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 import quavmj
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_the_readme_controller_runs_by_module_and_class(tmp_path, monkeypatch):
     text = README.read_text().split("## Your own controller", 1)[1]
     code = re.search(r"```python\n(.*?)```", text, flags=re.S).group(1)

@@ -43,6 +43,7 @@ def test_recording_of_a_diverged_run_is_valid(tmp_path):
     assert sent.max() < res.summary["steps"]
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_recording_written_while_stepping_equals_the_one_written_after(tmp_path):
     from test_recording import assert_same_recording, read_rows
 
@@ -70,6 +71,7 @@ def test_a_failed_recording_keeps_the_run_files(tmp_path, monkeypatch):
     assert {p.name for p in out.iterdir()} == {"scenario.toml", "timeseries.npz", "summary.json"}
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_python_loop_runs_record_after_the_loop(tmp_path):
     """A per-step disturbance keeps the loop in Python (holding the GIL): the writer never gets a
     turn while it steps and writes everything when the run ends."""

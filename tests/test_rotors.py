@@ -39,6 +39,7 @@ def _mix(af, u):
 
 
 @pytest.mark.parametrize("preset", PRESETS)
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_mixer_inverts_the_geometry_exactly(preset):
     af = load_airframe(preset)
     rng = np.random.default_rng(1)
@@ -121,6 +122,7 @@ def test_asymmetric_lag_uses_the_spin_down_constant_going_down():
 
 
 @pytest.mark.parametrize("actuation", ["actuators", "wrench"])
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_rotors_without_lag_reproduce_the_ideal_airframe(actuation):
     """tau_m = 0, nothing saturated, no aerodynamics: the rotors' forces at their positions sum to
     the ideal wrench, so the trajectories agree to 1e-9 m over 1 s (the paper disturbance acts)."""
@@ -136,6 +138,7 @@ def test_rotors_without_lag_reproduce_the_ideal_airframe(actuation):
     assert np.abs(lagged.series["pos"] - ideal.series["pos"]).max() > 1e-4
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_rotor_forces_act_at_the_rotor_positions():
     """MuJoCo applies each logged rotor thrust at its own site (motor gear 0 0 1 0 0 spin*k_tau):
     the body flies the same trajectory as quavmj's rotor stage to 1e-9 m."""
@@ -163,6 +166,7 @@ def test_rotor_forces_act_at_the_rotor_positions():
     assert gap <= 1e-9
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_rotor_series_and_summary():
     sc = quavmj.load_scenario("paper", {"duration": 0.5, "airframe.model": "rotors"})
     run = quavmj.run(sc)

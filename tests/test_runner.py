@@ -13,7 +13,7 @@ from quavmj.physics.disturbances import CustomDisturbance
 from conftest import HoverPD
 from conftest import NoKernel as _NoKernel
 
-SHORT = {"duration": 0.3}
+SHORT = {"duration": 0.3, "output.log_every": 1}  # every step logged: these tests read per-step arrays
 
 NPZ_KEYS = {
     "t": 1, "pos": 3, "vel": 3, "euler": 3, "omega": 3, "leader": 2, "ref_pos": 3, "thrust": 2, "torque": 3,
@@ -70,7 +70,7 @@ def test_a_users_controller_runs_unchanged():
     assert res.status == "ok" and res.summary["loop"] == "python"
     err = np.linalg.norm(res.series["pos"][-1] - res.series["ref_pos"][-1], axis=1)
     assert err.max() < 0.02
-    assert res.series["thrust_ratio"].shape == (4000, 4)
+    assert res.series["thrust_ratio"].shape == (400, 4)  # every 10th step logged
     assert np.isnan(res.series["dist_est_p"]).all()  # no observer: said so, not faked
 
 
@@ -89,7 +89,8 @@ def test_divergence_stops_the_run_and_keeps_what_was_computed(tmp_path):
     summary = json.loads((tmp_path / "d" / "summary.json").read_text())
     assert summary["status"] == "diverged" and summary["steps"] < 2000
     with np.load(tmp_path / "d" / "timeseries.npz") as npz:
-        assert npz["t"].shape[0] == summary["steps"]
+        assert npz["t"].shape[0] == -(-summary["steps"] // 10)  # every 10th step logged
+        assert npz["transmit_att"].shape[0] == summary["steps"]  # and every step's transmissions
         assert np.isfinite(npz["pos"]).all()
 
 
@@ -135,7 +136,7 @@ def test_ctrl_c_between_chunks_keeps_the_partial_run(tmp_path):
     summary = json.loads((tmp_path / "i" / "summary.json").read_text())
     assert summary["status"] == "interrupted"
     with np.load(tmp_path / "i" / "timeseries.npz") as npz:
-        assert npz["t"].shape == (2000,)
+        assert npz["t"].shape == (200,) and npz["transmit_p"].shape == (2000, 4)
 
 
 def _path_gap(integrator: str, h: float) -> tuple[float, float]:

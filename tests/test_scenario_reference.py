@@ -107,7 +107,7 @@ def test_each_example_scenario_loads_and_runs(name):
     sc = load_scenario(path)
     res = quavmj.run(path, overrides={"duration": 0.2})
     assert res.status == "ok", res.message
-    assert res.series["pos"].shape == (200, sc.n, 3)
+    assert res.series["pos"].shape == (20, sc.n, 3)  # every 10th step logged
     if name == "circle6_wind":
         assert sc.n == 6 and sc.leader.kind == "circle"
         assert {d.kind for d in sc.disturbance} == {"constant_wind", "dryden"}

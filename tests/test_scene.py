@@ -66,6 +66,7 @@ def test_options(integrator):
     assert opt.density == 0 and opt.viscosity == 0  # no drag unless asked for
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_fluid_switch_turns_on_air_and_slows_a_falling_quad():
     finals = []
     for fluid in (False, True):

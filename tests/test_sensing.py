@@ -20,6 +20,7 @@ def base():
     return quavmj.run("paper", overrides={"duration": 1.0})
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_ideal_sensors_are_the_exact_state_bit_for_bit(base):
     r = _run(1.0)
     differ = [k for k in base.series if not np.array_equal(base.series[k], r.series[k])]
@@ -37,6 +38,7 @@ def _rotation_vector_error(q_true, q_meas):
     return 2.0 * vec * np.sign(w)[..., None]
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_mocap_noise_standard_deviation_within_5_percent_over_10000_samples():
     sp, sv, sa = 0.002, 0.01, 0.004
     r = _run(10.0, **{"sensors.mocap.sigma_pos": sp, "sensors.mocap.sigma_vel": sv, "sensors.mocap.sigma_att": sa})
@@ -93,6 +95,7 @@ def test_mocap_latency_is_exact_and_the_rate_holds_samples():
     assert np.array_equal(s["meas_omega"], s["omega"])  # the gyro has no latency
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_gyro_noise_density_and_bias_walk_match_their_parameters():
     nd, bw, rate = 0.002, 0.0005, 500.0
     r = _run(20.0, **{"sensors.imu.noise_density": nd, "sensors.imu.rate": rate})

@@ -18,7 +18,7 @@ from quavmj.studies.sweep_metrics import flatten_summary
 
 def test_a_2_s_run_has_every_tracking_metric_and_says_which_window(tmp_path, capfd):
     out = tmp_path / "run"
-    assert main(["run", "paper", "--duration", "2", "--out", str(out), "--quiet"]) == 0
+    assert main(["run", "paper", "--duration", "2", "--set", "output.log_every=1", "--out", str(out), "--quiet"]) == 0
     err = capfd.readouterr().err
     summary = json.loads((out / "summary.json").read_text())
     with np.load(out / "timeseries.npz") as npz:

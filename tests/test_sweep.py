@@ -90,6 +90,7 @@ def test_aggregate_groups_by_each_grid_axis(tiny):
     assert aetm["n"] == "2"
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_resume_skips_finished_runs_and_redoes_a_torn_row(tiny, tmp_path):
     out = tmp_path / "resume"
     shutil.copytree(tiny.out_dir, out)
@@ -104,6 +105,7 @@ def test_resume_skips_finished_runs_and_redoes_a_torn_row(tiny, tmp_path):
     assert pq.read_table(out / "results.parquet").num_rows == 4
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_limit_runs_a_prefix_of_the_plan(tmp_path):
     spec = load_sweep(REPO / "experiments" / "montecarlo.toml")
     small, full = plan_runs(spec, 6), plan_runs(spec)
@@ -120,6 +122,7 @@ def test_limit_runs_a_prefix_of_the_plan(tmp_path):
     assert small[0].scenario["disturbance"] == small[2].scenario["disturbance"] != small[3].scenario["disturbance"]
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_failing_runs_are_recorded_and_the_others_complete(tmp_path):
     bad_start = [[6.0, -1.0, 0.0], [-1.0, 1.0, 0.0], [2.0, -2.0, 0.0], [-2.0, 2.0, 0.0]]  # agent 0 outside its box
     spec = {
@@ -177,6 +180,7 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "quavmj.cli", "sweep", *args], capture_output=True, text=True, timeout=600)
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_cli_runs_and_resumes_a_sweep(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text('duration = 0.1\nseeds = [3, 4]\nmetrics = ["triggers_p.agent0", "min_margin.att1.min"]\n'
@@ -197,6 +201,7 @@ def test_cli_runs_and_resumes_a_sweep(tmp_path):
     assert pq.read_table(out / "results.parquet").num_rows == 4
 
 
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_cli_bad_sweep_file_is_one_line_exit_2(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text('[[grid]]\npath = "controller.filters.eta_p"\nvalues = []\n')
@@ -220,6 +225,7 @@ def test_ray_backend_gives_the_same_rows(tiny, tmp_path):
 
 @pytest.mark.parametrize("study, cols", [("montecarlo", ["controller.trigger", "disturbance.0.ph1[0,0]"]),
                                           ("sensitivity", ["controller.trigger", "controller.trigger_att.chi"])])  # fmt: skip
+@pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_shipped_studies_run_on_a_small_size(study, cols, tmp_path):
     res = sweep(REPO / "experiments" / f"{study}.toml", tmp_path / study, workers=2, limit=3, duration=0.2)
     assert res.counts == {"ok": 3}

@@ -49,7 +49,7 @@ def cases() -> dict[str, dict]:
             "scenario": "paper", "overrides": {"duration": 1.0, **every}, "controller": hover_pd, "disturbance": wobble,
         },
         "hover_2s": {"scenario": "hover", "overrides": {"duration": 2.0, **every}},
-        "swarm64_wrench_2s": {"scenario": str(HERE / "swarm64.toml"), "overrides": every},
+        "swarm64_wrench_2s": {"scenario": str(HERE / "swarm64.toml"), "overrides": every, "slow": True},
     }
 
 
