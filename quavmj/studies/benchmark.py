@@ -40,6 +40,8 @@ __all__ = ["scenario_for", "bench_closed_loop", "bench_whole_run", "bench_contro
            "run_bench", "add_cli"]
 
 SIZES = (4, 16, 64, 256)
+#: ``--quick``: the sizes the speed targets are stated for.
+QUICK_SIZES = (4, 64)
 
 
 def scenario_for(n: int, duration: float, **overrides: Any) -> dict:
@@ -327,9 +329,11 @@ def run_bench(sizes=SIZES, repeats: int = 3, quick: bool = False, log: Callable[
 
 
 def add_cli(parser) -> None:
-    parser.add_argument("--sizes", type=int, nargs="+", default=list(SIZES), help="numbers of agents (default 4 16 64 256)")
+    parser.add_argument("--sizes", type=int, nargs="+", default=None,
+                        help="numbers of agents (default 4 16 64 256; with --quick 4 64)")
     parser.add_argument("--repeats", type=int, default=3, help="timed repetitions per row; the median is shown (default 3)")
-    parser.add_argument("--quick", action="store_true", help="1/8 of the default durations")
+    parser.add_argument("--quick", action="store_true",
+                        help="a minute's check: 1/8 of the default durations, N = 4 and 64 unless --sizes")
     parser.add_argument("--json", type=Path, default=None, help="also write the report as JSON")
     parser.add_argument("--quiet", action="store_true", help="print nothing (with --json: only the file)")
     parser.set_defaults(func=_cli)
@@ -338,6 +342,8 @@ def add_cli(parser) -> None:
 def _cli(args) -> int:
     from quavmj.outputs.files import write_atomic
 
+    if args.sizes is None:
+        args.sizes = list(QUICK_SIZES if args.quick else SIZES)
     if any(n < 1 for n in args.sizes):
         raise ValueError(f"--sizes: every N must be >= 1, got {args.sizes}")
     if args.repeats < 1:
