@@ -34,7 +34,7 @@ class Probe(HoverPD):
 
 
 def _run(period=None, duration=0.1, scenario="paper"):
-    sc = quavmj.load_scenario(scenario, {"duration": duration})
+    sc = quavmj.load_scenario(scenario, {"duration": duration, "output.log_every": 1})
     ctrl = Probe(sc.n, sc.agents.offsets, period)
     return ctrl, quavmj.run(sc, controller=ctrl)
 
@@ -121,7 +121,7 @@ class Faulty(HoverPD):
     ("shape", "controller Faulty failed at t = 0.030 s: ValueError: could not broadcast input array from shape (3,)"),
 ])
 def test_a_misbehaving_controller_stops_the_run_at_that_step_and_keeps_the_rest(tmp_path, fault, message):
-    sc = quavmj.load_scenario("paper", {"duration": 0.1})
+    sc = quavmj.load_scenario("paper", {"duration": 0.1, "output.log_every": 1})
     res = quavmj.run(sc, controller=Faulty(sc.n, sc.agents.offsets, fault), out_dir=tmp_path / "r")
     assert res.status == "diverged"
     assert res.message.startswith(message), res.message

@@ -12,7 +12,7 @@ STATE = ("pos", "vel", "quat", "euler", "omega", "thrust", "torque", "trigger_p"
 
 
 def _run(duration: float, **overrides):
-    return quavmj.run("paper", overrides={"duration": duration, "sensors.enabled": True, **overrides})
+    return quavmj.run("paper", overrides={"duration": duration, "sensors.enabled": True, "output.log_every": 1, **overrides})
 
 
 @pytest.fixture(scope="module")
