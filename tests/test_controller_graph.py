@@ -49,3 +49,16 @@ def test_chain_and_tree_are_acyclic_spanning():
     for g in (LeaderGraph.chain(5), LeaderGraph.tree(9, 2)):
         assert g.n == g.gamma.shape[0]
         np.testing.assert_array_equal(g.gamma, np.ones(g.n))
+
+
+def test_an_agent_that_only_sends_is_unreachable():
+    """a_ij > 0 means i listens to j. Agent 3 sends to 2 (a_23 = 1) but listens to nobody and is
+    not pinned: the leader's state never reaches it, whatever direction the edge would allow."""
+    a = np.zeros((4, 4))
+    a[1, 0] = a[2, 1] = 1.0  # 0 -> 1 -> 2
+    a[2, 3] = 1.0  # 3 -> 2 only
+    with pytest.raises(ValueError, match=r"agents \[3\] cannot receive the leader's state"):
+        LeaderGraph(adjacency=a.tolist(), pinning=[1, 0, 0, 0])
+    a[3, 2] = 1.0  # now 3 also listens to 2 (a 2-cycle, allowed on request): reachable
+    with pytest.warns(GraphCycleWarning):
+        LeaderGraph(adjacency=a.tolist(), pinning=[1, 0, 0, 0], allow_cycles=True)

@@ -93,3 +93,22 @@ def test_forward_euler_is_less_accurate_than_trap():
     errs = {d: np.abs(simulate_observer(t, y, drive, disc=d)[late, 2, 0] - D[late]).max()
             for d in ("trap", "euler")}
     assert errs["euler"] > 2 * errs["trap"]
+
+
+def test_the_attitude_observer_steps_across_plus_minus_pi_by_the_short_way():
+    """A yaw measurement just across ±π from the estimate is an innovation of 0.02 rad, not
+    −2π + 0.02 (G4): the estimate moves a little towards it, and the disturbance estimate with it."""
+    from quavmj.controllers.observer import eso_attitude1
+
+    h, L1, L2, L3 = 1e-3, 240.0, 19200.0, 512000.0
+    level = (1.0, 0.0, 1.0, 0.0, 0.0)  # cφ, sφ, cθ, sθ, tθ at Σ = 0
+    x1, zero = (0.0, 0.0, math.pi - 0.01), (0.0, 0.0, 0.0)
+    y = (0.0, 0.0, -math.pi + 0.01)
+    x1n, x2n, x3n = eso_attitude1(x1, zero, zero, y, level, zero, L1, L2, L3, h, 0, 1)
+    innovation = 0.02
+    assert x1n[2] - x1[2] == pytest.approx(h * (0.5 * h * L2 * innovation + L1 * innovation), rel=1e-9)
+    assert x2n[2] == pytest.approx(h * L2 * innovation, rel=1e-9)
+    assert x3n[2] == pytest.approx(h * L3 * innovation, rel=1e-9)
+    # the same step away from the seam: identical increments (the wrap changes nothing else)
+    a, b, c = eso_attitude1((0.0, 0.0, 0.5), zero, zero, (0.0, 0.0, 0.52), level, zero, L1, L2, L3, h, 0, 1)
+    assert (a[2] - 0.5, b[2], c[2]) == pytest.approx((x1n[2] - x1[2], x2n[2], x3n[2]), rel=1e-9)

@@ -43,3 +43,21 @@ def test_fixed_time_and_first_step():
     np.testing.assert_array_equal(counts, [1, 1])
     *_, counts, _ = _run(MODE_AETM, np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)))
     np.testing.assert_array_equal(counts, [0, 0])  # no drift, not the first step: silent
+
+
+def test_a_command_exactly_at_the_threshold_is_sent_in_every_mode():
+    """(45)/(66) fire on ‖ω − u‖ ≥ threshold: at equality it is sent, one ulp below it is not.
+    ω − u = (3, 4, 0) has the exact norm 5."""
+    from quavmj.controllers.trigger import MODE_AETM, MODE_FIXED, MODE_TIME, trigger_decide
+
+    above = np.nextafter(5.0, np.inf)
+    # fixed threshold 5 and 5 + ulp
+    assert trigger_decide(3.0, 4.0, 0.0, 1.0, MODE_FIXED, 0.0, 0.0, 1.0, 0.0, 5.0, False) == (True, 5.0, 5.0)
+    assert trigger_decide(3.0, 4.0, 0.0, 1.0, MODE_FIXED, 0.0, 0.0, 1.0, 0.0, above, False)[0] is False
+    # AETM: χ + σ₁/(α‖e₁‖ + σ₂) = 4 + 1/(0·1 + 1) = 5 exactly; with χ one ulp larger it is above 5
+    assert trigger_decide(3.0, 4.0, 0.0, 1.0, MODE_AETM, 4.0, 1.0, 1.0, 0.0, 0.0, False) == (True, 5.0, 5.0)
+    fire, err, thr = trigger_decide(3.0, 4.0, 0.0, 1.0, MODE_AETM, np.nextafter(4.0, np.inf), 1.0, 1.0, 0.0, 0.0, False)
+    assert not fire and thr > err == 5.0
+    # time-driven sends a zero error; the first step sends whatever the threshold
+    assert trigger_decide(0.0, 0.0, 0.0, 1.0, MODE_TIME, 0.0, 0.0, 1.0, 0.0, 0.0, False)[0] is True
+    assert trigger_decide(0.0, 0.0, 0.0, 1.0, MODE_FIXED, 0.0, 0.0, 1.0, 0.0, 1e9, True)[0] is True

@@ -198,3 +198,20 @@ def test_wind_pushes_a_quad_at_rest_downwind_through_the_run():
     d0 = res.series["dist_true_p"][0]
     np.testing.assert_allclose(d0[:, 0], (c1 * 5.0 + c2 * 25.0) / m, rtol=1e-12)
     np.testing.assert_allclose(d0[:, 1:], 0.0, atol=1e-12)
+
+
+def test_row_0_of_the_log_is_the_initial_state():
+    """Row k is the state at t_k, before the step: row 0 holds exactly the scenario's initial
+    state (a log written after mj_step would be one step late)."""
+    init = {"agents.init_pos": [[1.0, -1.0, 1.5], [-1.0, 1.0, 1.0], [2.0, -2.0, 0.5], [-2.0, 2.0, 1.0]],
+            "agents.init_vel": [[0.1, 0.0, 0.0], [0.0, -0.2, 0.0], [0.0, 0.0, 0.3], [0.0, 0.0, 0.0]],
+            "agents.init_euler": [[0.05, 0.0, 0.0], [0.0, -0.05, 0.0], [0.0, 0.0, 0.3], [0.0, 0.0, 0.0]]}
+    for every in (1, 10):
+        res = quavmj.run("paper", overrides={"duration": 0.05, "output.log_every": every, **init})
+        s = res.series
+        assert s["t"][0] == 0.0
+        np.testing.assert_array_equal(s["pos"][0], init["agents.init_pos"])
+        np.testing.assert_array_equal(s["vel"][0], init["agents.init_vel"])
+        np.testing.assert_allclose(s["euler"][0], init["agents.init_euler"], rtol=0, atol=1e-15)
+        np.testing.assert_array_equal(s["omega"][0], np.zeros((4, 3)))
+        assert s["trigger_p"][0].all() and s["trigger_att"][0].all()  # the first step always transmits
