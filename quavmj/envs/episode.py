@@ -1,0 +1,255 @@
+"""One episode of a scenario driven by a policy: the runner's pipeline, stepped between decisions.
+
+The run is composed by the runner (``quavmj.simulation.runner._prepare``) with an
+:class:`~quavmj.envs.action_controller.ActionController` in the controller's place, so every stage
+(sensors, network, disturbances, aerodynamics, separation, actuation, log, ``mj_step``) is the one a
+``quavmj run`` executes. Between two decisions the pipeline runs from the control stage of step k0
+to just before the control stage of step k1 = k0 + K, one compiled call
+(``quavmj.simulation.pipeline.compile_span``): the observation handed to the policy is the state
+the control stage of step k1 would be given. The disturbances are precomputed in the runner's
+chunks (``CHUNK`` steps), so that an episode draws exactly what a run of the same scenario draws.
+Both environments (gymnasium and PettingZoo) wrap this class.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from quavmj.config.scenario import Scenario, load_scenario
+from quavmj.config.schema import ConfigError
+from quavmj.envs.action_controller import ActionController
+from quavmj.envs.reward import RewardWeights, reward
+from quavmj.envs.spaces import ActionMap, check_action, observation_bounds, observe
+from quavmj.physics import wrench_callback
+from quavmj.physics.mjlib import pointers
+from quavmj.simulation import controller_binding as binding_view
+from quavmj.simulation import envelope, pipeline
+from quavmj.simulation import runner as runner_mod
+from quavmj.simulation.compose import build_constraints
+
+__all__ = ["EnvConfig", "Episode", "StepOutcome"]
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """What the environment adds to a scenario.
+
+    Attributes:
+        control_period: seconds between two actions (a multiple of ``physics.timestep``); the action is
+            held over its ``K = control_period / h`` physics steps.
+        reward: the weights of :func:`quavmj.envs.reward.reward`.
+        terminate_on_violation: a constraint margin below zero ends the episode (``"constraint"``).
+        collision_distance: two agents closer than this [m] end the episode (``"collision"``); ``None``:
+            twice the airframe preset's collision radius.
+        action_units: ``"normalised"`` ([−1, 1] onto the airframe's limits) or ``"physical"`` (N, N·m):
+            :class:`~quavmj.envs.spaces.ActionMap`.
+    """
+
+    control_period: float = 0.01
+    reward: RewardWeights = field(default_factory=RewardWeights)
+    terminate_on_violation: bool = True
+    collision_distance: float | None = None
+    action_units: str = "normalised"
+
+
+def _serveable(sc: Scenario, cfg: EnvConfig) -> int:
+    """K (physics steps per action), or a one-line ConfigError for what an environment cannot serve."""
+    kind = getattr(sc.controller, "kind", "formation")
+    if kind != "formation":
+        raise ConfigError("controller.kind", f"{kind!r}: in an environment the policy is the controller; "
+                          "remove the [controller] kind (use quavmj run to fly a controller)")
+    if sc.output.record:
+        raise ConfigError("output.record", "an environment writes no run directory: record with quavmj run")
+    h = sc.physics.timestep
+    p = cfg.control_period
+    if not (isinstance(p, (int, float)) and np.isfinite(p) and p > 0):
+        raise ConfigError("control_period", f"must be a number > 0 s, got {p!r}")
+    k = int(round(p / h))
+    if k < 1 or abs(p / h - k) > 1e-9 * max(1.0, p / h):
+        raise ConfigError("control_period", f"{p} s is not a multiple of the physics step {h} s")
+    if cfg.action_units not in ("normalised", "physical"):
+        raise ConfigError("action_units", f"must be 'normalised' or 'physical', got {cfg.action_units!r}")
+    if cfg.collision_distance is not None and not (np.isfinite(cfg.collision_distance) and cfg.collision_distance >= 0):
+        raise ConfigError("collision_distance", f"must be a number >= 0 m, got {cfg.collision_distance!r}")
+    return k
+
+
+@dataclass
+class StepOutcome:
+    """What one decision produced, for both environments."""
+
+    obs: np.ndarray  # (N, D)
+    rewards: np.ndarray  # (N,)
+    terminated: bool
+    truncated: bool
+    info: dict
+
+
+class Episode:
+    """A scenario stepped by a policy (see the module docstring).
+
+    Args:
+        scenario: a Scenario, a built-in name, a TOML path or a table; ``overrides`` as ``quavmj run --set``.
+        config: the environment's own settings.
+    """
+
+    def __init__(self, scenario="paper", overrides: dict | None = None, config: EnvConfig | None = None) -> None:
+        self.config = config if config is not None else EnvConfig()
+        self.base = load_scenario(scenario, overrides)
+        self.K = _serveable(self.base, self.config)
+        self.n = self.base.n
+        self.commands = "rotors" if self.base.airframe.model == "rotors" else "wrench"
+        self.run = None
+        self._build(self.base)  # spaces need a run's limits and leader; reset() builds the episode's own
+        w = self.run.w
+        thrust_max, torque_max = w.thrust_max.copy(), w.torque_max.copy()
+        f_max = self.base.airframe.rotors().f_max if self.commands == "rotors" else None
+        self.actions = ActionMap.for_airframe(self.commands, self.config.action_units, thrust_max, torque_max, f_max)
+        self.high = observation_bounds(self.n, self.base.safety, w.offsets, w.leader_vel, w.leader_acc)
+        radius = self.base.airframe.rotors().collision_radius
+        self.collision_distance = (2.0 * radius if self.config.collision_distance is None
+                                   else float(self.config.collision_distance))
+        self.steps_total = self.base.steps
+        self.done = True
+
+    # ------------------------------------------------------------------------------------------
+
+    def _build(self, sc: Scenario) -> None:
+        self.sc = sc
+        ctrl = ActionController(sc.n, self.config.control_period, self.commands)
+        r = runner_mod._prepare(sc, ctrl, None)
+        self.run, self.ctrl = r, ctrl
+        self.span = pipeline.compile_span(ctrl.kernel, len(r.kernel_args), r.plan.pipeline, self.commands)
+        # the constraint bounds at every decision (and the last step), as the run's metrics evaluate them
+        ks = np.r_[np.arange(0, sc.steps, self.K), sc.steps]
+        t = ks * sc.physics.timestep
+        self.bounds_k = ks
+        self.bounds = build_constraints(sc).evaluate(t, r.w.leader_pos[ks], sc.n)
+
+    def reset(self, seed: int | None) -> tuple[np.ndarray, dict]:
+        """A new episode of the scenario with ``seed`` (every random draw of the run) or its own seed."""
+        sc = self.base if seed is None else dataclasses.replace(self.base, seed=int(seed))
+        self._build(sc)
+        r = self.run
+        if r.scene.wrench_mode:
+            wrench_callback.install()
+        self.m_ptr, self.d_ptr = pointers(r.scene.model, r.scene.data)
+        self.k = 0
+        self.chunk_end = 0
+        self.clipped_actions = 0
+        self._refill(0)
+        code = self._span(0, 0, True, True)
+        self.done = False
+        obs, parts = self._observe(0)
+        info = self._info(0, parts, code, "")
+        if code:
+            self.done = True
+        return obs, info
+
+    def _refill(self, k0: int) -> None:
+        r = self.run
+        k1 = min(self.sc.steps, k0 + runner_mod.CHUNK)
+        r.w = r.w.with_chunk(runner_mod._chunk_inputs(r, k0, k1))
+        self.chunk_end = k1
+        self.args = runner_mod._loop_args(r, self.m_ptr, self.d_ptr)
+
+    def _span(self, k0: int, k1: int, head: bool, tail: bool) -> int:
+        k, code = self.span(k0, k1, head, tail, *self.args)
+        self.k_stop = k
+        return int(code)
+
+    def _observe(self, k: int) -> tuple[np.ndarray, dict]:
+        w = self.run.w
+        j = int(np.searchsorted(self.bounds_k, k))
+        lo = {g: b[0][j] for g, b in self.bounds.items()}
+        hi = {g: b[1][j] for g, b in self.bounds.items()}
+        return observe(w.obs_pos, w.obs_vel, w.obs_quat, w.obs_euler, w.obs_omega, w.leader_pos[k], w.leader_vel[k],
+                       w.leader_acc[k], w.offsets, lo, hi, self.sc.safety, self.high)
+
+    def controller_observation(self):
+        """The protocol's Observation of the current step: what a controller used as a policy is given."""
+        return binding_view.observation(self.run.w, self.k)
+
+    def airframe(self):
+        return binding_view.airframe(self.run.w, self.sc)
+
+    # ------------------------------------------------------------------------------------------
+
+    def step(self, action) -> StepOutcome:
+        if self.done:
+            raise RuntimeError("step() after the episode ended: call reset()")
+        a = check_action(action, self.n)
+        clipped = np.clip(a, self.actions.low, self.actions.high)
+        outside = int((clipped != a).any(axis=1).sum())
+        self.clipped_actions += outside
+        x = self.actions.physical(clipped)
+        if self.commands == "rotors":
+            self.ctrl.command[...] = x
+        else:
+            self.ctrl.command[...] = x[:, 0]
+            self.ctrl.torque_command[...] = x[:, 1:]
+        k0, steps = self.k, self.sc.steps
+        k1 = min(steps, k0 + self.K)
+        code, k = 0, k0
+        while k < k1 and code == 0:
+            if k == self.chunk_end:
+                self._refill(k)
+            kb = min(k1, self.chunk_end)
+            code = self._span(k, kb, False, kb < steps)
+            k = kb
+        k_end = self.k_stop if code else k1
+        if code == 0 and k1 == steps:  # the state after the last step (no step k1 to sense it for)
+            from quavmj.simulation.stages import read_state
+
+            read_state(k1, self.run.w)
+        self.k = k_end
+        obs, parts = self._observe(min(k_end, steps))
+        reason = ""
+        if code:
+            reason = "diverged"
+        elif self.config.terminate_on_violation and (parts["margins"] < 0).any():
+            reason = "constraint"
+        elif self._min_distance() < self.collision_distance:
+            reason = "collision"
+        terminated = bool(reason)
+        truncated = not terminated and k1 >= steps
+        normalised = clipped if self.actions.units == "normalised" else (clipped - self.actions.mid) / self.actions.half
+        rewards = reward(parts["pos_err"], parts["vel_err"], parts["margins"], normalised, terminated,
+                         self.config.reward)
+        info = self._info(k_end, parts, code, reason)
+        info["clipped_actions"] = outside
+        self.done = terminated or truncated
+        return StepOutcome(obs, rewards, terminated, truncated, info)
+
+    def _min_distance(self) -> float:
+        p = self.run.w.pos
+        d = p[:, None, :] - p[None, :, :]
+        dist = np.sqrt(np.einsum("ijk,ijk->ij", d, d))
+        dist[np.diag_indices(self.n)] = np.inf
+        return float(dist.min()) if self.n > 1 else float("inf")
+
+    def _info(self, k: int, parts: dict, code: int, reason: str) -> dict:
+        """The per-step quantities the runner logs (its last logged row of this decision) and why an episode ended."""
+        w, sc = self.run.w, self.sc
+        row = max(0, min(k - 1, sc.steps - 1)) // sc.output.log_every
+        info = {
+            "t": k * sc.physics.timestep, "step": k,
+            "pos_err": parts["pos_err"].copy(), "margins": parts["margins"].copy(),
+            **{name: getattr(w, f"log_{name}")[row].copy() for name in
+               ("pos", "vel", "quat", "euler", "omega", "thrust", "torque", "dist_true_p", "dist_true_att")},
+            "saturated": w.log_clipped[row].copy(),
+            "termination": reason,
+        }  # fmt: skip
+        if code:
+            agent, what = (int(x) for x in w.stop)
+            info["message"] = envelope.divergence_message(k, code, agent, what, sc.physics.timestep, "policy")
+        elif reason == "constraint":
+            i, g = np.argwhere(parts["margins"] < 0)[0]
+            info["message"] = f"constraint violated at t = {k * sc.physics.timestep:.3f} s: agent {i} group " \
+                              f"{('p1', 'p2', 'att1', 'att2')[g]}"
+        elif reason == "collision":
+            info["message"] = f"two agents closer than {self.collision_distance:g} m at t = {k * sc.physics.timestep:.3f} s"
+        return info

@@ -1,0 +1,149 @@
+"""The environments' observation and action layouts: which numbers, in which order, within which bounds.
+
+Both spaces are per agent and float64 (so that a policy reproducing a controller's commands reproduces
+its run, ``tests/test_envs.py``); arrays are agent-axis first. The gymnasium and PettingZoo environments build their ``Box`` spaces from :func:`observation_bounds`
+and :class:`ActionMap`.
+
+Observation of agent i (``D = 29 + 6 (N - 1)`` numbers), all in the world frame unless said:
+
+====================  ====  ==================================================================  =====================
+block                 size  what                                                                bound (±)
+====================  ====  ==================================================================  =====================
+``pos_err``           3     p_i − (y₀ + χ_i): position error from its formation reference [m]   ``safety.max_distance``
+``vel_err``           3     v_i − ẏ₀ [m/s]                                                      max_speed + max|ẏ₀|
+``quat``              4     attitude (w, x, y, z)                                               1
+``omega``             3     body rates [rad/s], body frame                                      ``safety.max_rate``
+``leader_rel``        3     y₀ − p_i [m]                                                        max_distance + max|χ|
+``leader_vel``        3     ẏ₀ [m/s]                                                            max|ẏ₀| over the run
+``leader_acc``        3     ÿ₀ [m/s²]                                                           max|ÿ₀| over the run
+``neighbours``        6(N−1) per other agent j in index order: (p_j − p_i) − (χ_j − χ_i) [m],   2 max_distance,
+                            then v_j − v_i [m/s]                                                2 max_speed
+``margins``           4     per constraint group (position, velocity, attitude, rate): the      max_distance,
+                            least margin over the axes, min(hi − x, x − lo); < 0 is a violation max_speed, π, max_rate
+====================  ====  ==================================================================  =====================
+
+The state is what the controller would observe (``obs_*``: the sensors' measurements with ``[sensors]``,
+else the exact state); the neighbours' states are exact (the network's received states are not yet
+used here). Inside the plausibility envelope every number is within its bound except the margins,
+which are clipped to theirs; the last observation of a diverged episode is clipped to the space
+(non-finite numbers become 0) so that every observation is in the space.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["BLOCKS", "obs_size", "observation_bounds", "observe", "ActionMap", "check_action"]
+
+#: The blocks of an agent's observation, in order, with their sizes (n: agents).
+BLOCKS = (("pos_err", 3), ("vel_err", 3), ("quat", 4), ("omega", 3), ("leader_rel", 3), ("leader_vel", 3),
+          ("leader_acc", 3), ("neighbours", None), ("margins", 4))
+
+
+def obs_size(n: int) -> int:
+    return 29 + 6 * (n - 1)
+
+
+def _margin_scale(safety) -> np.ndarray:
+    return np.array([safety.max_distance, safety.max_speed, np.pi, safety.max_rate])
+
+
+def observation_bounds(n: int, safety, offsets: np.ndarray, leader_vel: np.ndarray,
+                       leader_acc: np.ndarray) -> np.ndarray:
+    """``high (N, D)`` of the observation space (``low = -high``), from the run's envelope and leader."""
+    vmax = float(np.abs(leader_vel).max()) + 1.0
+    amax = float(np.abs(leader_acc).max()) + 1.0
+    chi = float(np.abs(offsets).max())
+    row = np.concatenate([
+        np.full(3, safety.max_distance), np.full(3, safety.max_speed + vmax), np.ones(4), np.full(3, safety.max_rate),
+        np.full(3, safety.max_distance + chi), np.full(3, vmax), np.full(3, amax),
+        np.tile(np.r_[np.full(3, 2 * safety.max_distance), np.full(3, 2 * safety.max_speed)], n - 1),
+        _margin_scale(safety),
+    ])  # fmt: skip
+    return np.tile(row, (n, 1))
+
+
+def observe(pos, vel, quat, euler, omega, leader_pos, leader_vel, leader_acc, offsets, lo, hi, safety,
+            high: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Every agent's observation ``(N, D)`` (clipped to ``±high``) and its physical parts.
+
+    ``lo``, ``hi``: ``{group: (N, 3)}`` the constraint bounds of this step (absolute, as
+    ``StateConstraints.evaluate`` gives them); ``pos``… the observed state ``(N, 3)``/``(N, 4)``.
+    """
+    n = pos.shape[0]
+    ref = leader_pos[None, :] + offsets
+    pos_err = pos - ref
+    vel_err = vel - leader_vel[None, :]
+    states = {"p1": pos, "p2": vel, "att1": euler, "att2": omega}
+    margins = np.stack([np.minimum(hi[g] - x, x - lo[g]).min(axis=1) for g, x in states.items()], axis=1)
+    others = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.int64).reshape(n, n - 1)
+    rel_p = pos_err[others] - pos_err[:, None, :]  # (N, N-1, 3)
+    rel_v = vel[others] - vel[:, None, :]
+    neigh = np.concatenate([rel_p, rel_v], axis=2).reshape(n, 6 * (n - 1))
+    obs = np.concatenate([
+        pos_err, vel_err, quat, omega, -pos_err - offsets,
+        np.broadcast_to(leader_vel, (n, 3)), np.broadcast_to(leader_acc, (n, 3)), neigh, margins,
+    ], axis=1)  # fmt: skip
+    obs = np.clip(np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0), -high, high)
+    return obs, {"pos_err": pos_err, "vel_err": vel_err, "margins": margins}
+
+
+@dataclass(frozen=True)
+class ActionMap:
+    """Per agent, four numbers to the airframe's commands.
+
+    ``"wrench"``: collective thrust on [0, thrust_max] and body torques on [−torque_max, torque_max];
+    ``"rotors"``: the four rotor thrusts, each on [0, f_max]. ``units = "normalised"`` (the default)
+    maps [−1, 1] linearly onto those ranges, ``x = mid + a · half`` (exact for the torques, ``mid = 0``);
+    ``units = "physical"`` takes newtons and newton-metres within them as they are (a controller used
+    as a policy then reproduces its run bit for bit). An action outside the space is clipped to it
+    (and counted in ``info["clipped_actions"]``); a non-finite one is an error naming the agent.
+    """
+
+    kind: str  # "wrench" or "rotors"
+    units: str  # "normalised" or "physical"
+    mid: np.ndarray  # (N, 4)
+    half: np.ndarray  # (N, 4)
+
+    @classmethod
+    def for_airframe(cls, kind: str, units: str, thrust_max: np.ndarray, torque_max: np.ndarray,
+                     f_max: float | None) -> ActionMap:
+        n = thrust_max.shape[0]
+        if kind == "rotors":
+            mid = np.full((n, 4), 0.5 * float(f_max))
+            return cls(kind, units, mid, mid.copy())
+        half = np.concatenate([0.5 * thrust_max[:, None], torque_max], axis=1)
+        mid = np.concatenate([0.5 * thrust_max[:, None], np.zeros((n, 3))], axis=1)
+        return cls(kind, units, mid, half)
+
+    @property
+    def low(self) -> np.ndarray:
+        return -np.ones_like(self.mid) if self.units == "normalised" else self.mid - self.half
+
+    @property
+    def high(self) -> np.ndarray:
+        return np.ones_like(self.mid) if self.units == "normalised" else self.mid + self.half
+
+    def physical(self, action: np.ndarray) -> np.ndarray:
+        """``(N, 4)`` newtons / newton-metres of an action within the space."""
+        return self.mid + action * self.half if self.units == "normalised" else action
+
+    def normalise(self, command: np.ndarray) -> np.ndarray:
+        """The action ``(N, 4)`` that commands ``command`` (thrust and torques, or rotor thrusts): the
+        inverse of :meth:`physical`, for a controller used as a policy."""
+        return (command - self.mid) / self.half if self.units == "normalised" else np.array(command, dtype=float)
+
+
+def check_action(action, n: int) -> np.ndarray:
+    """The action as a float64 ``(N, 4)`` array; ValueError naming the first agent with a non-finite value."""
+    a = np.asarray(action, dtype=np.float64)
+    if a.shape != (n, 4):
+        raise ValueError(f"action: expected shape ({n}, 4) (agents, [thrust, torque x, y, z] or 4 rotors), "
+                         f"got {a.shape}")
+    bad = ~np.isfinite(a)
+    if bad.any():
+        i = int(np.argwhere(bad)[0, 0])
+        raise ValueError(f"action: agent {i}: non-finite value {a[i].tolist()}")
+    return a
