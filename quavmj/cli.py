@@ -1,4 +1,4 @@
-"""The quavmj command: run, view, reproduce, compare, sweep, bench, cache, scenario.
+"""The quavmj command: run, view, render, reproduce, compare, sweep, bench, cache, scenario.
 
 Each subcommand is a thin layer over a Python function that the tests call
 directly. Errors are one line on stderr (``quavmj: error: <key path>: ...``)
@@ -136,7 +136,14 @@ def cmd_run(args: argparse.Namespace) -> int:
         overrides["output.record"] = True
     if args.strict:
         overrides["safety.strict"] = True
+    if args.video and args.out is None:
+        raise CliError("--video: needs --out DIR (the video is DIR/video.mp4)")
     scenario = load_scenario(args.scenario, overrides)
+    if args.video:  # bad video input (and a missing encoder) before the run, not after it
+        from quavmj.outputs.video import check_encoder, check_view
+
+        check_view(scenario, VIDEO_WIDTH, VIDEO_HEIGHT, "formation")
+        check_encoder()
     display = _Progress(scenario.steps, args.quiet, scenario.name)
     try:
         result = run(scenario, out_dir=args.out, force=args.force, progress=display.tick, phase=display.phase)
@@ -147,6 +154,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"quavmj: warning: {warning}", file=sys.stderr)
     if not args.quiet:
         print(format_summary(result.summary, result.out_dir))
+    if args.video and result.status != "interrupted":
+        path = _render(result.out_dir, result.out_dir / "video.mp4", VIDEO_WIDTH, VIDEO_HEIGHT, "formation", 30.0, 1.0,
+                       args.quiet)
+        if not args.quiet:
+            print(f"wrote {path}")
     if result.status == "diverged":
         print(f"quavmj: error: {result.message}", file=sys.stderr)
         return EXIT_DIVERGED
@@ -169,6 +181,39 @@ def cmd_view(args: argparse.Namespace) -> int:
     from quavmj.outputs.recording import view
 
     view(path)
+    return 0
+
+
+VIDEO_WIDTH, VIDEO_HEIGHT = 640, 480  # quavmj run --video; quavmj render takes any size
+
+
+def _render(run_dir: Path, out: Path, width: int, height: int, camera: str, fps: float, speed: float,
+            quiet: bool) -> Path:
+    from quavmj.outputs.video import render_run
+
+    bar = None
+    if not quiet and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(desc="video", unit="frame", leave=False, dynamic_ncols=True)
+
+    def tick(done: int, total: int) -> None:
+        bar.total = total
+        bar.update(done - bar.n)
+
+    try:
+        return render_run(run_dir, out, width=width, height=height, camera=camera, fps=fps, speed=speed,
+                          progress=tick if bar is not None else None)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    out = args.out if args.out is not None else Path(args.dir) / "video.mp4"
+    path = _render(Path(args.dir), out, args.width, args.height, args.camera, args.fps, args.speed, args.quiet)
+    if not args.quiet:
+        print(f"wrote {path}")
     return 0
 
 
@@ -211,8 +256,22 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     p.add_argument("--record", action="store_true", help="also write recording.rrd (rerun)")
     p.add_argument("--strict", action="store_true", help="a constraint violation is fatal (exit 4)")
     p.add_argument("--set", action="append", metavar="KEY.PATH=VALUE", help="override any scenario value (repeatable)")
+    p.add_argument("--video", action="store_true",
+                   help="also render DIR/video.mp4 (640x480, 30 fps, real time; needs quavmj[video]); see quavmj render")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("render", help="render a finished run's video offscreen from its logged states")
+    p.add_argument("dir", type=Path, help="a run directory (quavmj run --out DIR)")
+    p.add_argument("--out", type=Path, default=None, help="the mp4 to write (default DIR/video.mp4)")
+    p.add_argument("--camera", default="formation",
+                   help="formation (frames the whole formation, default), top, or agent:<i> (follows agent i)")
+    p.add_argument("--width", type=int, default=640, help="frame width in px (even; default 640)")
+    p.add_argument("--height", type=int, default=480, help="frame height in px (even; default 480)")
+    p.add_argument("--fps", type=float, default=30.0, help="frames per second of video (default 30)")
+    p.add_argument("--speed", type=float, default=1.0, help="simulated seconds per second of video (default 1: real time)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no message")
+    p.set_defaults(func=cmd_render)
 
     p = sub.add_parser("view", help="open a run's recording.rrd in the rerun viewer")
     p.add_argument("dir", type=Path, help="a run directory written with --record (or a .rrd file)")

@@ -1,0 +1,47 @@
+"""Reinforcement-learning environments of the formation (the optional extra ``quavmj[rl]``).
+
+``import quavmj.envs`` registers ``quavmj/Formation-v0`` (the paper scenario) and ``quavmj/Hover-v0``
+(the hover scenario) with gymnasium, so that ``gymnasium.make("quavmj/Formation-v0")`` works; any
+scenario: ``gymnasium.make("quavmj/Formation-v0", scenario="my.toml")``. README "Environments".
+"""
+
+from __future__ import annotations
+
+try:
+    import gymnasium
+except ImportError as err:  # pragma: no cover - exercised without the extra
+    raise ImportError("quavmj.envs needs gymnasium and pettingzoo: pip install 'quavmj[rl]'") from err
+
+from quavmj.envs.episode import EnvConfig
+from quavmj.envs.formation_env import FormationEnv
+from quavmj.envs.reward import RewardWeights, reward
+
+__all__ = ["FormationEnv", "FormationParallelEnv", "EnvConfig", "RewardWeights", "reward", "register", "parallel_env"]
+
+#: The registered ids and their default keyword arguments.
+ENV_IDS = {"quavmj/Formation-v0": {"scenario": "paper"}, "quavmj/Hover-v0": {"scenario": "hover"}}
+
+
+def register() -> None:
+    """Register :data:`ENV_IDS` with gymnasium (idempotent)."""
+    for env_id, kwargs in ENV_IDS.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(id=env_id, entry_point="quavmj.envs.formation_env:FormationEnv", kwargs=dict(kwargs))
+
+
+def parallel_env(**kwargs):
+    """A :class:`~quavmj.envs.parallel_env.FormationParallelEnv` (PettingZoo's ``parallel_env`` convention)."""
+    from quavmj.envs.parallel_env import FormationParallelEnv
+
+    return FormationParallelEnv(**kwargs)
+
+
+def __getattr__(name: str):
+    if name == "FormationParallelEnv":  # pettingzoo is imported only when asked for
+        from quavmj.envs.parallel_env import FormationParallelEnv
+
+        return FormationParallelEnv
+    raise AttributeError(name)
+
+
+register()

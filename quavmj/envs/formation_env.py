@@ -1,0 +1,95 @@
+"""``FormationEnv``: the whole formation as one gymnasium environment (one policy commands every agent)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from quavmj.envs.episode import EnvConfig, Episode
+from quavmj.envs.reward import RewardWeights
+
+__all__ = ["FormationEnv"]
+
+
+class FormationEnv(gymnasium.Env):
+    """A scenario's formation driven by a policy (README "Environments").
+
+    Observation ``(N, D)`` and action ``(N, 4)`` Boxes of float64 (``quavmj.envs.spaces``); the reward
+    is the agents' mean of :func:`quavmj.envs.reward.reward`; ``terminated`` on a constraint
+    violation, a divergence (the plausibility envelope) or a collision, ``info["termination"]`` says
+    which; ``truncated`` at the scenario's ``duration``.
+
+    Args:
+        scenario: a built-in name (``"paper"``, ``"hover"``), a TOML path, a table or a Scenario: it fixes
+            the airframe, disturbances, constraints, sensors, network and duration.
+        overrides: ``{"key.path": value}`` as ``quavmj run --set``.
+        control_period: seconds per ``step`` (the action is held over its physics steps).
+        reward_weights: :class:`~quavmj.envs.reward.RewardWeights` (or a dict of its fields).
+        terminate_on_violation, collision_distance, action_units: see :class:`~quavmj.envs.episode.EnvConfig`.
+        render_mode: ``None`` or ``"rgb_array"`` (frames of ``quavmj.outputs.video``).
+        width, height, camera: the frames' size and camera (``"formation"``, ``"top"``, ``"agent:<i>"``).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+
+    def __init__(self, scenario: Any = "paper", overrides: dict | None = None, control_period: float = 0.01,
+                 reward_weights: RewardWeights | dict | None = None, terminate_on_violation: bool = True,
+                 collision_distance: float | None = None, action_units: str = "normalised",
+                 render_mode: str | None = None, width: int = 640, height: int = 480, camera: str = "formation") -> None:
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode: must be None or 'rgb_array', got {render_mode!r}")
+        weights = RewardWeights(**reward_weights) if isinstance(reward_weights, dict) else (reward_weights or RewardWeights())
+        config = EnvConfig(control_period, weights, terminate_on_violation, collision_distance, action_units)
+        self.episode = Episode(scenario, overrides, config)
+        ep = self.episode
+        self.observation_space = spaces.Box(-ep.high, ep.high, dtype=np.float64)
+        self.action_space = spaces.Box(ep.actions.low, ep.actions.high, dtype=np.float64)
+        self.render_mode = render_mode
+        self._frames = None
+        self._video = (width, height, camera)
+        if render_mode is not None:  # fail now, not at the first frame: size and camera are checked here
+            from quavmj.outputs.video import check_view
+
+            check_view(ep.base, width, height, camera)
+        self._seeded = False
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is None and self._seeded:  # a new episode: a new seed, drawn reproducibly
+            seed = int(self.np_random.integers(0, 2**31 - 1))
+        self._seeded = True
+        obs, info = self.episode.reset(seed)
+        return obs, info
+
+    def step(self, action):
+        out = self.episode.step(action)
+        return out.obs, float(out.rewards.mean()), out.terminated, out.truncated, out.info
+
+    def render(self):
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() without render_mode: make the env with render_mode='rgb_array'")
+            return None
+        if self._frames is None:
+            from quavmj.outputs.video import FrameRenderer
+
+            width, height, camera = self._video
+            self._frames = FrameRenderer(self.episode.base, width, height, camera)
+        w, k = self.episode.run.w, self.episode.k
+        return self._frames.frame(w.pos, w.quat, w.leader_pos[k], w.offsets, t=k * self.episode.sc.physics.timestep)
+
+    def close(self):
+        if self._frames is not None:
+            self._frames.close()
+            self._frames = None
+
+    # for a controller used as a policy (tests/test_envs.py: the runner's trajectory, bit for bit)
+    def controller_observation(self):
+        """The controller protocol's Observation of the current step (``quavmj.controllers.interface``)."""
+        return self.episode.controller_observation()
+
+    def airframe(self):
+        """The controller protocol's Airframe of this episode."""
+        return self.episode.airframe()
