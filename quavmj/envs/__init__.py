@@ -30,15 +30,15 @@ def register() -> None:
 
 
 def parallel_env(**kwargs):
-    """A :class:`~quavmj.envs.parallel_env.FormationParallelEnv` (PettingZoo's ``parallel_env`` convention)."""
-    from quavmj.envs.parallel_env import FormationParallelEnv
+    """A :class:`~quavmj.envs.parallel.FormationParallelEnv` (PettingZoo's ``parallel_env`` convention)."""
+    from quavmj.envs.parallel import FormationParallelEnv
 
     return FormationParallelEnv(**kwargs)
 
 
 def __getattr__(name: str):
     if name == "FormationParallelEnv":  # pettingzoo is imported only when asked for
-        from quavmj.envs.parallel_env import FormationParallelEnv
+        from quavmj.envs.parallel import FormationParallelEnv
 
         return FormationParallelEnv
     raise AttributeError(name)

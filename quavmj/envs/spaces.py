@@ -4,7 +4,7 @@ Both spaces are per agent and float64 (so that a policy reproducing a controller
 its run, ``tests/test_envs.py``); arrays are agent-axis first. The gymnasium and PettingZoo environments build their ``Box`` spaces from :func:`observation_bounds`
 and :class:`ActionMap`.
 
-Observation of agent i (``D = 29 + 6 (N - 1)`` numbers), all in the world frame unless said:
+Observation of agent i (``D = 26 + 6 (N − 1)`` numbers), all in the world frame unless said:
 
 ====================  ====  ==================================================================  =====================
 block                 size  what                                                                bound (±)
@@ -43,7 +43,7 @@ BLOCKS = (("pos_err", 3), ("vel_err", 3), ("quat", 4), ("omega", 3), ("leader_re
 
 
 def obs_size(n: int) -> int:
-    return 29 + 6 * (n - 1)
+    return 26 + 6 * (n - 1)
 
 
 def _margin_scale(safety) -> np.ndarray:
