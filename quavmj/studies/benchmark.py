@@ -14,6 +14,9 @@ Rows, per number of agents N:
     stepping plus what is left to write when it ends
 (f) (d) with sensors and both network channels on (:data:`REALISM`: noise, latency, jitter,
     loss, path-loss range, a radio command link)
+(g) the environment's steps per second (``FormationEnv.step``, 10 ms period, N = 4; a vector env of
+    two processes) and the video renderer's frames per second, EGL and OSMesa
+    (``quavmj.studies.env_timing``; ``--envs`` measures only these)
 
 Every figure is the median of ``repeats`` with its (min, max) spread, in µs per physics step, with
 the real-time factor ``h / (wall per step)``. A benchmark, never a timed test.
@@ -323,6 +326,9 @@ def run_bench(sizes=SIZES, repeats: int = 3, quick: bool = False, log: Callable[
         report["whole_run"] = w
         log(f"whole run N=4 with its files: {w['wall_s']:.2f} s; with --record {w['wall_s_recording']:.2f} s "
             f"(+{100 * w['recording_overhead']:.1f} %)")  # fmt: skip
+    from quavmj.studies.env_timing import run_env_rows
+
+    report["envs"] = run_env_rows(log, repeats)
     return report
 
 
@@ -332,6 +338,8 @@ def add_cli(parser) -> None:
     parser.add_argument("--quick", action="store_true", help="1/8 of the default durations")
     parser.add_argument("--json", type=Path, default=None, help="also write the report as JSON")
     parser.add_argument("--quiet", action="store_true", help="print nothing (with --json: only the file)")
+    parser.add_argument("--envs", action="store_true",
+                        help="only the environment (steps/s) and video (frames/s) rows (row (g))")
     parser.set_defaults(func=_cli)
 
 
@@ -343,8 +351,13 @@ def _cli(args) -> int:
     if args.repeats < 1:
         raise ValueError(f"--repeats: must be >= 1, got {args.repeats}")
     # flushed line by line: piped into a file or `tee`, the table appears as each row is measured
-    report = run_bench(args.sizes, args.repeats, args.quick,
-                       log=(lambda s: None) if args.quiet else (lambda s: print(s, flush=True)))
+    log = (lambda s: None) if args.quiet else (lambda s: print(s, flush=True))
+    if args.envs:
+        from quavmj.studies.env_timing import run_env_rows
+
+        report = {"machine": machine(), "envs": run_env_rows(log, args.repeats)}
+    else:
+        report = run_bench(args.sizes, args.repeats, args.quick, log=log)
     if args.json is not None:
         write_atomic(args.json, json.dumps(report, indent=2) + "\n")
     return 0
