@@ -22,7 +22,7 @@ from quavmj.config.scenario import Scenario, load_scenario
 from quavmj.config.schema import ConfigError
 from quavmj.envs.action_controller import ActionController
 from quavmj.envs.reward import RewardWeights, reward
-from quavmj.envs.spaces import ActionMap, check_action, observation_bounds, observe
+from quavmj.envs.spaces import ActionMap, check_action, observation_bounds, observe, others_index
 from quavmj.physics import wrench_callback
 from quavmj.physics.mjlib import pointers
 from quavmj.simulation import controller_binding as binding_view
@@ -108,6 +108,8 @@ class Episode:
         thrust_max, torque_max = w.thrust_max.copy(), w.torque_max.copy()
         f_max = self.base.airframe.rotors().f_max if self.commands == "rotors" else None
         self.actions = ActionMap.for_airframe(self.commands, self.config.action_units, thrust_max, torque_max, f_max)
+        self.low_action, self.high_action = self.actions.low, self.actions.high
+        self.others = others_index(self.n)
         self.high = observation_bounds(self.n, self.base.safety, w.offsets, w.leader_vel, w.leader_acc)
         radius = self.base.airframe.rotors().collision_radius
         self.collision_distance = (2.0 * radius if self.config.collision_distance is None
@@ -163,11 +165,12 @@ class Episode:
 
     def _observe(self, k: int) -> tuple[np.ndarray, dict]:
         w = self.run.w
-        j = int(np.searchsorted(self.bounds_k, k))
+        j = k // self.K if k % self.K == 0 else int(np.searchsorted(self.bounds_k, k))
+        j = min(j, self.bounds_k.size - 1)
         lo = {g: b[0][j] for g, b in self.bounds.items()}
         hi = {g: b[1][j] for g, b in self.bounds.items()}
         return observe(w.obs_pos, w.obs_vel, w.obs_quat, w.obs_euler, w.obs_omega, w.leader_pos[k], w.leader_vel[k],
-                       w.leader_acc[k], w.offsets, lo, hi, self.sc.safety, self.high)
+                       w.leader_acc[k], w.offsets, lo, hi, self.high, self.others)
 
     def controller_observation(self):
         """The protocol's Observation of the current step: what a controller used as a policy is given."""
@@ -182,7 +185,7 @@ class Episode:
         if self.done:
             raise RuntimeError("step() after the episode ended: call reset()")
         a = check_action(action, self.n)
-        clipped = np.clip(a, self.actions.low, self.actions.high)
+        clipped = np.clip(a, self.low_action, self.high_action)
         outside = int((clipped != a).any(axis=1).sum())
         self.clipped_actions += outside
         x = self.actions.physical(clipped)

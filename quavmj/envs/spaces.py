@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["BLOCKS", "obs_size", "observation_bounds", "observe", "ActionMap", "check_action"]
+__all__ = ["BLOCKS", "obs_size", "observation_bounds", "others_index", "observe", "ActionMap", "check_action"]
 
 #: The blocks of an agent's observation, in order, with their sizes (n: agents).
 BLOCKS = (("pos_err", 3), ("vel_err", 3), ("quat", 4), ("omega", 3), ("leader_rel", 3), ("leader_vel", 3),
@@ -65,12 +65,18 @@ def observation_bounds(n: int, safety, offsets: np.ndarray, leader_vel: np.ndarr
     return np.tile(row, (n, 1))
 
 
-def observe(pos, vel, quat, euler, omega, leader_pos, leader_vel, leader_acc, offsets, lo, hi, safety,
-            high: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def others_index(n: int) -> np.ndarray:
+    """``(N, N-1)``: row i lists every agent but i, in index order (the ``neighbours`` block's order)."""
+    return np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.int64).reshape(n, n - 1)
+
+
+def observe(pos, vel, quat, euler, omega, leader_pos, leader_vel, leader_acc, offsets, lo, hi,
+            high: np.ndarray, others: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Every agent's observation ``(N, D)`` (clipped to ``±high``) and its physical parts.
 
     ``lo``, ``hi``: ``{group: (N, 3)}`` the constraint bounds of this step (absolute, as
-    ``StateConstraints.evaluate`` gives them); ``pos``… the observed state ``(N, 3)``/``(N, 4)``.
+    ``StateConstraints.evaluate`` gives them); ``pos``… the observed state ``(N, 3)``/``(N, 4)``;
+    ``others``: :func:`others_index`.
     """
     n = pos.shape[0]
     ref = leader_pos[None, :] + offsets
@@ -78,7 +84,6 @@ def observe(pos, vel, quat, euler, omega, leader_pos, leader_vel, leader_acc, of
     vel_err = vel - leader_vel[None, :]
     states = {"p1": pos, "p2": vel, "att1": euler, "att2": omega}
     margins = np.stack([np.minimum(hi[g] - x, x - lo[g]).min(axis=1) for g, x in states.items()], axis=1)
-    others = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.int64).reshape(n, n - 1)
     rel_p = pos_err[others] - pos_err[:, None, :]  # (N, N-1, 3)
     rel_v = vel[others] - vel[:, None, :]
     neigh = np.concatenate([rel_p, rel_v], axis=2).reshape(n, 6 * (n - 1))
@@ -86,7 +91,9 @@ def observe(pos, vel, quat, euler, omega, leader_pos, leader_vel, leader_acc, of
         pos_err, vel_err, quat, omega, -pos_err - offsets,
         np.broadcast_to(leader_vel, (n, 3)), np.broadcast_to(leader_acc, (n, 3)), neigh, margins,
     ], axis=1)  # fmt: skip
-    obs = np.clip(np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0), -high, high)
+    if not np.isfinite(obs).all():  # a diverged state's last observation
+        obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
+    np.clip(obs, -high, high, out=obs)
     return obs, {"pos_err": pos_err, "vel_err": vel_err, "margins": margins}
 
 
