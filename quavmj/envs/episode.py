@@ -237,15 +237,13 @@ class Episode:
     def _info(self, k: int, parts: dict, code: int, reason: str) -> dict:
         """The per-step quantities the runner logs (its last logged row of this decision) and why an episode ended."""
         w, sc = self.run.w, self.sc
-        row = max(0, min(k - 1, sc.steps - 1)) // sc.output.log_every
-        info = {
-            "t": k * sc.physics.timestep, "step": k,
-            "pos_err": parts["pos_err"].copy(), "margins": parts["margins"].copy(),
-            **{name: getattr(w, f"log_{name}")[row].copy() for name in
-               ("pos", "vel", "quat", "euler", "omega", "thrust", "torque", "dist_true_p", "dist_true_att")},
-            "saturated": w.log_clipped[row].copy(),
-            "termination": reason,
-        }  # fmt: skip
+        info = {"t": k * sc.physics.timestep, "step": k, "pos_err": parts["pos_err"].copy(),
+                "margins": parts["margins"].copy(), "termination": reason}
+        if k > 0:  # the log's last row of this decision (at reset nothing is logged yet)
+            row = min(k - 1, sc.steps - 1) // sc.output.log_every
+            info.update({name: getattr(w, f"log_{name}")[row].copy() for name in
+                         ("pos", "vel", "quat", "euler", "omega", "thrust", "torque", "dist_true_p", "dist_true_att")})
+            info["saturated"] = w.log_clipped[row].copy()
         if code:
             agent, what = (int(x) for x in w.stop)
             info["message"] = envelope.divergence_message(k, code, agent, what, sc.physics.timestep, "policy")

@@ -5,7 +5,7 @@ re-simulation) into an mp4; ``FrameRenderer`` draws one frame of any state (the 
 ``render()``). The GL backend is MuJoCo's ``MUJOCO_GL``: ``egl`` (the default quavmj sets; Mesa's EGL
 renders on the CPU without a GPU) or ``osmesa`` (Debian ``libosmesa6``). The offscreen buffer is sized to
 the requested frame (``<visual><global offwidth offheight>``). Markers: the leader (red sphere), each
-agent's reference y₀ + χ_i (green), and each agent's trail (its last ``trail_s`` seconds).
+agent's reference y₀ + χ_i (green), and each agent's trail (the last two seconds of video).
 """
 
 from __future__ import annotations
@@ -72,11 +72,11 @@ class FrameRenderer:
     Args:
         sc: the scenario (its agents and airframe; the quads are drawn with their visual geoms).
         width, height: frame size [px]; camera: see :func:`quavmj.outputs.cameras.parse_camera`.
-        trail_s: seconds of trail behind each agent; extent: the formation camera's framing radius [m]
-            (``None``: what it sees in each frame).
+        trail: frames of trail behind each agent (the last ``trail`` calls of :meth:`frame`); extent: the
+            formation camera's framing radius [m] (``None``: what it sees in each frame).
     """
 
-    def __init__(self, sc: Scenario, width: int, height: int, camera: str = "formation", trail_s: float = 2.0,
+    def __init__(self, sc: Scenario, width: int, height: int, camera: str = "formation", trail: int = 60,
                  extent: float | None = None) -> None:
         check_view(sc, width, height, camera)
         import mujoco
@@ -96,7 +96,7 @@ class FrameRenderer:
         self.camera = parse_camera(camera, sc.n)
         self.cam = mujoco.MjvCamera()
         self.extent = extent
-        self.trail_len = max(2, int(round(trail_s * 30)))
+        self.trail_len = max(2, int(trail))
         self.trail: list[np.ndarray] = []
         self.width, self.height = int(width), int(height)
         self._mujoco = mujoco
@@ -240,8 +240,7 @@ def render_run(run_dir: str | Path, out: str | Path | None = None, *, width: int
     # the formation camera's framing radius: the farthest agent or reference from the leader over the run
     spread = np.linalg.norm(np.concatenate([s["pos"], refs], axis=1) - s["leader"][:, None, :], axis=2)
     extent = float(np.max(spread[np.isfinite(spread)], initial=1.0))
-    renderer = FrameRenderer(sc, width, height, camera, trail_s=2.0 * speed, extent=extent)
-    renderer.trail_len = max(2, int(round(2.0 * fps)))  # two seconds of video
+    renderer = FrameRenderer(sc, width, height, camera, trail=int(round(2.0 * fps)), extent=extent)  # 2 s of video
     fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}.", suffix=".mp4")
     os.close(fd)
     try:
