@@ -16,9 +16,16 @@ import quavmj
 from quavmj.config.scenario import load_scenario
 from quavmj.outputs.video import FrameRenderer, check_view, VideoError
 
-needs_encoder = pytest.mark.skipif(
-    not all(__import__("importlib").util.find_spec(m) for m in ("imageio", "imageio_ffmpeg")),
-    reason="the mp4 needs the video extra: pip install -e '.[video]'")
+def _encoder_installed() -> bool:
+    try:
+        import imageio  # noqa: F401
+        import imageio_ffmpeg  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+needs_encoder = pytest.mark.skipif(not _encoder_installed(), reason="the mp4 needs the video extra: pip install -e '.[video]'")
 
 
 def quavmj_cli(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
