@@ -123,6 +123,8 @@ class Episode:
         self.sc = sc
         ctrl = ActionController(sc.n, self.config.control_period, self.commands)
         r = runner_mod._prepare(sc, ctrl, None)
+        if r.per_step_disturbance:  # a Python-evaluated disturbance has no place in the compiled span
+            raise ConfigError("disturbance", "a per-step Python disturbance cannot drive an environment")
         self.run, self.ctrl = r, ctrl
         self.span = pipeline.compile_span(ctrl.kernel, len(r.kernel_args), r.plan.pipeline, self.commands)
         # the constraint bounds at every decision (and the last step), as the run's metrics evaluate them
