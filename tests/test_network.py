@@ -150,7 +150,7 @@ def test_fixed_latency_in_a_run_delays_commands_and_neighbour_states_by_d_steps(
     d = 6
     r = quavmj.run("paper", overrides={"duration": 0.5, "controller.trigger": "time", "network.enabled": True,
                                        "network.neighbours.latency": d * H, "network.command_link": "radio",
-                                       "network.commands.latency": d * H})
+                                       "network.commands.latency": d * H, "output.log_every": 1})
     s = r.series
     assert np.array_equal(s["rx_thrust"][d:], s["thrust"][:-d])
     assert np.array_equal(s["rx_torque"][d:], s["torque"][:-d])
@@ -269,7 +269,7 @@ def test_a_controller_without_loops_or_neighbour_channel_flies_over_the_network(
     from quavmj.config.scenario import PAPER_OFFSETS
 
     ov = {"duration": 0.3, "network.enabled": True, "network.command_link": "radio", "network.commands.latency": 3 * H,
-          "sensors.enabled": True, "sensors.mocap.sigma_pos": 1e-4}
+          "sensors.enabled": True, "sensors.mocap.sigma_pos": 1e-4, "output.log_every": 1}
     r = quavmj.run("hover", overrides=ov, controller=HoverPD(4, [list(o) for o in PAPER_OFFSETS]))
     assert r.ok and r.summary["loop"] == "python"
     s = r.series

@@ -145,7 +145,7 @@ def test_rotor_forces_act_at_the_rotor_positions():
     sc = quavmj.load_scenario("hover", {"duration": 1.0, "disturbance": [], "airframe.model": "rotors",
                                         "agents.n": 1, "agents.offsets": [[0.0, 0.0, 0.0]],
                                         "agents.init_pos": [[0.3, -0.2, 1.1]], "agents.init_euler": [[0.1, -0.05, 0.2]],
-                                        "graph.kind": "chain"})  # fmt: skip
+                                        "graph.kind": "chain", "output.log_every": 1})  # fmt: skip
     run = quavmj.run(sc, controller=HoverPD(1, sc.agents.offsets))
     assert run.status == "ok"
     sites = "".join(f'<site name="r{i}" pos="{p[0]} {p[1]} {p[2]}"/>' for i, p in enumerate(PAPER.positions))

@@ -17,7 +17,7 @@ def _run(duration: float, **overrides):
 
 @pytest.fixture(scope="module")
 def base():
-    return quavmj.run("paper", overrides={"duration": 1.0})
+    return quavmj.run("paper", overrides={"duration": 1.0, "output.log_every": 1})
 
 
 @pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
