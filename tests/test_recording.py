@@ -162,14 +162,15 @@ def test_entity_paths_and_timelines(written):
         for e in (f"/world/quad_{i}", f"/world/quad_{i}/geom/frame", f"/world/quad_{i}/geom/rotor",
                   f"/world/quad_{i}/thrust", f"/world/quad_{i}/disturbance",
                   f"/world/constraints/quad_{i}", f"/world/trails/quad_{i}/head",
-                  f"/world/trails/quad_{i}/past", f"/plots/quad_{i}/position",
-                  f"/plots/quad_{i}/velocity", f"/plots/quad_{i}/attitude",
-                  f"/plots/quad_{i}/rates", f"/plots/quad_{i}/disturbance",
-                  f"/plots/quad_{i}/commands/thrust", f"/plots/quad_{i}/commands/thrust/sent",
-                  f"/plots/quad_{i}/commands/torque", f"/plots/quad_{i}/commands/torque/sent",
-                  f"/plots/quad_{i}/triggers", f"/plots/quad_{i}/triggers/count/position",
-                  f"/plots/quad_{i}/triggers/count/attitude", f"/plots/quad_{i}/barrier",
-                  f"/plots/quad_{i}/controller", f"/plots/quad_{i}/controller/u_p"):
+                  f"/world/trails/quad_{i}/past", f"/plots/quad_{i}/tracking/error",
+                  *(f"/plots/quad_{i}/constraints/{g}" for g in ("position", "velocity", "attitude", "body_rates")),
+                  *(f"/plots/quad_{i}/observers/{d}" for d in ("D1", "D2", "D1_error", "D2_error")),
+                  f"/plots/quad_{i}/commands/thrust", f"/plots/quad_{i}/commands/torque",
+                  f"/plots/transmissions/quad_{i}/position", f"/plots/transmissions/quad_{i}/attitude",
+                  f"/plots/quad_{i}/triggers/position", f"/plots/quad_{i}/triggers/attitude",
+                  f"/plots/quad_{i}/triggers/count/position", f"/plots/quad_{i}/triggers/count/attitude",
+                  f"/plots/quad_{i}/barrier/eps", f"/plots/quad_{i}/barrier/margins",
+                  f"/plots/quad_{i}/controller/e1", f"/plots/quad_{i}/controller/u_p"):
             assert e in paths, e
     assert {"/world", "/world/axes", "/world/leader", "/world/reference",
             "/world/trails/leader/head"} <= paths
@@ -185,8 +186,8 @@ def test_row_counts_follow_decimation(written):
     rows = logged_rows(T, 10)
     assert len(rows) == (T - 1) // 10 + 1  # T = 2001: rows 0, 10, ..., 2000
     for e in ("/world/quad_1", "/world/reference", "/world/quad_2/thrust",
-              "/plots/quad_2/velocity", "/plots/quad_0/controller", "/plots/quad_1/disturbance",
-              "/plots/quad_1/triggers", "/plots/quad_2/barrier"):
+              "/plots/quad_2/constraints/velocity", "/plots/quad_0/controller/e1", "/plots/quad_1/observers/D1",
+              "/plots/quad_1/triggers/position", "/plots/quad_2/barrier/margins", "/plots/quad_0/tracking/error"):
         assert n_rows(chunks[e]) == len(rows), e
     np.testing.assert_array_equal(column(chunks["/world/quad_1"], "step").ravel(), rows)
     np.testing.assert_allclose(column(chunks["/world/quad_1"], "sim_time").ravel(), s["t"][rows],
@@ -196,21 +197,23 @@ def test_row_counts_follow_decimation(written):
 def test_values_round_trip(written):
     s, _, _, chunks = written
     rows = logged_rows(len(s["t"]), 10)
-    v = column(chunks["/plots/quad_2/velocity"], "Scalars:scalars")  # [v_x lo hi v_y lo hi ...]
-    np.testing.assert_allclose(v[:, 3], s["vel"][rows, 2, 1], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(v[:, 4:6], np.stack([s["lo_p2"][rows, 2, 1], s["hi_p2"][rows, 2, 1]],
-                                                   axis=1), atol=1e-12)
-    p = column(chunks["/plots/quad_0/position"], "Scalars:scalars")  # [p ref lo hi] x3, e xyz
-    np.testing.assert_allclose(p[:, 8:12], np.stack([s["pos"][rows, 0, 2], s["ref_pos"][rows, 0, 2],
-                                                     s["lo_p1"][rows, 0, 2], s["hi_p1"][rows, 0, 2]],
-                                                    axis=1), atol=1e-12)
-    np.testing.assert_allclose(p[:, 12:15], s["pos"][rows, 0] - s["ref_pos"][rows, 0], atol=1e-12)
-    d = column(chunks["/plots/quad_1/disturbance"], "Scalars:scalars")  # D1 true, est; D2 true, est
-    np.testing.assert_allclose(d, np.concatenate([s[k][rows, 1] for k in (
-        "dist_true_p", "dist_est_p", "dist_true_att", "dist_est_att")], axis=1), atol=1e-12)
-    tr = column(chunks["/plots/quad_2/triggers"], "Scalars:scalars")
-    np.testing.assert_allclose(tr, np.stack([s[k][rows, 2] for k in (
-        "trig_err_p", "trig_thr_p", "trig_err_att", "thr_att")], axis=1), atol=1e-12)
+    v = column(chunks["/plots/quad_2/constraints/velocity"], "Scalars:scalars")  # v relative to its bounds
+    lo, hi = s["lo_p2"][rows, 2], s["hi_p2"][rows, 2]
+    np.testing.assert_allclose(v, (2 * s["vel"][rows, 2] - hi - lo) / (hi - lo), atol=1e-12)
+    e = column(chunks["/plots/quad_0/tracking/error"], "Scalars:scalars")  # mm
+    np.testing.assert_allclose(e, 1e3 * (s["pos"][rows, 0] - s["ref_pos"][rows, 0]), atol=1e-9)
+    d = column(chunks["/plots/quad_1/observers/D1"], "Scalars:scalars")  # D1 true xyz, est xyz
+    np.testing.assert_allclose(d, np.concatenate([s["dist_true_p"][rows, 1], s["dist_est_p"][rows, 1]], axis=1),
+                               atol=1e-12)
+    d = column(chunks["/plots/quad_1/observers/D2_error"], "Scalars:scalars")
+    np.testing.assert_allclose(d, s["dist_est_att"][rows, 1] - s["dist_true_att"][rows, 1], atol=1e-12)
+    tr = column(chunks["/plots/quad_2/triggers/attitude"], "Scalars:scalars")
+    np.testing.assert_allclose(tr, np.stack([s["trig_err_att"][rows, 2], s["thr_att"][rows, 2]], axis=1), atol=1e-12)
+    m = column(chunks["/plots/quad_2/barrier/margins"], "Scalars:scalars")  # each group's min margin / k
+    k = 0.5 * (s["hi_att1"][rows, 2] - s["lo_att1"][rows, 2])
+    np.testing.assert_allclose(m[:, 0], s["margin_p1"][rows, 2], atol=1e-12)  # (T, N): no bound per axis to divide by
+    assert m.shape[1] == 2  # only the groups the run has margins of: p1, att1
+    np.testing.assert_allclose(m[:, 1], (s["margin_att1"][rows, 2] / k).min(axis=1), atol=1e-12)
     tr = column(chunks["/world/quad_1"], "Transform3D:translation").reshape(-1, 3)
     np.testing.assert_allclose(tr, s["pos"][rows, 1], atol=1e-5)  # float32 in the file
     q = column(chunks["/world/quad_1"], "Transform3D:quaternion").reshape(-1, 4)
@@ -235,11 +238,12 @@ def test_trigger_events_are_exact(written):
         P = f"/plots/quad_{i}"
         for loop, grp, cmd in (("p", "position", "thrust"), ("att", "attitude", "torque")):
             trig = s[f"trigger_{loop}"][:, i]
-            # every transmission instant is a marker on the held-command plot, at its own step
-            sent = column(chunks[f"{P}/commands/{cmd}/sent"], "step").ravel()
+            # every transmission instant is a marker of the raster, at its own step, at y = i +- 0.2
+            R = f"/plots/transmissions/quad_{i}/{grp}"
+            sent = column(chunks[R], "step").ravel()
             np.testing.assert_array_equal(sent, np.flatnonzero(trig))
-            vals = column(chunks[f"{P}/commands/{cmd}/sent"], "Scalars:scalars")
-            np.testing.assert_array_equal(vals, s[cmd][trig, i].reshape(len(sent), -1))
+            y = column(chunks[R], "Scalars:scalars").ravel()
+            np.testing.assert_array_equal(y, i + (0.2 if loop == "p" else -0.2))
             count = column(chunks[f"{P}/triggers/count/{grp}"], "Scalars:scalars").ravel()
             steps = column(chunks[f"{P}/triggers/count/{grp}"], "step").ravel()
             assert count[-1] == trig.sum() and steps[-1] == T - 1
@@ -263,10 +267,9 @@ def test_held_commands_are_the_exact_staircase(written):
 def test_generic_controller_signals(written):
     s, _, _, chunks = written
     rows = logged_rows(len(s["t"]), 10)
-    # continuous ones share one entity, in sorted order: e1 (3), e2 (3), ...
-    c = column(chunks["/plots/quad_2/controller"], "Scalars:scalars")
-    np.testing.assert_allclose(c[:, :6], np.concatenate([s["e1"][rows, 2], s["e2"][rows, 2]], axis=1),
-                               atol=1e-12)
+    # continuous ones: an entity each (a legend lists what its view draws)
+    c = column(chunks["/plots/quad_2/controller/e2"], "Scalars:scalars")
+    np.testing.assert_allclose(c, s["e2"][rows, 2], atol=1e-12)
     # a held one (u_p changes only at position triggers) is its own exact staircase
     steps = column(chunks["/plots/quad_2/controller/u_p"], "step").ravel()
     u = column(chunks["/plots/quad_2/controller/u_p"], "Scalars:scalars")
@@ -279,6 +282,71 @@ def test_held_rows():
     np.testing.assert_array_equal(held_rows(v), [0, 2, 5, 6])
 
 
+def blueprint_views(reader: RrdReader) -> list[dict]:
+    """The saved blueprint's views: class, name, origin and content query expressions."""
+    (bp,) = reader.blueprints()
+    views: dict[str, dict] = {}
+    for c in reader.stream(store=bp).to_chunks():
+        rb = c.to_record_batch()
+        parts = c.entity_path.strip("/").split("/")
+        if parts[0] != "view":
+            continue
+        v = views.setdefault(parts[1], {"queries": ["$origin/**"]})
+        for col, key in (("ViewBlueprint:class_identifier", "class"), ("ViewBlueprint:display_name", "name"),
+                         ("ViewBlueprint:space_origin", "origin"), ("ViewContents:query", "queries")):
+            if col in rb.schema.names:
+                vals = [x for x in rb.column(col).to_pylist() if x]
+                if vals:
+                    v[key] = vals[-1] if key == "queries" else vals[-1][0]
+    return list(views.values())
+
+
+def query_matches(queries: list[str], origin: str, paths: set[str]) -> set[str]:
+    """The entity paths a view's query selects, as rerun's entity path filters do: ``+ expr`` /
+    ``- expr`` / ``expr``, ``$origin`` substituted, a trailing ``/**`` for a subtree; no other
+    wildcard (a ``*`` inside a path matches only a literal ``*``)."""
+    def hit(expr: str, p: str) -> bool:
+        expr = "/" + expr.replace("$origin", origin.strip("/")).strip("/")
+        if expr.endswith("/**"):
+            root = expr[:-3]
+            return p == root or p.startswith(root.rstrip("/") + "/")
+        return p == expr
+    out: set[str] = set()
+    for line in queries:
+        line = line.strip()
+        sign, expr = (line[0], line[1:].strip()) if line[:1] in "+-" else ("+", line)
+        sel = {p for p in paths if hit(expr, p)}
+        out = out | sel if sign == "+" else out - sel
+    return out
+
+
+def data_entities(reader: RrdReader) -> set[str]:
+    """Entities with logged (temporal) data."""
+    return {c.entity_path for c in reader.stream().to_chunks() if not c.is_static and c.num_rows}
+
+
+def static_styles(reader: RrdReader) -> dict[str, dict[str, list]]:
+    """Each entity's static series style: names and colours (SeriesLines or SeriesPoints)."""
+    out: dict[str, dict[str, list]] = {}
+    for c in reader.stream().to_chunks():
+        if not c.is_static:
+            continue
+        rb = c.to_record_batch()
+        for arch in ("SeriesLines", "SeriesPoints"):
+            for f in ("names", "colors"):
+                if f"{arch}:{f}" in rb.schema.names:
+                    out.setdefault(c.entity_path, {})[f] = rb.column(f"{arch}:{f}").to_pylist()[-1]
+    return out
+
+
+def test_query_matcher_rejects_a_wildcard_inside_a_path():
+    paths = {"/plots/quad_0/triggers/count/position", "/plots/quad_0/triggers/count/attitude"}
+    assert not query_matches(["plots/*/triggers/count/**"], "plots", paths)  # the issue-18 bug
+    assert query_matches(["$origin/**"], "plots/quad_0/triggers/count", paths) == paths
+    assert query_matches(["$origin/**", "- $origin/attitude"], "plots/quad_0/triggers/count", paths) == {
+        "/plots/quad_0/triggers/count/position"}
+
+
 def test_blueprint_is_saved(written):
     s, _, reader, _ = written
     assert len(reader.recordings()) == 1
@@ -288,18 +356,51 @@ def test_blueprint_is_saved(written):
         rb = c.to_record_batch()
         for name in ("ViewBlueprint:display_name", "ViewBlueprint:space_origin",
                      "ContainerBlueprint:display_name", "EyeControls3D:look_target",
-                     "SeriesLines:visible_series"):
+                     "SeriesLines:visible_series", "EntityBehavior:visible"):
             if name in rb.schema.names:
                 values.setdefault(name, []).extend(rb.column(name).to_pylist())
     flat = {k: {x for v in vs if v for x in v} if k != "EyeControls3D:look_target" else vs
             for k, vs in values.items()}
     assert "Formation (3D)" in flat["ViewBlueprint:display_name"]
-    assert {"world", "plots/quad_0/velocity", "plots/quad_2/commands/torque"} <= {
+    assert {"world", "plots/transmissions", "plots/quad_0/constraints/velocity", "plots/quad_2/commands/torque"} <= {
         o.strip("/") for o in flat["ViewBlueprint:space_origin"]}
     assert {f"QUAD {i}" for i in range(s["pos"].shape[1])} <= flat["ContainerBlueprint:display_name"]
-    assert {"Tracking", "Constraints", "Observers", "Triggers"} <= flat["ContainerBlueprint:display_name"]
+    assert {"Tracking", "Constraints", "Observers", "Triggers", "Barrier", "Controller"} <= flat[
+        "ContainerBlueprint:display_name"]
     assert flat["EyeControls3D:look_target"]  # a camera framing the formation
-    assert "SeriesLines:visible_series" in values  # per-axis panels over one entity per group
+    assert "SeriesLines:visible_series" not in values  # no view hides series of a wider entity
+    assert flat["EntityBehavior:visible"] == {False}  # the constraint boxes: off by default
+
+
+def test_every_view_shows_logged_data_with_its_own_legend(written):
+    _, _, reader, _ = written
+    paths = data_entities(reader)
+    styles = static_styles(reader)
+    views = blueprint_views(reader)
+    assert len(views) > 40
+    for v in views:
+        shown = query_matches(v["queries"], v["origin"], paths)
+        assert shown, f"view {v['name']!r}: query {v['queries']} from {v['origin']!r} matches no logged entity"
+        if v["class"] != "TimeSeries":
+            continue
+        names = [n for e in sorted(shown) for n in styles.get(e, {}).get("names", [])]
+        colors = [c for e in sorted(shown) for c in styles.get(e, {}).get("colors", [])]
+        assert names and all(n.strip() for n in names), v["name"]
+        assert len(set(names)) == len(names), f"view {v['name']!r}: legend repeats a name: {names}"
+        assert len(set(colors)) == len(colors), f"view {v['name']!r}: two series share a colour"
+
+
+def test_settled_views_start_at_the_settle_time(tmp_path, geometry):
+    s = synthetic_series(T=400, N=1)
+    path = write_recording(tmp_path / "r.rrd", s, geometry=geometry, settle_s=0.2)
+    reader = RrdReader(str(path))
+    (bp,) = reader.blueprints()
+    starts = []
+    for c in reader.stream(store=bp).to_chunks():
+        rb = c.to_record_batch()
+        if "VisibleTimeRanges:ranges" in rb.schema.names:
+            starts += [r["range"]["start"] for x in rb.column("VisibleTimeRanges:ranges").to_pylist() for r in x]
+    assert starts and all(st == 200_000_000 for st in starts), starts  # ns of sim_time
 
 
 def test_diverged_series_gives_a_valid_file(tmp_path, geometry):
@@ -315,7 +416,7 @@ def test_diverged_series_gives_a_valid_file(tmp_path, geometry):
     _, chunks = read_rows(path)
     assert n_rows(chunks["/world/quad_0"]) == len(logged_rows(700, 10))
     assert column(chunks["/world/quad_0"], "step").max() == 699
-    assert n_rows(chunks["/plots/quad_1/commands/thrust/sent"]) == int(s["trigger_p"][:700, 1].sum())
+    assert n_rows(chunks["/plots/transmissions/quad_1/position"]) == int(s["trigger_p"][:700, 1].sum())
     count = column(chunks["/plots/quad_1/triggers/count/attitude"], "Scalars:scalars").ravel()
     assert count[-1] == s["trigger_att"][:700, 1].sum()
     assert "/log" in chunks
@@ -329,8 +430,8 @@ def test_minimal_series(tmp_path, geometry, T):
     path = write_recording(tmp_path / "recording.rrd", s, geometry=geometry, decimation=10)
     reader, chunks = read_rows(path)
     assert n_rows(chunks["/world/quad_1"]) == len(logged_rows(T, 10))
-    assert n_rows(chunks["/plots/quad_1/position"]) == len(logged_rows(T, 10))
-    assert "/plots/quad_0/velocity" not in chunks and "/world/leader" not in chunks
+    assert n_rows(chunks["/plots/quad_1/commands/thrust"]) >= 1
+    assert "/plots/quad_0/constraints/velocity" not in chunks and "/world/leader" not in chunks
     assert len(reader.blueprints()) == 1
 
 
@@ -423,7 +524,7 @@ def assert_same_recording(one: dict, many: dict, s: dict,
     T = len(s["t"])
     assert set(one) == set(many)
     for e in one:
-        if not any(h in e and not e.endswith(("/sent", "/controller")) for h in HELD):
+        if not any(h in e for h in HELD):
             assert table(one[e]) == table(many[e]), e
             continue
         steps = column(many[e], "step").ravel()
@@ -437,7 +538,9 @@ def assert_same_recording(one: dict, many: dict, s: dict,
         truth = truth.reshape(T, -1)
         np.testing.assert_array_equal(vals, truth[steps], err_msg=e)
         assert steps[-1] == T - 1, e
-        if sparse(e):  # the staircase held between the logged rows is exact
+        # the staircase held between the logged rows is exact (a continuous controller array has a
+        # row at every decimated row instead: not a staircase)
+        if sparse(e) and ("/controller/" not in e or len(steps) < len(logged_rows(T, 10)) // 2):
             held = vals[np.searchsorted(steps, np.arange(T), side="right") - 1]
             np.testing.assert_array_equal(held, truth, err_msg=e)
 

@@ -28,7 +28,7 @@ def test_recorded_run_keeps_every_transmission(tmp_path):
     for i in range(4):
         assert f"/world/quad_{i}" in paths
     for i, agent in enumerate(res.summary["agents"]):
-        sent = _sent_steps(rrd, f"/plots/quad_{i}/commands/torque/sent")
+        sent = _sent_steps(rrd, f"/plots/transmissions/quad_{i}/attitude")
         assert len(sent) == agent["triggers_att"]
         np.testing.assert_array_equal(sent, np.flatnonzero(res.series["trigger_att"][:, i]))
 
@@ -38,7 +38,7 @@ def test_recording_of_a_diverged_run_is_valid(tmp_path):
         "paper", overrides={"duration": 2.0, "controller.literal_signs": True, "output.record": True}, out_dir=tmp_path / "d"
     )
     assert res.status == "diverged"
-    sent = _sent_steps(tmp_path / "d" / "recording.rrd", "/plots/quad_0/commands/thrust/sent")
+    sent = _sent_steps(tmp_path / "d" / "recording.rrd", "/plots/transmissions/quad_0/position")
     assert len(sent) == res.summary["agents"][0]["triggers_p"]
     assert sent.max() < res.summary["steps"]
 
@@ -79,5 +79,5 @@ def test_python_loop_runs_record_after_the_loop(tmp_path):
     res = quavmj.run("paper", overrides={"duration": 0.5, "output.record": True}, out_dir=tmp_path / "r",
                      disturbance=calm)
     assert res.summary["loop"] == "python"
-    sent = _sent_steps(tmp_path / "r" / "recording.rrd", "/plots/quad_3/commands/thrust/sent")
+    sent = _sent_steps(tmp_path / "r" / "recording.rrd", "/plots/transmissions/quad_3/position")
     np.testing.assert_array_equal(sent, np.flatnonzero(res.series["trigger_p"][:, 3]))

@@ -14,9 +14,10 @@ recording overlaps the simulation; :func:`write_recording` hands it a whole seri
 Either way the file appears atomically when it is complete.
 
 This module is the writer's protocol; the work is split by job beside it: ``recording_rows``
-(which rows, and the checks of a series), ``recording_world`` and ``recording_plots`` (the
-``world/...`` and ``plots/...`` entities of a window), ``recording_layout`` (entities and
-blueprint), ``recording_geometry`` (the airframe drawn) and ``recording_viewer`` (:func:`view`,
+(which rows, and the checks of a series), ``recording_world``, ``recording_plots`` and
+``recording_network`` (the ``world/...``, ``plots/...`` and network entities of a window),
+``recording_layout`` (which plot entities), ``recording_blueprint`` (the saved layout),
+``recording_geometry`` (the airframe drawn) and ``recording_viewer`` (:func:`view`,
 re-exported here with everything callers import).
 
 Entity tree (``i`` the agent, 0-based; ``P`` = ``plots/quad_i``)::
@@ -28,26 +29,29 @@ Entity tree (``i`` the agent, 0-based; ``P`` = ``plots/quad_i``)::
     world/quad_i/thrust                    thrust F e3 in the body frame (THRUST_ARROW_M per m g)
     world/quad_i/disturbance               applied disturbance force (DIST_ARROW_M_PER_N)
     world/leader                           the virtual leader (point)
-    world/reference                        formation reference points p_ref of all agents
-    world/constraints/quad_i               position-constraint box [lo_p1, hi_p1]
+    world/reference                        a wireframe cube around each agent's reference p_ref
+    world/constraints/quad_i               position-constraint box [lo_p1, hi_p1] (hidden by default)
     world/trails/<quad_i|leader>/past      trajectory so far, updated every TRAIL_UPDATE_S
     world/trails/<quad_i|leader>/head      trajectory since that update, every TRAIL_DT_S
-    P/position                             p, p_ref, lo_p1, hi_p1 per axis; e = p - p_ref
-    P/velocity, P/attitude, P/rates        v / euler / omega with lo_*, hi_* per component
-    P/disturbance                          D1, D2: true and estimated (TGESO), per axis
-    P/commands/thrust, P/commands/torque   held commands (exact staircase when cheaper)
-    P/commands/{thrust,torque}/sent        transmission instants, exact (SeriesPoints)
-    P/triggers                             trigger error and adaptive threshold, both loops
+    world/links                            neighbour links, coloured by delivery ratio (network on)
+    plots/transmissions/quad_i/<loop>      every transmission, exact, at y = i +- 0.2 (raster)
+    plots/network/delivery                 each link's delivery ratio over the last second
+    plots/network/losses/link_e            each packet link e lost, exact (network on)
+    P/tracking/error                       e = p - p_ref in mm
+    P/constraints/<group>                  each constrained state relative to its bounds (+-1)
+    P/observers/D1, D2                     true and estimated lumped disturbance (TGESO)
+    P/observers/D1_error, D2_error         estimate - true
+    P/triggers/{position,attitude}         trigger error and adaptive threshold, per loop
     P/triggers/count/{position,attitude}   cumulative transmissions
-    P/barrier                              eps_p, eps_att and the ``margin_*`` arrays
-    P/controller                           any other continuous (T,N) / (T,N,k) array
-    P/controller/<name>                    any other held (piecewise-constant) array
+    P/commands/thrust, P/commands/torque   held commands (exact staircase when cheaper)
+    P/barrier/eps, P/barrier/margins       eps_p and eps_att; each group's tightest margin / k
+    P/controller/<name>                    any other controller array, one entity each
     plots/run/<name>                       any other (T,) / (T,k) array
     log                                    notes (e.g. where a diverged run was cut)
 
-A plot entity holds a figure family (e.g. all of ``P/velocity``); the saved blueprint has one
-panel per component or signal (``visible_series`` overrides), so a panel shows, e.g., v_x with
-its bounds. Hidden series stay in the panel's legend, a click away (``quavmj.outputs.recording_layout``).
+One entity per view (``recording_layout``): a legend lists every series of the entities its
+view shows, so each view shows exactly the entity it draws. The blueprint
+(``recording_blueprint``) arranges them.
 
 Held signals (commands, counts, piecewise-constant controller arrays) are drawn as staircases
 (step interpolation). Within each window they are logged at exactly their change rows (and the
@@ -64,10 +68,13 @@ from pathlib import Path
 
 import numpy as np
 import rerun as rr
+import rerun.blueprint as rrb
 from numpy.typing import NDArray
 
 from quavmj.outputs.recording_geometry import GeomShape, QuadGeometry, log_geometry
-from quavmj.outputs.recording_layout import AXIS_COLORS, Wide, blueprint, known, layout, per_agent
+from quavmj.outputs.recording_blueprint import blueprint
+from quavmj.outputs.recording_layout import AXIS_COLORS, Plot, derive, known, layout, per_agent
+from quavmj.outputs.recording_network import NetworkEntities
 from quavmj.outputs.recording_plots import PlotEntities
 from quavmj.outputs.recording_rows import (
     changes, check_shapes, check_time, first_bad_row, held_rows, logged_rows, with_last,
@@ -92,7 +99,7 @@ __all__ = [
 Source = Callable[[int, int], Mapping[str, NDArray]]
 
 
-class Recorder(WorldEntities, PlotEntities):
+class Recorder(WorldEntities, PlotEntities, NetworkEntities):
     """Writes a recording window by window; ``path`` appears, atomically, on :meth:`close`.
 
     Call :meth:`write` with growing row counts, then :meth:`close` (or :meth:`abort`). A call that
@@ -109,6 +116,7 @@ class Recorder(WorldEntities, PlotEntities):
         camera_points: (K, 3) points the 3D view should frame (default: the first window's
             positions and leader).
         row_dt: seconds between rows, for the trails (default: from the first window).
+        settle_s: the settled views show t >= settle_s (default: they show the whole run).
     """
 
     def __init__(
@@ -120,6 +128,7 @@ class Recorder(WorldEntities, PlotEntities):
         geometry: QuadGeometry | None = None,
         camera_points: NDArray | None = None,
         row_dt: float | None = None,
+        settle_s: float | None = None,
         application_id: str = "quavmj",
         recording_id: str | None = None,
     ) -> None:
@@ -133,7 +142,7 @@ class Recorder(WorldEntities, PlotEntities):
         self.done = False  #: the last row is written (or the run was cut)
         self.windows = 0  #: how many windows were written
         self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
-        self._camera, self._row_dt = camera_points, row_dt
+        self._camera, self._row_dt, self._settle = camera_points, row_dt, settle_s
         self._ids = (application_id, recording_id)
         self._rec: rr.RecordingStream | None = None
         self._t_before = -np.inf  # time of the row before next_row
@@ -141,7 +150,8 @@ class Recorder(WorldEntities, PlotEntities):
         self._counts: dict[str, NDArray[np.int64]] = {}  # loop -> (N,) transmissions so far
         self._trails: dict[str, NDArray[np.float32]] = {}  # trail entity -> its samples so far
         self._held: list[str] = []
-        self._entities: list[Wide] = []
+        self._entities: list[Plot] = []
+        self._links: dict[str, NDArray] = {}  # the network's per-link history (recording_network)
 
     # -- the public protocol ------------------------------------------------------------------
 
@@ -205,30 +215,41 @@ class Recorder(WorldEntities, PlotEntities):
     def _open(self, s: Mapping[str, NDArray], t: NDArray, n: int) -> None:
         """The file, its saved blueprint and static entities, from the first window's arrays."""
         N, geometry = self.n, self.geometry
-        budget = len(logged_rows(n, self.decimation))
-        generic = sorted(k for k in s if not known(k) and per_agent(k, s[k], N))
-        # held (piecewise-constant) arrays: no more changes than decimated rows in this window
-        self._held = [k for k in generic if (changes(s[k][:n]).sum(axis=0) <= budget).all()]
-        continuous = [k for k in generic if k not in self._held]
-        probe = {k: v[:1] for k, v in s.items() if per_agent(k, v, N)}
-        if "ref_pos" in probe:
-            probe["_track_err"] = probe["pos"]
-        self._entities = layout(probe, continuous)
-        camera = self._camera
-        if camera is None:  # the extent is all the camera needs
-            camera = np.concatenate([s["pos"][:n].reshape(-1, 3)]
-                                    + ([s["leader"][:n]] if "leader" in s else []))[::7]
-        bp = blueprint(N, camera, geometry.extent, self._entities, self._held)
+        bp = self._layout(s, n)
         rec = self._rec = rr.RecordingStream(self._ids[0], recording_id=self._ids[1])
         rec.save(self._tmp, default_blueprint=bp)
         row_dt = self._row_dt or (float(np.median(np.diff(t))) if n > 1 else 1.0)
         self._stride = max(1, int(round(TRAIL_DT_S / row_dt)))
         self._per_update = max(1, int(round(TRAIL_UPDATE_S / (self._stride * row_dt))))
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        rec.log("world/axes", rr.Arrows3D(vectors=0.5 * np.eye(3), colors=AXIS_COLORS, radii=0.008,
+        rec.log("world/axes", rr.Arrows3D(vectors=0.5 * np.eye(3), colors=AXIS_COLORS, radii=rr.Radius.ui_points(1.5),
                                           labels=["x", "y", "z"]), static=True)
         for i in range(N):
             log_geometry(rec, f"world/quad_{i}", geometry)
+
+    def _layout(self, s: Mapping[str, NDArray], n: int, active_tab: str | None = None) -> rrb.Blueprint:
+        """Which entities the first window's arrays make, and the blueprint that shows them."""
+        N = self.n
+        budget = len(logged_rows(n, self.decimation))
+        generic = sorted(k for k in s if not known(k) and per_agent(k, s[k], N))
+        # held (piecewise-constant) arrays: no more changes than decimated rows in this window
+        self._held = [k for k in generic if (changes(s[k][:n]).sum(axis=0) <= budget).all()]
+        continuous = [k for k in generic if k not in self._held]
+        probe = {k: v[:1] for k, v in s.items() if per_agent(k, v, N)}
+        probe.update(derive(probe))
+        self._entities = layout(probe, continuous)
+        camera = self._camera
+        if camera is None:  # the extent is all the camera needs
+            camera = np.concatenate([s["pos"][:n].reshape(-1, 3)]
+                                    + ([s["leader"][:n]] if "leader" in s else []))[::7]
+        return blueprint(N, camera, self.geometry.extent, self._entities, self._held, self._settle,
+                         network=self._has_links(s), active_tab=active_tab)
+
+    def blueprint_of(self, series: Mapping[str, NDArray], active_tab: str | None = None) -> rrb.Blueprint:
+        """The blueprint this recorder saves for ``series`` (a whole run), with every agent's
+        ``active_tab`` open (e.g. "Constraints"): for the viewer check, which shows each tab."""
+        s, T, _ = check_shapes(series)
+        return self._layout(s, T, active_tab)
 
     def _style(self, path: str, make: Callable[[], object]) -> None:
         """An entity's static style, built and logged once (building one costs ~0.1 ms)."""
@@ -248,9 +269,9 @@ class Recorder(WorldEntities, PlotEntities):
             vals = np.ascontiguousarray(values, dtype=np.float64).reshape(len(values), -1)
             self._rec.send_columns(path, indexes=idx, columns=rr.Scalars.columns(scalars=vals))
 
-    def _events(self, path: str, idx, values: NDArray, names: list[str], colors: list) -> None:
+    def _events(self, path: str, idx, values: NDArray, names: list[str], colors: list, size: float = 3.0) -> None:
         """Exact instants as markers (SeriesPoints), one series per column of ``values``."""
-        self._style(path, lambda: rr.SeriesPoints(names=names, colors=colors, marker_sizes=[3.0] * len(names),
+        self._style(path, lambda: rr.SeriesPoints(names=names, colors=colors, marker_sizes=[size] * len(names),
                                           markers=[rr.components.MarkerShape.Circle] * len(names)))
         if len(values):
             vals = np.ascontiguousarray(values, dtype=np.float64).reshape(len(values), -1)
@@ -264,6 +285,7 @@ class Recorder(WorldEntities, PlotEntities):
         rows = with_last(np.arange(g0, n, self.decimation), n, last)
         yield from self._world(s, r0, n, last, t, rows)
         yield from self._plots(s, r0, n, last, t, rows)
+        yield from self._network(s, r0, n, last, t, rows)
 
 
 def write_recording(
@@ -272,6 +294,7 @@ def write_recording(
     *,
     geometry: QuadGeometry | None = None,
     decimation: int = 10,
+    settle_s: float | None = None,
     application_id: str = "quavmj",
     recording_id: str | None = None,
 ) -> Path:
@@ -285,7 +308,7 @@ def write_recording(
     """
     s, T, N = check_shapes(series)
     # one window: the camera and the trails' time step come from the whole (finite) series
-    rec = Recorder(path, N, decimation=decimation, geometry=geometry,
+    rec = Recorder(path, N, decimation=decimation, geometry=geometry, settle_s=settle_s,
                    application_id=application_id, recording_id=recording_id)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     try:

@@ -1,8 +1,10 @@
-"""The plot half of a recording's window: per-agent time series, held commands, trigger counts.
+"""The plot half of a recording's window: per-agent time series, held commands, transmissions.
 
 :class:`PlotEntities` is mixed into :class:`~quavmj.outputs.recording.Recorder` (whose stream,
-styles and time columns it uses); the entities and panels it fills are chosen by
-``recording_layout`` on the first window.
+styles and time columns it uses); the entities it fills are chosen by ``recording_layout`` on
+the first window. Transmissions are logged at exactly their rows: as the raster
+``plots/transmissions/quad_i/<loop>`` (one marker per transmission, at y = i +- 0.2) and as the
+cumulative counts ``plots/quad_i/triggers/count/<loop>``.
 """
 
 from __future__ import annotations
@@ -12,12 +14,15 @@ from collections.abc import Iterator
 import numpy as np
 from numpy.typing import NDArray
 
-from quavmj.outputs.recording_layout import (
-    AGENT, AXES, AXIS_COLORS, AXIS_DARK, DARK_GREY, agent_color, known, per_agent,
-)  # fmt: skip
+from quavmj.outputs.recording_layout import AGENT, AXES, AXIS_COLORS, agent_color, dark, derive, known, per_agent
 from quavmj.outputs.recording_rows import changes
 
-__all__ = ["PlotEntities"]
+__all__ = ["PlotEntities", "LOOPS", "RASTER_OFFSET"]
+
+#: The paper's controller's loops: flag array suffix and the name they are shown by.
+LOOPS = (("p", "position"), ("att", "attitude"))
+#: Raster rows: agent i's position loop at y = i + offset, its attitude loop at y = i - offset.
+RASTER_OFFSET = 0.2
 
 
 class PlotEntities:
@@ -33,7 +38,7 @@ class PlotEntities:
         N = self.n
         chg: dict[str, NDArray] = {}
         counts: dict[str, NDArray] = {}
-        for loop in ("p", "att"):
+        for loop, _ in LOOPS:
             if f"trigger_{loop}" in s:  # the count changes exactly at the trigger rows
                 trig = s[f"trigger_{loop}"][:n]
                 m = trig.astype(bool)
@@ -47,27 +52,30 @@ class PlotEntities:
             if key in s:
                 chg[key] = changes(s[key][:n], last)
         dec = {k: v[r] for k, v in s.items() if per_agent(k, v, N)}  # one gather per array
-        if "ref_pos" in dec:
-            dec["_track_err"] = dec["pos"] - dec["ref_pos"]
+        dec.update(derive(dec))
         idx_dec = self._times(t, r0, r)
         for i in range(N):
             P, c = f"plots/quad_{i}", agent_color(i)
             a = {k: v[:n, i] for k, v in s.items() if per_agent(k, v, N)}  # every row
             ch = {k: m[:, i] for k, m in chg.items()}
-            for wd in self._entities if len(r) else ():
-                vals = np.empty((len(r), len(wd.cols)))
-                for j, col in enumerate(wd.cols):
+            for p in self._entities if len(r) else ():
+                vals = np.empty((len(r), len(p.cols)))
+                for j, col in enumerate(p.cols):
                     vals[:, j] = dec[col.key][:, i].reshape(len(r), -1)[:, 0 if col.comp is None else col.comp]
-                self._scalars(f"{P}/{wd.path}", idx_dec, vals, [col.name for col in wd.cols],
-                              [c if col.color == AGENT else col.color for col in wd.cols],
-                              [col.width for col in wd.cols])
+                self._scalars(f"{P}/{p.path}", idx_dec, vals, [col.name for col in p.cols],
+                              [c if col.color == AGENT else col.color for col in p.cols],
+                              [col.width for col in p.cols])
             self._commands(a, ch, P, c, t, r0, r)
-            for loop, grp in (("p", "position"), ("att", "attitude")):
+            for loop, grp in LOOPS:
                 if loop in counts:
                     rows = self._held_rows(ch[f"count_{loop}"], r)
                     self._scalars(f"{P}/triggers/count/{grp}", self._times(t, r0, rows),
                                   counts[loop][rows, i].astype(float), [f"{grp} transmissions"],
-                                  [c if loop == "p" else DARK_GREY], step=True)
+                                  [c if loop == "p" else dark(c)], step=True)
+                    k = np.flatnonzero(a[f"trigger_{loop}"])
+                    y = i + (RASTER_OFFSET if loop == "p" else -RASTER_OFFSET)
+                    self._events(f"plots/transmissions/quad_{i}/{grp}", self._times(t, r0, k), np.full(len(k), y),
+                                 [f"QUAD {i} {grp}"], [c if loop == "p" else dark(c)], size=1.5)
             for key in self._held:
                 rows = self._held_rows(ch[key], r)
                 if not len(rows):
@@ -83,17 +91,10 @@ class PlotEntities:
             self._scalars(f"plots/run/{key}", idx_dec, v, names, [agent_color(j) for j in range(len(names))])
 
     def _commands(self, a, ch, P: str, c, t: NDArray, r0: int, r: NDArray) -> None:
-        """Held thrust and torques with the transmission instants marked (paper Figs 18-19)."""
-        for key, loop, names, colors, sent_colors in (
-            ("thrust", "p", ["F (N)"], [c], [(214, 39, 40, 255)]),
-            ("torque", "att", [f"tau_{x} (N m)" for x in AXES], AXIS_COLORS, AXIS_DARK),
-        ):
-            if key not in a:
-                continue
-            u = a[key]
-            rows = self._held_rows(ch[key], r)
-            self._scalars(f"{P}/commands/{key}", self._times(t, r0, rows), u[rows], names, colors, step=True)
-            if f"trigger_{loop}" in a:
-                k = np.flatnonzero(a[f"trigger_{loop}"])
-                sent = ["transmitted"] if key == "thrust" else [f"tau_{x} transmitted" for x in AXES]
-                self._events(f"{P}/commands/{key}/sent", self._times(t, r0, k), u[k], sent, sent_colors)
+        """Held thrust and torques (paper Figs 18-19); their transmissions are the raster's."""
+        for key, names, colors in (("thrust", ["F (N)"], [c]),
+                                   ("torque", [f"tau_{x} (N m)" for x in AXES], AXIS_COLORS)):
+            if key in a:
+                rows = self._held_rows(ch[key], r)
+                self._scalars(f"{P}/commands/{key}", self._times(t, r0, rows), a[key][rows], names, colors, step=True)
+

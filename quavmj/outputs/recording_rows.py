@@ -15,6 +15,8 @@ __all__ = ["logged_rows", "held_rows", "changes", "check_shapes", "check_time", 
 
 #: State arrays whose first non-finite row ends the recording (a diverged run).
 STATE_KEYS = ("t", "pos", "quat", "vel", "euler", "omega", "leader", "ref_pos")
+#: Per-run (not per-row) arrays a series may carry: the network's link ends, (E,).
+STATIC_KEYS = ("link_from", "link_to")
 
 
 def logged_rows(T: int, decimation: int) -> NDArray[np.int64]:
@@ -71,7 +73,7 @@ def check_shapes(series: Mapping[str, NDArray]) -> tuple[dict[str, NDArray], int
     for key, a in out.items():
         if not np.issubdtype(a.dtype, np.number) and a.dtype != bool:
             raise ValueError(f"series[{key!r}]: not numeric (dtype {a.dtype})")
-        if key == "t":
+        if key == "t" or key in STATIC_KEYS:
             continue
         if a.ndim == 0 or a.shape[0] != T:
             raise ValueError(f"series[{key!r}]: first axis must be T = {T} (len(t)), got {a.shape}")

@@ -28,6 +28,10 @@ DIST_ARROW_M_PER_N = 0.2
 #: Spacing of the trajectory trail's points [s], and how often its full past is re-sent [s].
 TRAIL_DT_S = 0.05
 TRAIL_UPDATE_S = 1.0
+#: Arrow and line widths in UI points: they stay thin at any zoom (world-unit radii do not).
+LINE_PT = rr.Radius.ui_points(1.5)
+#: Half size of the wireframe cube drawn around each agent's reference, in airframe extents.
+REF_BOX = 1.5
 
 
 class WorldEntities:
@@ -47,36 +51,38 @@ class WorldEntities:
             self._trail(f"world/trails/quad_{i}", pos[:n, i], agent_color(i), r0, n, last, t)
             # Arrows live in the body frame: thrust is F e3 there, the world force is rotated in.
             if "thrust" in s:
-                self._style(f"{root}/thrust", lambda: rr.Arrows3D.from_fields(colors=[(230, 160, 0)], radii=[0.008]))
+                self._style(f"{root}/thrust", lambda: rr.Arrows3D.from_fields(colors=[(230, 160, 0)], radii=[LINE_PT]))
                 if some:
                     vec = np.zeros((len(r), 3))
                     vec[:, 2] = s["thrust"][r, i] * (THRUST_ARROW_M / hover)
                     rec.send_columns(f"{root}/thrust", indexes=idx, columns=rr.Arrows3D.columns(vectors=vec))
             if "dist_force" in s:
-                self._style(f"{root}/disturbance", lambda: rr.Arrows3D.from_fields(colors=[(200, 0, 200)], radii=[0.008]))
+                self._style(f"{root}/disturbance", lambda: rr.Arrows3D.from_fields(colors=[(200, 0, 200)], radii=[LINE_PT]))
                 if some:
                     vec = _rotate_to_body(quat[r, i], s["dist_force"][r, i] * DIST_ARROW_M_PER_N)
                     rec.send_columns(f"{root}/disturbance", indexes=idx,
                                      columns=rr.Arrows3D.columns(vectors=vec))
             yield
         if "leader" in s:
-            self._style("world/leader", lambda: rr.Points3D.from_fields(colors=[LEADER_COLOR], radii=[0.04],
+            self._style("world/leader", lambda: rr.Points3D.from_fields(colors=[LEADER_COLOR], radii=[rr.Radius.ui_points(6.0)],
                                                                 labels=["leader"]))
             if some:
                 rec.send_columns("world/leader", indexes=idx,
                                  columns=rr.Points3D.columns(positions=s["leader"][r]))
             self._trail("world/trails/leader", s["leader"][:n], LEADER_COLOR, r0, n, last, t)
-        if "ref_pos" in s:
-            self._style("world/reference", lambda: rr.Points3D.from_fields(
-                colors=[agent_color(i) for i in range(N)], radii=[0.025]))
+        if "ref_pos" in s:  # a wireframe cube around each reference: visible around its quad
+            half = REF_BOX * self.geometry.extent
+            self._style("world/reference", lambda: rr.Boxes3D.from_fields(
+                half_sizes=[[half, half, half]] * N, colors=[agent_color(i) for i in range(N)],
+                radii=[rr.Radius.ui_points(1.0)], fill_mode=rr.components.FillMode.MajorWireframe))
             if some:
-                rec.send_columns("world/reference", indexes=idx, columns=rr.Points3D.columns(
-                    positions=s["ref_pos"][r].reshape(-1, 3)).partition(np.full(len(r), N)))
+                rec.send_columns("world/reference", indexes=idx, columns=rr.Boxes3D.columns(
+                    centers=s["ref_pos"][r].reshape(-1, 3)).partition(np.full(len(r), N)))
         if "lo_p1" in s and "hi_p1" in s:
             for i in range(N):
                 path = f"world/constraints/quad_{i}"
                 c = agent_color(i)
-                self._style(path, lambda: rr.Boxes3D.from_fields(colors=[(c[0], c[1], c[2], 160)], radii=[0.004],
+                self._style(path, lambda: rr.Boxes3D.from_fields(colors=[(c[0], c[1], c[2], 90)], radii=[rr.Radius.ui_points(0.75)],
                                                          fill_mode=rr.components.FillMode.MajorWireframe))
                 if some:
                     lo, hi = s["lo_p1"][r, i], s["hi_p1"][r, i]
@@ -94,7 +100,7 @@ class WorldEntities:
         stride, K = self._stride, self._per_update
         rows = with_last(np.arange(-r0 % stride, n, stride), n, last)
         for name in ("past", "head"):
-            self._style(f"{root}/{name}", lambda: rr.LineStrips3D.from_fields(colors=[color], radii=[0.006]))
+            self._style(f"{root}/{name}", lambda: rr.LineStrips3D.from_fields(colors=[color], radii=[rr.Radius.ui_points(1.0)]))
         if not len(rows):
             return
         old = self._trails.get(root, np.empty((0, 3), np.float32))

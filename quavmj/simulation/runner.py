@@ -442,6 +442,7 @@ def _recorder(r: _Run, path: Path) -> BackgroundRecorder:
     leader = r.leader_pos[::200]  # where the formation will be: all the camera needs
     ref = leader[:, None, :] + r.idx.offsets[None]
     rec = Recorder(path, sc.n, decimation=sc.output.record_every, row_dt=every * sc.physics.timestep,
+                   settle_s=min(sc.output.settle_s, sc.duration / 2),  # the settled views, as summary's settle_s_used
                    camera_points=np.concatenate([ref.reshape(-1, 3), leader]))
     return BackgroundRecorder(rec, lambda r0, r1: metrics.series(r, r0, r1), total_rows=r.log.pos.shape[0])
 
@@ -463,7 +464,8 @@ def write_outputs(result: Result, *, recording: bool = True) -> None:
         if sc.output.record and recording:
             from quavmj.outputs.recording import write_recording
 
-            jobs.append(pool.submit(write_recording, out / "recording.rrd", result.series, decimation=sc.output.record_every))
+            jobs.append(pool.submit(write_recording, out / "recording.rrd", result.series, decimation=sc.output.record_every,
+                                        settle_s=min(sc.output.settle_s, sc.duration / 2)))
         for job in jobs:
             job.result()
     write_atomic(out / "summary.json", json.dumps(result.summary, indent=2, allow_nan=False) + "\n")

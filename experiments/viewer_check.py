@@ -1,0 +1,180 @@
+"""Open a recording in the real rerun web viewer (headless Chromium) and screenshot what it shows.
+
+    python -m quavmj.experiments.viewer_check [RUN_DIR | FILE.rrd] --out DIR [--duration S]
+
+Without a recording it records the paper scenario first (``--duration`` seconds, default 20).
+Then it serves the file with ``rerun --serve-web --bind 127.0.0.1``, opens the viewer in the
+system Chromium through playwright, waits until the page has drawn and stopped changing (about
+100 s with the software rasteriser), saves ``DIR/default.png``, and for each per-agent tab sends
+the same blueprint with that tab open to the running viewer (over the server's gRPC proxy, no
+reload) and saves ``DIR/tab_<name>.png``; ``DIR/report.json`` holds the load time and the
+viewer's console errors. It installs nothing: it needs the Debian package ``chromium``
+(``/usr/bin/chromium``) and the Python package ``playwright``, which is told to use that
+browser and never downloads one. Without them it says so and exits 2. Not part of the default
+test command; ``tests/test_viewer_check.py`` (slow) runs it when both are present.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from io import BytesIO
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["main", "missing", "blank", "CHROMIUM", "TABS"]
+
+CHROMIUM = "/usr/bin/chromium"
+TABS = ("Tracking", "Constraints", "Observers", "Triggers", "Barrier", "Controller")
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+VIEWPORT = {"width": 1600, "height": 1000}
+
+
+def missing() -> str | None:
+    """Why the check cannot run here (None: it can)."""
+    if not Path(CHROMIUM).is_file():
+        return f"no {CHROMIUM} (Debian package chromium)"
+    try:
+        import playwright.sync_api  # noqa: F401
+    except ImportError:
+        return "no Python package playwright"
+    return None
+
+
+def _pixels(png: bytes) -> np.ndarray:
+    import matplotlib.image as mpimg
+
+    return mpimg.imread(BytesIO(png), format="png")[..., :3]
+
+
+def blank(png: bytes) -> bool:
+    """A screenshot that is (almost) one colour: nothing drawn."""
+    return float(_pixels(png).reshape(-1, 3).std(axis=0).max()) < 0.02
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _recording(arg: str | None, duration: float, work: Path) -> tuple[Path, Path | None]:
+    """The .rrd to show and the run directory it belongs to (for the tab blueprints)."""
+    if arg is None:
+        import quavmj
+
+        out = work / "paper"
+        quavmj.run("paper", overrides={"duration": duration, "output.record": True}, out_dir=out)
+        return out / "recording.rrd", out
+    p = Path(arg)
+    return (p, p.parent) if p.suffix == ".rrd" else (p / "recording.rrd", p)
+
+
+def _tab_blueprints(run_dir: Path | None) -> dict[str, object]:
+    """The recording's blueprint with each agent tab open, rebuilt from the run's files."""
+    if run_dir is None or not (run_dir / "timeseries.npz").is_file():
+        return {}
+    from quavmj.outputs.recording import Recorder
+
+    with np.load(run_dir / "timeseries.npz") as z:
+        series = {k: z[k] for k in z.files}
+    settle = None
+    if (run_dir / "summary.json").is_file():
+        settle = json.loads((run_dir / "summary.json").read_text()).get("settle_s_used")
+    rec = Recorder(run_dir / "unused.rrd", series["pos"].shape[1], settle_s=settle)
+    return {tab: rec.blueprint_of(series, active_tab=tab) for tab in TABS}
+
+
+def _wait_drawn(page, timeout: float, poll: float = 5.0) -> float:
+    """Seconds until two screenshots in a row are (almost) equal and not blank: the viewer has
+    loaded (its spinner and progressive drawing change the page until then)."""
+    from playwright.sync_api import TimeoutError as PageBusy
+
+    t0, last = time.perf_counter(), None
+    while time.perf_counter() - t0 < timeout:
+        time.sleep(poll)
+        try:  # while the viewer compiles and loads, the page may not answer for a while
+            png = page.screenshot(timeout=120_000)
+        except PageBusy:
+            continue
+        img = _pixels(png)
+        if last is not None and not blank(png) and float(np.abs(img - last).mean()) < 1e-3:
+            return time.perf_counter() - t0 - poll
+        last = img
+    raise TimeoutError(f"viewer: still changing (or blank) after {timeout:.0f} s")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("recording", nargs="?", help="a run directory or .rrd (default: record the paper scenario)")
+    ap.add_argument("--out", required=True, help="directory for the screenshots and report.json")
+    ap.add_argument("--duration", type=float, default=20.0, help="seconds of the paper run to record (no RECORDING)")
+    ap.add_argument("--timeout", type=float, default=400.0, help="seconds to wait for the viewer to load")
+    ap.add_argument("--settle", type=float, default=8.0, help="seconds to wait after switching a tab")
+    a = ap.parse_args(argv)
+    why = missing()
+    if why is not None:
+        print(f"viewer_check: cannot run: {why} (it installs nothing)", file=sys.stderr)
+        return 2
+    from playwright.sync_api import sync_playwright
+
+    from quavmj.outputs.recording_viewer import _rerun_exe
+
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="quavmj-viewer-") as tmp:
+        work = Path(tmp)
+        rrd, run_dir = _recording(a.recording, a.duration, work)
+        tabs = _tab_blueprints(run_dir)
+        web, grpc = _free_port(), _free_port()
+        server = subprocess.Popen([_rerun_exe() or "rerun", "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port",
+                                   str(web), "--port", str(grpc), str(rrd)],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        proxy = f"rerun+http://127.0.0.1:{grpc}/proxy"
+        report: dict = {"recording": str(rrd), "bytes": rrd.stat().st_size, "console_errors": [], "screenshots": []}
+        try:
+            time.sleep(2.0)
+            with sync_playwright() as pw:
+                ctx = pw.chromium.launch_persistent_context(
+                    str(work / "profile"), executable_path=CHROMIUM, headless=True, args=ARGS, viewport=VIEWPORT)
+                page = ctx.new_page()
+                page.on("console", lambda m: m.type == "error" and report["console_errors"].append(m.text))
+                page.goto(f"http://127.0.0.1:{web}/?url={proxy.replace(':', '%3A').replace('/', '%2F')}")
+                report["load_s"] = round(_wait_drawn(page, a.timeout), 1)
+                shots = {"default": page.screenshot(timeout=120_000)}
+                if tabs:
+                    import rerun as rr
+
+                    stream = rr.RecordingStream("quavmj")
+                    stream.connect_grpc(proxy)
+                    for tab, bp in tabs.items():
+                        stream.send_blueprint(bp, make_active=True)
+                        stream.flush()
+                        time.sleep(a.settle)
+                        shots[f"tab_{tab}"] = page.screenshot(timeout=120_000)
+                    stream.disconnect()
+                ctx.close()
+            for name, png in shots.items():
+                (out / f"{name}.png").write_bytes(png)
+                report["screenshots"].append({"name": f"{name}.png", "blank": blank(png)})
+        finally:
+            server.terminate()
+            try:
+                server.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                server.kill()
+        (out / "report.json").write_text(json.dumps(report, indent=2))
+    print(f"viewer_check: loaded in {report['load_s']} s; {len(report['screenshots'])} screenshots in {out}; "
+          f"{len(report['console_errors'])} console errors")
+    return 0 if not any(s["blank"] for s in report["screenshots"]) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

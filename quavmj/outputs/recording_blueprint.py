@@ -1,0 +1,93 @@
+"""The recording's saved blueprint: how the viewer arranges the entities when the file opens.
+
+Left: the formation in 3D over the overview a reader of an event-triggered paper looks for first,
+every transmission of every agent and loop on one time axis (and, with the network, the links'
+delivery ratio and packet losses). Right: per-agent tabs. Every view queries entities the writer
+logs (``tests/test_recording.py`` reads the blueprint back and checks it); a settled view shows
+t >= the run's settle time so that start-up transients do not set its y-range.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import rerun.blueprint as rrb
+from numpy.typing import NDArray
+
+from quavmj.outputs.recording_layout import Plot
+
+__all__ = ["blueprint", "PAGE"]
+
+#: Views per page of the Controller tab (a 2 x 2 grid stays readable at 1600 px).
+PAGE = 4
+TIME = "sim_time"
+
+
+def _camera(points: NDArray, airframe_extent: float) -> rrb.EyeControls3D:
+    """An orbital eye that frames ``points`` (where the formation will be), from above and aside."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    lo, hi = (pts.min(axis=0), pts.max(axis=0)) if len(pts) else (np.zeros(3), np.ones(3))
+    centre = 0.5 * (lo + hi)
+    radius = max(float(np.linalg.norm(hi - lo)) / 2, 4 * airframe_extent, 0.5)
+    return rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, position=centre + radius * np.array([1.0, -1.4, 0.9]),
+                             look_target=centre, eye_up=[0.0, 0.0, 1.0])
+
+
+def blueprint(N: int, points: NDArray, airframe_extent: float, plots: list[Plot], held: list[str],
+              settle_s: float | None = None, network: bool = False, active_tab: str | None = None) -> rrb.Blueprint:
+    """The default layout (module docstring). ``points`` (K, 3): where the formation will be;
+    ``held``: the generic held arrays (``plots/quad_i/controller/<key>``); ``network``: the run
+    logged its links (``recording_network``); ``active_tab``: the agent tab each agent opens on."""
+    settled = None
+    if settle_s:
+        settled = rrb.VisibleTimeRange(TIME, start=rrb.TimeRangeBoundary.absolute(seconds=float(settle_s)),
+                                       end=rrb.TimeRangeBoundary.infinite())
+
+    def ts(origin: str, name: str, settle: bool = False, y_range=None, legend: bool = True) -> rrb.TimeSeriesView:
+        return rrb.TimeSeriesView(
+            origin=origin, name=name, time_ranges=settled if settle else None,
+            axis_y=rrb.ScalarAxis(range=y_range) if y_range else None,
+            plot_legend=rrb.PlotLegend(rrb.components.Corner2D.RightTop, visible=legend))
+
+    def views(P: str, prefix: str) -> list[rrb.TimeSeriesView]:
+        return [ts(f"{P}/{p.path}", title, s, p.y_range) for p in plots if p.path.startswith(prefix)
+                for title, s in p.views]
+
+    def agent(i: int) -> rrb.Tabs:
+        P = f"plots/quad_{i}"
+        controller = views(P, "controller/") + [ts(f"{P}/controller/{k}", f"{k} (held)") for k in held]
+        pages = [rrb.Grid(*controller[j:j + PAGE], grid_columns=2, name=f"{j + 1}-{min(j + PAGE, len(controller))}")
+                 for j in range(0, len(controller), PAGE)]
+        tabs = [
+            rrb.Vertical(*views(P, "tracking/"), name="Tracking"),
+            rrb.Grid(*views(P, "constraints/"), name="Constraints", grid_columns=2),
+            rrb.Grid(*views(P, "observers/"), name="Observers", grid_columns=2),
+            rrb.Grid(*views(P, "triggers/position"), *views(P, "triggers/attitude"),
+                     ts(f"{P}/commands/thrust", "thrust held by the airframe (N), settled", True),
+                     ts(f"{P}/commands/torque", "torque held by the airframe (N m), settled", True),
+                     ts(f"{P}/triggers/count", "cumulative transmissions"),
+                     name="Triggers", grid_columns=2),
+            rrb.Vertical(*views(P, "barrier/"), name="Barrier"),
+        ]
+        if pages:
+            tabs.append(rrb.Tabs(*pages, name="Controller", active_tab=0))
+        tabs = [t for t in tabs if t.contents]
+        names = [t.name for t in tabs]
+        return rrb.Tabs(*tabs, name=f"QUAD {i}", active_tab=names.index(active_tab) if active_tab in names else 0)
+
+    raster = ts("plots/transmissions", f"Transmissions: QUAD i at y = i (position loop +0.2, attitude loop -0.2)",
+                legend=N <= 4)
+    overview = [raster]
+    if network:
+        overview += [ts("plots/network/delivery", "neighbour links: delivery ratio over the last second"),
+                     ts("plots/network/losses", "neighbour links: packet losses (y = link)")]
+    view3d = rrb.Spatial3DView(origin="world", name="Formation (3D)", eye_controls=_camera(points, airframe_extent),
+                               overrides={"world/constraints": rrb.EntityBehavior(visible=False)})
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(view3d, rrb.Tabs(*overview, active_tab=0) if network else raster, row_shares=[3, 2]),
+            rrb.Tabs(*[agent(i) for i in range(N)], active_tab=0),
+            column_shares=[1, 1]),
+        rrb.TimePanel(timeline=TIME),
+        collapse_panels=True,
+    )
