@@ -92,7 +92,7 @@ def _tab_blueprints(run_dir: Path | None) -> dict[str, object]:
     return {tab: rec.blueprint_of(series, active_tab=tab) for tab in TABS}
 
 
-def _wait_drawn(page, timeout: float, poll: float = 5.0) -> float:
+def _wait_drawn(page, timeout: float, poll: float = 5.0, keep: Path | None = None) -> float:
     """Seconds until two screenshots in a row are (almost) equal and not blank: the viewer has
     loaded (its spinner and progressive drawing change the page until then)."""
     from playwright.sync_api import TimeoutError as PageBusy
@@ -105,6 +105,8 @@ def _wait_drawn(page, timeout: float, poll: float = 5.0) -> float:
         except PageBusy:
             continue
         img = _pixels(png)
+        if keep is not None:  # the last one seen, to tell why the viewer did not settle
+            keep.write_bytes(png)
         if last is not None and not blank(png) and float(np.abs(img - last).mean()) < 1e-3:
             return time.perf_counter() - t0 - poll
         last = img
@@ -147,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
                 page = ctx.new_page()
                 page.on("console", lambda m: m.type == "error" and report["console_errors"].append(m.text))
                 page.goto(f"http://127.0.0.1:{web}/?url={proxy.replace(':', '%3A').replace('/', '%2F')}")
-                report["load_s"] = round(_wait_drawn(page, a.timeout), 1)
+                report["load_s"] = round(_wait_drawn(page, a.timeout, keep=out / "loading.png"), 1)
                 shots = {"default": page.screenshot(timeout=120_000)}
                 if tabs:
                     import rerun as rr

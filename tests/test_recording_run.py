@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import pyarrow as pa
+import pyarrow.compute as pc
 from rerun.chunk import RrdReader
 
 import quavmj
@@ -81,3 +82,37 @@ def test_python_loop_runs_record_after_the_loop(tmp_path):
     assert res.summary["loop"] == "python"
     sent = _sent_steps(tmp_path / "r" / "recording.rrd", "/plots/transmissions/quad_3/position")
     np.testing.assert_array_equal(sent, np.flatnonzero(res.series["trigger_p"][:, 3]))
+
+
+def test_network_run_records_links_and_every_loss(tmp_path):
+    """[network] on: a line per neighbour link in 3D coloured by its recent delivery ratio, that
+    ratio as a series, and a marker at exactly each logged row where a link lost packets."""
+    res = quavmj.run("paper", overrides={"duration": 2.0, "output.record": True, "network.enabled": True,
+                                         "network.neighbours.loss.kind": "bernoulli",
+                                         "network.neighbours.loss.p": 0.2}, out_dir=tmp_path / "n")
+    s, rrd = res.series, tmp_path / "n" / "recording.rrd"
+    E = len(s["link_from"])
+    assert E > 0 and s["link_dropped"].shape == (len(s["t"]), E)
+    chunks = {}
+    for c in RrdReader(str(rrd)).stream().to_chunks():
+        if not c.is_static:
+            chunks.setdefault(c.entity_path, []).append(c)
+    for e in range(E):
+        grew = np.flatnonzero(np.diff(s["link_dropped"][:, e], prepend=0) > 0)
+        assert len(grew) > 10  # p = 0.2 at 1 kHz over 2 s
+        np.testing.assert_array_equal(_sent_steps(rrd, f"/plots/network/losses/link_{e}"), grew)
+    # the summary's counts are the logged cumulative counts at the end
+    for e, link in enumerate(res.summary["network"]["neighbour_links"]):
+        assert s["link_dropped"][-1, e] == link["dropped"] and s["link_delivered"][-1, e] == link["delivered"]
+    ratio = np.concatenate([c.to_record_batch().column("Scalars:scalars").flatten().to_numpy()
+                            for c in chunks["/plots/network/delivery"]]).reshape(-1, E)
+    assert 0.7 < np.nanmedian(ratio) < 0.9  # 1 - p, over the last second
+    n_strips = sum(int(pc.sum(pc.list_value_length(c.to_record_batch().column("LineStrips3D:strips"))).as_py())
+                   for c in chunks["/world/links"])
+    assert n_strips == E * sum(c.num_rows for c in chunks["/world/links"])  # one strip per link and row
+
+
+def test_network_off_records_no_links(tmp_path):
+    quavmj.run("paper", overrides={"duration": 0.3, "output.record": True}, out_dir=tmp_path / "r")
+    paths = set(RrdReader(str(tmp_path / "r" / "recording.rrd")).store().schema().entity_paths())
+    assert not any(p.startswith(("/world/links", "/plots/network")) for p in paths)

@@ -6,7 +6,9 @@ controller's graph is a link of ``network.neighbours`` (``quavmj.network.links``
 stream. The receiving controller's :class:`~quavmj.controllers.interface.NeighbourChannel` holds
 the last value received over each edge and its age; a link beyond range weighs 0 in the
 consensus until it is back. Every step the stage checks whether the leader still reaches every
-agent over the live links (Assumption 3) and logs ``link_age``, ``link_live`` and ``tree_ok``.
+agent over the live links (Assumption 3) and logs ``link_age``, ``link_live``, ``tree_ok`` and each
+link's cumulative packet counts ``link_sent``, ``link_delivered``, ``link_dropped`` (lost, out of
+range, over capacity), which the recording turns into delivery ratios and loss events.
 
 A controller without a ``neighbour_channel`` has no neighbour links: the stage then only counts
 nothing (summary ``"neighbour_channel": "absent"``). O(N + E) per step, no allocation.
@@ -31,7 +33,7 @@ from quavmj.simulation.memory import log_zeros
 __all__ = ["NeighbourState", "make", "neighbours", "series", "summary"]
 
 TAG = 16_101  # stream tag of the neighbour links
-SENT, CAP = 0, 4  # quavmj.network.links.STAT_FIELDS columns counted here
+SENT, DELIVERED, LOSTC, OOR, CAP, OVERFLOW = 0, 1, 2, 3, 4, 6  # quavmj.network.links.STAT_FIELDS columns
 
 
 class NeighbourState(NamedTuple):
@@ -54,6 +56,7 @@ class NeighbourState(NamedTuple):
     log_age: np.ndarray  # (T,E) s
     log_live: np.ndarray  # (T,E) bool
     log_tree: np.ndarray  # (T,) bool
+    log_counts: np.ndarray  # (T,E,3) int32: cumulative sent, delivered, dropped per link
 
 
 def make(run) -> NeighbourState:
@@ -83,7 +86,7 @@ def make(run) -> NeighbourState:
         nb_live=ch.live, pin=pin, hist=hist, dist=np.zeros(e), sending=np.zeros(n, np.bool_),
         seen=np.zeros(n, np.bool_), tree=np.array([1, 0, -1, -1, 0, 0], np.int64),
         log_age=log_zeros((rows, e)), log_live=log_zeros((rows, e), dtype=np.bool_),
-        log_tree=log_zeros((rows,), dtype=np.bool_),
+        log_tree=log_zeros((rows,), dtype=np.bool_), log_counts=log_zeros((rows, e, 3), dtype=np.int32),
     )  # fmt: skip
 
 
@@ -151,13 +154,17 @@ def neighbours(k, w, st):
         st.log_age[row] = st.nb_age
         for e in range(indices.shape[0]):
             st.log_live[row, e] = live[e] > 0
+            st.log_counts[row, e, 0] = stats[e, SENT]
+            st.log_counts[row, e, 1] = stats[e, DELIVERED]
+            st.log_counts[row, e, 2] = stats[e, LOSTC] + stats[e, OOR] + stats[e, CAP] + stats[e, OVERFLOW]
         st.log_tree[row] = tr[0] == 1
     return 0
 
 
 def series(run, st: NeighbourState, r0: int, r1: int) -> dict:
     return {"link_age": st.log_age[r0:r1], "link_live": st.log_live[r0:r1], "tree_ok": st.log_tree[r0:r1],
-            "link_to": np.repeat(np.arange(run.sc.n), np.diff(st.indptr)), "link_from": st.indices}
+            "link_sent": st.log_counts[r0:r1, :, 0], "link_delivered": st.log_counts[r0:r1, :, 1],
+            "link_dropped": st.log_counts[r0:r1, :, 2], "link_to": np.repeat(np.arange(run.sc.n), np.diff(st.indptr)), "link_from": st.indices}
 
 
 def summary(run, st: NeighbourState, k_end: int) -> tuple[dict, list[dict]]:
