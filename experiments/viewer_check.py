@@ -118,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("recording", nargs="?", help="a run directory or .rrd (default: record the paper scenario)")
     ap.add_argument("--out", required=True, help="directory for the screenshots and report.json")
     ap.add_argument("--duration", type=float, default=20.0, help="seconds of the paper run to record (no RECORDING)")
-    ap.add_argument("--timeout", type=float, default=400.0, help="seconds to wait for the viewer to load")
+    ap.add_argument("--timeout", type=float, default=900.0, help="seconds to wait for the viewer to load")
     ap.add_argument("--settle", type=float, default=8.0, help="seconds to wait after switching a tab")
     a = ap.parse_args(argv)
     why = missing()

@@ -116,3 +116,16 @@ def test_network_off_records_no_links(tmp_path):
     quavmj.run("paper", overrides={"duration": 0.3, "output.record": True}, out_dir=tmp_path / "r")
     paths = set(RrdReader(str(tmp_path / "r" / "recording.rrd")).store().schema().entity_paths())
     assert not any(p.startswith(("/world/links", "/plots/network")) for p in paths)
+
+
+def test_radio_command_losses_are_crosses_on_the_raster(tmp_path):
+    res = quavmj.run("paper", overrides={"duration": 1.0, "output.record": True, "network.enabled": True,
+                                         "network.command_link": "radio", "network.commands.loss.kind": "bernoulli",
+                                         "network.commands.loss.p": 0.3}, out_dir=tmp_path / "c")
+    rrd = tmp_path / "c" / "recording.rrd"
+    for i, agent in enumerate(res.summary["agents"]):
+        for loop, grp in (("p", "position"), ("att", "attitude")):
+            lost = res.series[f"dropped_{loop}"][:, i]
+            steps = _sent_steps(rrd, f"/plots/transmissions/quad_{i}/{grp}_lost")
+            np.testing.assert_array_equal(steps, np.flatnonzero(np.diff(lost, prepend=0) > 0))
+            assert lost[-1] == agent["events"][loop]["dropped"] > 0

@@ -152,6 +152,7 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
         self._held: list[str] = []
         self._entities: list[Plot] = []
         self._links: dict[str, NDArray] = {}  # the network's per-link history (recording_network)
+        self._dropped: dict[str, dict[int, int]] = {}  # loop -> agent -> command packets lost so far
 
     # -- the public protocol ------------------------------------------------------------------
 
@@ -269,10 +270,12 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
             vals = np.ascontiguousarray(values, dtype=np.float64).reshape(len(values), -1)
             self._rec.send_columns(path, indexes=idx, columns=rr.Scalars.columns(scalars=vals))
 
-    def _events(self, path: str, idx, values: NDArray, names: list[str], colors: list, size: float = 3.0) -> None:
+    def _events(self, path: str, idx, values: NDArray, names: list[str], colors: list, size: float = 3.0,
+                marker: str = "Circle") -> None:
         """Exact instants as markers (SeriesPoints), one series per column of ``values``."""
+        shape = getattr(rr.components.MarkerShape, marker)
         self._style(path, lambda: rr.SeriesPoints(names=names, colors=colors, marker_sizes=[size] * len(names),
-                                          markers=[rr.components.MarkerShape.Circle] * len(names)))
+                                          markers=[shape] * len(names)))
         if len(values):
             vals = np.ascontiguousarray(values, dtype=np.float64).reshape(len(values), -1)
             self._rec.send_columns(path, indexes=idx, columns=rr.Scalars.columns(scalars=vals))

@@ -29,7 +29,7 @@ def _camera(points: NDArray, airframe_extent: float) -> rrb.EyeControls3D:
     lo, hi = (pts.min(axis=0), pts.max(axis=0)) if len(pts) else (np.zeros(3), np.ones(3))
     centre = 0.5 * (lo + hi)
     radius = max(float(np.linalg.norm(hi - lo)) / 2, 4 * airframe_extent, 0.5)
-    return rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, position=centre + radius * np.array([1.0, -1.4, 0.9]),
+    return rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, position=centre + radius * np.array([0.75, -1.05, 0.7]),
                              look_target=centre, eye_up=[0.0, 0.0, 1.0])
 
 
@@ -38,14 +38,16 @@ def blueprint(N: int, points: NDArray, airframe_extent: float, plots: list[Plot]
     """The default layout (module docstring). ``points`` (K, 3): where the formation will be;
     ``held``: the generic held arrays (``plots/quad_i/controller/<key>``); ``network``: the run
     logged its links (``recording_network``); ``active_tab``: the agent tab each agent opens on."""
-    settled = None
-    if settle_s:
-        settled = rrb.VisibleTimeRange(TIME, start=rrb.TimeRangeBoundary.absolute(seconds=float(settle_s)),
-                                       end=rrb.TimeRangeBoundary.infinite())
+    settled, settled_axis = None, None
+    if settle_s:  # the data queried (so the y-range) and the x-axis shown: the viewer takes each apart
+        start, end = rrb.TimeRangeBoundary.absolute(seconds=float(settle_s)), rrb.TimeRangeBoundary.infinite()
+        settled = rrb.VisibleTimeRange(TIME, start=start, end=end)
+        settled_axis = rrb.TimeAxis(view_range=rrb.TimeRange(start=start, end=end))
 
     def ts(origin: str, name: str, settle: bool = False, y_range=None, legend: bool = True) -> rrb.TimeSeriesView:
         return rrb.TimeSeriesView(
             origin=origin, name=name, time_ranges=settled if settle else None,
+            axis_x=settled_axis if settle else None,
             axis_y=rrb.ScalarAxis(range=y_range) if y_range else None,
             plot_legend=rrb.PlotLegend(rrb.components.Corner2D.RightTop, visible=legend))
 
@@ -75,8 +77,8 @@ def blueprint(N: int, points: NDArray, airframe_extent: float, plots: list[Plot]
         names = [t.name for t in tabs]
         return rrb.Tabs(*tabs, name=f"QUAD {i}", active_tab=names.index(active_tab) if active_tab in names else 0)
 
-    raster = ts("plots/transmissions", f"Transmissions: QUAD i at y = i (position loop +0.2, attitude loop -0.2)",
-                legend=N <= 4)
+    raster = ts("plots/transmissions", "Transmissions: QUAD i at y = i, position loop above (+0.2), attitude below "
+                "(-0.2), in the agent's colour", legend=False)
     overview = [raster]
     if network:
         overview += [ts("plots/network/delivery", "neighbour links: delivery ratio over the last second"),

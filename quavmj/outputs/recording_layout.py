@@ -81,7 +81,7 @@ class Plot(NamedTuple):
 
 
 def known(key: str) -> bool:
-    return key in _KNOWN or key.startswith(("lo_", "hi_", "margin_", "link_", "delivered_"))
+    return key in _KNOWN or key.startswith(("lo_", "hi_", "margin_", "link_", "delivered_", "dropped_"))
 
 
 def per_agent(key: str, v: NDArray, N: int) -> bool:

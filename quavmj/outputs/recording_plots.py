@@ -23,6 +23,8 @@ __all__ = ["PlotEntities", "LOOPS", "RASTER_OFFSET"]
 LOOPS = (("p", "position"), ("att", "attitude"))
 #: Raster rows: agent i's position loop at y = i + offset, its attitude loop at y = i - offset.
 RASTER_OFFSET = 0.2
+#: A command packet the radio lost (``network.command_link = "radio"``), on the raster.
+LOST_COLOR = (230, 0, 0, 255)
 
 
 class PlotEntities:
@@ -76,6 +78,13 @@ class PlotEntities:
                     y = i + (RASTER_OFFSET if loop == "p" else -RASTER_OFFSET)
                     self._events(f"plots/transmissions/quad_{i}/{grp}", self._times(t, r0, k), np.full(len(k), y),
                                  [f"QUAD {i} {grp}"], [c if loop == "p" else dark(c)], size=1.5)
+                    lost = a.get(f"dropped_{loop}")
+                    if lost is not None:  # the radio command link lost some: a red cross at each
+                        k = np.flatnonzero(np.diff(lost, prepend=self._dropped.get(loop, {}).get(i, 0)) > 0)
+                        self._dropped.setdefault(loop, {})[i] = int(lost[-1])
+                        self._events(f"plots/transmissions/quad_{i}/{grp}_lost", self._times(t, r0, k),
+                                     np.full(len(k), y), [f"QUAD {i} {grp} lost"], [LOST_COLOR], size=4.0,
+                                     marker="Cross")
             for key in self._held:
                 rows = self._held_rows(ch[key], r)
                 if not len(rows):

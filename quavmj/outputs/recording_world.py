@@ -31,7 +31,7 @@ TRAIL_UPDATE_S = 1.0
 #: Arrow and line widths in UI points: they stay thin at any zoom (world-unit radii do not).
 LINE_PT = rr.Radius.ui_points(1.5)
 #: Half size of the wireframe cube drawn around each agent's reference, in airframe extents.
-REF_BOX = 1.5
+REF_BOX = 0.6
 
 
 class WorldEntities:

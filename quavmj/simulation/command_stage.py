@@ -7,7 +7,8 @@ names for that loop (left out: the whole command; a controller without loops sen
 command at every call). The actuator holds the last command it received (``rx_thrust``,
 ``rx_torque``, which the actuation stage applies); before its first packet it holds hover thrust
 ``m g`` and zero torque. The capacity budget is per agent (all its loops), or shared.
-Logs ``rx_thrust``, ``rx_torque`` and ``delivered_<loop>``.
+Logs ``rx_thrust``, ``rx_torque``, ``delivered_<loop>`` and ``dropped_<loop>`` (each agent's cumulative
+count of that loop's packets lost, out of range or over capacity: the recording's loss markers).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from quavmj.simulation.memory import log_zeros
 __all__ = ["CommandState", "make", "command_link", "series", "summary", "WRITES", "loop_names"]
 
 TAG = 16_201  # stream tag of the command links
-SENT, CAP = 0, 4  # quavmj.network.links.STAT_FIELDS columns counted here
+SENT, LOSTC, OOR, CAP, OVERFLOW = 0, 2, 3, 4, 6  # quavmj.network.links.STAT_FIELDS columns
 WRITES = ("rx_thrust", "rx_torque")
 IMPLICIT = "command"  # the one loop of a controller that names none
 
@@ -42,6 +43,7 @@ class CommandState(NamedTuple):
     log_thrust: np.ndarray  # (T,N) the command as received
     log_torque: np.ndarray  # (T,N,3)
     log_delivered: np.ndarray  # (T,N,L) bool
+    log_dropped: np.ndarray  # (T,N,L) int32, cumulative
 
 
 def loop_names(controller) -> tuple[str, ...]:
@@ -77,6 +79,7 @@ def make(run) -> CommandState:
         carries=_carries(run.controller, loops), hist_thrust=np.zeros((depth, n)), hist_torque=np.zeros((depth, n, 3)),
         log_thrust=log_zeros((rows, n)), log_torque=log_zeros((rows, n, 3)),
         log_delivered=log_zeros((rows, n, len(loops)), dtype=np.bool_),
+        log_dropped=log_zeros((rows, n, len(loops)), dtype=np.int32),
     )  # fmt: skip
 
 
@@ -108,9 +111,11 @@ def command_link(k, w, st):
     row = k // w.log_every
     for i in range(n):
         for l in range(nl):
-            s = deliver(L, i * nl + l, k)
+            e = i * nl + l
+            s = deliver(L, e, k)
             if log:
                 st.log_delivered[row, i, l] = s >= 0
+                st.log_dropped[row, i, l] = stats[e, LOSTC] + stats[e, OOR] + stats[e, CAP] + stats[e, OVERFLOW]
             if s < 0:
                 continue
             if carries[l, 0]:
@@ -128,6 +133,7 @@ def series(run, st: CommandState, r0: int, r1: int) -> dict:
     out = {"rx_thrust": st.log_thrust[r0:r1], "rx_torque": st.log_torque[r0:r1]}
     for l, loop in enumerate(loop_names(run.controller)):
         out[f"delivered_{loop}"] = st.log_delivered[r0:r1, :, l]
+        out[f"dropped_{loop}"] = st.log_dropped[r0:r1, :, l]
     return out
 
 
