@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import signal
 import socket
 import subprocess
 import sys
@@ -59,10 +61,28 @@ def blank(png: bytes) -> bool:
     return float(_pixels(png).reshape(-1, 3).std(axis=0).max()) < 0.02
 
 
+def colourful(img: np.ndarray) -> float:
+    """Share of saturated pixels: ~0.3 % on the viewer's welcome screen (one blue button), over
+    1 % once plots and the formation are drawn."""
+    return float(((img.max(axis=2) - img.min(axis=2)) > 0.3).mean())
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+def _wait_port(port: int, timeout: float = 60.0) -> None:
+    """Until the server accepts connections (a viewer that finds no server shows its welcome page)."""
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < timeout:
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=1.0):
+                return
+        except OSError:
+            time.sleep(0.5)
+    raise TimeoutError(f"rerun server: port {port} not open after {timeout:.0f} s")
 
 
 def _recording(arg: str | None, duration: float, work: Path) -> tuple[Path, Path | None]:
@@ -107,7 +127,8 @@ def _wait_drawn(page, timeout: float, poll: float = 5.0, keep: Path | None = Non
         img = _pixels(png)
         if keep is not None:  # the last one seen, to tell why the viewer did not settle
             keep.write_bytes(png)
-        if last is not None and not blank(png) and float(np.abs(img - last).mean()) < 1e-3:
+        drawn = not blank(png) and colourful(img) > 0.008  # not the welcome screen either
+        if last is not None and drawn and float(np.abs(img - last).mean()) < 1e-3:
             return time.perf_counter() - t0 - poll
         last = img
     raise TimeoutError(f"viewer: still changing (or blank) after {timeout:.0f} s")
@@ -142,19 +163,22 @@ def main(argv: list[str] | None = None) -> int:
         proxy = f"rerun+http://127.0.0.1:{grpc}/proxy"
         report: dict = {"recording": str(rrd), "bytes": rrd.stat().st_size, "console_errors": [], "screenshots": []}
         try:
-            time.sleep(2.0)
+            _wait_port(web)
+            _wait_port(grpc)
             with sync_playwright() as pw:
                 ctx = pw.chromium.launch_persistent_context(
                     str(work / "profile"), executable_path=CHROMIUM, headless=True, args=ARGS, viewport=VIEWPORT)
                 page = ctx.new_page()
-                page.on("console", lambda m: m.type == "error" and report["console_errors"].append(m.text))
+                page.on("console", lambda m: m.type == "error" and report["console_errors"].append(m.text[:300]))
                 page.goto(f"http://127.0.0.1:{web}/?url={proxy.replace(':', '%3A').replace('/', '%2F')}")
                 report["load_s"] = round(_wait_drawn(page, a.timeout, keep=out / "loading.png"), 1)
                 shots = {"default": page.screenshot(timeout=120_000)}
                 if tabs:
                     import rerun as rr
+                    from rerun.chunk import RrdReader
 
-                    stream = rr.RecordingStream("quavmj")
+                    (store,) = RrdReader(str(rrd)).recordings()  # the file's own recording, not a new one
+                    stream = rr.RecordingStream(store.application_id, recording_id=store.recording_id)
                     stream.connect_grpc(proxy)
                     for tab, bp in tabs.items():
                         stream.send_blueprint(bp, make_active=True)
@@ -166,12 +190,12 @@ def main(argv: list[str] | None = None) -> int:
             for name, png in shots.items():
                 (out / f"{name}.png").write_bytes(png)
                 report["screenshots"].append({"name": f"{name}.png", "blank": blank(png)})
-        finally:
-            server.terminate()
+        finally:  # the `rerun` script runs the viewer binary as a child: end the whole session
+            os.killpg(server.pid, signal.SIGTERM)
             try:
                 server.wait(timeout=10)
             except subprocess.TimeoutExpired:
-                server.kill()
+                os.killpg(server.pid, signal.SIGKILL)
         (out / "report.json").write_text(json.dumps(report, indent=2))
     print(f"viewer_check: loaded in {report['load_s']} s; {len(report['screenshots'])} screenshots in {out}; "
           f"{len(report['console_errors'])} console errors")
