@@ -5,9 +5,8 @@
 Without a recording it records the paper scenario first (``--duration`` seconds, default 20).
 Then it serves the file with ``rerun --serve-web --bind 127.0.0.1``, opens the viewer in the
 system Chromium through playwright, waits until the page has drawn and stopped changing (about
-100 s with the software rasteriser), saves ``DIR/default.png``, and for each per-agent tab sends
-the same blueprint with that tab open to the running viewer (over the server's gRPC proxy, no
-reload) and saves ``DIR/tab_<name>.png``; ``DIR/report.json`` holds the load time and the
+100 s with the software rasteriser), saves ``DIR/default.png``, and for each of the first agent's tabs
+clicks its label and saves ``DIR/tab_<name>.png``; ``DIR/report.json`` holds the load time and the
 viewer's console errors. It installs nothing: it needs the Debian package ``chromium``
 (``/usr/bin/chromium``) and the Python package ``playwright``, which is told to use that
 browser and never downloads one. Without them it says so and exits 2. Not part of the default
@@ -34,6 +33,12 @@ __all__ = ["main", "missing", "blank", "CHROMIUM", "TABS"]
 
 CHROMIUM = "/usr/bin/chromium"
 TABS = ("Tracking", "Constraints", "Observers", "Triggers", "Barrier", "Controller")
+#: Where the viewer draws the first agent's tab labels at VIEWPORT (read off its screenshot of the
+#: saved layout: the right half of the window, second tab row). The viewer is a canvas, with no
+#: page elements to find them by; a click that misses leaves the page unchanged, which the
+#: report says (``unchanged``).
+TAB_AT = {"Constraints": (947, 78), "Observers": (1045, 78), "Triggers": (1135, 78), "Barrier": (1212, 78),
+          "Controller": (1296, 78), "Tracking": (854, 78)}  # Tracking, open at first, last
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 VIEWPORT = {"width": 1600, "height": 1000}
@@ -85,31 +90,16 @@ def _wait_port(port: int, timeout: float = 60.0) -> None:
     raise TimeoutError(f"rerun server: port {port} not open after {timeout:.0f} s")
 
 
-def _recording(arg: str | None, duration: float, work: Path) -> tuple[Path, Path | None]:
-    """The .rrd to show and the run directory it belongs to (for the tab blueprints)."""
+def _recording(arg: str | None, duration: float, work: Path) -> Path:
+    """The .rrd to show (recorded first when none is given)."""
     if arg is None:
         import quavmj
 
         out = work / "paper"
         quavmj.run("paper", overrides={"duration": duration, "output.record": True}, out_dir=out)
-        return out / "recording.rrd", out
+        return out / "recording.rrd"
     p = Path(arg)
-    return (p, p.parent) if p.suffix == ".rrd" else (p / "recording.rrd", p)
-
-
-def _tab_blueprints(run_dir: Path | None) -> dict[str, object]:
-    """The recording's blueprint with each agent tab open, rebuilt from the run's files."""
-    if run_dir is None or not (run_dir / "timeseries.npz").is_file():
-        return {}
-    from quavmj.outputs.recording import Recorder
-
-    with np.load(run_dir / "timeseries.npz") as z:
-        series = {k: z[k] for k in z.files}
-    settle = None
-    if (run_dir / "summary.json").is_file():
-        settle = json.loads((run_dir / "summary.json").read_text()).get("settle_s_used")
-    rec = Recorder(run_dir / "unused.rrd", series["pos"].shape[1], settle_s=settle)
-    return {tab: rec.blueprint_of(series, active_tab=tab) for tab in TABS}
+    return p if p.suffix == ".rrd" else p / "recording.rrd"
 
 
 def _wait_drawn(page, timeout: float, poll: float = 5.0, keep: Path | None = None) -> float:
@@ -154,8 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="quavmj-viewer-") as tmp:
         work = Path(tmp)
-        rrd, run_dir = _recording(a.recording, a.duration, work)
-        tabs = _tab_blueprints(run_dir)
+        rrd = _recording(a.recording, a.duration, work)
         web, grpc = _free_port(), _free_port()
         server = subprocess.Popen([_rerun_exe() or "rerun", "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port",
                                    str(web), "--port", str(grpc), str(rrd)],
@@ -170,26 +159,22 @@ def main(argv: list[str] | None = None) -> int:
                     str(work / "profile"), executable_path=CHROMIUM, headless=True, args=ARGS, viewport=VIEWPORT)
                 page = ctx.new_page()
                 page.on("console", lambda m: m.type == "error" and report["console_errors"].append(m.text[:300]))
+                t0 = time.perf_counter()
                 page.goto(f"http://127.0.0.1:{web}/?url={proxy.replace(':', '%3A').replace('/', '%2F')}")
                 report["load_s"] = round(_wait_drawn(page, a.timeout, keep=out / "loading.png"), 1)
                 shots = {"default": page.screenshot(timeout=120_000)}
-                if tabs:
-                    import rerun as rr
-                    from rerun.chunk import RrdReader
-
-                    (store,) = RrdReader(str(rrd)).recordings()  # the file's own recording, not a new one
-                    stream = rr.RecordingStream(store.application_id, recording_id=store.recording_id)
-                    stream.connect_grpc(proxy)
-                    for tab, bp in tabs.items():
-                        stream.send_blueprint(bp, make_active=True)
-                        stream.flush()
-                        time.sleep(a.settle)
-                        shots[f"tab_{tab}"] = page.screenshot(timeout=120_000)
-                    stream.disconnect()
+                for tab, (x, y) in TAB_AT.items():  # click the first agent's tab labels
+                    page.mouse.click(x, y)
+                    time.sleep(a.settle)
+                    shots[f"tab_{tab}"] = page.screenshot(timeout=300_000)
+                    print(f"viewer_check: {tab} at {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
                 ctx.close()
+            before = shots["default"]
             for name, png in shots.items():
                 (out / f"{name}.png").write_bytes(png)
-                report["screenshots"].append({"name": f"{name}.png", "blank": blank(png)})
+                report["screenshots"].append({"name": f"{name}.png", "blank": blank(png),
+                                              "unchanged": name != "default" and png == before})
+                before = png
         finally:  # the `rerun` script runs the viewer binary as a child: end the whole session
             os.killpg(server.pid, signal.SIGTERM)
             try:
@@ -199,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
         (out / "report.json").write_text(json.dumps(report, indent=2))
     print(f"viewer_check: loaded in {report['load_s']} s; {len(report['screenshots'])} screenshots in {out}; "
           f"{len(report['console_errors'])} console errors")
-    return 0 if not any(s["blank"] for s in report["screenshots"]) else 1
+    return 0 if not any(s["blank"] or s["unchanged"] for s in report["screenshots"]) else 1
 
 
 if __name__ == "__main__":

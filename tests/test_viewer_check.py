@@ -20,7 +20,7 @@ def test_real_viewer_shows_every_tab(tmp_path):
     names = {s["name"] for s in report["screenshots"]}
     assert {"default.png"} | {f"tab_{t}.png" for t in viewer_check.TABS} <= names
     for s in report["screenshots"]:
-        assert not s["blank"], s["name"]
+        assert not s["blank"] and not s["unchanged"], s["name"]  # drawn, and the tab click took
         assert not viewer_check.blank((out / s["name"]).read_bytes())
 
 

@@ -246,12 +246,6 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
         return blueprint(N, camera, self.geometry.extent, self._entities, self._held, self._settle,
                          network=self._has_links(s), active_tab=active_tab)
 
-    def blueprint_of(self, series: Mapping[str, NDArray], active_tab: str | None = None) -> rrb.Blueprint:
-        """The blueprint this recorder saves for ``series`` (a whole run), with every agent's
-        ``active_tab`` open (e.g. "Constraints"): for the viewer check, which shows each tab."""
-        s, T, _ = check_shapes(series)
-        return self._layout(s, T, active_tab)
-
     def _style(self, path: str, make: Callable[[], object]) -> None:
         """An entity's static style, built and logged once (building one costs ~0.1 ms)."""
         if path not in self._styled:
