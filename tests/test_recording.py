@@ -208,7 +208,7 @@ def test_values_round_trip(written):
     d = column(chunks["/plots/quad_1/observers/D2_error"], "Scalars:scalars")
     np.testing.assert_allclose(d, s["dist_est_att"][rows, 1] - s["dist_true_att"][rows, 1], atol=1e-12)
     tr = column(chunks["/plots/quad_2/triggers/attitude"], "Scalars:scalars")
-    np.testing.assert_allclose(tr, np.stack([s["trig_err_att"][rows, 2], s["thr_att"][rows, 2]], axis=1), atol=1e-12)
+    np.testing.assert_allclose(tr.ravel(), s["trig_err_att"][rows, 2] / s["thr_att"][rows, 2], atol=1e-12)
     m = column(chunks["/plots/quad_2/barrier/margins"], "Scalars:scalars")  # each group's min margin / k
     k = 0.5 * (s["hi_att1"][rows, 2] - s["lo_att1"][rows, 2])
     np.testing.assert_allclose(m[:, 0], s["margin_p1"][rows, 2], atol=1e-12)  # (T, N): no bound per axis to divide by

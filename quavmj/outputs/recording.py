@@ -41,7 +41,7 @@ Entity tree (``i`` the agent, 0-based; ``P`` = ``plots/quad_i``)::
     P/constraints/<group>                  each constrained state relative to its bounds (+-1)
     P/observers/D1, D2                     true and estimated lumped disturbance (TGESO)
     P/observers/D1_error, D2_error         estimate - true
-    P/triggers/{position,attitude}         trigger error and adaptive threshold, per loop
+    P/triggers/{position,attitude}         trigger error / adaptive threshold (transmits at 1)
     P/triggers/count/{position,attitude}   cumulative transmissions
     P/commands/thrust, P/commands/torque   held commands (exact staircase when cheaper)
     P/barrier/eps, P/barrier/margins       eps_p and eps_att; each group's tightest margin / k

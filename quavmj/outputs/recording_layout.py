@@ -114,6 +114,11 @@ def derive(a: Mapping[str, NDArray]) -> dict[str, NDArray]:
         est, true = a.get(f"dist_est_{loop}"), a.get(f"dist_true_{loop}")
         if est is not None and true is not None:
             out[f"_est_err_{loop}"] = est - true
+        err = a.get(f"trig_err_{loop}")
+        thr = next((a[k] for k in (f"trig_thr_{loop}", f"thr_{loop}") if k in a), None)
+        if err is not None and thr is not None:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                out[f"_trig_ratio_{loop}"] = err / thr
     return out
 
 
@@ -133,8 +138,8 @@ def layout(s: Mapping[str, NDArray], continuous: list[str]) -> list[Plot]:
     # Paper Figs 5-11, normalised: +-1 is the bound, whatever the unit and however the bound varies.
     for g, (_, comps, unit) in GROUPS.items():
         plot(f"constraints/{GROUP_TITLE[g].replace(' ', '_')}",
-             [Col(f"_rel_{g}", k, f"{x} (1 = bound)", AXIS_COLORS[k], 2.0) for k, x in enumerate(comps)],
-             [(f"{GROUP_TITLE[g]} within its bounds ({unit}, -1 = lower, +1 = upper)", False)], (-1.1, 1.1))
+             [Col(f"_rel_{g}", k, f"{x} / bound", AXIS_COLORS[k], 2.0) for k, x in enumerate(comps)],
+             [(f"{GROUP_TITLE[g]} ({unit}) / bounds: +-1 on them", False)], (-1.1, 1.1))
     # Figs 12-17: the estimate over the true value (a wide faint band under a thin dark line), and
     # the estimation error on an axis of its own.
     for loop, D, unit, title in (("p", "D1", "m/s^2", "position"), ("att", "D2", "rad/s^2", "attitude")):
@@ -144,11 +149,11 @@ def layout(s: Mapping[str, NDArray], continuous: list[str]) -> list[Plot]:
         plot(f"observers/{D}_error", [Col(f"_est_err_{loop}", k, f"{D}_{x} est - true ({unit})", AXIS_COLORS[k], 2.0)
                                       for k, x in enumerate(AXES)],
              [(f"{D} estimation error ({title} loop), settled", True)])
+    # The trigger error over its adaptive threshold: the loop transmits at 1. (Error and threshold
+    # on one axis put a 0.035 threshold under peaks of 8 to 400: invisible.)
     for loop, title in (("p", "position"), ("att", "attitude")):
-        thr = next((k for k in (f"trig_thr_{loop}", f"thr_{loop}") if k in s), f"thr_{loop}")
-        plot(f"triggers/{title}", [Col(f"trig_err_{loop}", None, "trigger error", AGENT, 1.5),
-                                   Col(thr, None, "threshold", LEADER_COLOR, 2.0)],
-             [(f"{title} trigger error vs threshold, settled", True)])
+        plot(f"triggers/{title}", [Col(f"_trig_ratio_{loop}", None, "trigger error / threshold", AGENT, 1.5)],
+             [(f"{title} trigger: error / threshold (transmits at 1), settled", True)], (0.0, 1.5))
     plot("barrier/eps", [Col("eps_p", None, "eps_p", AGENT, 4.0), Col("eps_att", None, "eps_att", LEADER_COLOR, 1.5)],
          [("eps(t) of both loops", False)])
     plot("barrier/margins", [Col(f"_margin_{g}", None, f"{g} ({GROUP_TITLE[g]})", PALETTE[j], 2.0)
