@@ -70,7 +70,7 @@ def test_render_mode_rgb_array_returns_frames():
 
 def test_controller_as_policy_reproduces_the_runner_bit_for_bit():
     """2 s of the paper run at a 1 ms control period: physical actions bit for bit, normalised to 1e-12."""
-    ref = quavmj.run("paper", overrides={"duration": 2.0})
+    ref = quavmj.run("paper", overrides={"duration": 2.0, "output.log_every": 1})
     for units, tol in (("physical", 0.0), ("normalised", 1e-12)):
         env = FormationEnv("paper", {"duration": 2.0}, control_period=0.001, action_units=units)
         outs = fly_controller(env)

@@ -364,7 +364,7 @@ def test_blueprint_is_saved(written):
     assert "Formation (3D)" in flat["ViewBlueprint:display_name"]
     assert {"world", "plots/transmissions", "plots/quad_0/constraints/velocity", "plots/quad_2/commands/torque"} <= {
         o.strip("/") for o in flat["ViewBlueprint:space_origin"]}
-    assert {f"QUAD {i}" for i in range(s["pos"].shape[1])} <= flat["ContainerBlueprint:display_name"]
+    assert {f"agent {i} (QUAV {i + 1})" for i in range(s["pos"].shape[1])} <= flat["ContainerBlueprint:display_name"]
     assert {"Tracking", "Constraints", "Observers", "Triggers", "Barrier", "Controller"} <= flat[
         "ContainerBlueprint:display_name"]
     assert flat["EyeControls3D:look_target"]  # a camera framing the formation
@@ -518,21 +518,30 @@ def write_in_windows(path: Path, s: dict, geometry: QuadGeometry, ends, decimati
 
 
 def assert_same_recording(one: dict, many: dict, s: dict,
-                          sparse=lambda e: "torque" not in e and "attitude" not in e) -> None:
+                          sparse=lambda e: "torque" not in e and "attitude" not in e, spr: int = 1,
+                          events: dict | None = None) -> None:
     """Every entity of ``one`` is in ``many``; the non-held ones row for row, value for value;
-    the held ones exact at every logged row, exact staircases where sparse, same final row."""
+    the held ones exact at every logged row, exact staircases where sparse, same final row.
+    ``spr``: physics steps per row (the ``step`` timeline is the physics step); ``events``: the
+    run's every-step ``transmit_<loop>`` (the counts are then taken from them)."""
     T = len(s["t"])
     assert set(one) == set(many)
     for e in one:
         if not any(h in e for h in HELD):
             assert table(one[e]) == table(many[e]), e
             continue
-        steps = column(many[e], "step").ravel()
+        at = column(many[e], "step").ravel()
+        assert (at % spr == 0).all(), e
+        steps = at // spr  # the rows
         vals = column(many[e], "Scalars:scalars")
         i = int(e.split("/quad_")[1].split("/")[0])
         if "/count/" in e:
             loop = "p" if e.endswith("position") else "att"
-            truth = np.cumsum(s[f"trigger_{loop}"][:, i])
+            if events is None:
+                truth = np.cumsum(s[f"trigger_{loop}"][:, i])
+            else:  # transmissions up to each row's step
+                full = np.cumsum(events[f"transmit_{loop}"][:, i])
+                truth = full[np.minimum(np.arange(T) * spr, len(full) - 1)]
         else:
             truth = s[e.rsplit("/", 1)[1]][:, i]  # commands/<key> or controller/<key>
         truth = truth.reshape(T, -1)

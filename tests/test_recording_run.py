@@ -31,7 +31,9 @@ def test_recorded_run_keeps_every_transmission(tmp_path):
     for i, agent in enumerate(res.summary["agents"]):
         sent = _sent_steps(rrd, f"/plots/transmissions/quad_{i}/attitude")
         assert len(sent) == agent["triggers_att"]
-        np.testing.assert_array_equal(sent, np.flatnonzero(res.series["trigger_att"][:, i]))
+        # at its exact physics step, though only every 10th step is logged
+        np.testing.assert_array_equal(sent, np.flatnonzero(res.events["transmit_att"][:, i]))
+    assert res.series["t"].shape[0] * 10 == res.events["transmit_att"].shape[0]
 
 
 def test_recording_of_a_diverged_run_is_valid(tmp_path):
@@ -52,10 +54,13 @@ def test_recording_written_while_stepping_equals_the_one_written_after(tmp_path)
 
     res = quavmj.run("paper", overrides={"duration": 9.0, "output.record": True}, out_dir=tmp_path / "r")
     assert res.summary["recording_finish_s"] >= 0.0
-    after = write_recording(tmp_path / "after.rrd", res.series, decimation=res.scenario.output.record_every)
+    after = write_recording(tmp_path / "after.rrd", res.series, decimation=res.scenario.output.record_every,
+                            steps_per_row=res.scenario.output.log_every, events=res.events,
+                            settle_s=min(res.scenario.output.settle_s, res.scenario.duration / 2))
     one, many = read_rows(after)[1], read_rows(tmp_path / "r" / "recording.rrd")[1]
     # held signals: exact values at every logged row, whichever rows each window chose
-    assert_same_recording(one, many, res.series, sparse=lambda e: False)
+    assert_same_recording(one, many, res.series, sparse=lambda e: False, spr=res.scenario.output.log_every,
+                          events=res.events)
 
 
 def test_a_failed_recording_keeps_the_run_files(tmp_path, monkeypatch):
@@ -83,12 +88,13 @@ def test_python_loop_runs_record_after_the_loop(tmp_path):
                      disturbance=calm)
     assert res.summary["loop"] == "python"
     sent = _sent_steps(tmp_path / "r" / "recording.rrd", "/plots/transmissions/quad_3/position")
-    np.testing.assert_array_equal(sent, np.flatnonzero(res.series["trigger_p"][:, 3]))
+    np.testing.assert_array_equal(sent, np.flatnonzero(res.events["transmit_p"][:, 3]))  # every step's
 
 
 def test_network_run_records_links_and_every_loss(tmp_path):
     """[network] on: a line per neighbour link in 3D coloured by its recent delivery ratio, that
-    ratio as a series, and a marker at exactly each logged row where a link lost packets."""
+    ratio as a series, and a marker at exactly each logged row where a link lost packets (the
+    recording's ``step`` timeline is the physics step: row r is step 10 r)."""
     res = quavmj.run("paper", overrides={"duration": 2.0, "output.record": True, "network.enabled": True,
                                          "network.neighbours.loss.kind": "bernoulli",
                                          "network.neighbours.loss.p": 0.2}, out_dir=tmp_path / "n")
@@ -102,10 +108,11 @@ def test_network_run_records_links_and_every_loss(tmp_path):
     for e in range(E):
         grew = np.flatnonzero(np.diff(s["link_dropped"][:, e], prepend=0) > 0)
         assert len(grew) > 10  # p = 0.2 at 1 kHz over 2 s
-        np.testing.assert_array_equal(_sent_steps(rrd, f"/plots/network/losses/link_{e}"), grew)
-    # the summary's counts are the logged cumulative counts at the end
+        np.testing.assert_array_equal(_sent_steps(rrd, f"/plots/network/losses/link_{e}"), grew * 10)
+    # the summary counts every step; the last logged row (step 1990) misses at most the 9 steps after it
     for e, link in enumerate(res.summary["network"]["neighbour_links"]):
-        assert s["link_dropped"][-1, e] == link["dropped"] and s["link_delivered"][-1, e] == link["delivered"]
+        assert 0 <= link["dropped"] - s["link_dropped"][-1, e] <= 9
+        assert 0 <= link["delivered"] - s["link_delivered"][-1, e] <= 9
     ratio = np.concatenate([c.to_record_batch().column("Scalars:scalars").flatten().to_numpy()
                             for c in chunks["/plots/network/delivery"]]).reshape(-1, E)
     assert 0.7 < np.nanmedian(ratio) < 0.9  # 1 - p, over the last second
@@ -129,5 +136,5 @@ def test_radio_command_losses_are_crosses_on_the_raster(tmp_path):
         for loop, grp in (("p", "position"), ("att", "attitude")):
             lost = res.series[f"dropped_{loop}"][:, i]
             steps = _sent_steps(rrd, f"/plots/transmissions/quad_{i}/{grp}_lost")
-            np.testing.assert_array_equal(steps, np.flatnonzero(np.diff(lost, prepend=0) > 0))
-            assert lost[-1] == agent["events"][loop]["dropped"] > 0
+            np.testing.assert_array_equal(steps, 10 * np.flatnonzero(np.diff(lost, prepend=0) > 0))  # rows -> steps
+            assert 0 <= agent["events"][loop]["dropped"] - lost[-1] <= 9 and lost[-1] > 0  # 9 steps after the last row

@@ -71,7 +71,7 @@ def test_each_quads_projected_position_shows_the_quad(run_dir, camera):
     z = np.load(run_dir / "timeseries.npz")
     offsets = np.asarray(sc.agents.offsets, float)
     fr = FrameRenderer(sc, 320, 240, camera)
-    r = 500  # t = 0.5 s
+    r = int(np.searchsorted(z["t"], 0.5))  # t = 0.5 s
     pos, quat, leader = z["pos"][r], z["quat"][r], z["leader"][r]
     with_quads = fr.frame(pos, quat, leader, offsets).astype(int)
     cols_rows = fr.project(pos)

@@ -98,7 +98,8 @@ class Episode:
 
     def __init__(self, scenario="paper", overrides: dict | None = None, config: EnvConfig | None = None) -> None:
         self.config = config if config is not None else EnvConfig()
-        self.base = load_scenario(scenario, overrides)
+        # every step logged: an env step's info is the state of its last physics step, not of a log row before it
+        self.base = load_scenario(load_scenario(scenario, overrides), {"output.log_every": 1})
         self.K = _serveable(self.base, self.config)
         self.n = self.base.n
         self.commands = "rotors" if self.base.airframe.model == "rotors" else "wrench"

@@ -117,6 +117,12 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
             positions and leader).
         row_dt: seconds between rows, for the trails (default: from the first window).
         settle_s: the settled views show t >= settle_s (default: they show the whole run).
+        steps_per_row: physics steps between rows (``output.log_every``): the ``step`` timeline
+            is the physics step, row r at step ``r * steps_per_row``.
+        transmissions: ``(k0, k1) -> {"transmit_<loop>": (k1 - k0, N) bool}``, every transmission
+            of physics steps ``[k0, k1)`` (the run's measure stage): the raster and the counts
+            then hold every transmission at its exact step, whatever is logged. Without it they
+            come from the rows' ``trigger_<loop>`` flags (exact when every step is a row).
     """
 
     def __init__(
@@ -129,6 +135,8 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
         camera_points: NDArray | None = None,
         row_dt: float | None = None,
         settle_s: float | None = None,
+        steps_per_row: int = 1,
+        transmissions: Callable[[int, int], Mapping[str, NDArray]] | None = None,
         application_id: str = "quavmj",
         recording_id: str | None = None,
     ) -> None:
@@ -143,6 +151,7 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
         self.windows = 0  #: how many windows were written
         self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
         self._camera, self._row_dt, self._settle = camera_points, row_dt, settle_s
+        self._spr, self._transmissions = int(steps_per_row), transmissions
         self._ids = (application_id, recording_id)
         self._rec: rr.RecordingStream | None = None
         self._t_before = -np.inf  # time of the row before next_row
@@ -188,7 +197,7 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
         yield from self._window(s, r0, n, last, t)
         if bad < L:
             self._rec.set_time("sim_time", duration=float(t[-1]))
-            self._rec.set_time("step", sequence=r0 + n - 1)
+            self._rec.set_time("step", sequence=(r0 + n - 1) * self._spr)
             self._rec.log("log", rr.TextLog(
                 f"run diverged: state non-finite at row {r0 + bad}; recording ends at t = {t[-1]:.4f} s",
                 level=rr.TextLogLevel.WARN))
@@ -253,7 +262,7 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
             self._styled.add(path)
 
     def _times(self, t: NDArray, r0: int, rows: NDArray) -> list[rr.TimeColumn]:
-        return [rr.TimeColumn("sim_time", duration=t[rows]), rr.TimeColumn("step", sequence=r0 + rows)]
+        return [rr.TimeColumn("sim_time", duration=t[rows]), rr.TimeColumn("step", sequence=(r0 + rows) * self._spr)]
 
     def _scalars(self, path: str, idx, values: NDArray, names: list[str], colors: list,
                  widths: list[float] | None = None, step: bool = False) -> None:
@@ -292,6 +301,8 @@ def write_recording(
     geometry: QuadGeometry | None = None,
     decimation: int = 10,
     settle_s: float | None = None,
+    steps_per_row: int = 1,
+    events: Mapping[str, NDArray] | None = None,
     application_id: str = "quavmj",
     recording_id: str | None = None,
 ) -> Path:
@@ -302,11 +313,14 @@ def write_recording(
     ``trigger_att`` is true. A diverged run (non-finite state) is cut before its first non-finite
     row, noted on the ``log`` entity. Everything is checked before a file is created (by the
     :class:`Recorder`, whose one final window this is). Headless: no viewer, no network.
+    ``events`` (a run's ``transmit_<loop>`` arrays, one row per physics step) and ``steps_per_row``
+    (its ``output.log_every``) give the transmissions at their exact steps (:class:`Recorder`).
     """
     s, T, N = check_shapes(series)
     # one window: the camera and the trails' time step come from the whole (finite) series
-    rec = Recorder(path, N, decimation=decimation, geometry=geometry, settle_s=settle_s,
-                   application_id=application_id, recording_id=recording_id)
+    tx = None if events is None else (lambda k0, k1: {k: v[k0:k1] for k, v in events.items()})
+    rec = Recorder(path, N, decimation=decimation, geometry=geometry, settle_s=settle_s, steps_per_row=steps_per_row,
+                   transmissions=tx, application_id=application_id, recording_id=recording_id)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     try:
         rec.write(lambda r0, r1: {k: v[r0:r1] for k, v in s.items()}, T, final=True)

@@ -75,9 +75,9 @@ def blueprint(N: int, points: NDArray, airframe_extent: float, plots: list[Plot]
             tabs.append(rrb.Tabs(*pages, name="Controller", active_tab=0))
         tabs = [t for t in tabs if t.contents]
         names = [t.name for t in tabs]
-        return rrb.Tabs(*tabs, name=f"QUAD {i}", active_tab=names.index(active_tab) if active_tab in names else 0)
+        return rrb.Tabs(*tabs, name=f"agent {i} (QUAV {i + 1})", active_tab=names.index(active_tab) if active_tab in names else 0)
 
-    raster = ts("plots/transmissions", "Transmissions: QUAD i at y = i, position loop above (+0.2), attitude below "
+    raster = ts("plots/transmissions", "Transmissions: agent i at y = i, position loop above (+0.2), attitude below "
                 "(-0.2), in the agent's colour", legend=False)
     overview = [raster]
     if network:

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 import numpy as np
+import rerun as rr
 from numpy.typing import NDArray
 
 from quavmj.outputs.recording_layout import AGENT, AXES, AXIS_COLORS, agent_color, dark, derive, known, per_agent
@@ -36,20 +37,42 @@ class PlotEntities:
         counted), else the decimated ``rows``."""
         return np.flatnonzero(changed) if np.count_nonzero(changed) <= len(rows) + 1 else rows
 
+    def _loop_flags(self, s, loop: str, r0: int, n: int, t: NDArray):
+        """This window's transmissions of ``loop``: ``(flags (K, N), steps (K,), times (K,), step of
+        each row (n,) as an index into flags)``, or None. From the run's every-step flags when the
+        recorder has them (rows ``[r0, r0 + n)`` cover physics steps ``[r0 s, (r0 + n) s)``, ``s``
+        steps per row), else from the rows' own ``trigger_<loop>``."""
+        if self._transmissions is not None:
+            spr = self._spr
+            k0 = r0 * spr
+            f = self._transmissions(k0, (r0 + n) * spr).get(f"transmit_{loop}")
+            if f is not None:
+                steps = k0 + np.arange(len(f))
+                h = (t[1] - t[0]) / spr if n > 1 else (self._row_dt or spr) / spr
+                return f.astype(bool), steps, steps * h, np.minimum(np.arange(n) * spr, len(f) - 1)
+        if f"trigger_{loop}" not in s:
+            return None
+        f = s[f"trigger_{loop}"][:n].astype(bool)
+        return f, (r0 + np.arange(n)) * self._spr, t[:n], np.arange(n)
+
     def _plots(self, s, r0: int, n: int, last: bool, t: NDArray, r: NDArray) -> Iterator[None]:
         N = self.n
         chg: dict[str, NDArray] = {}
         counts: dict[str, NDArray] = {}
+        sent: dict[str, tuple] = {}
         for loop, _ in LOOPS:
-            if f"trigger_{loop}" in s:  # the count changes exactly at the trigger rows
-                trig = s[f"trigger_{loop}"][:n]
-                m = trig.astype(bool)
-                m[0] = True
-                m[-1] |= last
-                chg[f"count_{loop}"] = m
-                c = np.cumsum(trig, axis=0, dtype=np.int64)
-                c += self._counts.get(loop, 0)
-                counts[loop], self._counts[loop] = c, c[-1]
+            got = self._loop_flags(s, loop, r0, n, t)
+            if got is None:
+                continue
+            f, steps, times, row_at = got  # the count at a row: transmissions up to its step
+            c = np.cumsum(f, axis=0, dtype=np.int64)[row_at] + self._counts.get(loop, 0)
+            m = np.ones_like(c, dtype=bool)
+            m[1:] = c[1:] != c[:-1]
+            m[-1] |= last
+            chg[f"count_{loop}"] = m
+            counts[loop] = c
+            self._counts[loop] = self._counts.get(loop, 0) + f.sum(axis=0, dtype=np.int64)
+            sent[loop] = (f, steps, times)
         for key in self._held + ["thrust", "torque"]:
             if key in s:
                 chg[key] = changes(s[key][:n], last)
@@ -74,16 +97,18 @@ class PlotEntities:
                     self._scalars(f"{P}/triggers/count/{grp}", self._times(t, r0, rows),
                                   counts[loop][rows, i].astype(float), [f"{grp} transmissions"],
                                   [c if loop == "p" else dark(c)], step=True)
-                    k = np.flatnonzero(a[f"trigger_{loop}"])
+                    f, steps, times = sent[loop]
+                    k = np.flatnonzero(f[:, i])
                     y = i + (RASTER_OFFSET if loop == "p" else -RASTER_OFFSET)
-                    self._events(f"plots/transmissions/quad_{i}/{grp}", self._times(t, r0, k), np.full(len(k), y),
-                                 [f"QUAD {i} {grp}"], [c if loop == "p" else dark(c)], size=1.5)
+                    exact = [rr.TimeColumn("sim_time", duration=times[k]), rr.TimeColumn("step", sequence=steps[k])]
+                    self._events(f"plots/transmissions/quad_{i}/{grp}", exact, np.full(len(k), y),
+                                 [f"agent {i} {grp}"], [c if loop == "p" else dark(c)], size=1.5)
                     lost = a.get(f"dropped_{loop}")
                     if lost is not None:  # the radio command link lost some: a red cross at each
                         k = np.flatnonzero(np.diff(lost, prepend=self._dropped.get(loop, {}).get(i, 0)) > 0)
                         self._dropped.setdefault(loop, {})[i] = int(lost[-1])
                         self._events(f"plots/transmissions/quad_{i}/{grp}_lost", self._times(t, r0, k),
-                                     np.full(len(k), y), [f"QUAD {i} {grp} lost"], [LOST_COLOR], size=4.0,
+                                     np.full(len(k), y), [f"agent {i} {grp} lost"], [LOST_COLOR], size=4.0,
                                      marker="Cross")
             for key in self._held:
                 rows = self._held_rows(ch[key], r)

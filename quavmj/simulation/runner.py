@@ -447,9 +447,12 @@ def _recorder(r: _Run, path: Path) -> BackgroundRecorder:
     every = sc.output.log_every
     leader = r.leader_pos[::200]  # where the formation will be: all the camera needs
     ref = leader[:, None, :] + r.idx.offsets[None]
+    transmit = metrics.measured(r).transmit  # every step's flags: the rows handed over are complete
+    loops = tuple(getattr(r.controller, "loops", ()))
     rec = Recorder(path, sc.n, decimation=sc.output.record_every, row_dt=every * sc.physics.timestep,
                    settle_s=min(sc.output.settle_s, sc.duration / 2),  # the settled views, as summary's settle_s_used
-                   camera_points=np.concatenate([ref.reshape(-1, 3), leader]))
+                   camera_points=np.concatenate([ref.reshape(-1, 3), leader]), steps_per_row=every,
+                   transmissions=lambda k0, k1: {f"transmit_{loop}": transmit[k0:k1, :, j] for j, loop in enumerate(loops)})
     return BackgroundRecorder(rec, lambda r0, r1: metrics.series(r, r0, r1), total_rows=r.log.pos.shape[0])
 
 
@@ -471,7 +474,8 @@ def write_outputs(result: Result, *, recording: bool = True) -> None:
             from quavmj.outputs.recording import write_recording
 
             jobs.append(pool.submit(write_recording, out / "recording.rrd", result.series, decimation=sc.output.record_every,
-                                        settle_s=min(sc.output.settle_s, sc.duration / 2)))
+                                    settle_s=min(sc.output.settle_s, sc.duration / 2),
+                                    steps_per_row=sc.output.log_every, events=result.events))
         for job in jobs:
             job.result()
     write_atomic(out / "summary.json", json.dumps(result.summary, indent=2, allow_nan=False) + "\n")
