@@ -13,9 +13,12 @@ a process selects it), and only folders named ``numba-*`` inside quavmj's own ca
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import os
 import shutil
+import stat
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -28,16 +31,63 @@ _SOURCES = (_PACKAGE, _PACKAGE / "controllers", _PACKAGE.parent / "controllers")
 KEEP_DAYS = 7.0
 
 
-def cache_root() -> Path:
-    """``$XDG_CACHE_HOME/quavmj`` (default ``~/.cache/quavmj``), or a temp folder if unwritable."""
-    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quavmj"
+class UnsafeCacheDir(Exception):
+    """A cache directory another user could write into (numba unpickles what it finds there)."""
+
+
+def _private(path: Path) -> Path:
+    """Create ``path`` (mode 0700) if needed and check it is ours alone; else :class:`UnsafeCacheDir`.
+
+    Why: numba unpickles its cache index, so whoever can write into the cache runs code in every
+    later quavmj process. A directory that is a symlink, owned by another user, or writable by the
+    group or others is refused (never chmod-ed: its contents may already be planted).
+    """
     try:
-        base.mkdir(parents=True, exist_ok=True)
-        if not os.access(base, os.W_OK):
-            raise OSError
-    except OSError:
-        base = Path(tempfile.gettempdir()) / "quavmj-cache"
-    return base
+        path.mkdir(mode=0o700, parents=True, exist_ok=True)
+        st = path.lstat()
+    except OSError as err:
+        raise UnsafeCacheDir(f"{path}: cannot create ({err.strerror or err})") from None
+    if not stat.S_ISDIR(st.st_mode):
+        raise UnsafeCacheDir(f"{path}: not a directory (a symlink?)")
+    if st.st_uid != os.getuid():
+        raise UnsafeCacheDir(f"{path}: owned by another user (uid {st.st_uid})")
+    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        raise UnsafeCacheDir(f"{path}: writable by other users (mode {stat.S_IMODE(st.st_mode):04o})")
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise UnsafeCacheDir(f"{path}: not writable")
+    return path
+
+
+_fallback: Path | None = None
+
+
+def _private_temp_dir() -> Path:
+    """A fresh private directory for this process's kernels, removed when the process exits."""
+    global _fallback
+    if _fallback is None:
+        _fallback = Path(tempfile.mkdtemp(prefix="quavmj-cache-"))  # 0700, a new name: nobody planted it
+        atexit.register(shutil.rmtree, _fallback, True)
+    return _fallback
+
+
+def cache_root() -> Path:
+    """``$XDG_CACHE_HOME/quavmj`` (default ``~/.cache/quavmj``), created 0700 and checked to be ours.
+
+    If that cannot be used, ``$TMPDIR/quavmj-cache-<uid>`` under the same checks; if neither is
+    safe, a fresh private temporary directory (the kernels compile again in each process), with a
+    warning on stderr naming what was refused.
+    """
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "quavmj"
+    refused = []
+    for candidate in (base, Path(tempfile.gettempdir()) / f"quavmj-cache-{os.getuid()}"):
+        try:
+            return _private(candidate)
+        except UnsafeCacheDir as why:
+            refused.append(str(why))
+    fallback = _private_temp_dir()
+    print(f"quavmj: warning: compiled-kernel cache refused ({'; '.join(refused)}); using {fallback} for this "
+          "process only", file=sys.stderr)
+    return fallback
 
 
 def _source_digest(version: str) -> str:
