@@ -14,10 +14,12 @@ from pathlib import Path
 
 import rerun as rr
 
-__all__ = ["RERUN_VERSION", "view"]
+__all__ = ["RERUN_VERSION", "VIEWER_BIND", "view"]
 
 #: The rerun-sdk version that writes (and whose viewer opens) the recordings.
 RERUN_VERSION: str = rr.__version__
+#: Where the viewer ``quavmj view`` starts listens: this machine only.
+VIEWER_BIND = "127.0.0.1"
 
 
 def _rerun_exe() -> str | None:
@@ -43,7 +45,9 @@ def view(run_dir: str | os.PathLike) -> Path:
         raise FileNotFoundError(f"view: no recording at {path} (run with --record)")
     exe = _rerun_exe()
     if exe is not None and _has_display():
-        subprocess.Popen([exe, str(path)], start_new_session=True,
+        # The viewer also serves gRPC (for SDKs to connect to it), unauthenticated and by default on
+        # every interface: bind it to loopback.
+        subprocess.Popen([exe, "--bind", VIEWER_BIND, str(path)], start_new_session=True,
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     else:
         why = "no display" if exe is not None else "no rerun executable found"

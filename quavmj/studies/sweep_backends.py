@@ -20,6 +20,8 @@ import time
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
+from quavmj.config.schema import ConfigError
+
 __all__ = ["run_row", "LocalBackend", "RayBackend", "make_backend", "BACKENDS"]
 
 BACKENDS = ("local", "ray")
@@ -116,6 +118,10 @@ def _project_wheel(tmp: Path) -> str | None:
     return str(wheels[-1]) if wheels else None
 
 
+#: Where a local Ray started by ``quavmj sweep --backend ray`` (no ``--address``) listens.
+LOCAL_RAY_HOST = "127.0.0.1"
+
+
 class RayBackend:
     """Ray tasks (``num_cpus=1`` each).
 
@@ -132,7 +138,7 @@ class RayBackend:
         try:
             import ray
         except ImportError:
-            raise ValueError("--backend ray: ray is not installed (pip install 'quavmj[ray]')") from None
+            raise ConfigError("--backend ray", "ray is not installed (pip install 'quavmj[ray]')") from None
         self.ray = ray
         self._started = False
         self._refs: list = []
@@ -149,7 +155,11 @@ class RayBackend:
             ray.init(address=address, runtime_env=env or None, log_to_driver=False)
             self._started = True
         else:
-            ray.init(num_cpus=workers or os.cpu_count(), include_dashboard=False, log_to_driver=False)
+            # A local Ray of this machine only: its GCS, raylet and object store on loopback (Ray's
+            # default is every interface), its session folders in a private (0700) temp directory.
+            self._session = tempfile.TemporaryDirectory(prefix="quavmj-ray-")
+            ray.init(num_cpus=workers or os.cpu_count(), include_dashboard=False, log_to_driver=False,
+                     _node_ip_address=LOCAL_RAY_HOST, _temp_dir=self._session.name)
             self._started = True
         self.startup_s = time.perf_counter() - start
         self._remote = ray.remote(num_cpus=1, max_retries=1)(run_row)
@@ -178,6 +188,10 @@ class RayBackend:
         if self._started:
             self.ray.shutdown()
             self._started = False
+        session = getattr(self, "_session", None)
+        if session is not None:
+            session.cleanup()
+            self._session = None
 
 
 def make_backend(name: str, workers: int | None = None, address: str | None = None, runtime_env: dict | None = None):
