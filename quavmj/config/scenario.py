@@ -338,6 +338,8 @@ class Scenario:
     def __post_init__(self):
         if not self.duration > 0:
             raise ConfigError("duration", f"must be > 0 s, got {self.duration}")
+        if self.seed < 0:  # numpy's generators take seeds >= 0; its own message names no key
+            raise ConfigError("seed", f"must be an integer >= 0, got {self.seed}")
         a = self.aerodynamics
         if self.airframe.model != "rotors":
             for name in ("rotor_drag", "ground_effect", "downwash"):
@@ -436,6 +438,10 @@ def read_toml(path: str | Path) -> dict:
         raise ConfigError("scenario", f"{path}: is a directory, not a TOML file{hint}") from None
     except tomllib.TOMLDecodeError as err:
         raise ConfigError("scenario", f"{path}: malformed TOML: {err}") from None
+    except UnicodeDecodeError as err:
+        raise ConfigError("scenario", f"{path}: not UTF-8 text (TOML files are): {err}") from None
+    except OSError as err:  # unreadable (permissions, I/O): one line naming the file
+        raise ConfigError("scenario", f"{path}: cannot read ({err.strerror or err})") from None
 
 
 def load_scenario(source: str | Path | dict | Scenario = "paper", overrides: dict[str, Any] | None = None) -> Scenario:

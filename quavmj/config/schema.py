@@ -93,10 +93,9 @@ def _check_number(value: Any, path: str, integer: bool = False) -> float | int:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(path, f"expected {'an integer' if integer else 'a number'}, got {_type_name(value)} {value!r}")
     if integer:
-        if isinstance(value, float):
-            if not value.is_integer():
-                raise ConfigError(path, f"expected an integer, got {value!r}")
-            value = int(value)
+        if isinstance(value, float):  # 4.0 is a float in TOML: say so rather than guess
+            hint = f" (write {int(value)})" if value.is_integer() else ""
+            raise ConfigError(path, f"expected an integer, got {value!r}{hint}")
         return value
     if not math.isfinite(value):
         raise ConfigError(path, f"must be finite, got {value!r}")

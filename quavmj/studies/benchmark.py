@@ -34,6 +34,7 @@ from typing import Any, Callable
 import numba
 import numpy as np
 
+from quavmj.config.schema import ConfigError
 from quavmj.controllers.formation import formation_step
 
 __all__ = ["scenario_for", "bench_closed_loop", "bench_whole_run", "bench_controller", "bench_plant_compiled", "bench_startup_process",
@@ -345,9 +346,9 @@ def _cli(args) -> int:
     if args.sizes is None:
         args.sizes = list(QUICK_SIZES if args.quick else SIZES)
     if any(n < 1 for n in args.sizes):
-        raise ValueError(f"--sizes: every N must be >= 1, got {args.sizes}")
+        raise ConfigError("--sizes", f"every N must be >= 1, got {args.sizes}")
     if args.repeats < 1:
-        raise ValueError(f"--repeats: must be >= 1, got {args.repeats}")
+        raise ConfigError("--repeats", f"must be >= 1, got {args.repeats}")
     # flushed line by line: piped into a file or `tee`, the table appears as each row is measured
     report = run_bench(args.sizes, args.repeats, args.quick,
                        log=(lambda s: None) if args.quiet else (lambda s: print(s, flush=True)))

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
+from quavmj.config.schema import ConfigError
 from quavmj.outputs.files import check_out_dir, prepare_out_dir, write_atomic
 from quavmj.studies.paper_experiments import ERRATA, MAIN, Experiment
 from quavmj.outputs.labels import agent_label
@@ -245,7 +246,7 @@ def write_outputs(out_dir: str | Path, *, errata: bool | None = None, figures: b
         errata = all((runs_dir / n / "summary.json").exists() for n in err_names)
     missing = [n for n in names + (err_names if errata else []) if not (runs_dir / n / "summary.json").exists()]
     if missing:
-        raise ValueError(f"{runs_dir}: missing run directories {', '.join(missing)} (run `quavmj reproduce` first)")
+        raise ConfigError("", f"{runs_dir}: missing run directories {', '.join(missing)} (run `quavmj reproduce` first)")
     runs = {n: RunData(runs_dir / n) for n in names + (err_names if errata else [])}
     files: list[Path] = []
     try:
@@ -296,9 +297,9 @@ def reproduce(
         ValueError / ConfigError: bad arguments, before anything runs.
     """
     if not isinstance(workers, int) or workers < 1:
-        raise ValueError(f"workers: must be an integer >= 1, got {workers!r}")
+        raise ConfigError("workers", f"must be an integer >= 1, got {workers!r}")
     if duration is not None and not duration > 0:
-        raise ValueError(f"duration: must be > 0 s, got {duration}")
+        raise ConfigError("duration", f"must be > 0 s, got {duration}")
     experiments = _experiments(errata, duration)
     _validate(experiments)
     check_out_dir(out_dir, force)

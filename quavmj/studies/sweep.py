@@ -27,6 +27,7 @@ from typing import Callable
 
 import tomli_w
 
+from quavmj.config.schema import ConfigError
 from quavmj.outputs.files import OutputDirError, write_atomic
 from quavmj.studies.sweep_spec import PlannedRun, SweepSpec, load_sweep, metric_names, plan_runs
 from quavmj.studies.sweep_results import Journal, aggregate, plot_parameter, plot_tradeoff, write_aggregate, write_parquet
@@ -113,12 +114,12 @@ def sweep(
     spec = source if isinstance(source, SweepSpec) else load_sweep(source)
     if duration is not None:
         if not duration > 0:
-            raise ValueError(f"--duration: must be > 0 s, got {duration}")
+            raise ConfigError("--duration", f"must be > 0 s, got {duration}")
         spec = dataclasses.replace(spec, duration=float(duration))
     if limit is not None and limit < 1:
-        raise ValueError(f"--limit: must be >= 1, got {limit}")
+        raise ConfigError("--limit", f"must be >= 1, got {limit}")
     if workers is not None and workers < 1:
-        raise ValueError(f"--workers: must be >= 1, got {workers}")
+        raise ConfigError("--workers", f"must be >= 1, got {workers}")
     plan = plan_runs(spec, limit)
     out = _prepare_dir(Path(out_dir))
     table = spec.to_table()

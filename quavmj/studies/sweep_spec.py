@@ -282,6 +282,8 @@ def parse_sweep(data: dict, root: str | Path | None = None) -> SweepSpec:
     if count < 1:
         raise ConfigError("count", f"must be >= 1, got {count}")
     sample_seed = int(_number(data.get("sample_seed", 0), "sample_seed", integer=True))
+    if sample_seed < 0:  # numpy's own message ("expected non-negative integer") names no key
+        raise ConfigError("sample_seed", f"must be an integer >= 0, got {sample_seed}")
     for key in ("grid", "random"):
         if key in data and not isinstance(data[key], list):
             raise ConfigError(key, f"expected an array of tables ([[{key}]]), got {_type_name(data[key])}")
