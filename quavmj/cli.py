@@ -3,23 +3,29 @@
 Each subcommand is a thin layer over a Python function that the tests call
 directly. Errors are one line on stderr (``quavmj: error: <key path>: ...``)
 with a non-zero exit status and no traceback: 2 for bad input (argparse's
-own errors included), 3 for a run that diverged, 4 for a constraint violation
-under ``--strict``. Help texts are plain text: ``--help`` prints them as written.
+own errors included, and only the project's own input errors: ConfigError, CliError,
+OutputDirError), 1 for a file that could not be written (a full disk) or an internal error (its
+traceback saved to a file whose path is printed), 3 for a run that diverged, 4 for a constraint
+violation under ``--strict``, 130 for a run stopped by Ctrl-C, SIGTERM or SIGHUP (partial results
+written). Help texts are plain text: ``--help`` prints them as written.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+import tempfile
 import time
 import tomllib
+import traceback
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 __all__ = ["main", "parse_set"]
 
-EXIT_INPUT, EXIT_DIVERGED, EXIT_VIOLATED = 2, 3, 4
+EXIT_FAILED, EXIT_INPUT, EXIT_DIVERGED, EXIT_VIOLATED, EXIT_INTERRUPTED = 1, 2, 3, 4, 130
 
 
 class CliError(Exception):
@@ -135,7 +141,7 @@ def default_out_dir(name: str, root: Path = Path("runs")) -> Path:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from quavmj.simulation.runner import run
+    from quavmj.simulation.runner import RecordingFailed, run
     from quavmj.config.scenario import load_scenario
 
     overrides = parse_set(args.set or [])
@@ -154,8 +160,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         out = default_out_dir(scenario.name)
         print(f"quavmj: writing to {out}/ (no --out given)", file=sys.stderr)
     display = _Progress(scenario.steps, args.quiet, scenario.name)
+    recording_failed = ""
     try:
         result = run(scenario, out_dir=out, force=args.force, progress=display.tick, phase=display.phase)
+    except RecordingFailed as err:  # removed; the npz and summary are written: report them, then fail
+        result, recording_failed = err.result, str(err)
     finally:
         display.close()
     warning = settle_warning(result.summary)
@@ -163,12 +172,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"quavmj: warning: {warning}", file=sys.stderr)
     if not args.quiet:
         print(format_summary(result.summary, result.out_dir))
+    if recording_failed:
+        print(f"quavmj: error: {recording_failed}", file=sys.stderr)
+        return EXIT_FAILED
     if result.status == "diverged":
         print(f"quavmj: error: {result.message}", file=sys.stderr)
         return EXIT_DIVERGED
     if result.status == "interrupted":
         print(f"quavmj: {result.message} (partial results written)", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     if result.status == "violated":
         print(f"quavmj: error: {result.message}", file=sys.stderr)
         return EXIT_VIOLATED
@@ -273,20 +285,57 @@ def main(argv: Sequence[str] | None = None) -> int:
     reconfigure = getattr(sys.stdout, "reconfigure", None)
     if reconfigure is not None:
         reconfigure(line_buffering=True)
+    os.environ.setdefault("RUST_LOG", "off")  # rerun's write errors are reported here, in one line
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     from quavmj.outputs.files import OutputDirError
     from quavmj.config.schema import ConfigError
+    from quavmj.stop_signals import stop_on_signals
 
     try:
-        return args.func(args)
-    except (CliError, ConfigError, OutputDirError, ValueError) as err:
-        print(f"quavmj: error: {str(err).splitlines()[0] if str(err) else type(err).__name__}", file=sys.stderr)
+        with stop_on_signals():  # SIGTERM, SIGHUP: as Ctrl-C (partial results, exit 130)
+            return args.func(args)
+    except (CliError, ConfigError, OutputDirError) as err:
+        print(f"quavmj: error: {_one_line(err)}", file=sys.stderr)
         return EXIT_INPUT
-    except KeyboardInterrupt:
-        print("quavmj: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as err:
+        why = f" by {err}" if str(err).startswith("SIG") else ""
+        print(f"quavmj: interrupted{why}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except OSError as err:  # a full disk, an unreadable file: the file and the reason, no traceback
+        print(f"quavmj: error: {_os_error_line(err)}", file=sys.stderr)
+        return EXIT_FAILED
+    except Exception as err:  # a bug of quavmj's, not the user's input: say so, keep the traceback
+        where = _save_traceback()
+        print(f"quavmj: internal error: {type(err).__name__}: {_one_line(err)}"
+              f"{f' (traceback in {where})' if where else ''}; please report it", file=sys.stderr)
+        return EXIT_FAILED
 
+
+def _one_line(err: BaseException) -> str:
+    text = str(err)
+    return text.splitlines()[0] if text else type(err).__name__
+
+
+def _os_error_line(err: OSError) -> str:
+    """``cannot read FILE: No such file or directory`` and the like, from any OSError."""
+    from quavmj.outputs.files import OutputWriteError
+
+    if isinstance(err, OutputWriteError) or not err.filename:
+        return _one_line(err) if err.strerror is None or isinstance(err, OutputWriteError) else err.strerror
+    return f"{err.filename}: {err.strerror or _one_line(err)}"
+
+
+def _save_traceback() -> str | None:
+    """Write the current exception's traceback to a new file in the temp directory; its path."""
+    try:
+        fd, path = tempfile.mkstemp(prefix="quavmj-internal-error-", suffix=".txt")
+        with os.fdopen(fd, "w") as fh:
+            fh.write(f"quavmj {' '.join(sys.argv[1:])}\n\n")
+            traceback.print_exc(file=fh)
+        return path
+    except OSError:
+        return None
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -13,7 +13,7 @@ input is an argv list (after ``quavmj``), a :class:`ScenarioFile` (``quavmj run 
 * ``{tmp}``          the test's directory (also the working directory);
 * ``{out}``          an output directory that does not exist yet;
 * ``{existing_dir}`` an empty directory, ``{nonempty_dir}`` one holding ``keep.txt``, ``{a_file}``
-  an empty file.
+  an empty file; ``{tmp}/finished`` a finished run's directory (its summary.json, a stale lock file).
 
 The cases run in-process through ``quavmj.cli.main``, the function the console script calls
 (``test_console_script_prints_the_same`` checks a few through a real process).
@@ -80,6 +80,22 @@ CASES = [
      "controller.position.k1: expected a number, got bool True"),
     ("seed-not-an-integer", sets("seed=1.5"),
      "seed: expected an integer, got 1.5"),
+    ("seed-negative", sets("seed=-1"),
+     "seed: must be an integer >= 0, got -1"),
+    ("seed-negative-option", run("--seed", "-1"),
+     "seed: must be an integer >= 0, got -1"),
+    ("seed-in-a-file-negative", ScenarioFile("seed = -3\n"),
+     "seed: must be an integer >= 0, got -3"),
+    ("agents-n-a-whole-float", sets("agents.n=4.0"),
+     "agents.n: expected an integer, got 4.0 (write 4)"),
+    ("log-every-a-whole-float", sets("output.log_every=10.0"),
+     "output.log_every: expected an integer, got 10.0 (write 10)"),
+    ("seed-a-whole-float-in-a-file", ScenarioFile("seed = 7.0\n"),
+     "seed: expected an integer, got 7.0 (write 7)"),
+    ("scenario-is-a-fifo-like-device", ["run", "/dev/null/x.toml", "--out", "{out}", "--quiet"],
+     "scenario: /dev/null/x.toml: cannot read (Not a directory)"),
+    ("out-a-finished-run-without-force", ["run", "--out", "{tmp}/finished", "--quiet", "--duration", "0.01"],
+     "--out {tmp}/finished: directory exists (use --force to write into it)"),
     ("agents-n-not-an-integer", sets("agents.n=2.5"),
      "agents.n: expected an integer, got 2.5"),
     ("name-not-a-string", sets("name=5"),
@@ -302,7 +318,8 @@ CASES = [
     ("scenario-malformed-toml", ScenarioFile("[physics\ntimestep = 0.001\n"),
      "scenario: {tmp}/bad.toml: malformed TOML: Expected ']' at the end of a table declaration (at line 1, column 9)"),
     ("scenario-not-utf8", ScenarioFile("\udcff\udcfe bad"),
-     "'utf-8' codec can't decode byte 0xff in position 0: invalid start byte"),
+     "scenario: {tmp}/bad.toml: not UTF-8 text (TOML files are): 'utf-8' codec can't decode byte 0xff in position 0: "
+     "invalid start byte"),
     ("scenario-table-is-a-number", ScenarioFile("physics = 3\n"),
      "physics: expected a table, got int 3"),
     ("scenario-unknown-key", ScenarioFile("[physics]\ntimestep = 0.001\nsubsteps = 4\n"),
@@ -351,7 +368,7 @@ CASES = [
     ("sweep-count-zero", SweepFile("count = 0\n"),
      "count: must be >= 1, got 0"),
     ("sweep-sample-seed-negative", SweepFile("sample_seed = -1\n" + RHO + "low = 0\nhigh = 1\n"),
-     "expected non-negative integer"),
+     "sample_seed: must be an integer >= 0, got -1"),
     ("sweep-metrics-not-strings", SweepFile("metrics = [1]\n"),
      "metrics: expected an array of metric names"),
     ("sweep-metrics-empty", SweepFile("metrics = []\n"),
@@ -463,6 +480,9 @@ def _setup(tmp_path: Path, case_input) -> list[str]:
     (tmp_path / "nonempty").mkdir()
     (tmp_path / "nonempty" / "keep.txt").write_text("keep")
     (tmp_path / "file").write_text("")
+    (tmp_path / "finished").mkdir()  # a finished run's directory (and a later run's stale lock file)
+    (tmp_path / "finished" / "summary.json").write_text("{}")
+    (tmp_path / "finished" / ".quavmj-run.lock").write_text("")
     if isinstance(case_input, ScenarioFile):
         (tmp_path / "bad.toml").write_bytes(case_input.text.encode("utf-8", "surrogateescape"))
         argv = ["run", "{tmp}/bad.toml", "--out", "{out}", "--quiet", *case_input.args]

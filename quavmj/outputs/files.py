@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import errno
 import os
 import tempfile
 import zipfile
@@ -10,11 +11,34 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["OutputDirError", "check_out_dir", "prepare_out_dir", "write_atomic", "write_npz_atomic", "write_png_atomic"]
+__all__ = ["OutputDirError", "OutputWriteError", "check_out_dir", "prepare_out_dir", "write_atomic", "write_npz_atomic", "write_png_atomic"]
 
 
 class OutputDirError(ValueError):
     """The output directory cannot be used; the message names it."""
+
+
+class OutputWriteError(OSError):
+    """An output could not be written (disk full, quota, I/O error): one line naming the file and
+    the space it needed. Nothing is left under its name or as a temporary file."""
+
+    def __init__(self, path: Path, err: OSError, needed: int | None = None, at_least: bool = False) -> None:
+        what = err.strerror or str(err) or type(err).__name__
+        size = f" (it needs {'more than' if at_least else 'about'} {_megabytes(needed)})" if needed else ""
+        super().__init__(err.errno, f"cannot write {path}: {what}{size}")
+        self.path, self.needed = path, needed
+
+    def __str__(self) -> str:
+        return str(self.strerror)
+
+
+def _megabytes(n: int) -> str:
+    return f"{n / 1e6:.1f} MB" if n >= 100_000 else f"{max(n, 1) / 1e3:.0f} kB"
+
+
+def disk_full(err: BaseException) -> bool:
+    """Whether ``err`` says the filesystem (or the user's quota, or a file-size limit) is full."""
+    return isinstance(err, OSError) and err.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
 
 
 def check_out_dir(path: str | Path, force: bool = False) -> Path:
@@ -63,8 +87,16 @@ def _read_umask() -> int:
 FILE_MODE = 0o666 & ~_read_umask()
 
 
-def _replace_into(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+def _replace_into(path: Path, write, needed: int | None = None) -> None:
+    """``write(fh)`` into a temporary file beside ``path``, then rename it into place.
+
+    Any failure removes the temporary file; an ``OSError`` (a full disk, typically) becomes an
+    :class:`OutputWriteError` naming ``path`` and the ``needed`` bytes, not a traceback.
+    """
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as err:
+        raise OutputWriteError(path, err, needed) from err
     try:
         with os.fdopen(fd, "wb") as fh:
             write(fh)
@@ -72,18 +104,20 @@ def _replace_into(path: Path, write) -> None:
             os.fchmod(fh.fileno(), FILE_MODE)
             os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as err:
         try:
             os.unlink(tmp)
         except FileNotFoundError:
             pass
+        if isinstance(err, OSError) and not isinstance(err, OutputWriteError):
+            raise OutputWriteError(path, err, needed) from err
         raise
 
 
 def write_atomic(path: str | Path, data: str | bytes) -> None:
     """Write ``data`` to a temporary file beside ``path``, then rename it into place."""
     payload = data.encode() if isinstance(data, str) else data
-    _replace_into(Path(path), lambda fh: fh.write(payload))
+    _replace_into(Path(path), lambda fh: fh.write(payload), len(payload))
 
 
 #: A large member is deflated only if a sample of it shrinks below this fraction of its size.
@@ -121,7 +155,8 @@ def write_npz_atomic(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
                 with zf.open(f"{name}.npy", "w", force_zip64=True) as member:
                     np.lib.format.write_array(member, a, allow_pickle=False)
 
-    _replace_into(Path(path), write)
+    needed = sum(np.asanyarray(v).nbytes for v in arrays.values())  # at most (members are stored or shrink)
+    _replace_into(Path(path), write, needed)
 
 
 def write_png_atomic(fig, path: str | Path, dpi: int = 110) -> Path:

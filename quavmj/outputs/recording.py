@@ -58,6 +58,7 @@ generic controller arrays count as held is decided on the first window.
 
 from __future__ import annotations
 
+import errno
 import os
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
@@ -66,6 +67,7 @@ import numpy as np
 import rerun as rr
 from numpy.typing import NDArray
 
+from quavmj.outputs.files import OutputWriteError
 from quavmj.outputs.recording_geometry import GeomShape, QuadGeometry, log_geometry
 from quavmj.outputs.recording_layout import AXIS_COLORS, Wide, blueprint, known, layout, per_agent
 from quavmj.outputs.recording_plots import PlotEntities
@@ -191,6 +193,15 @@ class Recorder(WorldEntities, PlotEntities):
         if not self.done:
             raise RuntimeError(f"recording: close() before the last row (rows written: {self.next_row})")
         self._rec.disconnect()  # writes the footer; flush() alone does not
+        try:
+            complete = _has_footer(self._tmp)
+        except OSError:
+            complete = False
+        if not complete:  # rerun only logs its write errors (a full disk): never publish that file
+            needed = self._tmp.stat().st_size if self._tmp.exists() else 0
+            self._tmp.unlink(missing_ok=True)
+            raise OutputWriteError(self.path, _free_space_error(self._tmp.parent), needed or None,
+                                   at_least=True)
         os.replace(self._tmp, self.path)
         return self.path
 
@@ -264,6 +275,33 @@ class Recorder(WorldEntities, PlotEntities):
         rows = with_last(np.arange(g0, n, self.decimation), n, last)
         yield from self._world(s, r0, n, last, t, rows)
         yield from self._plots(s, r0, n, last, t, rows)
+
+
+#: How an ``.rrd`` file rerun finished ends: the footer's magic and its version (4 bytes).
+RRD_FOOTER_MAGIC = b"RRF2FOOT"
+
+
+def _has_footer(path: Path) -> bool:
+    """Whether ``path`` ends with rerun's footer, the last thing rerun writes (``rerun rrd verify``
+    reports "Missing RRD footer" for a file whose writing failed)."""
+    with open(path, "rb") as fh:
+        fh.seek(0, os.SEEK_END)
+        if fh.tell() < 12:
+            return False
+        fh.seek(-12, os.SEEK_END)
+        return fh.read(8) == RRD_FOOTER_MAGIC
+
+
+def _free_space_error(folder: Path) -> OSError:
+    """What most likely cut the file: a full filesystem when it is (nearly) full, else an I/O error."""
+    try:
+        st = os.statvfs(folder)
+        full = st.f_bavail * st.f_frsize < (64 << 20)
+    except OSError:
+        full = False
+    if full:
+        return OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    return OSError(errno.EIO, "rerun could not finish the file (no footer: a write failed)")
 
 
 def write_recording(

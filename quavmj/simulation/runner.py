@@ -26,7 +26,8 @@ from quavmj.config.controller_kinds import check_protocol
 from quavmj.config.scenario import Scenario, dump_scenario, load_scenario
 from quavmj.config.schema import ConfigError
 from quavmj.controllers.interface import Controller
-from quavmj.outputs.files import check_out_dir, prepare_out_dir, write_atomic, write_npz_atomic
+from quavmj.outputs.files import write_atomic, write_npz_atomic
+from quavmj.outputs.run_lock import RunLock, check_run_dir, open_run_dir
 from quavmj.outputs.units import units_table
 from quavmj.physics import disturbances as dist_mod
 from quavmj.physics import leader as leader_mod
@@ -43,7 +44,7 @@ from quavmj.simulation.compose import build_controller, build_disturbance
 if TYPE_CHECKING:  # rerun is imported only by a run that records (start-up time)
     from quavmj.outputs.recorder_thread import BackgroundRecorder
 
-__all__ = ["Result", "run", "write_outputs", "CHUNK"]
+__all__ = ["Result", "RecordingFailed", "run", "write_outputs", "CHUNK"]
 
 #: Steps per call of the loop: progress, Ctrl-C and disturbance refills happen between chunks.
 CHUNK = 1000
@@ -51,6 +52,17 @@ CHUNK = 1000
 INTERRUPTED = -1  # _step_all's code for Ctrl-C between chunks
 
 GROUP_STATE = metrics.GROUP_STATE
+
+
+class RecordingFailed(RuntimeError):
+    """The recording could not be written (and was removed); the run's other files were written.
+
+    ``result`` is the run's Result, as ``run`` would have returned it.
+    """
+
+    def __init__(self, message: str, result: "Result") -> None:
+        super().__init__(message)
+        self.result = result
 
 
 @dataclass
@@ -369,10 +381,22 @@ def run(
     """
     sc = load_scenario(scenario, overrides)
     if out_dir is not None:
-        check_out_dir(out_dir, force)
+        check_run_dir(out_dir, force)
     r = _prepare(sc, controller, disturbance)
     compile_s = _warm_up(r)  # bad input is rejected above: a compile announced is a run that starts
-    out = prepare_out_dir(out_dir, force) if out_dir is not None else None
+    lock = open_run_dir(out_dir, force) if out_dir is not None else None
+    try:
+        return _run_locked(r, compile_s, lock, progress, phase)
+    finally:
+        if lock is not None:
+            lock.release()
+
+
+def _run_locked(r: _Run, compile_s: float, lock: RunLock | None, progress: Callable[[int], None] | None,
+                phase: Callable[[str], None] | None) -> Result:
+    """Step, measure and write a prepared run (into ``lock.path``, which the caller holds)."""
+    sc = r.sc
+    out = lock.path if lock is not None else None
     recorder = _recorder(r, out / "recording.rrd") if out is not None and sc.output.record else None
 
     start = time.perf_counter()
@@ -423,7 +447,9 @@ def run(
             phase("writing timeseries.npz …")
         write_outputs(result, recording=recorder is None)
     if recording_error is not None:
-        raise RuntimeError(f"recording: {recording_error} (the run's other files are in {out})") from recording_error
+        (out / "recording.rrd").unlink(missing_ok=True)  # never a partial file under the final name
+        raise RecordingFailed(f"recording.rrd not written ({recording_error}); the run's other files are in {out}",
+                              result) from recording_error
     return result
 
 
