@@ -51,8 +51,12 @@ def run_row(scenario: dict, key: str, keep_dir: str | None = None) -> dict[str, 
             "metrics": flatten_summary(result.summary, sc.n), "worker_wall_s": time.perf_counter() - start}  # fmt: skip
 
 
-def _ignore_sigint() -> None:
-    """Pool workers leave Ctrl-C to the parent, which cancels cleanly and keeps the rows."""
+def _init_worker(parent: int) -> None:
+    """Pool workers leave Ctrl-C to the parent, which cancels cleanly and keeps the rows, and end
+    when the parent does, however it ends (quavmj.studies.worker_lifetime)."""
+    from quavmj.studies.worker_lifetime import end_with_parent
+
+    end_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
@@ -75,7 +79,8 @@ class LocalBackend:
         self._pool: cf.ProcessPoolExecutor | None = None
 
     def _new_pool(self) -> cf.ProcessPoolExecutor:
-        return cf.ProcessPoolExecutor(self.workers, mp_context=self._ctx, initializer=_ignore_sigint)
+        return cf.ProcessPoolExecutor(self.workers, mp_context=self._ctx, initializer=_init_worker,
+                                      initargs=(os.getpid(),))
 
     def run(self, tasks: Sequence[Task]) -> Iterator[dict]:
         pending = list(tasks)

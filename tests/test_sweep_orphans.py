@@ -1,0 +1,52 @@
+"""``kill -9`` of a sweep's main process leaves no worker behind (issue 20, item 2).
+
+Slow: two worker processes must start (spawn, import, load the kernels) and step before the kill.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+psutil = pytest.importorskip("psutil")
+
+SWEEP = """
+name = "orphans"
+base = "paper"
+duration = 30.0
+metrics = ["max_track_err.max"]
+
+[[grid]]
+path = "controller.filters.eta_p"
+values = [0.02, 0.03, 0.04, 0.05]
+"""
+
+
+@pytest.mark.slow
+def test_killing_a_sweeps_main_process_ends_its_workers(tmp_path):
+    (tmp_path / "sweep.toml").write_text(SWEEP)
+    out = tmp_path / "out"
+    main = subprocess.Popen([sys.executable, "-m", "quavmj.cli", "sweep", str(tmp_path / "sweep.toml"), "--out",
+                             str(out), "--quiet", "--workers", "2", "--keep-runs"], cwd=tmp_path,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 900
+        while len(list(out.glob("runs/*/.quavmj-run.lock"))) < 2:  # both workers are stepping a run
+            assert main.poll() is None, f"the sweep exited {main.returncode}"
+            assert time.monotonic() < deadline, "timed out waiting for the workers"
+            time.sleep(0.2)
+        family = psutil.Process(main.pid).children(recursive=True)
+        assert len(family) >= 2
+        main.send_signal(signal.SIGKILL)
+        main.wait()
+        gone, alive = psutil.wait_procs(family, timeout=10)
+        assert alive == [], [(p.pid, p.cmdline()[:3]) for p in alive]
+    finally:
+        if main.poll() is None:
+            main.kill()
+        for p in psutil.Process().children(recursive=True):
+            p.kill()
