@@ -33,6 +33,7 @@ def test_killing_a_sweeps_main_process_ends_its_workers(tmp_path):
     main = subprocess.Popen([sys.executable, "-m", "quavmj.cli", "sweep", str(tmp_path / "sweep.toml"), "--out",
                              str(out), "--quiet", "--workers", "2", "--keep-runs"], cwd=tmp_path,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    family: list = []
     try:
         deadline = time.monotonic() + 900
         while len(list(out.glob("runs/*/.quavmj-run.lock"))) < 2:  # both workers are stepping a run
@@ -45,8 +46,12 @@ def test_killing_a_sweeps_main_process_ends_its_workers(tmp_path):
         main.wait()
         gone, alive = psutil.wait_procs(family, timeout=10)
         assert alive == [], [(p.pid, p.cmdline()[:3]) for p in alive]
-    finally:
+    finally:  # whatever is left (orphans are no longer our children: kill them by the pids seen)
         if main.poll() is None:
             main.kill()
-        for p in psutil.Process().children(recursive=True):
-            p.kill()
+            main.wait()
+        for p in family + psutil.Process().children(recursive=True):
+            try:
+                p.kill()
+            except psutil.NoSuchProcess:
+                pass
