@@ -368,7 +368,9 @@ def run(
         overrides: ``{"key.path": value}`` applied before validation (the CLI's ``--set``).
         out_dir: write ``scenario.toml``, ``timeseries.npz``, ``summary.json`` (and
             ``recording.rrd`` when ``output.record``, written while the loop steps) there, each
-            atomically. An existing non-empty directory is refused unless ``force``.
+            atomically, under the directory's run lock (``quavmj.outputs.run_lock``). An existing
+            directory is refused unless ``force`` (which first removes the earlier run's outputs)
+            or it holds only a killed run's leftovers; one another run holds is refused.
         progress: called with the number of steps done after each chunk.
         phase: called with what the run does after the loop (``"writing timeseries.npz …"``), for
             a progress display that would otherwise sit still while the files are written.
@@ -378,6 +380,9 @@ def run(
 
     Raises:
         ConfigError / ValueError: bad input, before anything runs or is written.
+        RunDirLocked: another run holds ``out_dir``.
+        OutputWriteError: an output could not be written (a full disk); nothing partial is left.
+        RecordingFailed: the recording could not be written (removed); the other files were.
     """
     sc = load_scenario(scenario, overrides)
     if out_dir is not None:
