@@ -66,7 +66,7 @@ def test_a_failed_recording_keeps_the_run_files(tmp_path, monkeypatch):
 
     monkeypatch.setattr(recording.Recorder, "steps", full_disk)
     out = tmp_path / "r"
-    with pytest.raises(RuntimeError, match="recording: No space left on device.*other files"):
+    with pytest.raises(RuntimeError, match=r"recording.rrd not written \(No space left on device\); the run's other files"):
         quavmj.run("paper", overrides={"duration": 0.5, "output.record": True}, out_dir=out)
     assert {p.name for p in out.iterdir()} == {"scenario.toml", "timeseries.npz", "summary.json"}
 
