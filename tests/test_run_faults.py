@@ -202,3 +202,25 @@ def test_an_unexpected_exception_exits_1_as_an_internal_error_with_its_traceback
     saved = Path(line.split("(traceback in ")[1].split(")")[0])
     assert "Traceback" in saved.read_text() and str(error) in saved.read_text()
     assert "Traceback" not in err
+
+
+# -- memory, before work ----------------------------------------------------------------------
+
+
+def test_a_run_over_the_configured_memory_cap_is_refused_before_anything_is_written(tmp_path, monkeypatch, capfd):
+    monkeypatch.setenv("QUAVMJ_MEMORY_LIMIT", "1M")
+    out = tmp_path / "run"
+    code, err = _cli(["run", "--out", str(out), "--quiet", "--duration", "2"], capfd)
+    assert code == 2
+    assert err == ("quavmj: error: duration: this run needs about 1.73 MB of memory (1.49 MB for its log of 200 rows x 4 "
+                   "agents, 0.24 MB for 2000 steps), more than the cap QUAVMJ_MEMORY_LIMIT (1.05 MB): log fewer rows "
+                   "(output.log_every = 100) or simulate less\n")
+    assert not out.exists()
+
+
+def test_a_run_larger_than_the_machine_is_refused_not_a_memory_error(tmp_path, capfd):
+    code, err = _cli(["run", "--out", str(tmp_path / "run"), "--quiet", "--duration", "1e9"], capfd)
+    assert code == 2
+    assert err.startswith("quavmj: error: duration: this run needs about 863200.00 GB of memory") and err.count("\n") == 1
+    assert "more than the memory available" in err
+    assert not (tmp_path / "run").exists()

@@ -35,7 +35,7 @@ from quavmj.physics import wrench_callback
 from quavmj.physics.mjlib import mj_step_c, pointers
 from quavmj.physics.scene import Scene, SceneConfig, build_scene
 from quavmj.simulation import controller_binding as binding
-from quavmj.simulation import envelope, measure_stage, metrics, pipeline, stages, warmup
+from quavmj.simulation import envelope, measure_stage, metrics, pipeline, run_budget, stages, warmup
 from quavmj.simulation.stage_switches import collisions_on
 from quavmj.simulation.buffers import (
     ChunkInputs, Envelope, MjArrays, PlantIndex, StepData, make_buffers, make_log)
@@ -185,6 +185,7 @@ def _prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.
     ctrl = controller if controller is not None else build_controller(sc)
     if ctrl.n != n:
         raise ValueError(f"controller: built for {ctrl.n} agents, the scenario has {n}")
+    run_budget.check(sc, int(ctrl.signals.shape[1]), len(binding.loops(ctrl)))  # before the big arrays
 
     t = np.arange(steps) * h
     leader_pos, leader_vel, leader_acc = leader_mod.evaluate_all(sc.leader, np.arange(steps + 1) * h)
