@@ -163,12 +163,14 @@ CASES = [
     ("agent-mass-wrong-shape", sets("agents.mass=[1.4, 1.4, 1.4]"),
      "agents.mass: expected shape [4] (or [] for all agents), got [3]"),
     ("agents-n-offsets-mismatch", sets("agents.n=3"),
-     "agents.offsets: expected shape [3, 3] (or [3] for all agents), got [4, 3]"),
+     "agents.offsets: expected one value per agent, shape [3, 3], got [4, 3]"),
+    ("offsets-one-for-all-agents", sets("agents.offsets=[1,2,3]"),
+     "agents.offsets: expected one value per agent, shape [4, 3], got [3]"),
     ("init-pos-wrong-shape", sets("agents.init_pos=[[0,0,0],[0,0,0],[0,0,0],[0,0,0],[0,0,0]]"),
      "agents.init_pos: expected shape [4, 3] (or [3] for all agents), got [5, 3]"),
     ("offsets-ragged", sets("agents.offsets=[[1,2],[3]]"),
-     "agents: setting an array element with a sequence. The requested array has an inhomogeneous shape after 1 "
-     "dimensions. The detected shape was (2,) + inhomogeneous part."),
+     "agents.offsets: expected numbers of shape [4, 3]: setting an array element with a sequence. The requested array "
+     "has an inhomogeneous shape after 1 dimensions. The detected shape was (2,) + inhomogeneous part."),
     ("leader-position-wrong-shape", sets("leader={kind='hover', position=[0,0]}"),
      "leader: position: expected 3 numbers [x, y, z], got shape (2,)"),
     # --- scenario values: physical nonsense -------------------------------------------------

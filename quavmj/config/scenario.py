@@ -53,10 +53,18 @@ __all__ = [
 PAPER_OFFSETS = ((1.0, -1.0, 0.0), (-1.0, 1.0, 0.0), (2.0, -2.0, 0.0), (-2.0, 2.0, 0.0))
 
 
-def _agent_array(value: Any, n: int, tail: tuple[int, ...], name: str) -> np.ndarray:
-    """Broadcast a scenario value to ``(N, *tail)``; the error names the field and the shape."""
-    arr = np.asarray(value, dtype=float)
+def _agent_array(value: Any, n: int, tail: tuple[int, ...], name: str, broadcast: bool = True) -> np.ndarray:
+    """Broadcast a scenario value to ``(N, *tail)`` (only checked when not ``broadcast``); the error
+    names the field and the shape."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as err:  # ragged or non-numeric: the user's value, not a bug
+        raise ConfigError(name, f"expected numbers of shape {list((n, *tail))}: {str(err).splitlines()[0]}") from None
     want = (n, *tail)
+    if not broadcast:
+        if arr.shape != want:
+            raise ConfigError(name, f"expected one value per agent, shape {list(want)}, got {list(arr.shape)}")
+        return np.array(arr)
     if arr.shape == tail:
         arr = np.broadcast_to(arr, want)
     if arr.shape != want:
@@ -221,7 +229,8 @@ class Agents:
     def __post_init__(self):
         if self.n < 1:
             raise ConfigError("n", f"must be >= 1, got {self.n}")
-        _agent_array(self.offsets, self.n, (3,), "offsets")
+        # no broadcasting here: one offset for all would put every agent in one place
+        _agent_array(self.offsets, self.n, (3,), "offsets", broadcast=False)
         for name in ("init_pos", "init_vel", "init_euler", "init_omega", "inertia"):
             if getattr(self, name) is not None:
                 _agent_array(getattr(self, name), self.n, (3,), name)
