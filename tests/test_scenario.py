@@ -52,7 +52,7 @@ def test_shortcuts_fold_into_both_loops():
         ({"airframe.mass": 0.0}, "airframe.mass: must be > 0"),
         ({"airframe.inertia": [0.02, -0.02, 0.03]}, "airframe.inertia: must be > 0"),
         ({"agents.mass": [1.4, 1.4, -1.0, 1.4]}, "agents.mass[2]: must be > 0"),
-        ({"agents.n": 3}, "agents.offsets: expected shape [3, 3]"),
+        ({"agents.n": 3}, "agents.offsets: expected one value per agent, shape [3, 3]"),
         ({"agents.init_pos": [[0, 0, 0]] * 5}, "agents.init_pos: expected shape [4, 3]"),
         ({"leader.kind": "spiral"}, "leader.kind: expected one of"),
         ({"leader.radius": 2.0}, "leader.radius: unknown key"),
