@@ -159,6 +159,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     if out is None:  # never compute for nothing: a default directory, said before the run starts
         out = default_out_dir(scenario.name)
         print(f"quavmj: writing to {out}/ (no --out given)", file=sys.stderr)
+    from quavmj.simulation.run_budget import scene_build_note
+
+    note = scene_build_note(scenario.n)
+    if note:  # the scene builds silently for minutes at such sizes
+        print(f"quavmj: {note}", file=sys.stderr)
     display = _Progress(scenario.steps, args.quiet, scenario.name)
     recording_failed = ""
     try:

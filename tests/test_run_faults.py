@@ -224,3 +224,21 @@ def test_a_run_larger_than_the_machine_is_refused_not_a_memory_error(tmp_path, c
     assert err.startswith("quavmj: error: duration: this run needs about 863200.00 GB of memory") and err.count("\n") == 1
     assert "more than the memory available" in err
     assert not (tmp_path / "run").exists()
+
+
+def test_a_large_formation_is_announced_before_its_scene_builds(tmp_path, monkeypatch, capfd):
+    """N = 100000 used to sit silent for minutes building the scene."""
+    import quavmj.simulation.runner
+    from quavmj.config.scenario import dump_scenario, load_scenario
+    from quavmj.studies.benchmark import scenario_for
+
+    (tmp_path / "big.toml").write_text(dump_scenario(load_scenario(scenario_for(600, 0.01))))
+
+    def stop(*args, **kwargs):  # the note must come before the run starts
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(quavmj.simulation.runner, "run", stop)
+    code, err = _cli(["run", str(tmp_path / "big.toml"), "--out", str(tmp_path / "run"), "--quiet"], capfd)
+    assert code == 130
+    assert err.splitlines()[0] == ("quavmj: N = 600 agents: building the scene takes about 24 s here (40 ms per agent), "
+                                   "before the first step")

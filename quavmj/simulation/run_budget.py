@@ -23,12 +23,27 @@ from dataclasses import dataclass
 from quavmj.config.scenario import Scenario
 from quavmj.config.schema import ConfigError
 
-__all__ = ["Budget", "estimate", "check", "memory_limit", "LIMIT_ENV"]
+__all__ = ["Budget", "estimate", "check", "memory_limit", "LIMIT_ENV", "scene_build_note"]
 
 LIMIT_ENV = "QUAVMJ_MEMORY_LIMIT"
 #: float64 per agent and logged row in the log (pos 3, vel 3, quat 4, euler 3, omega 3, thrust 1,
 #: torque 3, dist_true_p 3, dist_true_att 3), and what the written series adds beyond a copy.
 LOG_FLOATS, SERIES_EXTRA_FLOATS = 26, 40
+
+
+#: Building the MuJoCo scene, per agent (measured on the 2-core VM, loaded: 46 ms at N = 100,
+#: 38 ms at N = 400; the audit saw ~20 ms); a run of at least LARGE_N agents says so first.
+SCENE_S_PER_AGENT, LARGE_N = 0.04, 500
+
+
+def scene_build_note(n: int) -> str:
+    """What to tell the user before a scene of ``n`` agents is built (empty below LARGE_N)."""
+    if n < LARGE_N:
+        return ""
+    s = SCENE_S_PER_AGENT * n
+    when = f"{s / 60:.0f} min" if s >= 120 else f"{s:.0f} s"
+    return (f"N = {n} agents: building the scene takes about {when} here ({SCENE_S_PER_AGENT * 1e3:.0f} ms per agent), "
+            "before the first step")
 
 
 @dataclass(frozen=True)
