@@ -372,7 +372,7 @@ def test_view_spawns_the_viewer_with_a_display(tmp_path, geometry, monkeypatch):
     monkeypatch.setattr(recording_viewer, "_rerun_exe", lambda: "/opt/rerun")
     monkeypatch.setattr(recording_viewer.subprocess, "Popen", lambda cmd, **kw: spawned.append(cmd))
     assert recording.view(path) == path
-    assert spawned == [["/opt/rerun", str(path)]]
+    assert spawned == [["/opt/rerun", "--bind", "127.0.0.1", str(path)]]  # loopback only (issue 20)
 
 
 def test_rerun_cli_matches_pinned_minor():
