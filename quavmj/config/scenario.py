@@ -53,10 +53,18 @@ __all__ = [
 PAPER_OFFSETS = ((1.0, -1.0, 0.0), (-1.0, 1.0, 0.0), (2.0, -2.0, 0.0), (-2.0, 2.0, 0.0))
 
 
-def _agent_array(value: Any, n: int, tail: tuple[int, ...], name: str) -> np.ndarray:
-    """Broadcast a scenario value to ``(N, *tail)``; the error names the field and the shape."""
-    arr = np.asarray(value, dtype=float)
+def _agent_array(value: Any, n: int, tail: tuple[int, ...], name: str, broadcast: bool = True) -> np.ndarray:
+    """Broadcast a scenario value to ``(N, *tail)`` (only checked when not ``broadcast``); the error
+    names the field and the shape."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as err:  # ragged or non-numeric: the user's value, not a bug
+        raise ConfigError(name, f"expected numbers of shape {list((n, *tail))}: {str(err).splitlines()[0]}") from None
     want = (n, *tail)
+    if not broadcast:
+        if arr.shape != want:
+            raise ConfigError(name, f"expected one value per agent, shape {list(want)}, got {list(arr.shape)}")
+        return np.array(arr)
     if arr.shape == tail:
         arr = np.broadcast_to(arr, want)
     if arr.shape != want:
@@ -221,7 +229,8 @@ class Agents:
     def __post_init__(self):
         if self.n < 1:
             raise ConfigError("n", f"must be >= 1, got {self.n}")
-        _agent_array(self.offsets, self.n, (3,), "offsets")
+        # no broadcasting here: one offset for all would put every agent in one place
+        _agent_array(self.offsets, self.n, (3,), "offsets", broadcast=False)
         for name in ("init_pos", "init_vel", "init_euler", "init_omega", "inertia"):
             if getattr(self, name) is not None:
                 _agent_array(getattr(self, name), self.n, (3,), name)
@@ -338,6 +347,8 @@ class Scenario:
     def __post_init__(self):
         if not self.duration > 0:
             raise ConfigError("duration", f"must be > 0 s, got {self.duration}")
+        if self.seed < 0:  # numpy's generators take seeds >= 0; its own message names no key
+            raise ConfigError("seed", f"must be an integer >= 0, got {self.seed}")
         a = self.aerodynamics
         if self.airframe.model != "rotors":
             for name in ("rotor_drag", "ground_effect", "downwash"):
@@ -436,6 +447,10 @@ def read_toml(path: str | Path) -> dict:
         raise ConfigError("scenario", f"{path}: is a directory, not a TOML file{hint}") from None
     except tomllib.TOMLDecodeError as err:
         raise ConfigError("scenario", f"{path}: malformed TOML: {err}") from None
+    except UnicodeDecodeError as err:
+        raise ConfigError("scenario", f"{path}: not UTF-8 text (TOML files are): {err}") from None
+    except OSError as err:  # unreadable (permissions, I/O): one line naming the file
+        raise ConfigError("scenario", f"{path}: cannot read ({err.strerror or err})") from None
 
 
 def load_scenario(source: str | Path | dict | Scenario = "paper", overrides: dict[str, Any] | None = None) -> Scenario:

@@ -26,7 +26,8 @@ from quavmj.config.controller_kinds import check_protocol
 from quavmj.config.scenario import Scenario, dump_scenario, load_scenario
 from quavmj.config.schema import ConfigError
 from quavmj.controllers.interface import Controller
-from quavmj.outputs.files import check_out_dir, prepare_out_dir, write_atomic, write_npz_atomic
+from quavmj.outputs.files import write_atomic, write_npz_atomic
+from quavmj.outputs.run_lock import RunLock, check_run_dir, open_run_dir
 from quavmj.outputs.units import units_table
 from quavmj.physics import disturbances as dist_mod
 from quavmj.physics import leader as leader_mod
@@ -34,7 +35,7 @@ from quavmj.physics import wrench_callback
 from quavmj.physics.mjlib import mj_step_c, pointers
 from quavmj.physics.scene import Scene, SceneConfig, build_scene
 from quavmj.simulation import controller_binding as binding
-from quavmj.simulation import envelope, measure_stage, metrics, pipeline, stages, warmup
+from quavmj.simulation import envelope, measure_stage, metrics, pipeline, run_budget, stages, warmup
 from quavmj.simulation.stage_switches import collisions_on
 from quavmj.simulation.buffers import (
     ChunkInputs, Envelope, MjArrays, PlantIndex, StepData, make_buffers, make_log)
@@ -43,7 +44,7 @@ from quavmj.simulation.compose import build_controller, build_disturbance
 if TYPE_CHECKING:  # rerun is imported only by a run that records (start-up time)
     from quavmj.outputs.recorder_thread import BackgroundRecorder
 
-__all__ = ["Result", "run", "write_outputs", "CHUNK"]
+__all__ = ["Result", "RecordingFailed", "run", "write_outputs", "CHUNK"]
 
 #: Steps per call of the loop: progress, Ctrl-C and disturbance refills happen between chunks.
 CHUNK = 1000
@@ -51,6 +52,17 @@ CHUNK = 1000
 INTERRUPTED = -1  # _step_all's code for Ctrl-C between chunks
 
 GROUP_STATE = metrics.GROUP_STATE
+
+
+class RecordingFailed(RuntimeError):
+    """The recording could not be written (and was removed); the run's other files were written.
+
+    ``result`` is the run's Result, as ``run`` would have returned it.
+    """
+
+    def __init__(self, message: str, result: "Result") -> None:
+        super().__init__(message)
+        self.result = result
 
 
 @dataclass
@@ -173,6 +185,7 @@ def _prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.
     ctrl = controller if controller is not None else build_controller(sc)
     if ctrl.n != n:
         raise ValueError(f"controller: built for {ctrl.n} agents, the scenario has {n}")
+    run_budget.check(sc, int(ctrl.signals.shape[1]), len(binding.loops(ctrl)))  # before the big arrays
 
     t = np.arange(steps) * h
     leader_pos, leader_vel, leader_acc = leader_mod.evaluate_all(sc.leader, np.arange(steps + 1) * h)
@@ -356,7 +369,9 @@ def run(
         overrides: ``{"key.path": value}`` applied before validation (the CLI's ``--set``).
         out_dir: write ``scenario.toml``, ``timeseries.npz``, ``summary.json`` (and
             ``recording.rrd`` when ``output.record``, written while the loop steps) there, each
-            atomically. An existing non-empty directory is refused unless ``force``.
+            atomically, under the directory's run lock (``quavmj.outputs.run_lock``). An existing
+            directory is refused unless ``force`` (which first removes the earlier run's outputs)
+            or it holds only a killed run's leftovers; one another run holds is refused.
         progress: called with the number of steps done after each chunk.
         phase: called with what the run does after the loop (``"writing timeseries.npz …"``), for
             a progress display that would otherwise sit still while the files are written.
@@ -366,13 +381,28 @@ def run(
 
     Raises:
         ConfigError / ValueError: bad input, before anything runs or is written.
+        RunDirLocked: another run holds ``out_dir``.
+        OutputWriteError: an output could not be written (a full disk); nothing partial is left.
+        RecordingFailed: the recording could not be written (removed); the other files were.
     """
     sc = load_scenario(scenario, overrides)
     if out_dir is not None:
-        check_out_dir(out_dir, force)
+        check_run_dir(out_dir, force)
     r = _prepare(sc, controller, disturbance)
     compile_s = _warm_up(r)  # bad input is rejected above: a compile announced is a run that starts
-    out = prepare_out_dir(out_dir, force) if out_dir is not None else None
+    lock = open_run_dir(out_dir, force) if out_dir is not None else None
+    try:
+        return _run_locked(r, compile_s, lock, progress, phase)
+    finally:
+        if lock is not None:
+            lock.release()
+
+
+def _run_locked(r: _Run, compile_s: float, lock: RunLock | None, progress: Callable[[int], None] | None,
+                phase: Callable[[str], None] | None) -> Result:
+    """Step, measure and write a prepared run (into ``lock.path``, which the caller holds)."""
+    sc = r.sc
+    out = lock.path if lock is not None else None
     recorder = _recorder(r, out / "recording.rrd") if out is not None and sc.output.record else None
 
     start = time.perf_counter()
@@ -423,7 +453,9 @@ def run(
             phase("writing timeseries.npz …")
         write_outputs(result, recording=recorder is None)
     if recording_error is not None:
-        raise RuntimeError(f"recording: {recording_error} (the run's other files are in {out})") from recording_error
+        (out / "recording.rrd").unlink(missing_ok=True)  # never a partial file under the final name
+        raise RecordingFailed(f"recording.rrd not written ({recording_error}); the run's other files are in {out}",
+                              result) from recording_error
     return result
 
 

@@ -20,6 +20,8 @@ import time
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
+from quavmj.config.schema import ConfigError
+
 __all__ = ["run_row", "LocalBackend", "RayBackend", "make_backend", "BACKENDS"]
 
 BACKENDS = ("local", "ray")
@@ -49,8 +51,12 @@ def run_row(scenario: dict, key: str, keep_dir: str | None = None) -> dict[str, 
             "metrics": flatten_summary(result.summary, sc.n), "worker_wall_s": time.perf_counter() - start}  # fmt: skip
 
 
-def _ignore_sigint() -> None:
-    """Pool workers leave Ctrl-C to the parent, which cancels cleanly and keeps the rows."""
+def _init_worker(parent: int) -> None:
+    """Pool workers leave Ctrl-C to the parent, which cancels cleanly and keeps the rows, and end
+    when the parent does, however it ends (quavmj.studies.worker_lifetime)."""
+    from quavmj.studies.worker_lifetime import end_with_parent
+
+    end_with_parent(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
@@ -73,7 +79,8 @@ class LocalBackend:
         self._pool: cf.ProcessPoolExecutor | None = None
 
     def _new_pool(self) -> cf.ProcessPoolExecutor:
-        return cf.ProcessPoolExecutor(self.workers, mp_context=self._ctx, initializer=_ignore_sigint)
+        return cf.ProcessPoolExecutor(self.workers, mp_context=self._ctx, initializer=_init_worker,
+                                      initargs=(os.getpid(),))
 
     def run(self, tasks: Sequence[Task]) -> Iterator[dict]:
         pending = list(tasks)
@@ -116,6 +123,10 @@ def _project_wheel(tmp: Path) -> str | None:
     return str(wheels[-1]) if wheels else None
 
 
+#: Where a local Ray started by ``quavmj sweep --backend ray`` (no ``--address``) listens.
+LOCAL_RAY_HOST = "127.0.0.1"
+
+
 class RayBackend:
     """Ray tasks (``num_cpus=1`` each).
 
@@ -132,7 +143,7 @@ class RayBackend:
         try:
             import ray
         except ImportError:
-            raise ValueError("--backend ray: ray is not installed (pip install 'quavmj[ray]')") from None
+            raise ConfigError("--backend ray", "ray is not installed (pip install 'quavmj[ray]')") from None
         self.ray = ray
         self._started = False
         self._refs: list = []
@@ -149,7 +160,11 @@ class RayBackend:
             ray.init(address=address, runtime_env=env or None, log_to_driver=False)
             self._started = True
         else:
-            ray.init(num_cpus=workers or os.cpu_count(), include_dashboard=False, log_to_driver=False)
+            # A local Ray of this machine only: its GCS, raylet and object store on loopback (Ray's
+            # default is every interface), its session folders in a private (0700) temp directory.
+            self._session = tempfile.TemporaryDirectory(prefix="quavmj-ray-")
+            ray.init(num_cpus=workers or os.cpu_count(), include_dashboard=False, log_to_driver=False,
+                     _node_ip_address=LOCAL_RAY_HOST, _temp_dir=self._session.name)
             self._started = True
         self.startup_s = time.perf_counter() - start
         self._remote = ray.remote(num_cpus=1, max_retries=1)(run_row)
@@ -178,6 +193,10 @@ class RayBackend:
         if self._started:
             self.ray.shutdown()
             self._started = False
+        session = getattr(self, "_session", None)
+        if session is not None:
+            session.cleanup()
+            self._session = None
 
 
 def make_backend(name: str, workers: int | None = None, address: str | None = None, runtime_env: dict | None = None):
