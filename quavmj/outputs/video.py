@@ -20,6 +20,7 @@ from typing import Callable
 import numpy as np
 
 from quavmj.config.scenario import Scenario
+from quavmj.config.schema import ConfigError
 from quavmj.outputs.cameras import parse_camera
 
 __all__ = ["MAX_SIZE", "VideoError", "check_view", "check_encoder", "FrameRenderer", "finished_run", "render_run",
@@ -34,8 +35,12 @@ _REF_RGBA = np.array([0.1, 0.8, 0.2, 0.6], np.float32)
 _TRAIL_RGBA = np.array([1.0, 0.85, 0.2, 0.9], np.float32)
 
 
-class VideoError(ValueError):
-    """A video that cannot be made as asked (bad input, a missing GL backend or encoder): one line."""
+class VideoError(ConfigError):
+    """A video that cannot be made as asked (bad input, a missing GL backend or encoder): one line,
+    the user's to fix (the CLI's exit 2, as for a bad scenario key)."""
+
+    def __init__(self, message: str):
+        super().__init__("", message)
 
 
 def gl_backend() -> str:
