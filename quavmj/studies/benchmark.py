@@ -329,18 +329,21 @@ def run_bench(sizes=SIZES, repeats: int = 3, quick: bool = False, log: Callable[
         report["whole_run"] = w
         log(f"whole run N=4 with its files: {w['wall_s']:.2f} s; with --record {w['wall_s_recording']:.2f} s "
             f"(+{100 * w['recording_overhead']:.1f} %)")  # fmt: skip
-    from quavmj.studies.env_timing import run_env_rows
+    if not quick:  # the environments and video (row (g)): `quavmj bench --envs` measures them alone
+        from quavmj.studies.env_timing import run_env_rows
 
-    report["envs"] = run_env_rows(log, repeats)
+        report["envs"] = run_env_rows(log, repeats)
     return report
 
 
 def add_cli(parser) -> None:
     parser.add_argument("--sizes", type=int, nargs="+", default=None,
                         help="numbers of agents (default 4 16 64 256; with --quick 4 64)")
-    parser.add_argument("--repeats", type=int, default=3, help="timed repetitions per row; the median is shown (default 3)")
+    parser.add_argument("--repeats", type=int, default=None,
+                        help="timed repetitions per row; the median is shown (default 3; with --quick 1)")
     parser.add_argument("--quick", action="store_true",
-                        help="a minute's check: 1/8 of the default durations, N = 4 and 64 unless --sizes")
+                        help="a minute's check: 1/8 of the default durations, N = 4 and 64 unless --sizes, one "
+                             "repeat unless --repeats, no environment rows")
     parser.add_argument("--json", type=Path, default=None, help="also write the report as JSON")
     parser.add_argument("--quiet", action="store_true", help="print nothing (with --json: only the file)")
     parser.add_argument("--envs", action="store_true",
@@ -353,6 +356,8 @@ def _cli(args) -> int:
 
     if args.sizes is None:
         args.sizes = list(QUICK_SIZES if args.quick else SIZES)
+    if args.repeats is None:
+        args.repeats = 1 if args.quick else 3
     if any(n < 1 for n in args.sizes):
         raise ConfigError("--sizes", f"every N must be >= 1, got {args.sizes}")
     if args.repeats < 1:
