@@ -1,4 +1,4 @@
-"""The quavmj command: run, view, render, reproduce, compare, sweep, bench, cache, scenario.
+"""The quavmj command: run, view, render, reproduce, compare, sweep, study, bench, cache, scenario.
 
 Each subcommand is a thin layer over a Python function that the tests call
 directly. Errors are one line on stderr (``quavmj: error: <key path>: ...``)
@@ -333,6 +333,7 @@ _EXTRA_COMMANDS = {
     "sweep": ("quavmj.studies.sweep", "run a Monte-Carlo or parameter sweep (local process pool or Ray)"),
     "bench": ("quavmj.studies.benchmark", "measure speed against bare MuJoCo"),
     "compare": ("quavmj.studies.compare", "the paper's controller beside the SE(3) and PID baselines"),
+    "study": ("quavmj.studies.robustness", "the robustness atlas: where each controller breaks (resumable)"),
     "cache": ("quavmj.cache", "show the compiled-kernel cache; --prune removes unused versions"),
 }
 

@@ -27,15 +27,28 @@ __all__ = ["run_row", "LocalBackend", "RayBackend", "make_backend", "BACKENDS"]
 BACKENDS = ("local", "ray")
 
 
-def run_row(scenario: dict, key: str, keep_dir: str | None = None) -> dict[str, Any]:
+def run_row(scenario: dict, key: str, keep_dir: str | None = None, columns: str = "sweep") -> dict[str, Any]:
     """Run one resolved scenario and return its row (never raises for a failing run).
 
     Builds its own model in the worker. ``status`` is the run's (ok / diverged / violated) or
-    ``failed`` with the exception's one-line message when the run raised.
+    ``failed`` with the exception's one-line message when the run raised. ``columns``: the
+    sweep's per-agent metrics (``"sweep"``) or the robustness atlas's run-level ones.
     """
     from quavmj.simulation.runner import run
     from quavmj.config.scenario import parse_scenario
-    from quavmj.studies.sweep_spec import flatten_summary
+
+    if columns == "sweep":
+        from quavmj.studies.sweep_spec import flatten_summary
+
+        def metrics_of(summary: dict, n: int) -> dict:
+            return flatten_summary(summary, n)
+    elif columns == "robustness":
+        from quavmj.studies.robustness_metrics import run_metrics
+
+        def metrics_of(summary: dict, n: int) -> dict:
+            return run_metrics(summary)
+    else:
+        raise ValueError(f"columns: expected sweep or robustness, got {columns!r}")
 
     start = time.perf_counter()
     try:
@@ -48,7 +61,7 @@ def run_row(scenario: dict, key: str, keep_dir: str | None = None) -> dict[str, 
         return {"key": key, "status": "failed", "message": f"{type(err).__name__}: {text}",
                 "metrics": {}, "worker_wall_s": time.perf_counter() - start}  # fmt: skip
     return {"key": key, "status": result.status, "message": result.message,
-            "metrics": flatten_summary(result.summary, sc.n), "worker_wall_s": time.perf_counter() - start}  # fmt: skip
+            "metrics": metrics_of(result.summary, sc.n), "worker_wall_s": time.perf_counter() - start}  # fmt: skip
 
 
 def _init_worker(parent: int) -> None:
@@ -60,7 +73,7 @@ def _init_worker(parent: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-Task = tuple[dict, str, "str | None"]  # (scenario table, key, keep_dir)
+Task = tuple  # (scenario table, key, keep_dir[, columns]): run_row's arguments
 
 
 class LocalBackend:
