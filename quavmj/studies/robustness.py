@@ -184,7 +184,7 @@ def study(
 
     def execute(new: list[dict], round_: int) -> None:
         nonlocal engine, executed
-        todo = list(dict.fromkeys(r["key"] for r in new if r["key"] is not None and r["key"] not in journal.rows))
+        todo = _compile_spread([r for r in new if r["key"] is not None and r["key"] not in journal.rows])
         if not todo:
             return
         if engine is None:
@@ -233,6 +233,20 @@ def study(
     if interrupted:
         raise KeyboardInterrupt
     return result
+
+
+def _compile_spread(rows: list[dict]) -> list[str]:
+    """The distinct keys to run, the first cell of each (part, controller) first.
+
+    Why: each axis and controller is a pipeline variant of its own, compiled on its first run (up
+    to a minute with a cold cache). The pool hands tasks out in order, so in plan order both
+    workers would compile the same variant at once; with one cell of each group first, they
+    compile different ones, and the rest of each group then loads them from the cache.
+    """
+    first: dict[tuple, str] = {}
+    for r in rows:
+        first.setdefault((r["part"], r["controller"]), r["key"])
+    return list(dict.fromkeys([*first.values(), *(r["key"] for r in rows)]))
 
 
 def _joined(rows: list[dict], journal: Journal) -> list[dict]:
