@@ -126,12 +126,12 @@ def test_seeded_episodes_match_the_runners_disturbance_draws():
         env.step(a)
     # the runner, flying its own controller, draws the same gusts for seed 3: the wind of the chunk
     from quavmj.config.scenario import load_scenario
-    from quavmj.simulation.runner import _chunk_inputs, _prepare
+    from quavmj.simulation.runner import chunk_inputs, prepare
 
-    r = _prepare(load_scenario("paper", {**GUSTY, "seed": 3}), None, None)
+    r = prepare(load_scenario("paper", {**GUSTY, "seed": 3}), None, None)
     w = env.episode.run.w
     assert int(w.chunk_first[0]) == 0
-    np.testing.assert_array_equal(_chunk_inputs(r, 0, 200).wind, w.chunk_wind[:200])
+    np.testing.assert_array_equal(chunk_inputs(r, 0, 200).wind, w.chunk_wind[:200])
     assert np.abs(w.chunk_wind[:200]).max() > 0.1
 
 

@@ -196,9 +196,9 @@ def test_a_cut_link_leaves_the_receiving_controller_on_the_stale_value():
     from quavmj.controllers.formation import formation_step
     from quavmj.controllers.signals import SIGNAL_LAYOUT
     from quavmj.simulation import controller_binding as binding
-    from quavmj.simulation.runner import _prepare
+    from quavmj.simulation.runner import prepare
 
-    r = _prepare(load_scenario("paper", {"duration": 0.01, "network.enabled": True}), None, None)
+    r = prepare(load_scenario("paper", {"duration": 0.01, "network.enabled": True}), None, None)
     ctrl = r.controller
     P, S0 = ctrl.kernel_args
     ch = ctrl.neighbour_channel

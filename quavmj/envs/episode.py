@@ -1,6 +1,6 @@
 """One episode of a scenario driven by a policy: the runner's pipeline, stepped between decisions.
 
-The run is composed by the runner (``quavmj.simulation.runner._prepare``) with an
+The run is composed by the runner (``quavmj.simulation.runner.prepare``) with an
 :class:`~quavmj.envs.action_controller.ActionController` in the controller's place, so every stage
 (sensors, network, disturbances, aerodynamics, separation, actuation, log, ``mj_step``) is the one a
 ``quavmj run`` executes. Between two decisions the pipeline runs from the control stage of step k0
@@ -123,7 +123,7 @@ class Episode:
     def _build(self, sc: Scenario) -> None:
         self.sc = sc
         ctrl = ActionController(sc.n, self.config.control_period, self.commands)
-        r = runner_mod._prepare(sc, ctrl, None)
+        r = runner_mod.prepare(sc, ctrl, None)
         if r.per_step_disturbance:  # a Python-evaluated disturbance has no place in the compiled span
             raise ConfigError("disturbance", "a per-step Python disturbance cannot drive an environment")
         self.run, self.ctrl = r, ctrl
@@ -157,9 +157,9 @@ class Episode:
     def _refill(self, k0: int) -> None:
         r = self.run
         k1 = min(self.sc.steps, k0 + runner_mod.CHUNK)
-        r.w = r.w.with_chunk(runner_mod._chunk_inputs(r, k0, k1))
+        r.w = r.w.with_chunk(runner_mod.chunk_inputs(r, k0, k1))
         self.chunk_end = k1
-        self.args = runner_mod._loop_args(r, self.m_ptr, self.d_ptr)
+        self.args = runner_mod.loop_args(r, self.m_ptr, self.d_ptr)
 
     def _span(self, k0: int, k1: int, head: bool, tail: bool) -> int:
         k, code = self.span(k0, k1, head, tail, *self.args)

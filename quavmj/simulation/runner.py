@@ -44,7 +44,7 @@ from quavmj.simulation.compose import build_controller, build_disturbance
 if TYPE_CHECKING:  # rerun is imported only by a run that records (start-up time)
     from quavmj.outputs.recorder_thread import BackgroundRecorder
 
-__all__ = ["Result", "RecordingFailed", "run", "write_outputs", "CHUNK"]
+__all__ = ["Result", "RecordingFailed", "run", "write_outputs", "CHUNK", "PreparedRun", "prepare", "chunk_inputs", "loop_args"]
 
 #: Steps per call of the loop: progress, Ctrl-C and disturbance refills happen between chunks.
 CHUNK = 1000
@@ -132,7 +132,7 @@ def _collision(sc: Scenario) -> tuple[float, float] | None:
 
 
 @dataclass
-class _Run:
+class PreparedRun:
     """Everything one run allocates, built and validated before the first step."""
 
     sc: Scenario
@@ -174,7 +174,12 @@ class _Run:
         return self.plan.compiled
 
 
-def _prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.Disturbance | None) -> _Run:
+def prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.Disturbance | None) -> PreparedRun:
+    """Build and validate one run (scene, controller, disturbances, buffers, the compiled plan).
+
+    Public for the layers that step a run themselves (``quavmj.envs``): ``chunk_inputs`` gives a
+    chunk's precomputed inputs and ``loop_args`` the compiled loop's arguments after the indices.
+    """
     n, steps, h = sc.n, sc.steps, sc.physics.timestep
     scene = build_scene(_scene_config(sc))
     # Let non-finite accelerations reach our envelope check instead of MuJoCo's silent reset.
@@ -240,12 +245,12 @@ def _prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.
     plan = pipeline.compile_plan(kernel, len(kargs), frozenset({"disturbances"} if per_step else ()), chosen,
                                  commands)
     name = type(ctrl).__name__ if controller is not None else getattr(sc.controller, "kind", "formation")
-    run = _Run(sc, scene, ctrl, dist, w, plan, (), kargs, t, per_step, name)
+    run = PreparedRun(sc, scene, ctrl, dist, w, plan, (), kargs, t, per_step, name)
     run.states = tuple(make(run) for make in plan.state_factories)
     return run
 
 
-def _hosted(r: _Run, w: StepData) -> dict[str, Callable[[int], int | None]]:
+def _hosted(r: PreparedRun, w: StepData) -> dict[str, Callable[[int], int | None]]:
     """The stages a run hosts in Python (``pipeline.run_python``)."""
     out: dict[str, Callable[[int], int | None]] = {}
     ctrl, b, h = r.controller, w.buf, r.sc.physics.timestep
@@ -277,7 +282,7 @@ def _hosted(r: _Run, w: StepData) -> dict[str, Callable[[int], int | None]]:
     return out
 
 
-def _chunk_inputs(r: _Run, k0: int, k1: int) -> ChunkInputs:
+def chunk_inputs(r: PreparedRun, k0: int, k1: int) -> ChunkInputs:
     """The chunk's disturbances and wind, precomputed (a per-step disturbance fills its rows later)."""
     first = np.array([k0], np.int64)
     if r.per_step_disturbance:
@@ -290,12 +295,12 @@ def _chunk_inputs(r: _Run, k0: int, k1: int) -> ChunkInputs:
     return ChunkInputs(first, D1, D2, wind)
 
 
-def _loop_args(r: _Run, m_ptr: int, d_ptr: int) -> tuple:
+def loop_args(r: PreparedRun, m_ptr: int, d_ptr: int) -> tuple:
     """The arguments of the compiled loop (and of each compiled segment) after the step indices."""
     return (r.w, mj_step_c(), m_ptr, d_ptr, *r.states, *r.kernel_args)
 
 
-def _warm_up(r: _Run) -> float:
+def _warm_up(r: PreparedRun) -> float:
     """Compile the run's loop (or load it from the cache) before the clock starts; its seconds.
 
     The loop is compiled for the types of the first chunk's arguments, which every chunk shares,
@@ -306,8 +311,8 @@ def _warm_up(r: _Run) -> float:
         wrench_callback.install()
     m_ptr, d_ptr = pointers(r.scene.model, r.scene.data)
     w = r.w
-    r.w = w.with_chunk(_chunk_inputs(r, 0, min(r.sc.steps, CHUNK)))
-    args = _loop_args(r, m_ptr, d_ptr)
+    r.w = w.with_chunk(chunk_inputs(r, 0, min(r.sc.steps, CHUNK)))
+    args = loop_args(r, m_ptr, d_ptr)
     r.w = w
     if r.plan.compiled:
         calls = [(r.plan.run_chunk, (0, 0, *args))]
@@ -317,7 +322,7 @@ def _warm_up(r: _Run) -> float:
     return time.perf_counter() - start
 
 
-def _step_all(r: _Run, progress: Callable[[int], None] | None, recorder: BackgroundRecorder | None = None) -> tuple[int, int]:
+def _step_all(r: PreparedRun, progress: Callable[[int], None] | None, recorder: BackgroundRecorder | None = None) -> tuple[int, int]:
     """Run every step in chunks; returns ``(k_end, code)``. After each chunk the rows it logged are
     handed to ``recorder``, which writes them while the next chunk steps (the compiled loop
     releases the GIL)."""
@@ -329,8 +334,8 @@ def _step_all(r: _Run, progress: Callable[[int], None] | None, recorder: Backgro
     try:
         for k0 in range(0, steps, CHUNK):
             k1 = min(steps, k0 + CHUNK)
-            r.w = r.w.with_chunk(_chunk_inputs(r, k0, k1))
-            args = _loop_args(r, m_ptr, d_ptr)
+            r.w = r.w.with_chunk(chunk_inputs(r, k0, k1))
+            args = loop_args(r, m_ptr, d_ptr)
             if recorder is not None:
                 recorder.stepping()
             if r.plan.compiled:
@@ -388,7 +393,7 @@ def run(
     sc = load_scenario(scenario, overrides)
     if out_dir is not None:
         check_run_dir(out_dir, force)
-    r = _prepare(sc, controller, disturbance)
+    r = prepare(sc, controller, disturbance)
     compile_s = _warm_up(r)  # bad input is rejected above: a compile announced is a run that starts
     lock = open_run_dir(out_dir, force) if out_dir is not None else None
     try:
@@ -398,7 +403,7 @@ def run(
             lock.release()
 
 
-def _run_locked(r: _Run, compile_s: float, lock: RunLock | None, progress: Callable[[int], None] | None,
+def _run_locked(r: PreparedRun, compile_s: float, lock: RunLock | None, progress: Callable[[int], None] | None,
                 phase: Callable[[str], None] | None) -> Result:
     """Step, measure and write a prepared run (into ``lock.path``, which the caller holds)."""
     sc = r.sc
@@ -470,7 +475,7 @@ def _insert_after(summary: dict[str, Any], key: str, **more: Any) -> dict[str, A
     return out
 
 
-def _recorder(r: _Run, path: Path) -> BackgroundRecorder:
+def _recorder(r: PreparedRun, path: Path) -> BackgroundRecorder:
     """The recording, written while the run steps (see quavmj.outputs.recorder_thread)."""
     from quavmj.outputs.recorder_thread import BackgroundRecorder
     from quavmj.outputs.recording import Recorder
