@@ -25,6 +25,9 @@ __all__ = ["write_report", "breaking_points", "format_breaking_point"]
 
 VALID = ("ok", "violated", "diverged")
 
+#: Marker and line style per controller, so that controllers with the same curve stay visible.
+STYLES = (("o", "-"), ("s", "--"), ("^", "-."), ("D", ":"), ("v", "-"), ("P", "--"), ("X", "-."))
+
 
 def _slug(text: str) -> str:
     return "".join(c if c.isalnum() else "_" for c in text).strip("_").lower()[:60]
@@ -78,10 +81,12 @@ def _plot_axis(out: Path, spec: StudySpec, axis: Axis, rows: Sequence[dict]) -> 
             continue
         drawn = True
         xs = [level.value for level in lv]
-        ax_hold.plot(xs, [level.held / level.n for level in lv], "o-", color=f"C{i}", ms=3, label=c.name)
+        marker, line = STYLES[i % len(STYLES)]
+        style = dict(color=f"C{i}", marker=marker, ls=line, ms=5 - 0.6 * (i % 4), mfc="none", label=c.name)
+        ax_hold.plot(xs, [level.held / level.n for level in lv], **style)
         bands = [_stats([float(r["max_err"]) for r in mine if float(r["x"]) == x and r["status"] in VALID
                          and r.get("max_err") is not None and r["status"] != "diverged"]) for x in xs]  # fmt: skip
-        ax_err.plot(xs, [b[1] for b in bands], "o-", color=f"C{i}", ms=3, label=c.name)
+        ax_err.plot(xs, [b[1] for b in bands], **style)
         ax_err.fill_between(xs, [b[0] for b in bands], [b[2] for b in bands], color=f"C{i}", alpha=0.15, lw=0)
     if not drawn:
         return None
