@@ -239,6 +239,29 @@ def test_rotor_airframe_actions_are_the_four_rotor_thrusts():
     assert env.action_space.contains(np.ones((4, 4))) and env.episode.actions.half[0, 0] == pytest.approx(f_max / 2)
 
 
+@pytest.mark.slow  # a pipeline variant of its own (the network stage in the environment's span)
+def test_neighbours_are_observed_as_received_over_the_network():
+    """50 ms neighbour latency: agent 3 (paper graph: hears 1 and 2) sees their states of 50 steps ago,
+    and nothing of agent 0, which it does not listen to."""
+    env = FormationEnv("paper", {"duration": 0.5, "network.enabled": True, "network.neighbours.latency": 0.05})
+    obs, _ = env.reset()
+    for _ in range(20):  # 200 physics steps
+        obs, _, terminated, _, info = env.step(hover_action(env))
+    assert not terminated, info.get("message")
+    ep = env.episode
+    k, w, chi = ep.k, ep.run.w, ep.run.w.offsets
+    block = obs[3, 22:22 + 6 * 3].reshape(3, 6)  # after 22 numbers of its own: agent 3's others: 0, 1, 2
+    np.testing.assert_array_equal(block[0], 0.0)
+    for slot, j in ((1, 1), (2, 2)):
+        sent = w.log_pos[k - 50, j]  # the state j broadcast at step k - 50 (log row = state before mj_step)
+        np.testing.assert_allclose(block[slot, :3], (sent - w.obs_pos[3]) - (chi[j] - chi[3]), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(block[slot, 3:], w.log_vel[k - 50, j] - w.obs_vel[3], rtol=0, atol=1e-12)
+    exact = FormationEnv("paper", {"duration": 0.5})  # without the network: every other agent, now
+    obs0, _ = exact.reset()
+    np.testing.assert_allclose(obs0[3, 22:25], (exact.episode.run.w.obs_pos[0] - exact.episode.run.w.obs_pos[3])
+                               - (chi[0] - chi[3]), atol=1e-12)  # fmt: skip
+
+
 # ---------------------------------------------------------------------------------------------- PettingZoo
 
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from quavmj.controllers.interface import Airframe, Observation
+from quavmj.controllers.interface import Airframe, NeighbourChannel, Observation
 
 __all__ = ["ActionController", "hold_kernel"]
 
@@ -33,12 +33,16 @@ class ActionController:
         period: control period [s] (a multiple of the physics step).
         commands: ``"wrench"`` (collective thrust ``(N,)`` and body torques) or ``"rotors"`` (``(N, 4)``
             rotor thrusts).
+        in_edges: ``(indptr, indices)``, the graph's in-neighbours (CSR, as ``LeaderGraph.csr``): the
+            controller then has a neighbour channel, which the network stage fills with what each agent
+            receives, and the environment observes those states (``quavmj.envs.spaces``).
     """
 
     loops: tuple[str, ...] = ()
     signal_layout: dict[str, slice] = {}
 
-    def __init__(self, n: int, period: float, commands: str = "wrench") -> None:
+    def __init__(self, n: int, period: float, commands: str = "wrench",
+                 in_edges: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         self.n, self.period, self.commands = n, float(period), commands
         self.command = np.zeros((n, 4)) if commands == "rotors" else np.zeros(n)
         self.torque_command = np.zeros((n, 3))
@@ -47,6 +51,11 @@ class ActionController:
         self.kernel = hold_kernel
         self.kernel_args = (self.command, self.torque_command)
         self.airframe: Airframe | None = None
+        if in_edges is not None:
+            indptr, indices = (np.ascontiguousarray(x, np.int64) for x in in_edges)
+            e = indices.size
+            self.neighbour_channel = NeighbourChannel(indptr, indices, np.zeros((e, 3)), np.zeros((e, 3)), np.zeros(e),
+                                                      np.ones(e), np.zeros(1, np.int64))  # fmt: skip
 
     def reset(self, t: float, obs: Observation, airframe: Airframe, h: float) -> None:
         self.airframe = airframe

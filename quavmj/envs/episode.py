@@ -22,13 +22,13 @@ from quavmj.config.scenario import Scenario, load_scenario
 from quavmj.config.schema import ConfigError
 from quavmj.envs.action_controller import ActionController
 from quavmj.envs.reward import RewardWeights, reward
-from quavmj.envs.spaces import ActionMap, check_action, observation_bounds, observe, others_index
+from quavmj.envs.spaces import ActionMap, check_action, observation_bounds, observe, others_index, received_view
 from quavmj.physics import wrench_callback
 from quavmj.physics.mjlib import pointers
 from quavmj.simulation import controller_binding as binding_view
 from quavmj.simulation import envelope, pipeline
 from quavmj.simulation import runner as runner_mod
-from quavmj.simulation.compose import build_constraints
+from quavmj.simulation.compose import build_constraints, build_graph
 
 __all__ = ["EnvConfig", "Episode", "StepOutcome"]
 
@@ -122,11 +122,15 @@ class Episode:
 
     def _build(self, sc: Scenario) -> None:
         self.sc = sc
-        ctrl = ActionController(sc.n, self.config.control_period, self.commands)
+        # with the network on, the policy hears its graph in-neighbours over it (as a controller would)
+        in_edges = build_graph(sc).csr()[:2] if sc.network.enabled else None
+        ctrl = ActionController(sc.n, self.config.control_period, self.commands, in_edges)
         r = runner_mod.prepare(sc, ctrl, None)
         if r.per_step_disturbance:  # a Python-evaluated disturbance has no place in the compiled span
             raise ConfigError("disturbance", "a per-step Python disturbance cannot drive an environment")
         self.run, self.ctrl = r, ctrl
+        ch = getattr(ctrl, "neighbour_channel", None)
+        self.received = None if ch is None else received_view(ch.indptr, ch.indices, ch.pos, ch.vel)
         self.span = pipeline.compile_span(ctrl.kernel, len(r.kernel_args), r.plan.pipeline, self.commands)
         # the constraint bounds at every decision (and the last step), as the run's metrics evaluate them
         ks = np.r_[np.arange(0, sc.steps, self.K), sc.steps]
@@ -173,7 +177,7 @@ class Episode:
         lo = {g: b[0][j] for g, b in self.bounds.items()}
         hi = {g: b[1][j] for g, b in self.bounds.items()}
         return observe(w.obs_pos, w.obs_vel, w.obs_quat, w.obs_euler, w.obs_omega, w.leader_pos[k], w.leader_vel[k],
-                       w.leader_acc[k], w.offsets, lo, hi, self.high, self.others)
+                       w.leader_acc[k], w.offsets, lo, hi, self.high, self.others, self.received)
 
     def controller_observation(self):
         """The protocol's Observation of the current step: what a controller used as a policy is given."""

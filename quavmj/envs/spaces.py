@@ -23,8 +23,10 @@ block                 size  what                                                
 ====================  ====  ==================================================================  =====================
 
 The state is what the controller would observe (``obs_*``: the sensors' measurements with ``[sensors]``,
-else the exact state); the neighbours' states are exact (the network's received states are not yet
-used here). Inside the plausibility envelope every number is within its bound except the margins,
+else the exact state). The neighbours' states are exact without ``network.enabled``; with it they are
+what agent i last received over the network (``[network.neighbours]``: latency, loss, range) from
+each of its in-neighbours in the scenario's graph, and 0 for the agents it does not listen to (its
+graph has no edge from them) — as the paper's controller sees them. Inside the plausibility envelope every number is within its bound except the margins,
 which are clipped to theirs; the last observation of a diverged episode is clipped to the space
 (non-finite numbers become 0) so that every observation is in the space.
 """
@@ -35,7 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["BLOCKS", "obs_size", "observation_bounds", "others_index", "observe", "ActionMap", "check_action"]
+__all__ = ["BLOCKS", "obs_size", "observation_bounds", "others_index", "Received", "received_view", "observe",
+           "ActionMap", "check_action"]
 
 #: The blocks of an agent's observation, in order, with their sizes (n: agents).
 BLOCKS = (("pos_err", 3), ("vel_err", 3), ("quat", 4), ("omega", 3), ("leader_rel", 3), ("leader_vel", 3),
@@ -70,13 +73,31 @@ def others_index(n: int) -> np.ndarray:
     return np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.int64).reshape(n, n - 1)
 
 
+@dataclass(frozen=True)
+class Received:
+    """Where each in-edge's received state goes in the ``neighbours`` block (:func:`received_view`)."""
+
+    receiver: np.ndarray  # (E,) agent i of edge e
+    slot: np.ndarray  # (E,) position of the sender j among agent i's others (j, or j - 1 above i)
+    sender: np.ndarray  # (E,) agent j
+    pos: np.ndarray  # (E, 3) the neighbour channel's arrays (the network stage writes them in place)
+    vel: np.ndarray
+
+
+def received_view(indptr: np.ndarray, indices: np.ndarray, pos: np.ndarray, vel: np.ndarray) -> Received:
+    """The block's layout of a neighbour channel's in-edges (computed once per episode)."""
+    receiver = np.repeat(np.arange(indptr.size - 1), np.diff(indptr))
+    slot = indices - (indices > receiver)
+    return Received(receiver, slot, np.asarray(indices), pos, vel)
+
+
 def observe(pos, vel, quat, euler, omega, leader_pos, leader_vel, leader_acc, offsets, lo, hi,
-            high: np.ndarray, others: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+            high: np.ndarray, others: np.ndarray, received: Received | None = None) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Every agent's observation ``(N, D)`` (clipped to ``±high``) and its physical parts.
 
     ``lo``, ``hi``: ``{group: (N, 3)}`` the constraint bounds of this step (absolute, as
     ``StateConstraints.evaluate`` gives them); ``pos``… the observed state ``(N, 3)``/``(N, 4)``;
-    ``others``: :func:`others_index`.
+    ``others``: :func:`others_index`; ``received``: the network's neighbour states (None: exact).
     """
     n = pos.shape[0]
     ref = leader_pos[None, :] + offsets
@@ -84,8 +105,15 @@ def observe(pos, vel, quat, euler, omega, leader_pos, leader_vel, leader_acc, of
     vel_err = vel - leader_vel[None, :]
     states = {"p1": pos, "p2": vel, "att1": euler, "att2": omega}
     margins = np.stack([np.minimum(hi[g] - x, x - lo[g]).min(axis=1) for g, x in states.items()], axis=1)
-    rel_p = pos_err[others] - pos_err[:, None, :]  # (N, N-1, 3)
-    rel_v = vel[others] - vel[:, None, :]
+    if received is None:
+        rel_p = pos_err[others] - pos_err[:, None, :]  # (N, N-1, 3)
+        rel_v = vel[others] - vel[:, None, :]
+    else:  # (p̂_j − p_i) − (χ_j − χ_i) and v̂_j − v_i on the in-edges, 0 elsewhere
+        i, j = received.receiver, received.sender
+        rel_p = np.zeros((n, n - 1, 3))
+        rel_v = np.zeros((n, n - 1, 3))
+        rel_p[i, received.slot] = received.pos - pos[i] - (offsets[j] - offsets[i])
+        rel_v[i, received.slot] = received.vel - vel[i]
     neigh = np.concatenate([rel_p, rel_v], axis=2).reshape(n, 6 * (n - 1))
     obs = np.concatenate([
         pos_err, vel_err, quat, omega, -pos_err - offsets,
