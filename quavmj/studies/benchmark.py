@@ -184,20 +184,19 @@ def _controller_loop(steps, h, pos, vel, euler, omega, leader_pos, leader_vel, t
 
 def bench_controller(n: int, steps: int = 2000, repeats: int = 5) -> dict:
     """Row (c): the controller alone, compiled loop and per Python call, fixed plausible inputs."""
-    from quavmj.simulation.compose import build_controller
     from quavmj.controllers.interface import Observation
     from quavmj.config.scenario import load_scenario
     from quavmj.physics.leader import evaluate
+    from quavmj.simulation.runner import prepare
 
     sc = load_scenario(scenario_for(n, 1.0))
-    ctrl = build_controller(sc)
+    ctrl = prepare(sc, None, None).controller  # built and reset as a run does (protocol v2: t, obs, airframe, h)
     lp, lv = evaluate(sc.leader, np.array([0.0]))
     offsets = np.asarray(sc.agents.offsets, float)
     pos, vel, euler, omega = offsets + lp[0], np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
     euler[:, 2] = 0.5
     obs = Observation(pos, vel, euler, omega, lp[0], lv[0])
     thrust, torque = np.zeros(n), np.zeros((n, 3))
-    ctrl.reset(0.0, obs)
     kp, ks = ctrl.kernel_args
     h = sc.physics.timestep
     _controller_loop(1, h, pos, vel, euler, omega, lp[0], lv[0], thrust, torque, ctrl.signals, kp, ks)
