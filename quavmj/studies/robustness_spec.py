@@ -49,9 +49,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from quavmj.config.scenario import parse_scenario, read_toml
+from quavmj.config.scenario import parse_scenario
 from quavmj.config.schema import ConfigError
-from quavmj.studies.sweep_spec import _base_table, _flatten_overrides, _number, _type_name, _unknown
+from quavmj.studies.sweep_spec import _base_table, _flatten_overrides, _number, _type_name, _unknown, read_study_table
 
 __all__ = ["StudySpec", "Controller", "Axis", "Cross", "KNOBS", "load_study", "parse_study"]
 
@@ -373,13 +373,4 @@ def _check(spec: StudySpec) -> None:
 
 def load_study(source: str | Path | dict) -> StudySpec:
     """A StudySpec from a TOML path or a table (a relative ``base`` is then read from the cwd)."""
-    if isinstance(source, dict):
-        return parse_study(source, Path.cwd())
-    path = Path(source)
-    if not path.exists():
-        raise ConfigError("study", f"no such file: {path}")
-    try:
-        data = read_toml(path)
-    except ConfigError as err:
-        raise ConfigError("study", err.detail) from None
-    return parse_study(data, path.parent)
+    return parse_study(*read_study_table(source, "study"))

@@ -333,18 +333,23 @@ def _check_paths(spec: SweepSpec) -> None:
             raise ConfigError(f"random[{i}].path", f"{err}") from None
 
 
-def load_sweep(source: str | Path | dict) -> SweepSpec:
-    """A SweepSpec from a TOML path or a table (a relative ``base`` is read from the cwd then)."""
+def read_study_table(source: str | Path | dict, what: str) -> tuple[dict, Path]:
+    """A study file's table (sweep or robustness) and the folder its relative ``base`` is read from:
+    the file's own, or the cwd for a table; errors name ``what``."""
     if isinstance(source, dict):
-        return parse_sweep(source, Path.cwd())
+        return source, Path.cwd()
     path = Path(source)
     if not path.exists():
-        raise ConfigError("sweep", f"no such file: {path}")
+        raise ConfigError(what, f"no such file: {path}")
     try:
-        data = read_toml(path)
+        return read_toml(path), path.parent
     except ConfigError as err:
-        raise ConfigError("sweep", err.detail) from None
-    return parse_sweep(data, path.parent)
+        raise ConfigError(what, err.detail) from None
+
+
+def load_sweep(source: str | Path | dict) -> SweepSpec:
+    """A SweepSpec from a TOML path or a table (a relative ``base`` is read from the cwd then)."""
+    return parse_sweep(*read_study_table(source, "sweep"))
 
 
 def _loops_of(sc) -> tuple[str, ...]:
