@@ -96,10 +96,12 @@ class LocalBackend:
                                       initargs=(os.getpid(),))
 
     def run(self, tasks: Sequence[Task]) -> Iterator[dict]:
+        """Run ``tasks``; may be called again (a study's rounds), on the same worker processes."""
         pending = list(tasks)
         attempts: dict[str, int] = {}
         while pending:
-            self._pool = self._new_pool()
+            if self._pool is None:
+                self._pool = self._new_pool()
             futures = {self._pool.submit(run_row, *t): t for t in pending}
             pending = []
             broken = False
@@ -114,10 +116,10 @@ class LocalBackend:
                         yield {"key": task[1], "status": "failed", "message": "worker process died (twice)", "metrics": {}}
                     else:
                         pending.append(task)
-            self._pool.shutdown(wait=True)
-            self._pool = None
             if not broken:
                 break
+            self._pool.shutdown(wait=True)  # a broken pool takes no more tasks: a new one for the retries
+            self._pool = None
 
     def close(self, cancel: bool = False) -> None:
         if self._pool is not None:
