@@ -53,11 +53,11 @@ def test_a_command_exactly_at_the_threshold_is_sent_in_every_mode():
     above = np.nextafter(5.0, np.inf)
     # fixed threshold 5 and 5 + ulp
     assert trigger_decide(3.0, 4.0, 0.0, 1.0, MODE_FIXED, 0.0, 0.0, 1.0, 0.0, 5.0, False) == (True, 5.0, 5.0)
-    assert trigger_decide(3.0, 4.0, 0.0, 1.0, MODE_FIXED, 0.0, 0.0, 1.0, 0.0, above, False)[0] is False
+    assert trigger_decide(3.0, 4.0, 0.0, 1.0, MODE_FIXED, 0.0, 0.0, 1.0, 0.0, above, False)[0] == False  # noqa: E712 (np.bool_ without the JIT)
     # AETM: χ + σ₁/(α‖e₁‖ + σ₂) = 4 + 1/(0·1 + 1) = 5 exactly; with χ one ulp larger it is above 5
     assert trigger_decide(3.0, 4.0, 0.0, 1.0, MODE_AETM, 4.0, 1.0, 1.0, 0.0, 0.0, False) == (True, 5.0, 5.0)
     fire, err, thr = trigger_decide(3.0, 4.0, 0.0, 1.0, MODE_AETM, np.nextafter(4.0, np.inf), 1.0, 1.0, 0.0, 0.0, False)
     assert not fire and thr > err == 5.0
     # time-driven sends a zero error; the first step sends whatever the threshold
-    assert trigger_decide(0.0, 0.0, 0.0, 1.0, MODE_TIME, 0.0, 0.0, 1.0, 0.0, 0.0, False)[0] is True
-    assert trigger_decide(0.0, 0.0, 0.0, 1.0, MODE_FIXED, 0.0, 0.0, 1.0, 0.0, 1e9, True)[0] is True
+    assert trigger_decide(0.0, 0.0, 0.0, 1.0, MODE_TIME, 0.0, 0.0, 1.0, 0.0, 0.0, False)[0] == True  # noqa: E712
+    assert trigger_decide(0.0, 0.0, 0.0, 1.0, MODE_FIXED, 0.0, 0.0, 1.0, 0.0, 1e9, True)[0] == True  # noqa: E712
