@@ -33,3 +33,48 @@ def test_npz_members_read_back_exactly_and_only_compressible_ones_are_deflated(t
             assert npz[name].dtype == value.dtype and npz[name].shape == value.shape
             np.testing.assert_array_equal(npz[name], value, err_msg=name)
     assert [p.name for p in tmp_path.iterdir()] == ["t.npz"]  # no temporary file left behind
+
+
+def _fail_mid_write(monkeypatch):
+    """Make the npz writer fail after the first member's header and a few bytes of data are out:
+    the disk filling up half-way through a rewrite (ENOSPC, as a full disk raises it)."""
+    import errno
+
+    real = np.lib.format.write_array
+
+    def half(fp, array, *args, **kwargs):
+        if array.size > 2:
+            fp.write(b"\x00" * 64)
+            raise OSError(errno.ENOSPC, "No space left on device")
+        real(fp, array, *args, **kwargs)
+
+    monkeypatch.setattr(np.lib.format, "write_array", half)
+
+
+def test_a_rewrite_that_fails_mid_write_leaves_the_previous_file_intact(tmp_path, monkeypatch):
+    """The run's files are rewritten in place of older ones (``--force``): a rewrite that fails
+    half-way must leave the previous file whole under its name, not truncated or gone."""
+    import pytest
+
+    from quavmj.outputs.files import OutputWriteError
+
+    path = tmp_path / "t.npz"
+    before = {"a": np.arange(2.0)}
+    write_npz_atomic(path, before)
+    _fail_mid_write(monkeypatch)
+    with pytest.raises(OutputWriteError, match="No space left on device"):
+        write_npz_atomic(path, {"a": np.arange(2.0), "b": np.arange(1000.0)})
+    with np.load(path) as npz:
+        assert sorted(npz.files) == ["a"]
+        np.testing.assert_array_equal(npz["a"], before["a"])
+
+
+def test_a_failed_write_leaves_no_temporary_file(tmp_path, monkeypatch):
+    import pytest
+
+    from quavmj.outputs.files import OutputWriteError
+
+    _fail_mid_write(monkeypatch)
+    with pytest.raises(OutputWriteError):
+        write_npz_atomic(tmp_path / "t.npz", {"b": np.arange(1000.0)})
+    assert list(tmp_path.iterdir()) == []
