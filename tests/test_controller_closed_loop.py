@@ -76,9 +76,15 @@ def _params(mode: str = "aetm") -> FormationParams:
     return FormationParams(trigger_p=TriggerParams(mode=mode), trigger_att=TriggerParams(mode=mode))
 
 
-def test_first_three_seconds_hold_constraints_and_converge():
+@pytest.fixture(scope="module")
+def paper_3s():
+    """The first 3 s of the paper scenario (AETM), shared by the tests that read it."""
     p = _params()
-    log = run_paper(p, 3.0)
+    return p, run_paper(p, 3.0)
+
+
+def test_first_three_seconds_hold_constraints_and_converge(paper_3s):
+    p, log = paper_3s
     margins = min_margins(log, p)
     assert all(m > 0 for m in margins.values()), margins
     assert margins["p1"] > 1.9 and margins["p2"] > 1.5 and margins["att2"] > 1.5
@@ -97,6 +103,35 @@ def test_first_three_seconds_hold_constraints_and_converge():
     assert thrust.min() > 0
 
 
+def test_the_attitude_disturbance_estimate_follows_the_true_one_after_t_s(paper_3s):
+    """As the position one does: after t_s (ln ε₀ / (κ ln(1+κ)) = 1.99 s for the paper's κ = 2,
+    ε₀ = 80) the attitude observer's D̂_Θ = x̂₃ follows the true D₂ = A₂ cos(W₂t) (amplitudes 1.1-1.4
+    rad/s²) within 0.1 rad/s² (measured: 0.018 after 2.5 s; an observer driven by u − f_Θ instead
+    of u + f_Θ is off by more than 1)."""
+    from quavmj.controllers.observer import switch_time
+
+    p, log = paper_3s
+    assert switch_time(p.observer_att.kappa, p.observer_att.eps0) < 2.0
+    late = log["t"] > 2.5
+    dhat = log["signals"][late][:, :, log["layout"]["dist_est_att"]]
+    assert np.abs(dhat - log["dist_att"][late]).max() < 0.1
+
+
+def test_the_attitude_observer_is_driven_by_the_models_input_while_the_rates_are_large():
+    """The observer's known drive must be the model's b_Θ = u_Θ + f_Θ (f_Θ = −J⁻¹(Ω × JΩ)): a
+    wrong drive is absorbed into D̂_Θ as soon as the rates are large, which under the TGESO is only
+    before t_s. So the fixed-gain ESO (ε ≡ ε₀ from t = 0) over the first second, rates up to 10 rad/s:
+    |D̂_Θ − D₂| stays below 3 rad/s² after its first 50 ms (measured 1.72 here; driven by
+    u_Θ − f_Θ it is 22-59 rad/s²)."""
+    p = _params()
+    p = dataclasses.replace(p, observer_att=dataclasses.replace(p.observer_att, mode="fixed"))
+    log = run_paper(p, 1.0)
+    assert np.abs(log["omega"]).max() > 8.0  # the gyroscopic term is not negligible here
+    after = log["t"] >= 0.05
+    dhat = log["signals"][after][:, :, log["layout"]["dist_est_att"]]
+    assert np.abs(dhat - log["dist_att"][after]).max() < 3.0
+
+
 @pytest.mark.slow
 def test_paper_scenario_40s_tracks_holds_constraints_and_orders_triggers():
     counts = {}
@@ -113,33 +148,36 @@ def test_paper_scenario_40s_tracks_holds_constraints_and_orders_triggers():
         assert counts["time"][loop] > counts["fixed"][loop] > counts["aetm"][loop], counts
 
 
-_NOJIT_SCRIPT = """
-import sys
-import numpy as np
-sys.path.insert(0, {tests!r})
-from test_controller_closed_loop import run_paper, _params
-log = run_paper(_params(), {duration})
-np.savez({out!r}, pos=log["pos"], signals=log["signals"])
-"""
-
-
-def test_plain_numpy_path_matches_jitted_kernel(tmp_path):
-    """NUMBA_DISABLE_JIT=1 runs the same code as plain numpy: both agree to 1e-12."""
-    import os
-    import pathlib
-    import subprocess
-    import sys
-
-    duration = 0.3
-    out = tmp_path / "nojit.npz"
-    script = _NOJIT_SCRIPT.format(tests=str(pathlib.Path(__file__).parent), duration=duration,
-                                  out=str(out))
-    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-    subprocess.run([sys.executable, "-c", script], check=True, env=env, timeout=300)
-    ref = np.load(out)
-    log = run_paper(_params(), duration)
-    np.testing.assert_allclose(log["pos"], ref["pos"], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(log["signals"], ref["signals"], rtol=1e-12, atol=1e-12)
+def test_the_compiled_controller_holds_an_exact_hover_on_the_reference_model():
+    """A closed form instead of the same source compiled twice: the leader at rest, every agent on
+    its slot at rest with yaw ψ_d, no disturbance. Every error is zero, so (44) reduces to g e₃,
+    (52) to F = m g and (65) to τ = 0, and eq. (1) keeps the state where it is.
+    Tolerances from a measured rounding bound (this machine, 300 steps): F − m g = 0 exactly
+    (1.4 · 9.8 is computed once either way); |τ| ≤ 8.8e-15 N m (the trig of ψ_d = 0.5 through H,
+    H⁻¹ leaves ~1e-16 rad/s² in the attitude law, times J and the gains); the state drifts
+    1.2e-13 from its start (RK4 rounding of τ ≈ 1e-14 integrated over 0.3 s). The bounds below
+    are 100× those; a bug in gravity, mass, thrust axis or yaw handling is off by orders more."""
+    p = _params()
+    ctrl = FormationController(p)
+    n, h = ctrl.n, ctrl.dt
+    mass, inertia = 1.4, np.array([0.0211, 0.0219, 0.0366])
+    y0, y0d = np.array([0.3, -0.2, 1.0]), np.zeros(3)
+    x = np.zeros((n, 12))
+    x[:, 0:3] = np.asarray(p.offsets) + y0
+    x[:, 8] = 0.5  # ψ = ψ_d (FormationParams.psi_d)
+    x0 = x.copy()
+    thrust, torque = np.zeros(n), np.zeros((n, 3))
+    zero = np.zeros((n, 3))
+    for k in range(300):
+        obs = Observation(x[:, 0:3].copy(), x[:, 3:6].copy(), x[:, 6:9].copy(), x[:, 9:12].copy(), y0, y0d)
+        if k == 0:
+            ctrl.reset(0.0, obs)
+        ctrl.step(k, k * h, obs, thrust, torque)
+        np.testing.assert_array_equal(thrust, np.full(n, mass * 9.8), err_msg=f"step {k}")
+        assert np.abs(torque).max() < 1e-12, (k, torque)
+        force, wtorque = model.disturbance_wrench(zero, zero, x[:, 6:9], mass=mass, inertia=inertia)
+        x = model.rk4_step(x, h, thrust, torque, force, wtorque, mass=mass, inertia=inertia)
+    assert np.abs(x - x0).max() < 1e-11
 
 
 def test_literal_signs_of_44_65_cross_a_barrier_within_a_quarter_second():
