@@ -127,20 +127,35 @@ def test_non_finite_command_is_clipped_and_flagged_not_passed_on():
     assert np.isfinite(scene.data.ctrl).all()
 
 
-def test_compiled_kernels_equal_the_python_reference_path():
+def test_compiled_kernel_writes_the_hand_computed_commands_and_the_reference_wrench():
+    """Independent values, not the kernel's own py_func: agent 0 in range, agent 1 below every
+    limit (thrust < 0, torques < −limit), agent 2 above them; the limits of this scene are 48 N
+    and 100 N m. The applied commands are clip(cmd) by hand, the disturbance rows the reference
+    model's wrench (m D₁, R(Σ) J D₂), the wrench table the layout of quavmj.physics.wrench_callback.
+    Tolerance: the reference wrench and the kernel differ by rounding only (measured 6.9e-18 on
+    entries of 1e-2 to 2 here; bound 1e-15)."""
+    thrust = np.array([13.72, -1.0, 60.0])
+    torque = np.array([[0.1, -0.2, 0.05], [-150.0, -101.0, -100.5], [150.0, 101.0, 100.5]])
+    F = np.array([13.72, 0.0, 48.0])
+    tau = np.array([[0.1, -0.2, 0.05], [-100.0, -100.0, -100.0], [100.0, 100.0, 100.0]])
     for actuation in ("actuators", "wrench"):
-        out = []
-        for kernel in (apply_kernel, getattr(apply_kernel, "py_func", apply_kernel)):
-            scene, state = _scene(actuation)
-            clipped = np.zeros(3, dtype=bool)
-            d = scene.data
-            n = kernel(d.ctrl, d.xfrc_applied, d.userdata, scene.body_id, scene.qvel_adr, scene.ctrl_adr, state.R,
-                       scene.mass, scene.inertia, THRUST * 3, TORQUE, scene.thrust_max, scene.torque_max,
-                       D1, D2, scene.wrench_mode, clipped)  # fmt: skip
-            out.append((n, clipped.copy(), d.ctrl.copy(), d.xfrc_applied.copy(), d.userdata.copy()))
-        assert out[0][0] == out[1][0] == 1
-        for a, b in zip(out[0][1:], out[1][1:]):
-            np.testing.assert_allclose(a, b, rtol=0, atol=1e-15)
+        scene, state = _scene(actuation)
+        d = scene.data
+        d.xfrc_applied[:] = 7.0
+        clipped = np.zeros(3, dtype=bool)
+        n = apply_kernel(d.ctrl, d.xfrc_applied, d.userdata, scene.body_id, scene.qvel_adr, scene.ctrl_adr, state.R,
+                         scene.mass, scene.inertia, thrust, torque, scene.thrust_max, scene.torque_max,
+                         D1, D2, scene.wrench_mode, clipped)  # fmt: skip
+        assert n == 2, actuation
+        np.testing.assert_array_equal(clipped, [False, True, True])
+        np.testing.assert_allclose(d.xfrc_applied[scene.body_id], _disturbance_wrench(scene), rtol=0, atol=1e-15)
+        if actuation == "actuators":
+            np.testing.assert_array_equal(d.ctrl.reshape(3, 4), np.hstack([F[:, None], tau]))
+        else:
+            head, row = stage_forces.HEADER, stage_forces.ROW
+            np.testing.assert_array_equal(d.userdata[:4], [stage_forces.MAGIC, 3, scene.model.nbody, 18])
+            rows = d.userdata[head: head + 3 * row].reshape(3, row)
+            np.testing.assert_array_equal(rows[:, :6], np.column_stack([scene.body_id, scene.qvel_adr, F, tau]))
 
 
 @pytest.mark.parametrize(

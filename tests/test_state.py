@@ -1,4 +1,4 @@
-"""State read-out: R from qpos (not the stale xmat), ZYX Euler angles, compiled vs reference path."""
+"""State read-out: R from qpos (not the stale xmat), ZYX Euler angles of hand-made attitudes."""
 
 from __future__ import annotations
 
@@ -61,15 +61,38 @@ def test_gimbal_lock_gives_finite_angles():
     np.testing.assert_allclose(state.R, ref.rotation_matrix(euler), atol=1e-7)
 
 
-def test_compiled_kernel_equals_the_python_reference_path():
-    scene = _random_scene(n=5, seed=2)
-    mujoco.mj_step(scene.model, scene.data, 3)
-    a, b = PlantState.empty(5), PlantState.empty(5)
-    args = (scene.data.qpos, scene.data.qvel, scene.qpos_adr, scene.qvel_adr)
-    read_state_kernel(*args, a.pos, a.vel, a.quat, a.R, a.euler, a.omega)
-    getattr(read_state_kernel, "py_func", read_state_kernel)(*args, b.pos, b.vel, b.quat, b.R, b.euler, b.omega)
-    for name in ("pos", "vel", "quat", "R", "euler", "omega"):
-        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-15, err_msg=name)
+def _axis_quat(axis, angle):
+    q = np.empty(4)
+    mujoco.mju_axisAngle2Quat(q, np.asarray(axis, float), angle)
+    return q
+
+
+def test_read_out_of_hand_made_attitudes_against_mujocos_own_conversions():
+    """Independent values, not the kernel's own py_func: each attitude is composed by MuJoCo as
+    q = q_z(ψ) q_y(θ) q_x(φ) (ZYX), so the read-out must return (φ, θ, ψ) themselves, R must be
+    MuJoCo's mju_quat2Mat, and pos, vel and Ω the qpos/qvel slots they name (distinct values: a
+    swapped slot shows). Tolerances from the rounding measured here: Euler angles 1.1e-15 rad,
+    R 4.4e-16 (a few ulp): bounds 1e-14 and 4e-15."""
+    cases = [(0.4, -0.3, 2.5), (-1.2, 0.7, -3.0), (0.0, 1.2, 0.1), (2.9, -1.4, -0.2), (0.1, 0.2, 0.3)]
+    n = len(cases)
+    qpos, qvel = np.zeros(7 * n), np.zeros(6 * n)
+    for i, (phi, th, psi) in enumerate(cases):
+        zy, q = np.empty(4), np.empty(4)
+        mujoco.mju_mulQuat(zy, _axis_quat([0, 0, 1], psi), _axis_quat([0, 1, 0], th))
+        mujoco.mju_mulQuat(q, zy, _axis_quat([1, 0, 0], phi))
+        qpos[7 * i: 7 * i + 7] = [i + 0.1, -i - 0.2, 2 * i + 0.3, *q]
+        qvel[6 * i: 6 * i + 6] = np.arange(6) + 10 * i + 1
+    s = PlantState.empty(n)
+    read_state_kernel(qpos, qvel, np.arange(n) * 7, np.arange(n) * 6, s.pos, s.vel, s.quat, s.R, s.euler, s.omega)
+    np.testing.assert_allclose(s.euler, cases, rtol=0, atol=1e-14)
+    M = np.empty(9)
+    for i in range(n):
+        mujoco.mju_quat2Mat(M, qpos[7 * i + 3: 7 * i + 7])
+        np.testing.assert_allclose(s.R[i], M.reshape(3, 3), rtol=0, atol=4e-15, err_msg=f"agent {i}")
+    q6 = qvel.reshape(n, 6)
+    np.testing.assert_array_equal(s.pos, qpos.reshape(n, 7)[:, 0:3])
+    np.testing.assert_array_equal(s.vel, q6[:, 0:3])
+    np.testing.assert_array_equal(s.omega, q6[:, 3:6])
 
 
 def test_empty_state_has_the_documented_shapes():
