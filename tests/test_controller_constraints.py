@@ -52,3 +52,22 @@ def test_all_groups_kernel_matches_per_bound_form():
                 b, bd = bound_value(cons, g, side, t)
                 np.testing.assert_allclose(out[g, side, 0], b, rtol=1e-15, atol=1e-15)
                 np.testing.assert_allclose(out[g, side, 1], bd, rtol=1e-15, atol=1e-15)
+
+
+def test_the_all_groups_kernel_keeps_each_axis_phase_against_the_closed_form():
+    """evaluate_bounds reuses a sin/cos between axes that share frequency *and* phase: axes with one
+    frequency and three phases must each get their own, b = 4 + sin(0.4t + φ_c), ḃ = 0.4 cos(0.4t + φ_c)."""
+    phase = np.array([0.0, 1.0, 2.5])
+    grp = {"upper": Bound(const=4.0, sin_amp=1.0, sin_freq=0.4, sin_phase=phase.tolist())}
+    sc = StateConstraints.paper(PAPER_OFFSETS)
+    from dataclasses import replace
+
+    from quavmj.controllers.constraints import ConstraintGroup
+
+    sc = replace(sc, p2=ConstraintGroup(upper=grp["upper"], lower=sc.p2.lower))
+    out = np.empty((4, 2, 2, 4, 3))
+    for t in (0.0, 1.7, 30.0):
+        evaluate_bounds(sc.pack(4), t, out)
+        np.testing.assert_allclose(out[1, 0, 0], np.broadcast_to(4.0 + np.sin(0.4 * t + phase), (4, 3)), rtol=1e-15)
+        np.testing.assert_allclose(out[1, 0, 1], np.broadcast_to(0.4 * np.cos(0.4 * t + phase), (4, 3)),
+                                   rtol=1e-14, atol=1e-15)

@@ -102,3 +102,10 @@ def test_leader_kinds_are_expression_free_and_differentiated():
         assert np.allclose(np.gradient(pos, t, axis=0)[1:-1], vel[1:-1], atol=2e-4), table
     pos, _ = evaluate(load_scenario("paper").leader, np.array([0.0, 4.0]))
     assert np.allclose(pos, [[0.0, 0.5, 0.0], [0.5, 0.0, 0.4]])
+
+
+def test_steps_is_the_nearest_whole_number_of_physics_steps():
+    """0.3 / 0.001 and 0.7 / 0.001 are 299.99999999999994 and 699.9999999999999 in floating point:
+    a run of 0.3 s at 1 ms is 300 steps, not 299 (flooring drops the last step)."""
+    for duration, steps in ((0.3, 300), (0.7, 700), (40.0, 40000), (0.001, 1)):
+        assert load_scenario("paper", {"duration": duration}).steps == steps, duration
