@@ -8,7 +8,7 @@ import pytest
 
 import quavmj
 from quavmj.config.schema import ConfigError
-from quavmj.controllers import kinematics as kin
+from quavmj.physics import reference_model as model
 
 from conftest import HoverPD
 
@@ -51,7 +51,7 @@ def test_reset_receives_the_plants_airframe_and_step():
 def test_observation_carries_quaternion_rotation_and_leader_acceleration():
     ctrl, _ = _run()
     k, quat, R, euler, acc = ctrl.seen[50]
-    np.testing.assert_allclose(R, kin.rotation_matrix(euler), atol=1e-12)
+    np.testing.assert_allclose(R, model.rotation_matrix(euler), atol=1e-12)
     w, x, y, z = quat.T  # (w, x, y, z) of the same rotation
     np.testing.assert_allclose(R[:, 2, 2], 1 - 2 * (x * x + y * y), atol=1e-12)
     np.testing.assert_allclose(np.linalg.norm(quat, axis=1), 1.0, atol=1e-12)

@@ -21,9 +21,16 @@ from quavmj.controllers.params import PAPER_OFFSETS, FormationParams
 from quavmj.controllers.position import position_law
 from quavmj.controllers.records import FormationState
 from quavmj.controllers.signals import N_SIGNALS, SIGNAL_LAYOUT
+from quavmj.physics import reference_model as model
 
 T = 1.3  # s, inside the bounds' transient
 barrier = np.vectorize(barrier_scalar)
+
+
+def _trig(eu):
+    """The (7, N) trig record of the attitude law (rows kin.CPHI ... kin.SPSI)."""
+    phi, th, psi = eu.T
+    return np.stack([np.cos(phi), np.sin(phi), np.cos(th), np.sin(th), np.tan(th), np.cos(psi), np.sin(psi)])
 
 
 def _col(sig, name):
@@ -103,7 +110,7 @@ def test_attitude_law_is_eqs_57_65_66(setup):
     sd1 = (sigma_d - S.s_a1) / A.eta1
     _, kbar, _, _, mu, m3 = barrier(e, up[0] - sigma_d, sigma_d - lo[0], up[1] - sd1, sd1 - lo[1], A.beta3,
                                     A.delta_k, A.delta_c, A.delta_d, P.barrier_clip)
-    Hinv = kin.euler_rate_matrix_inv(eu)
+    Hinv = np.linalg.inv(model.euler_rate_matrix(eu))
     rup, rlo = S.bnd[3, 0], S.bnd[3, 1]
     a1 = np.einsum("nij,nj->ni", Hinv, -(A.k3 + kbar) * e + sd1 - 3 * mu)  # (57)
     a1 = np.clip(a1, P.ref_clip * rlo[0], P.ref_clip * rup[0])
@@ -112,7 +119,7 @@ def test_attitude_law_is_eqs_57_65_66(setup):
     e2 = om - a1
     f = -np.cross(om, J * om) / J
     np.testing.assert_allclose(S.f_att, f, rtol=1e-13, atol=1e-15)
-    H = kin.euler_rate_matrix(eu)
+    H = model.euler_rate_matrix(eu)
     hth = np.einsum("nji,nj->ni", H, np.einsum("nij,nj->ni", H, e2))
     sd2 = (a1 - S.s_a2) / A.eta2
     _, kb4, ninv, _, mu4, m4 = barrier(e2, rup[0] - a1, a1 - rlo[0], rup[1] - sd2, sd2 - rlo[1], A.beta4, A.delta_k,
@@ -146,7 +153,7 @@ def test_store_keeps_the_sample_and_drives_of_the_next_observer_step(setup):
     store_stage(T, x["pos"], x["euler"], thrust, torque, P.inertia, P.extraction.mass, P.g, S, sig, sent)
     np.testing.assert_array_equal(sent, sig[:, [SIGNAL_LAYOUT["trigger_p"].start, SIGNAL_LAYOUT["trigger_att"].start]])
     np.testing.assert_array_equal(torque, P.inertia * S.u_a)
-    R = kin.rotation_matrix(x["euler"])
+    R = model.rotation_matrix(x["euler"])
     b_p = (thrust / P.extraction.mass)[:, None] * R[:, :, 2] - [0, 0, P.g]
     np.testing.assert_allclose(S.b_p, b_p, rtol=1e-13, atol=1e-14)
     np.testing.assert_array_equal(S.b_a, S.u_a + S.f_att)
@@ -168,9 +175,30 @@ def test_attitude_observer_estimates_a_constant_disturbance():
         observe_attitude(k == 0, t, eu, om, P.observer_att, h, S, sig)
         # the store stage's part for this observer: sample, trig, drive (no torque: b = f_Θ = 0)
         S.y_a[:], S.b_a[:], S.t_prev[0] = eu, 0.0, t
-        S.trig_prev[:] = kin.euler_trig(eu)
+        S.trig_prev[:] = _trig(eu)
         om_next = om + h * D2
-        eu = eu + h * np.einsum("nij,nj->ni", kin.euler_rate_matrix(eu), 0.5 * (om + om_next))
+        eu = eu + h * np.einsum("nij,nj->ni", model.euler_rate_matrix(eu), 0.5 * (om + om_next))
         om = om_next
     np.testing.assert_allclose(_col(sig, "dist_est_att"), np.tile(D2, (n, 1)), atol=2e-3)
     np.testing.assert_allclose(_col(sig, "eps_att")[:, 0], 80.0)
+
+
+def test_g3_clips_the_virtual_velocity_to_ref_clip_times_each_bound():
+    """(36) with a large error on either side: α₁ is held at ref_clip·π̄^{p2} above and at
+    ref_clip·π̲^{p2} below (G3), 0.9 · (±4.5) here, whatever the law asks for."""
+    from quavmj.controllers.position import virtual_velocity1
+
+    args = dict(ka1=4.0, kb1=4.0, ka1_dot=0.0, kb1_dot=0.0, k1=2.0, beta1=1.0, delta_k=0.1, delta_c=1.0,
+                delta_d=1.0, clip=0.99, gamma_deg=1.0, v_lo=-4.5, v_hi=4.5, ref_clip=0.9)
+    a_up, _ = virtual_velocity1(-3.0, 0.0, **args)  # e₁ < 0: α₁ = −(k₁ + k̄₁)e₁ − μ₁ > 6 m/s
+    a_dn, _ = virtual_velocity1(3.0, 0.0, **args)
+    assert a_up == 0.9 * 4.5 and a_dn == 0.9 * -4.5
+
+
+def test_the_yaw_error_is_wrapped_and_roll_and_pitch_errors_are_not():
+    """G4: ψ = 3.1 against ψ_d = −3.1 is an error of 6.2 − 2π = −0.083 rad, the short way round;
+    the same numbers on roll or pitch are a plain difference (those never wrap)."""
+    from quavmj.controllers.attitude import attitude_error1
+
+    assert attitude_error1(3.1, -3.1, 2) == pytest.approx(6.2 - 2 * np.pi, abs=1e-15)
+    assert attitude_error1(3.1, -3.1, 0) == attitude_error1(3.1, -3.1, 1) == pytest.approx(6.2, abs=1e-15)
