@@ -64,3 +64,20 @@ def test_a_bound_violated_from_the_first_step_is_reported_at_t_0():
     res = _run({"const": [-1.0, 4.0, 4.0]}, 0.01)
     for agent in res.summary["agents"]:
         assert agent["first_violation_s"]["p2"] == 0.0
+
+
+def test_the_position_margin_is_taken_in_the_box_around_each_agents_reference():
+    """p1 is the box ±(4, 4, 2) m around y₀ + χ_i (the hover leader y₀ = (0, 0, 1)). Agents
+    starting 0.5 m below their slots are closest to the lower z face: margin 1.5 m at t = 0, the
+    summary's min_margin.p1 the least of x − (y₀ + χ − hw) and (y₀ + χ + hw) − x over the run."""
+    sc = quavmj.load_scenario("hover", {"duration": 0.05, "output.log_every": 1})
+    init = np.asarray(sc.agents.offsets) + [0.0, 0.0, 0.5]  # z = 0.5, the slot at z = 1
+    sc = quavmj.load_scenario("hover", {"duration": 0.05, "output.log_every": 1, "agents.init_pos": init.tolist()})
+    res = quavmj.run(sc, controller=HoverPD(sc.n, offsets=sc.agents.offsets))
+    ref = np.asarray(sc.agents.offsets) + [0.0, 0.0, 1.0]
+    hw = np.array([4.0, 4.0, 2.0])
+    x = res.series["pos"]
+    margin = np.minimum(ref + hw - x, x - (ref - hw)).min(axis=(0, 2))  # (N,)
+    np.testing.assert_allclose(margin, 1.5, atol=0.01)  # the z lower face, moving up a little
+    for i, agent in enumerate(res.summary["agents"]):
+        assert agent["min_margin"]["p1"] == pytest.approx(margin[i], abs=1e-12), i
