@@ -48,8 +48,8 @@ IGNORE = shutil.ignore_patterns(".git", ".venv", "__pycache__", ".pytest_cache",
 class Mutant:
     id: str
     file: str
-    original: str
-    replacement: str
+    original: str | tuple[str, ...]  # several snippets: edits of one bug applied together (a moved line)
+    replacement: str | tuple[str, ...]
     tests: tuple[str, ...]
     description: str
     jit: bool = True  # False: the tests run with NUMBA_DISABLE_JIT=1
@@ -68,7 +68,8 @@ class Outcome:
 def load(path: Path = MUTANTS) -> list[Mutant]:
     """The mutants of ``path`` (a ``[[mutant]]`` array of tables); ids must be unique."""
     raw = tomllib.loads(path.read_text())["mutant"]
-    mutants = [Mutant(**{**m, "tests": tuple(m["tests"])}) for m in raw]
+    mutants = [Mutant(**{**m, "tests": tuple(m["tests"]), **{k: tuple(m[k]) for k in ("original", "replacement")
+                                                              if isinstance(m[k], list)}}) for m in raw]
     ids = [m.id for m in mutants]
     dup = sorted({i for i in ids if ids.count(i) > 1})
     if dup:
@@ -85,10 +86,15 @@ def problems(mutants: list[Mutant], root: Path = REPO) -> list[str]:
         if not path.is_file():
             out.append(f"{m.id}: no file {m.file}")
             continue
-        count = path.read_text().count(m.original)
-        if count != 1:
-            out.append(f"{m.id}: the original snippet occurs {count} times in {m.file} (must be exactly once)")
-        if m.original == m.replacement:
+        originals, replacements = _edits(m)
+        if len(originals) != len(replacements):
+            out.append(f"{m.id}: {len(originals)} original snippets, {len(replacements)} replacements")
+        text = path.read_text()
+        for original in originals:
+            count = text.count(original)
+            if count != 1:
+                out.append(f"{m.id}: the original snippet occurs {count} times in {m.file} (must be exactly once)")
+        if originals == replacements:
             out.append(f"{m.id}: the replacement is the original")
         for t in m.tests:
             if not (root / t.split("::")[0]).is_file():
@@ -96,6 +102,24 @@ def problems(mutants: list[Mutant], root: Path = REPO) -> list[str]:
         if not m.tests:
             out.append(f"{m.id}: no tests")
     return out
+
+
+def _edits(m: Mutant) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    as_tuple = lambda x: (x,) if isinstance(x, str) else tuple(x)  # noqa: E731
+    return as_tuple(m.original), as_tuple(m.replacement)
+
+
+def apply(m: Mutant, text: str) -> str:
+    """``text`` with the mutant's edits; ValueError if a snippet does not occur exactly once."""
+    spans = []
+    for original, replacement in zip(*_edits(m)):  # located in the unmutated text, applied back to front
+        if text.count(original) != 1:
+            raise ValueError(f"{m.id}: the original snippet does not occur exactly once")
+        start = text.index(original)
+        spans.append((start, start + len(original), replacement))
+    for start, end, replacement in sorted(spans, reverse=True):
+        text = text[:start] + replacement + text[end:]
+    return text
 
 
 def _digest_dir(tree: Path) -> str:
@@ -157,10 +181,10 @@ def _prune(work: Path, keep: str) -> None:
 
 def run_one(m: Mutant, tree: Path, work: Path, keep: str, timeout: float) -> Outcome:
     path = tree / m.file
-    text = path.read_text()
-    if text.count(m.original) != 1:
-        return Outcome(m, "error", 0.0, "the original snippet does not occur exactly once")
-    path.write_text(text.replace(m.original, m.replacement))
+    try:
+        path.write_text(apply(m, path.read_text()))
+    except ValueError as err:
+        return Outcome(m, "error", 0.0, str(err))
     try:
         status, dt, detail = _pytest(tree, work, m.tests, m.jit, timeout)
     finally:
