@@ -10,7 +10,8 @@ Why a scripted list and not mutmut / cosmic-ray: the kernels are numba functions
 generated loop, so a mutant must invalidate the compiled-kernel cache (a tool that patches one
 module in place would run stale machine code), and a whole-repository copy per mutant is what
 those tools cost most in. Here one copy at a fixed path is reused: a mutant is applied and the
-file restored (``copy2``: same bytes and mtime, so the unmutated kernels stay cached).
+file restored (the same bytes and mtime, so the unmutated kernels stay cached). One run per
+``--work`` folder at a time.
 
 The compiled-kernel cache of the copy is quavmj's own choice (``quavmj/cache.py``: a folder keyed
 on the sources of every module that imports numba) under a private ``XDG_CACHE_HOME``: a mutant in
@@ -35,7 +36,7 @@ import sys
 import tempfile
 import time
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -62,7 +63,6 @@ class Outcome:
     status: str  # caught | survived | timeout | error
     seconds: float
     detail: str = ""
-    extra: dict = field(default_factory=dict)
 
 
 def load(path: Path = MUTANTS) -> list[Mutant]:
@@ -181,14 +181,16 @@ def _prune(work: Path, keep: str) -> None:
 
 def run_one(m: Mutant, tree: Path, work: Path, keep: str, timeout: float) -> Outcome:
     path = tree / m.file
+    before, stat = path.read_bytes(), path.stat()
     try:
-        path.write_text(apply(m, path.read_text()))
+        path.write_text(apply(m, before.decode()))
     except ValueError as err:
         return Outcome(m, "error", 0.0, str(err))
     try:
         status, dt, detail = _pytest(tree, work, m.tests, m.jit, timeout)
-    finally:
-        shutil.copy2(REPO / m.file, path)
+    finally:  # the copy's own bytes and mtime: the unmutated kernels stay cached, whatever the checkout does meanwhile
+        path.write_bytes(before)
+        os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns))
         _prune(work, keep)
     status = {"fail": "caught", "pass": "survived"}.get(status, status)
     return Outcome(m, status, dt, detail)
@@ -264,7 +266,8 @@ def main(argv: list[str] | None = None) -> int:
     for i, m in enumerate(mutants, 1):
         o = run_one(m, tree, args.work, keep, args.timeout)
         outcomes.append(o)
-        mark = " (listed as equivalent)" if o.status == "survived" and m.equivalent else ""
+        mark = (" (listed as equivalent)" if o.status == "survived" and m.equivalent else
+                " (listed as equivalent: is it?)" if m.equivalent else "")
         print(f"[{i}/{len(mutants)}] {m.id}: {o.status}{mark} ({o.seconds:.0f} s) {o.detail}", flush=True)
     wall = time.perf_counter() - t0
     text = table(outcomes, wall)
