@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import ast
 import re
+from collections import Counter
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -23,14 +24,13 @@ def _is_kernel(node: ast.FunctionDef) -> bool:
 
 def test_every_compiled_kernel_is_referenced_outside_its_definition():
     text = {p: p.read_text() for p in SOURCES}
+    words = Counter(w for s in text.values() for w in re.findall(r"\w+", s))  # names, also inside strings
     unused = []
     for path, source in text.items():
         for node in ast.parse(source).body:
             if not (isinstance(node, ast.FunctionDef) and _is_kernel(node)):
                 continue
-            word = re.compile(rf"\b{node.name}\b")
-            uses = sum(len(word.findall(s)) for s in text.values())
-            uses -= 1 + source.count(f'"{node.name}"')  # its def line, its __all__ entry
+            uses = words[node.name] - 1 - source.count(f'"{node.name}"')  # its def line, its __all__ entry
             if uses <= 0:
                 unused.append(f"{path.relative_to(ROOT)}:{node.name}")
     assert len(SOURCES) > 50 and not unused, unused
