@@ -156,7 +156,9 @@ def test_the_compiled_controller_holds_an_exact_hover_on_the_reference_model():
     (1.4 · 9.8 is computed once either way); |τ| ≤ 8.8e-15 N m (the trig of ψ_d = 0.5 through H,
     H⁻¹ leaves ~1e-16 rad/s² in the attitude law, times J and the gains); the state drifts
     1.2e-13 from its start (RK4 rounding of τ ≈ 1e-14 integrated over 0.3 s). The bounds below
-    are about 100× those; a bug in gravity, mass, thrust axis or yaw handling is off by orders more."""
+    are about 100× those. What breaks the equilibrium fails by orders more (gravity compensation with
+    the wrong sign: F far from m g); terms that vanish at zero error and level attitude are the
+    other tests' to check."""
     p = _params()
     ctrl = FormationController(p)
     n, h = ctrl.n, ctrl.dt
