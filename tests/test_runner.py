@@ -51,6 +51,13 @@ def test_short_run_writes_what_conventions_list_and_repeats_exactly(tmp_path):
 
 
 def test_compiled_and_python_loops_agree():
+    """The loop drivers under test: the generated numba loop against the Python loop that hosts the
+    controller's ``step`` between compiled segments. The stages are shared by design (one declared
+    pipeline); the drivers are not, and they perform the same floating-point operations in the
+    same order, so the runs are equal to the bit (measured; a driver that skips, repeats or reorders
+    a stage, or hands a stage another step's data, breaks that). Physics and the controller
+    themselves are checked against independent values elsewhere (test_physics_vs_model, the
+    reference runs, the kernels' hand-computed cases)."""
     from quavmj.simulation.compose import build_controller
     from quavmj.config.scenario import load_scenario
 
@@ -58,8 +65,8 @@ def test_compiled_and_python_loops_agree():
     fast = quavmj.run(sc)
     slow = quavmj.run(sc, controller=_NoKernel(build_controller(sc)))
     assert (fast.summary["loop"], slow.summary["loop"]) == ("compiled", "python")
-    for key in ("pos", "euler", "thrust", "torque", "dist_est_att"):
-        np.testing.assert_allclose(slow.series[key], fast.series[key], rtol=0, atol=1e-12, err_msg=key)
+    for key in ("pos", "vel", "euler", "omega", "thrust", "torque", "dist_est_p", "dist_est_att"):
+        np.testing.assert_array_equal(slow.series[key], fast.series[key], err_msg=key)
 
 
 def test_a_users_controller_runs_unchanged():
