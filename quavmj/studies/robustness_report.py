@@ -21,7 +21,7 @@ if TYPE_CHECKING:
     from quavmj.studies.robustness import StudyResult
     from quavmj.studies.robustness_spec import Axis, StudySpec
 
-__all__ = ["write_report", "breaking_points", "format_breaking_point"]
+__all__ = ["write_report", "breaking_points", "format_breaking_point", "headline_figure"]
 
 VALID = ("ok", "violated", "diverged")
 
@@ -34,7 +34,7 @@ def _slug(text: str) -> str:
 
 
 def _fmt(v: float) -> str:
-    return f"{v:g}"
+    return f"{v:.4g}"
 
 
 def _axis_rows(rows: Sequence[dict], axis: str, controller: str) -> list[dict]:
@@ -108,6 +108,39 @@ def _plot_axis(out: Path, spec: StudySpec, axis: Axis, rows: Sequence[dict]) -> 
     return name
 
 
+def headline_figure(spec: StudySpec, rows: Sequence[dict], axes: Sequence[str], path: Path) -> Path:
+    """One panel per axis in ``axes``: the fraction of seeds holding against the value, per controller
+    (README "Robustness atlas"; the same numbers as the report's tolerance curves)."""
+    from matplotlib.figure import Figure
+
+    cols = min(len(axes), 3)
+    rows_n = math.ceil(len(axes) / cols)
+    fig = Figure(figsize=(3.6 * cols, 2.9 * rows_n))
+    panels = fig.subplots(rows_n, cols, squeeze=False).ravel()
+    for ax, name in zip(panels, axes):
+        axis = spec.axis(name)
+        for i, c in enumerate(spec.controllers):
+            lv = bp.levels(_axis_rows(rows, name, c.name))
+            if lv:
+                marker, line = STYLES[i % len(STYLES)]
+                ax.plot([x.value for x in lv], [x.held / x.n for x in lv], color=f"C{i}", marker=marker, ls=line,
+                        ms=4.5 - 0.6 * (i % 4), mfc="none", label=c.name)  # fmt: skip
+        ax.axhline(spec.hold_fraction, color="0.4", ls=":", lw=1)
+        ax.set_ylim(-0.05, 1.05)
+        ax.set_xlabel(f"{name} [{axis.unit}]" if axis.unit else name, fontsize=8)
+        if axis.spacing == "log":
+            ax.set_xscale("log")
+        ax.grid(alpha=0.3)
+        ax.tick_params(labelsize=7)
+    for ax in panels[len(axes):]:
+        ax.set_visible(False)
+    panels[0].set_ylabel("fraction of seeds holding", fontsize=8)
+    panels[0].legend(fontsize=7)
+    fig.suptitle(f"{spec.name}: {spec.seeds} seeds per value, {spec.duration:g} s runs", fontsize=9)
+    fig.tight_layout()
+    return write_png_atomic(fig, path)
+
+
 def _cross_grid(rows: Sequence[dict], part: str, controller: str, xs, ys, key: str = "held"):
     grid = np.full((len(ys), len(xs)), np.nan)
     counts = [["" for _ in xs] for _ in ys]
@@ -173,6 +206,8 @@ def _saved_table(spec: StudySpec, rows: Sequence[dict]) -> list[str]:
         for x in sorted({float(r["x"]) for r in rows if r["part"] == axis.name}):
             ra, ha, na = _rate(rows, part=axis.name, controller="AETM", x=x)
             rt, ht, nt = _rate(rows, part=axis.name, controller="time", x=x)
+            if not (na and nt):  # a bisection value of one of them only
+                continue
             md.append(_saved_row(axis.name, f"{_fmt(x)} {axis.unit}", ra, rt, ha, na, ht, nt))
     for cross in spec.crosses:
         ua, ub = spec.axis(cross.axes[0]).unit, spec.axis(cross.axes[1]).unit
