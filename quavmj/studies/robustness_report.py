@@ -268,11 +268,12 @@ def write_report(result: StudyResult) -> Path:
         md.append(f"| {a.name} [{a.unit}] | " + " | ".join(format_breaking_point(a, brackets[(a.name, c.name)]) for c in spec.controllers) + " |")
     n = spec.seeds
     k_min = math.ceil(spec.hold_fraction * n - 1e-9)
+    also = f"; from {k_min}/{n}, ≥ {bp.lower_bound(k_min, n):.2f}" if k_min < n else ""
     md += ["", f"*Confidence.* With {n} seeds a value holds when at least {k_min} hold. From {n}/{n} holding, the "
-           f"probability that a run holds is ≥ {bp.lower_bound(n, n):.2f} (95 %, one-sided Clopper-Pearson); from {k_min}/{n}, "
-           f"≥ {bp.lower_bound(k_min, n):.2f}. A failing value with {k_min - 1}/{n} holding has a hold probability ≤ "
-           f"{bp.upper_bound(k_min - 1, n):.2f}. The breaking points are therefore statements about these seeds' "
-           "worlds, located to the bisection's precision, not exact thresholds.", ""]  # fmt: skip
+           f"probability that a run holds is ≥ {bp.lower_bound(n, n):.2f} (95 %, one-sided Clopper-Pearson){also}. "
+           f"A failing value with {k_min - 1}/{n} holding has a hold probability ≤ {bp.upper_bound(k_min - 1, n):.2f}. "
+           "The breaking points are therefore statements about these seeds' worlds, located to the bisection's "
+           "precision, not exact thresholds.", ""]  # fmt: skip
     for a in spec.axes:
         md += [f"## {a.name}", ""]
         fig = _plot_axis(out, spec, a, rows)
