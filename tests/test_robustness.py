@@ -262,6 +262,18 @@ def test_report_breaking_point_agrees_with_its_rows(two_cells):
     assert (out / "fig_axis_command_latency.png").stat().st_size > 0
 
 
+@pytest.mark.slow  # > 7 s: two worker pools and a pipeline variant of its own
+def test_a_killed_worker_is_retried_and_each_run_written_once(tmp_path, monkeypatch):
+    marker = tmp_path / "died"
+    monkeypatch.setenv("QUAVMJ_DIE_ONCE", str(marker))  # the first run's worker exits at its reset
+    spec = _study(duration=0.3, settle_s=0.1, controller=[{"name": "PD", "set": {"controller.kind": "user_controller:DiesOnce"}}])
+    res = study(spec, tmp_path / "s", workers=1)
+    assert marker.exists()
+    keys = [json.loads(x)["key"] for x in (tmp_path / "s" / "rows.jsonl").read_text().splitlines()]
+    assert len(keys) == 2 == len(set(keys)) and res.executed == 2
+    assert all(r["status"] in ("ok", "violated", "diverged") for r in res.rows), [r["message"] for r in res.rows]
+
+
 @pytest.mark.slow
 def test_ray_backend_gives_the_same_rows(two_cells, tmp_path):
     ray = pytest.importorskip("ray", reason="Ray is an optional extra, not in [test]: pip install -e '.[ray]'")

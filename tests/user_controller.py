@@ -110,3 +110,17 @@ class NoParams:
 
     def step(self, k, t, obs, thrust, torque):
         pass
+
+
+class DiesOnce(PythonPD):
+    """PythonPD whose worker process dies at its first reset (the file named by ``QUAVMJ_DIE_ONCE``
+    marks that it has): a sweep or study must retry the run on a new worker and write it once."""
+
+    def reset(self, t, obs, airframe, h):
+        import os
+
+        marker = os.environ.get("QUAVMJ_DIE_ONCE")
+        if marker and not os.path.exists(marker):
+            open(marker, "w").close()
+            os._exit(3)
+        super().reset(t, obs, airframe, h)
