@@ -222,3 +222,20 @@ def test_row_0_of_the_log_is_the_initial_state():
         np.testing.assert_allclose(s["euler"][0], init["agents.init_euler"], rtol=0, atol=1e-15)
         np.testing.assert_array_equal(s["omega"][0], np.zeros((4, 3)))
         assert s["trigger_p"][0].all() and s["trigger_att"][0].all()  # the first step always transmits
+
+
+def test_row_0_of_the_log_holds_the_initial_command():
+    """Row 0's thrust and torque are the controller's command at step 0 on the initial state (the
+    controller stepped here by hand on a freshly prepared run), not a later step's."""
+    from quavmj.config.scenario import load_scenario
+    from quavmj.simulation import controller_binding
+    from quavmj.simulation.runner import prepare
+
+    sc = load_scenario("paper", {"duration": 0.05, "output.log_every": 10})
+    s = quavmj.run(sc).series
+    r = prepare(sc, None, None)  # built and reset on the initial state, as the run's was
+    thrust, torque = np.zeros(sc.n), np.zeros((sc.n, 3))
+    r.controller.step(0, 0.0, controller_binding.observation(r.w, 0), thrust, torque)
+    np.testing.assert_array_equal(s["thrust"][0], thrust)
+    np.testing.assert_array_equal(s["torque"][0], torque)
+    assert not np.array_equal(s["thrust"][1], thrust)  # the command moves: row 1 (step 10) would differ
