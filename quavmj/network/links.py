@@ -32,7 +32,7 @@ from quavmj.config.sensing_specs import JITTER_DISTRIBUTIONS, LinkSpec, steps_of
 from quavmj.physics.random_streams import next_normal, next_uniform
 
 __all__ = ["LinkModel", "Links", "link_model", "make_links", "attempt", "enqueue", "deliver", "take_token",
-           "refill_tokens", "packet_error_rate", "LOST", "OUT_OF_RANGE", "STAT_FIELDS", "link_stats"]
+           "refill_tokens", "packet_error_rate", "LOST", "OUT_OF_RANGE", "STAT_FIELDS", "dropped", "link_stats"]
 
 LOST, OUT_OF_RANGE = -1, -2
 LOSS_NONE, LOSS_BERNOULLI, LOSS_GE = 0, 1, 2
@@ -99,6 +99,12 @@ class Links(NamedTuple):
 STAT_FIELDS = ("sent", "delivered", "lost", "out_of_range", "dropped_capacity", "stale", "overflow",
                "latency_sum", "latency_max", "last_used", "longest_gap")
 (SENT, DELIVERED, LOSTC, OOR, CAP, STALE, OVERFLOW, LAT_SUM, LAT_MAX, LAST_USED, GAP) = range(len(STAT_FIELDS))
+
+
+@numba.njit(cache=True, inline="always")
+def dropped(stats, e):
+    """Packets of link ``e`` that never arrived: lost, out of range, over capacity or over the slots."""
+    return stats[e, LOSTC] + stats[e, OOR] + stats[e, CAP] + stats[e, OVERFLOW]
 
 
 def make_links(model: LinkModel, keys: np.ndarray, every: int, buckets: int) -> Links:
@@ -238,7 +244,7 @@ def link_stats(L: Links, e: int, k_end: int, h: float) -> dict:
     delivered = row["delivered"]
     return {
         "sent": row["sent"], "delivered": delivered,
-        "dropped": row["lost"] + row["out_of_range"] + row["dropped_capacity"] + row["overflow"],
+        "dropped": int(dropped(L.stats, e)),
         "lost": row["lost"], "out_of_range": row["out_of_range"], "dropped_capacity": row["dropped_capacity"],
         "stale": row["stale"],
         "latency_mean_s": row["latency_sum"] / delivered * h if delivered else None,

@@ -20,14 +20,13 @@ import numpy as np
 
 from quavmj.config.schema import ConfigError
 from quavmj.network.links import LinkModel, Links, attempt, deliver, enqueue, link_model, link_stats, make_links
-from quavmj.network.links import refill_tokens, take_token
+from quavmj.network.links import CAP, SENT, dropped, refill_tokens, take_token
 from quavmj.physics.random_streams import stream_keys
 from quavmj.simulation.memory import log_zeros
 
 __all__ = ["CommandState", "make", "command_link", "series", "summary", "WRITES", "loop_names"]
 
 TAG = 16_201  # stream tag of the command links
-SENT, LOSTC, OOR, CAP, OVERFLOW = 0, 2, 3, 4, 6  # quavmj.network.links.STAT_FIELDS columns
 WRITES = ("rx_thrust", "rx_torque")
 IMPLICIT = "command"  # the one loop of a controller that names none
 
@@ -115,7 +114,7 @@ def command_link(k, w, st):
             s = deliver(L, e, k)
             if log:
                 st.log_delivered[row, i, l] = s >= 0
-                st.log_dropped[row, i, l] = stats[e, LOSTC] + stats[e, OOR] + stats[e, CAP] + stats[e, OVERFLOW]
+                st.log_dropped[row, i, l] = dropped(stats, e)
             if s < 0:
                 continue
             if carries[l, 0]:

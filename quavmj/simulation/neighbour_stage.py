@@ -25,7 +25,7 @@ from quavmj.config.sensing_specs import every_of
 from quavmj.controllers.interface import NeighbourChannel
 from quavmj.network.connectivity import leader_reaches_all
 from quavmj.network.links import LinkModel, Links, attempt, deliver, enqueue, link_model, link_stats, make_links
-from quavmj.network.links import refill_tokens, take_token
+from quavmj.network.links import CAP, DELIVERED, SENT, dropped, refill_tokens, take_token
 from quavmj.physics.random_streams import stream_keys
 from quavmj.simulation.compose import build_graph
 from quavmj.simulation.memory import log_zeros
@@ -33,7 +33,6 @@ from quavmj.simulation.memory import log_zeros
 __all__ = ["NeighbourState", "make", "neighbours", "series", "summary"]
 
 TAG = 16_101  # stream tag of the neighbour links
-SENT, DELIVERED, LOSTC, OOR, CAP, OVERFLOW = 0, 1, 2, 3, 4, 6  # quavmj.network.links.STAT_FIELDS columns
 
 
 class NeighbourState(NamedTuple):
@@ -156,7 +155,7 @@ def neighbours(k, w, st):
             st.log_live[row, e] = live[e] > 0
             st.log_counts[row, e, 0] = stats[e, SENT]
             st.log_counts[row, e, 1] = stats[e, DELIVERED]
-            st.log_counts[row, e, 2] = stats[e, LOSTC] + stats[e, OOR] + stats[e, CAP] + stats[e, OVERFLOW]
+            st.log_counts[row, e, 2] = dropped(stats, e)
         st.log_tree[row] = tr[0] == 1
     return 0
 

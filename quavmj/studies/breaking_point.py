@@ -22,7 +22,7 @@ from typing import Iterable, Sequence
 
 from scipy.stats import beta
 
-__all__ = ["Level", "Bracket", "levels", "bracket", "next_value", "lower_bound"]
+__all__ = ["Level", "Bracket", "levels", "bracket", "converged", "next_value", "lower_bound", "upper_bound"]
 
 #: One-sided confidence of the statements made about a hold fraction.
 CONFIDENCE = 0.95

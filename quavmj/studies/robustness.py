@@ -198,25 +198,22 @@ def study(
             if progress is not None:
                 progress(done, len(todo), round_)
 
+    completed = False
     try:
-        try:
-            execute(add(grid_cells(spec)), 0)
-            while rounds < spec.max_rounds:
-                cells = bisection_cells(spec, _joined(rows, journal), rounds + 1)
-                if not cells:
-                    break
-                rounds += 1
-                execute(add(cells), rounds)
-        except KeyboardInterrupt:
-            interrupted = True
-            if engine is not None:
-                engine.close(cancel=True)
-                engine = None
-        finally:
-            if engine is not None:
-                engine.close()
-            journal.close()
-    finally:
+        execute(add(grid_cells(spec)), 0)
+        while rounds < spec.max_rounds:
+            cells = bisection_cells(spec, _joined(rows, journal), rounds + 1)
+            if not cells:
+                break
+            rounds += 1
+            execute(add(cells), rounds)
+        completed = True
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:  # the finished runs are journalled: write what is done however the loop ended
+        if engine is not None:
+            engine.close(cancel=not completed)  # Ctrl-C or an error: drop what has not started
+        journal.close()
         wall = time.perf_counter() - start
         table = _joined(rows, journal)
         _write_table(out, table)

@@ -134,8 +134,8 @@ class StudySpec:
 
     def quick(self) -> StudySpec:
         """The quick form: 3 seeds, 4 values per axis (ends and two between), 10 s runs."""
-        axes = tuple(replace(a, values=_four(a.values)) for a in self.axes)
-        crosses = tuple(replace(c, values=(_three(c.values[0]), _three(c.values[1]))) for c in self.crosses)
+        axes = tuple(replace(a, values=_subset(a.values, 4)) for a in self.axes)
+        crosses = tuple(replace(c, values=(_subset(c.values[0], 3), _subset(c.values[1], 3))) for c in self.crosses)
         return replace(self, name=f"{self.name}-quick", duration=10.0, settle_s=min(self.settle_s, 5.0),
                        seeds=min(self.seeds, 3), axes=axes, crosses=crosses)  # fmt: skip
 
@@ -158,15 +158,8 @@ class StudySpec:
         return table
 
 
-def _four(values: tuple[float, ...]) -> tuple[float, ...]:
-    return _subset(values, 4)
-
-
-def _three(values: tuple[float, ...]) -> tuple[float, ...]:
-    return _subset(values, 3)
-
-
 def _subset(values: tuple[float, ...], k: int) -> tuple[float, ...]:
+    """``k`` of ``values``, evenly spread, both ends kept."""
     if len(values) <= k:
         return values
     idx = sorted({round(i * (len(values) - 1) / (k - 1)) for i in range(k)})
