@@ -19,10 +19,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quavmj.config.scenario import Scenario, load_scenario
+from quavmj.controllers.constraints import GROUPS
 from quavmj.config.schema import ConfigError
 from quavmj.envs.action_controller import ActionController
 from quavmj.envs.reward import RewardWeights, reward
-from quavmj.envs.spaces import ActionMap, check_action, observation_bounds, observe, others_index, received_view
+from quavmj.envs.spaces import ActionMap, Observer, check_action, observation_bounds, others_index, received_view
 from quavmj.physics import wrench_callback
 from quavmj.physics.mjlib import pointers
 from quavmj.simulation import controller_binding as binding_view
@@ -30,7 +31,10 @@ from quavmj.simulation import envelope, pipeline
 from quavmj.simulation import runner as runner_mod
 from quavmj.simulation.compose import build_constraints, build_graph
 
-__all__ = ["EnvConfig", "Episode", "StepOutcome"]
+__all__ = ["EnvConfig", "Episode", "StepOutcome", "LOGGED_INFO"]
+
+#: The logged quantities an ``info`` carries after the first decision (the log's last row of the decision).
+LOGGED_INFO = ("pos", "vel", "quat", "euler", "omega", "thrust", "torque", "dist_true_p", "dist_true_att")
 
 
 @dataclass(frozen=True)
@@ -136,13 +140,16 @@ class Episode:
         ks = np.r_[np.arange(0, sc.steps, self.K), sc.steps]
         t = ks * sc.physics.timestep
         self.bounds_k = ks
-        self.bounds = build_constraints(sc).evaluate(t, r.w.leader_pos[ks], sc.n)
+        bounds = build_constraints(sc).evaluate(t, r.w.leader_pos[ks], sc.n)
+        self.lo = np.stack([bounds[g][0] for g in GROUPS], axis=2)  # (decisions, N, 4, 3)
+        self.hi = np.stack([bounds[g][1] for g in GROUPS], axis=2)
 
     def reset(self, seed: int | None) -> tuple[np.ndarray, dict]:
         """A new episode of the scenario with ``seed`` (every random draw of the run) or its own seed."""
         sc = self.base if seed is None else dataclasses.replace(self.base, seed=int(seed))
         self._build(sc)
         r = self.run
+        self.observer = Observer(r.w.offsets, self.high, self.others, self.received)
         if r.scene.wrench_mode:
             wrench_callback.install()
         self.m_ptr, self.d_ptr = pointers(r.scene.model, r.scene.data)
@@ -174,10 +181,8 @@ class Episode:
         w = self.run.w
         j = k // self.K if k % self.K == 0 else int(np.searchsorted(self.bounds_k, k))
         j = min(j, self.bounds_k.size - 1)
-        lo = {g: b[0][j] for g, b in self.bounds.items()}
-        hi = {g: b[1][j] for g, b in self.bounds.items()}
-        return observe(w.obs_pos, w.obs_vel, w.obs_quat, w.obs_euler, w.obs_omega, w.leader_pos[k], w.leader_vel[k],
-                       w.leader_acc[k], w.offsets, lo, hi, self.high, self.others, self.received)
+        return self.observer(w.obs_pos, w.obs_vel, w.obs_quat, w.obs_euler, w.obs_omega, w.leader_pos[k],
+                             w.leader_vel[k], w.leader_acc[k], self.lo[j], self.hi[j])
 
     def controller_observation(self):
         """The protocol's Observation of the current step: what a controller used as a policy is given."""
@@ -241,6 +246,22 @@ class Episode:
         dist[np.diag_indices(self.n)] = np.inf
         return float(dist.min()) if self.n > 1 else float("inf")
 
+    def info_schema(self) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+        """Every numeric entry an ``info`` of this episode can hold, with its shape and dtype.
+
+        The strings ``termination`` (always) and ``message`` (when an episode ends) are the only
+        other entries; ``FormationVectorEnv`` lays its shared rows out from this.
+        """
+        w, n = self.run.w, self.n
+        schema = {"t": ((), np.dtype(float)), "step": ((), np.dtype(int)), "pos_err": ((n, 3), np.dtype(float)),
+                  "margins": ((n, 4), np.dtype(float))}
+        for name in LOGGED_INFO:
+            log = getattr(w, f"log_{name}")
+            schema[name] = (log.shape[1:], log.dtype)
+        schema["saturated"] = (w.log_clipped.shape[1:], w.log_clipped.dtype)
+        schema["clipped_actions"] = ((), np.dtype(int))
+        return schema
+
     def _info(self, k: int, parts: dict, code: int, reason: str) -> dict:
         """The per-step quantities the runner logs (its last logged row of this decision) and why an episode ended."""
         w, sc = self.run.w, self.sc
@@ -248,8 +269,7 @@ class Episode:
                 "margins": parts["margins"].copy(), "termination": reason}
         if k > 0:  # the log's last row of this decision (at reset nothing is logged yet)
             row = min(k - 1, sc.steps - 1) // sc.output.log_every
-            info.update({name: getattr(w, f"log_{name}")[row].copy() for name in
-                         ("pos", "vel", "quat", "euler", "omega", "thrust", "torque", "dist_true_p", "dist_true_att")})
+            info.update({name: getattr(w, f"log_{name}")[row].copy() for name in LOGGED_INFO})
             info["saturated"] = w.log_clipped[row].copy()
         if code:
             agent, what = (int(x) for x in w.stop)

@@ -36,8 +36,10 @@ def reward(pos_err: np.ndarray, vel_err: np.ndarray, margins: np.ndarray, action
     """
     r = (w.alive - w.tracking * np.einsum("ij,ij->i", pos_err, pos_err)
          - w.velocity * np.einsum("ij,ij->i", vel_err, vel_err)
-         - w.margin * np.maximum(0.0, -margins).sum(axis=1)
+         + w.margin * np.minimum(margins, 0.0).sum(axis=1)
          - w.effort * np.einsum("ij,ij->i", action, action))
     if terminated:
         r = r - w.termination
-    return np.nan_to_num(r, nan=-1e6, posinf=-1e6, neginf=-1e6)
+    if not np.isfinite(r).all():  # a diverged state's last reward (checked first: the conversion costs 10 µs)
+        r = np.nan_to_num(r, nan=-1e6, posinf=-1e6, neginf=-1e6)
+    return r

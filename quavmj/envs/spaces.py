@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["BLOCKS", "obs_size", "observation_bounds", "others_index", "Received", "received_view", "observe",
+__all__ = ["BLOCKS", "obs_size", "observation_bounds", "others_index", "Received", "received_view", "Observer",
            "ActionMap", "check_action"]
 
 #: The blocks of an agent's observation, in order, with their sizes (n: agents).
@@ -91,38 +91,83 @@ def received_view(indptr: np.ndarray, indices: np.ndarray, pos: np.ndarray, vel:
     return Received(receiver, slot, np.asarray(indices), pos, vel)
 
 
-def observe(pos, vel, quat, euler, omega, leader_pos, leader_vel, leader_acc, offsets, lo, hi,
-            high: np.ndarray, others: np.ndarray, received: Received | None = None) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Every agent's observation ``(N, D)`` (clipped to ``±high``) and its physical parts.
+class Observer:
+    """Every agent's observation ``(N, D)`` and its physical parts, built in preallocated arrays.
 
-    ``lo``, ``hi``: ``{group: (N, 3)}`` the constraint bounds of this step (absolute, as
-    ``StateConstraints.evaluate`` gives them); ``pos``… the observed state ``(N, 3)``/``(N, 4)``;
-    ``others``: :func:`others_index`; ``received``: the network's neighbour states (None: exact).
+    The environment's per-step path: a handful of array operations written into buffers made once
+    per episode, whatever N (no loop over agents); each call returns a fresh copy of the observation
+    (a policy or replay buffer may keep it), and ``parts`` (``pos_err``, ``vel_err``, ``margins``)
+    are this object's buffers, valid until the next call.
+
+    Args:
+        offsets: the formation offsets χ ``(N, 3)``.
+        high: the observation space's bound ``(N, D)`` (:func:`observation_bounds`); the observation
+            is clipped to ``±high``.
+        others: :func:`others_index`.
+        received: the network's neighbour states (:func:`received_view`); None: exact neighbours.
     """
-    n = pos.shape[0]
-    ref = leader_pos[None, :] + offsets
-    pos_err = pos - ref
-    vel_err = vel - leader_vel[None, :]
-    states = {"p1": pos, "p2": vel, "att1": euler, "att2": omega}
-    margins = np.stack([np.minimum(hi[g] - x, x - lo[g]).min(axis=1) for g, x in states.items()], axis=1)
-    if received is None:
-        rel_p = pos_err[others] - pos_err[:, None, :]  # (N, N-1, 3)
-        rel_v = vel[others] - vel[:, None, :]
-    else:  # (p̂_j − p_i) − (χ_j − χ_i) and v̂_j − v_i on the in-edges, 0 elsewhere
-        i, j = received.receiver, received.sender
-        rel_p = np.zeros((n, n - 1, 3))
-        rel_v = np.zeros((n, n - 1, 3))
-        rel_p[i, received.slot] = received.pos - pos[i] - (offsets[j] - offsets[i])
-        rel_v[i, received.slot] = received.vel - vel[i]
-    neigh = np.concatenate([rel_p, rel_v], axis=2).reshape(n, 6 * (n - 1))
-    obs = np.concatenate([
-        pos_err, vel_err, quat, omega, -pos_err - offsets,
-        np.broadcast_to(leader_vel, (n, 3)), np.broadcast_to(leader_acc, (n, 3)), neigh, margins,
-    ], axis=1)  # fmt: skip
-    if not np.isfinite(obs).all():  # a diverged state's last observation
-        obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
-    np.clip(obs, -high, high, out=obs)
-    return obs, {"pos_err": pos_err, "vel_err": vel_err, "margins": margins}
+
+    def __init__(self, offsets: np.ndarray, high: np.ndarray, others: np.ndarray,
+                 received: Received | None = None) -> None:
+        n = offsets.shape[0]
+        self.n, self.offsets, self.others, self.received = n, np.asarray(offsets, float), others, received
+        self.high, self.low = high, -high
+        self._obs = np.zeros((n, obs_size(n)))
+        o, m = self._obs, 6 * (n - 1)
+        self._blocks = {"pos_err": o[:, 0:3], "vel_err": o[:, 3:6], "quat": o[:, 6:10], "omega": o[:, 10:13],
+                        "leader_rel": o[:, 13:16], "leader_vel": o[:, 16:19], "leader_acc": o[:, 19:22],
+                        "neighbours": o[:, 22:22 + m].reshape(n, n - 1, 6), "margins": o[:, 22 + m:]}
+        self.pos_err, self.vel_err, self.margins = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 4))
+        self._states = np.empty((n, 4, 3))  # p1, p2, att1, att2 of every agent
+        self._above, self._below = np.empty((n, 4, 3)), np.empty((n, 4, 3))
+        self._gathered = np.empty((n, n - 1, 3))
+        if received is not None:  # χ_j − χ_i of each in-edge, once
+            self._edge_offset = self.offsets[received.sender] - self.offsets[received.receiver]
+            self._edge = np.empty((received.receiver.size, 3))
+
+    def __call__(self, pos, vel, quat, euler, omega, leader_pos, leader_vel, leader_acc, lo: np.ndarray,
+                 hi: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The observation of the observed state ``pos``… (``(N, 3)``/``(N, 4)``) and the leader's.
+
+        ``lo``, ``hi``: ``(N, 4, 3)`` this step's absolute constraint bounds of the groups p1, p2,
+        att1, att2 (as ``StateConstraints.evaluate`` gives them, stacked).
+        """
+        b, pe, ve = self._blocks, self.pos_err, self.vel_err
+        np.subtract(pos, leader_pos, out=pe)
+        pe -= self.offsets  # p_i − (y₀ + χ_i)
+        np.subtract(vel, leader_vel, out=ve)
+        b["pos_err"][...] = pe
+        b["vel_err"][...] = ve
+        b["quat"][...] = quat
+        b["omega"][...] = omega
+        np.subtract(leader_pos, pos, out=b["leader_rel"])
+        b["leader_vel"][...] = leader_vel
+        b["leader_acc"][...] = leader_acc
+        x = self._states
+        x[:, 0], x[:, 1], x[:, 2], x[:, 3] = pos, vel, euler, omega
+        np.subtract(hi, x, out=self._above)
+        np.subtract(x, lo, out=self._below)
+        np.minimum(self._above, self._below, out=self._above)
+        self._above.min(axis=2, out=self.margins)  # the least margin over the axes, per group
+        b["margins"][...] = self.margins
+        nb, r = b["neighbours"], self.received
+        if r is None:  # (p_j − p_i) − (χ_j − χ_i) = e_j − e_i, and v_j − v_i, for every other j
+            np.take(pe, self.others, axis=0, out=self._gathered)
+            np.subtract(self._gathered, pe[:, None, :], out=nb[:, :, :3])
+            np.take(vel, self.others, axis=0, out=self._gathered)
+            np.subtract(self._gathered, vel[:, None, :], out=nb[:, :, 3:])
+        else:  # (p̂_j − p_i) − (χ_j − χ_i) and v̂_j − v_i on the in-edges, 0 elsewhere (never written)
+            i, e = r.receiver, self._edge
+            np.subtract(r.pos, pos[i], out=e)
+            e -= self._edge_offset
+            nb[i, r.slot, :3] = e
+            np.subtract(r.vel, vel[i], out=e)
+            nb[i, r.slot, 3:] = e
+        obs = self._obs.copy()
+        if not np.isfinite(obs).all():  # a diverged state's last observation
+            np.nan_to_num(obs, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
+        np.clip(obs, self.low, self.high, out=obs)
+        return obs, {"pos_err": pe, "vel_err": ve, "margins": self.margins}
 
 
 @dataclass(frozen=True)
