@@ -219,7 +219,7 @@ VIDEO_WIDTH, VIDEO_HEIGHT = 640, 480  # quavmj run --video; quavmj render takes 
 
 
 def _render(run_dir: Path, out: Path, width: int, height: int, camera: str, fps: float, speed: float,
-            quiet: bool) -> Path:
+            quiet: bool, overlay: bool = True) -> Path:
     from quavmj.outputs.video import render_run
 
     bar = None
@@ -234,7 +234,7 @@ def _render(run_dir: Path, out: Path, width: int, height: int, camera: str, fps:
 
     try:
         return render_run(run_dir, out, width=width, height=height, camera=camera, fps=fps, speed=speed,
-                          progress=tick if bar is not None else None)
+                          overlay=overlay, progress=tick if bar is not None else None)
     finally:
         if bar is not None:
             bar.close()
@@ -242,7 +242,8 @@ def _render(run_dir: Path, out: Path, width: int, height: int, camera: str, fps:
 
 def cmd_render(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else Path(args.dir) / "video.mp4"
-    path = _render(Path(args.dir), out, args.width, args.height, args.camera, args.fps, args.speed, args.quiet)
+    path = _render(Path(args.dir), out, args.width, args.height, args.camera, args.fps, args.speed, args.quiet,
+                   not args.no_overlay)
     if not args.quiet:
         print(f"wrote {path}")
     return 0
@@ -302,6 +303,8 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     p.add_argument("--height", type=int, default=480, help="frame height in px (even; default 480)")
     p.add_argument("--fps", type=float, default=30.0, help="frames per second of video (default 30)")
     p.add_argument("--speed", type=float, default=1.0, help="simulated seconds per second of video (default 1: real time)")
+    p.add_argument("--no-overlay", action="store_true",
+                   help="no text on the frames (default: time, worst tracking error, the run's events)")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no message")
     p.set_defaults(func=cmd_render)
 

@@ -109,7 +109,10 @@ def test_render_a_finished_run_to_mp4_frames_not_blank(run_dir, tmp_path):
     for r in rows:
         drawn = fr.frame(z["pos"][r], z["quat"][r], z["leader"][r], np.asarray(sc.agents.offsets, float))
     fr.close()
-    assert np.abs(drawn.astype(int) - frames[-1].astype(int)).mean() < 6
+    below = slice(240 // 4, None)  # under the text overlay (four lines at most, top-left)
+    assert np.abs(drawn[below].astype(int) - frames[-1][below].astype(int)).mean() < 6
+    corner = (slice(0, 30), slice(0, 160))  # the overlay's first two lines: time, tracking error
+    assert np.abs(drawn[corner].astype(int) - frames[-1][corner].astype(int)).mean() > 6
     assert not list(tmp_path.glob(".video*"))  # written atomically: no temporary left
 
 
@@ -170,3 +173,33 @@ def test_check_view_in_process():
     check_view(sc, 320, 240, "agent:3")
     with pytest.raises(VideoError, match="height: must be a whole number"):
         check_view(sc, 320, 0, "formation")
+
+
+def test_overlay_writes_time_error_and_events_in_the_top_left_only():
+    pytest.importorskip("PIL", reason="the overlay needs Pillow (a dependency of the video extra)")
+    from quavmj.outputs.video_overlay import draw_overlay, overlay_lines, run_events
+
+    sc = load_scenario("paper")
+    fr = FrameRenderer(sc, 320, 240)
+    try:
+        offsets = np.asarray(sc.agents.offsets, float)
+        pos = offsets + [0.0, 0.0, 0.003]
+        frame = fr.frame(pos, np.tile([1.0, 0, 0, 0], (sc.n, 1)), np.zeros(3), offsets)
+    finally:
+        fr.close()
+    summary = {"status": "diverged", "message": "agent 2 left the envelope at t = 3.100 s", "sim_s": 3.1,
+               "agents": [{"agent": 0, "first_violation_s": {"p1": None, "att1": 2.5}},
+                          {"agent": 1, "first_violation_s": {"p1": 1.25, "att1": None}}]}
+    events = run_events(summary)
+    assert events == [(1.25, "p1 bound broken at 1.25 s (agent 1)"),
+                      (3.1, "diverged: agent 2 left the envelope at t = 3.100 s")]
+    early = overlay_lines("paper", 1.0, pos, offsets, 1.0, events)
+    late = overlay_lines("paper", 3.2, pos, offsets, 4.0, events)
+    assert [text for text, _ in early] == ["paper   t =   1.00 s", "tracking error max 3.0 mm (agent 0)"]
+    assert late[0][0].endswith("x4") and [text for text, _ in late[2:]] == [e[1] for e in events]
+    drawn = draw_overlay(frame, late)
+    changed = np.any(drawn != frame, axis=2)
+    rows, cols = np.nonzero(changed)
+    assert changed.sum() > 200  # text was drawn
+    assert rows.max() < 240 // 2 and cols.min() < 320 // 4  # in the top-left, four lines high
+    assert np.array_equal(drawn[150:], frame[150:])  # the rest of the frame untouched

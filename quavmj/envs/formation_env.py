@@ -77,8 +77,13 @@ class FormationEnv(gymnasium.Env):
 
             width, height, camera = self._video
             self._frames = FrameRenderer(self.episode.base, width, height, camera)
-        w, k = self.episode.run.w, self.episode.k
-        return self._frames.frame(w.pos, w.quat, w.leader_pos[k], w.offsets, t=k * self.episode.sc.physics.timestep)
+        from quavmj.outputs.video_overlay import draw_overlay, overlay_lines
+
+        ep = self.episode
+        w, k = ep.run.w, ep.k
+        t = k * ep.sc.physics.timestep
+        frame = self._frames.frame(w.pos, w.quat, w.leader_pos[k], w.offsets, t=t)
+        return draw_overlay(frame, overlay_lines(ep.sc.name, t, w.pos, w.leader_pos[k] + w.offsets))
 
     def close(self):
         if self._frames is not None:

@@ -5,7 +5,8 @@ re-simulation) into an mp4; ``FrameRenderer`` draws one frame of any state (the 
 ``render()``). The GL backend is MuJoCo's ``MUJOCO_GL``: ``egl`` (the default quavmj sets; Mesa's EGL
 renders on the CPU without a GPU) or ``osmesa`` (Debian ``libosmesa6``). The offscreen buffer is sized to
 the requested frame (``<visual><global offwidth offheight>``). Markers: the leader (red sphere), each
-agent's reference y₀ + χ_i (green), and each agent's trail (the last two seconds of video).
+agent's reference y₀ + χ_i (green), and each agent's trail (the last two seconds of video); the text
+overlay of ``quavmj.outputs.video_overlay`` (time, worst tracking error, the run's events).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import numpy as np
 from quavmj.config.scenario import Scenario
 from quavmj.config.schema import ConfigError
 from quavmj.outputs.cameras import parse_camera
+from quavmj.outputs.video_overlay import draw_overlay, overlay_lines, run_events
 
 __all__ = ["MAX_SIZE", "VideoError", "check_view", "check_encoder", "FrameRenderer", "finished_run", "render_run",
            "gl_backend"]
@@ -217,15 +219,17 @@ def finished_run(run_dir: Path) -> tuple[Scenario, dict[str, np.ndarray], dict]:
 
 
 def render_run(run_dir: str | Path, out: str | Path | None = None, *, width: int = 640, height: int = 480,
-               camera: str = "formation", fps: float = 30.0, speed: float = 1.0,
+               camera: str = "formation", fps: float = 30.0, speed: float = 1.0, overlay: bool = True,
                progress: Callable[[int, int], None] | None = None) -> Path:
     """Render a finished run from its logged states into ``out`` (default ``DIR/video.mp4``), atomically.
 
     ``fps`` frames per second of video, each ``speed / fps`` simulated seconds apart (``speed = 1``:
-    real time). ``progress(done, total)`` after each frame. Returns the path written.
+    real time). ``overlay``: time, the worst tracking error and the run's events (first violation, how
+    it ended) on each frame (``quavmj.outputs.video_overlay``). ``progress(done, total)`` after each
+    frame. Returns the path written.
     """
     run_dir = Path(run_dir)
-    sc, s, _ = finished_run(run_dir)
+    sc, s, summary = finished_run(run_dir)
     if not (np.isfinite(fps) and fps > 0):
         raise VideoError(f"fps: must be a number > 0, got {fps!r}")
     if not (np.isfinite(speed) and speed > 0):
@@ -246,6 +250,7 @@ def render_run(run_dir: str | Path, out: str | Path | None = None, *, width: int
     spread = np.linalg.norm(np.concatenate([s["pos"], refs], axis=1) - s["leader"][:, None, :], axis=2)
     extent = float(np.max(spread[np.isfinite(spread)], initial=1.0))
     renderer = FrameRenderer(sc, width, height, camera, trail=int(round(2.0 * fps)), extent=extent)  # 2 s of video
+    events = run_events(summary)
     fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}.", suffix=".mp4")
     os.close(fd)
     try:
@@ -253,7 +258,10 @@ def render_run(run_dir: str | Path, out: str | Path | None = None, *, width: int
         try:
             for i, r in enumerate(rows):
                 pos = np.nan_to_num(s["pos"][r])
-                writer.append_data(renderer.frame(pos, s["quat"][r], s["leader"][r], offsets, t=float(t[r])))
+                image = renderer.frame(pos, s["quat"][r], s["leader"][r], offsets, t=float(t[r]))
+                if overlay:
+                    image = draw_overlay(image, overlay_lines(sc.name, float(t[r]), s["pos"][r], refs[r], speed, events))
+                writer.append_data(image)
                 if progress is not None:
                     progress(i + 1, len(rows))
         finally:
