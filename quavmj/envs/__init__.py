@@ -15,8 +15,10 @@ except ImportError as err:  # pragma: no cover - exercised without the extra
 from quavmj.envs.episode import EnvConfig
 from quavmj.envs.formation_env import FormationEnv
 from quavmj.envs.reward import RewardWeights, reward
+from quavmj.envs.vector import FormationVectorEnv
 
-__all__ = ["FormationEnv", "FormationParallelEnv", "EnvConfig", "RewardWeights", "reward", "register", "parallel_env"]
+__all__ = ["FormationEnv", "FormationVectorEnv", "FormationParallelEnv", "EnvConfig", "RewardWeights", "reward",
+           "register", "parallel_env"]
 
 #: The registered ids and their default keyword arguments.
 ENV_IDS = {"quavmj/Formation-v0": {"scenario": "paper"}, "quavmj/Hover-v0": {"scenario": "hover"}}

@@ -2,8 +2,9 @@
 
 * ``FormationEnv.step`` at a 10 ms control period (ten 1 ms physics steps per ``step``), N agents, a held
   hover action on the hover scenario without disturbances (a policy that never ends the episode: the
-  row times the environment, not resets), in this process; and a ``gymnasium`` vector env of two
-  such environments in two worker processes, against one.
+  row times the environment, not resets), in this process; ``FormationVectorEnv`` with 2 and 8 such
+  environments over 2 processes (this one and a worker), and ``gymnasium.vector.AsyncVectorEnv`` with
+  2 in two worker processes, each against one environment.
 * 640x480 frames of the paper formation, in a fresh process per GL backend (``MUJOCO_GL`` is fixed at
   import): EGL and OSMesa where they load.
 
@@ -68,28 +69,45 @@ def _make(n: int):
     return FormationEnv(**env_kwargs(n))
 
 
-def bench_vector_env(n: int = 4, workers: int = 2, steps: int = 1000) -> dict:
-    """Steps per second (summed over the environments) of a ``gymnasium.vector.AsyncVectorEnv`` of ``workers``
-    environments in as many processes, and its ratio to one environment in this process."""
+def _rate(vec, copies: int, steps: int, action: np.ndarray) -> float:
+    vec.reset(seed=0)
+    a = np.broadcast_to(action, (copies, *action.shape)).copy()
+    for _ in range(20):
+        vec.step(a)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        vec.step(a)
+    return copies * steps / (time.perf_counter() - t0)
+
+
+def bench_vector_env(n: int = 4, workers: int = 2, copies: tuple[int, ...] = (2, 8), steps: int = 4000) -> dict:
+    """Steps per second, summed over the copies, of :class:`~quavmj.envs.FormationVectorEnv` with
+    ``copies`` environments over ``workers`` processes (this one included), and of
+    ``gymnasium.vector.AsyncVectorEnv`` with ``workers`` environments in as many worker processes;
+    each against one environment in this process (``steps`` environment steps per row)."""
     import functools
 
     import gymnasium
 
-    one = bench_env(n, steps, repeats=1)["steps_per_s"]
+    from quavmj.envs import FormationVectorEnv
+
+    one = bench_env(n, 2000, repeats=1)["steps_per_s"]
+    action = _hover(_make(n))
+    rows = []
+    for m in copies:
+        vec = FormationVectorEnv(m, workers, **env_kwargs(n))
+        try:
+            rate = _rate(vec, m, max(1, steps // m), action)
+        finally:
+            vec.close()
+        rows.append({"kind": "FormationVectorEnv", "copies": m, "steps_per_s": rate, "speedup": rate / one})
     vec = gymnasium.vector.AsyncVectorEnv([functools.partial(_make, n)] * workers, context="spawn")
     try:
-        vec.reset(seed=0)
-        a = np.broadcast_to(_hover(_make(n)), (workers, n, 4)).copy()
-        for _ in range(20):
-            vec.step(a)
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            vec.step(a)
-        rate = workers * steps / (time.perf_counter() - t0)
+        rate = _rate(vec, workers, max(1, steps // workers), action)
     finally:
         vec.close()
-    return {"row": "vector_env", "n": n, "workers": workers, "steps_per_s": rate, "one_env_steps_per_s": one,
-            "speedup": rate / one}
+    rows.append({"kind": "AsyncVectorEnv", "copies": workers, "steps_per_s": rate, "speedup": rate / one})
+    return {"row": "vector_env", "n": n, "workers": workers, "one_env_steps_per_s": one, "rows": rows}
 
 
 _RENDER = """
@@ -136,8 +154,9 @@ def run_env_rows(log=print, repeats: int = 3) -> dict:
             f"{e['real_time_factor']:.1f}x real time")
         v = bench_vector_env(4)
         out["vector_env"] = v
-        log(f"AsyncVectorEnv of 2 processes: {v['steps_per_s']:.0f} steps/s = {v['speedup']:.2f}x one env "
-            f"({v['one_env_steps_per_s']:.0f})")
+        for r in v["rows"]:
+            log(f"{r['kind']}, {r['copies']} copies over 2 processes: {r['steps_per_s']:.0f} steps/s = "
+                f"{r['speedup']:.2f}x one env ({v['one_env_steps_per_s']:.0f})")
     out["render"] = []
     for backend in ("egl", "osmesa"):
         r = bench_render(backend)
