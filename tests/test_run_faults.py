@@ -242,3 +242,19 @@ def test_a_large_formation_is_announced_before_its_scene_builds(tmp_path, monkey
     assert code == 130
     assert err.splitlines()[0] == ("quavmj: N = 600 agents: building the scene takes about 24 s here (40 ms per agent), "
                                    "before the first step")
+
+
+def test_a_large_scene_shows_its_progress_while_it_builds(monkeypatch):
+    """The progress display says how far the scene is while it builds (LARGE_N lowered to 4 here)."""
+    from quavmj.simulation import run_budget, runner
+
+    monkeypatch.setattr(run_budget, "LARGE_N", 4)
+    said: list[str] = []
+    quavmj.run("paper", overrides={"duration": 0.01}, phase=said.append)
+    building = [s for s in said if s.startswith("building the scene")]
+    assert building == [f"building the scene: {i}/4 agents ({25 * i} %)" for i in (1, 2, 3)]
+    assert said[len(building)] == "compiling the MuJoCo model of 4 agents …"
+    said.clear()
+    monkeypatch.setattr(run_budget, "LARGE_N", 5)  # below it: nothing said before the loop
+    quavmj.run("paper", overrides={"duration": 0.01}, phase=said.append)
+    assert not [s for s in said if "scene" in s or "MuJoCo model" in s]

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
-
 from dataclasses import dataclass, field
 from importlib.resources import files
+from typing import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -293,8 +293,12 @@ def _flatten_core(quad: mjcf.RootElement) -> NDArray[np.float64]:
     return com
 
 
-def build_scene(config: SceneConfig | None = None) -> Scene:
-    """Compose the arena and N quadrotors ``quad_0 .. quad_{N-1}``, compile once, index the agents."""
+def build_scene(config: SceneConfig | None = None, progress: Callable[[int, int], None] | None = None) -> Scene:
+    """Compose the arena and N quadrotors ``quad_0 .. quad_{N-1}``, compile once, index the agents.
+
+    ``progress(i, n)`` after each agent is composed (a large N takes minutes: ~40 ms per agent), and
+    ``progress(n, n)`` once more just before MuJoCo compiles the model.
+    """
     config = SceneConfig() if config is None else config
     n = config.n_agents
     arena = _load_part("arena.xml")
@@ -341,6 +345,8 @@ def build_scene(config: SceneConfig | None = None) -> Scene:
         frame.pos = config.init_pos[i]
         frame.add("freejoint")
         frame.add("inertial", pos=com, mass=config.mass[i], diaginertia=config.inertia[i])
+        if progress is not None:
+            progress(i + 1, n)
 
     if config.collision is not None:
         arena.option.flag.contact = "enable"
@@ -350,6 +356,8 @@ def build_scene(config: SceneConfig | None = None) -> Scene:
     if wrench:  # commands reach MuJoCo through the stage-force callback (quavmj.physics.wrench_callback)
         stage_forces.install()
         arena.size.nuserdata = stage_forces.userdata_size(n)
+    if progress is not None:
+        progress(n, n)
     physics = mjcf.Physics.from_mjcf_model(arena)
     model = physics.model.ptr
     # Own the MjData: the Physics wrapper is dropped, the model is kept alive by our reference.

@@ -174,14 +174,32 @@ class PreparedRun:
         return self.plan.compiled
 
 
-def prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.Disturbance | None) -> PreparedRun:
+def scene_phase(n: int, phase: Callable[[str], None] | None) -> Callable[[int, int], None] | None:
+    """For a scene of at least ``run_budget.LARGE_N`` agents, what ``phase`` shows while it builds (every 1 %)."""
+    if phase is None or n < run_budget.LARGE_N:
+        return None
+    every = max(1, n // 100)
+
+    def tell(i: int, total: int) -> None:
+        if i == total:
+            phase(f"compiling the MuJoCo model of {total} agents …")
+        elif i % every == 0:
+            phase(f"building the scene: {i}/{total} agents ({100 * i // total} %)")
+
+    return tell
+
+
+def prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.Disturbance | None,
+            scene_progress: Callable[[int, int], None] | None = None) -> PreparedRun:
     """Build and validate one run (scene, controller, disturbances, buffers, the compiled plan).
+
+    ``scene_progress(i, n)`` as the scene's agents are composed (``quavmj.physics.scene.build_scene``).
 
     Public for the layers that step a run themselves (``quavmj.envs``): ``chunk_inputs`` gives a
     chunk's precomputed inputs and ``loop_args`` the compiled loop's arguments after the indices.
     """
     n, steps, h = sc.n, sc.steps, sc.physics.timestep
-    scene = build_scene(_scene_config(sc))
+    scene = build_scene(_scene_config(sc), scene_progress)
     # Let non-finite accelerations reach our envelope check instead of MuJoCo's silent reset.
     scene.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
     dist = disturbance if disturbance is not None else build_disturbance(sc)
@@ -393,7 +411,7 @@ def run(
     sc = load_scenario(scenario, overrides)
     if out_dir is not None:
         check_run_dir(out_dir, force)
-    r = prepare(sc, controller, disturbance)
+    r = prepare(sc, controller, disturbance, scene_phase(sc.n, phase))
     compile_s = _warm_up(r)  # bad input is rejected above: a compile announced is a run that starts
     lock = open_run_dir(out_dir, force) if out_dir is not None else None
     try:
