@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any, Iterator, Sequence
 
 from quavmj.config.schema import ConfigError
+from quavmj.studies import ray_reaper
 
 __all__ = ["run_row", "LocalBackend", "RayBackend", "make_backend", "BACKENDS"]
 
@@ -178,6 +179,8 @@ class RayBackend:
             # A local Ray of this machine only: its GCS, raylet and object store on loopback (Ray's
             # default is every interface), its session folders in a private (0700) temp directory.
             self._session = tempfile.TemporaryDirectory(prefix="quavmj-ray-")
+            # Ray's agents outlive a killed driver by 60 s: a reaper ends them and removes the session
+            self._reaper = ray_reaper.start(self._session.name)
             ray.init(num_cpus=workers or os.cpu_count(), include_dashboard=False, log_to_driver=False,
                      _node_ip_address=LOCAL_RAY_HOST, _temp_dir=self._session.name)
             self._started = True
@@ -212,6 +215,8 @@ class RayBackend:
         if session is not None:
             session.cleanup()
             self._session = None
+        ray_reaper.stop(getattr(self, "_reaper", None))
+        self._reaper = None
 
 
 def make_backend(name: str, workers: int | None = None, address: str | None = None, runtime_env: dict | None = None):
