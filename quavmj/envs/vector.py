@@ -1,18 +1,19 @@
 """``FormationVectorEnv``: many ``FormationEnv`` copies stepped in several processes, this one included.
 
 Why not ``gymnasium.vector.AsyncVectorEnv``: it steps every copy in a worker process and keeps the
-calling process as a third party that only forwards. On a two-core machine the two workers and the
-caller then share two cores, and measured here two workers are no faster than one environment in
-the caller (README "Environments"). This vector environment splits the copies into ``workers``
-contiguous groups: group 0 is stepped in the calling process while the others step in spawned
-worker processes, so every process does environment work and the only price of a step is one
-message each way per worker.
+calling process as a third party that only forwards and batches. On a two-core machine the two
+workers and the caller then share two cores (measured here: two workers about as fast as one
+environment in the caller; README "Environments"). This vector environment splits the copies into
+``workers`` contiguous groups: group 0 is stepped in the calling process while the others step in
+spawned worker processes, so every process does environment work. Each copy writes its result into
+its row of one shared float64 buffer (:class:`_Layout`), so a step costs one short message each way
+per worker, and the caller batches every copy's row at once.
 
 Semantics are gymnasium 1.x's: batched Box spaces, ``reset(seed=s)`` seeds copy i with ``s + i``,
 autoreset ``NEXT_STEP`` (the step after an episode ends resets that copy and returns its first
 observation with reward 0), infos batched with their ``_key`` masks as ``VectorEnv._add_info``
-batches them (each group batches its own, in its own process; ``tests/test_envs.py`` compares).
-Workers end with the calling process however it ends (``quavmj.studies.worker_lifetime``).
+batches them (``tests/test_vector_env.py`` compares with ``SyncVectorEnv``). Workers end with the
+calling process however it ends (``quavmj.studies.worker_lifetime``).
 """
 
 from __future__ import annotations
