@@ -195,16 +195,17 @@ class FormationVectorEnv(VectorEnv):
         num_envs: copies (≥ 1).
         workers: processes that step them (1 ≤ workers ≤ num_envs); 1 steps every copy here.
         pin_workers: give worker g the g-th CPU this process may use (``os.sched_setaffinity``), where
-            there are at least ``workers`` of them. Why: on a two-core machine a worker woken by its
-            message was scheduled onto the caller's core and preempted it (a step's message took
-            212 µs instead of 57 µs); the calling process itself is left unpinned.
+            there are at least ``workers`` of them; the calling process is left unpinned. Off by
+            default: on the project's 2-core VM a woken worker sometimes preempted the caller on its
+            core (a step's message took 212 µs instead of 57 µs), but over whole runs pinned and
+            unpinned workers measured within the VM's spread of each other (README "Environments").
         env_kwargs: :class:`~quavmj.envs.FormationEnv`'s arguments (picklable: a scenario name, path or
             table, overrides, control period…); ``render_mode`` is not supported.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
-    def __init__(self, num_envs: int = 2, workers: int = 2, pin_workers: bool = True, **env_kwargs: Any) -> None:
+    def __init__(self, num_envs: int = 2, workers: int = 2, pin_workers: bool = False, **env_kwargs: Any) -> None:
         if not (isinstance(num_envs, int) and num_envs >= 1):
             raise ValueError(f"num_envs: must be an integer >= 1, got {num_envs!r}")
         if not (isinstance(workers, int) and 1 <= workers <= num_envs):
