@@ -1,8 +1,9 @@
 """A run's time series as a rerun recording (``DIR/recording.rrd``).
 
 The recording holds the same arrays as ``timeseries.npz`` (README.md, section "Running"),
-sent with ``send_columns`` (whole columns per entity): per-step ``rr.log`` costs ~35 us a call,
-which would be seconds for a 40 s run. Continuous signals are
+sent as whole columns, every entity logged at the same rows in one arrow record batch
+(``recording_batch``): per-step ``rr.log`` costs ~35 us a call, which would be seconds for a 40 s
+run, and even one ``send_columns`` per entity costs ~0.3 ms (130 entities). Continuous signals are
 decimated; trigger instants and held commands are logged at exactly the rows where they happen,
 so the transmission counts in the file equal the run's counts. rerun files are read only by the
 viewer of the same (or next) minor version, hence the pin ``rerun-sdk>=0.41,<0.42`` and
@@ -73,7 +74,8 @@ import rerun.blueprint as rrb
 from numpy.typing import NDArray
 
 from quavmj.outputs.files import OutputWriteError
-from quavmj.outputs.recording_geometry import GeomShape, QuadGeometry, log_geometry
+from quavmj.outputs.recording_batch import Rows, Statics, send
+from quavmj.outputs.recording_geometry import GeomShape, QuadGeometry, geometry_statics
 from quavmj.outputs.recording_blueprint import blueprint
 from quavmj.outputs.recording_layout import AXIS_COLORS, Plot, derive, known, layout, per_agent
 from quavmj.outputs.recording_network import NetworkEntities
@@ -158,6 +160,8 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
         self._rec: rr.RecordingStream | None = None
         self._t_before = -np.inf  # time of the row before next_row
         self._styled: set[str] = set()
+        self._statics = Statics()  # static components not yet sent
+        self._pending: dict[tuple, Rows] = {}  # rows -> the entities logged at them, not yet sent
         self._counts: dict[str, NDArray[np.int64]] = {}  # loop -> (N,) transmissions so far
         self._trails: dict[str, NDArray[np.float32]] = {}  # trail entity -> its samples so far
         self._held: list[str] = []
@@ -242,11 +246,14 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
         row_dt = self._row_dt or (float(np.median(np.diff(t))) if n > 1 else 1.0)
         self._stride = max(1, int(round(TRAIL_DT_S / row_dt)))
         self._per_update = max(1, int(round(TRAIL_UPDATE_S / (self._stride * row_dt))))
-        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        rec.log("world/axes", rr.Arrows3D(vectors=0.5 * np.eye(3), colors=AXIS_COLORS, radii=rr.Radius.ui_points(1.5),
-                                          labels=["x", "y", "z"]), static=True)
+        st = self._statics
+        st.archetype("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP)
+        st.archetype("world/axes", rr.Arrows3D(vectors=0.5 * np.eye(3), colors=AXIS_COLORS, radii=rr.Radius.ui_points(1.5),
+                                               labels=["x", "y", "z"]))
+        shapes = geometry_statics(geometry)  # converted once, the same for every quad
         for i in range(N):
-            log_geometry(rec, f"world/quad_{i}", geometry)
+            for sub, name, values, descriptor in shapes:
+                st.add(f"world/quad_{i}/{sub}", name, values, descriptor)
 
     def _layout(self, s: Mapping[str, NDArray], n: int, active_tab: str | None = None) -> rrb.Blueprint:
         """Which entities the first window's arrays make, and the blueprint that shows them."""
@@ -267,32 +274,46 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
                          network=self._has_links(s), active_tab=active_tab)
 
     def _style(self, path: str, make: Callable[[], object]) -> None:
-        """An entity's static style, built and logged once (building one costs ~0.1 ms)."""
+        """An entity's static style (an archetype), built once and sent with the next batch."""
         if path not in self._styled:
-            self._rec.log(path, make(), static=True)
+            self._statics.archetype(path, make())
             self._styled.add(path)
 
-    def _times(self, t: NDArray, r0: int, rows: NDArray) -> list[rr.TimeColumn]:
-        return [rr.TimeColumn("sim_time", duration=t[rows]), rr.TimeColumn("step", sequence=(r0 + rows) * self._spr)]
+    def _times(self, t: NDArray, r0: int, rows: NDArray) -> Rows:
+        """The entities to be logged at local ``rows`` of this window (one batch per set of rows)."""
+        rows = np.asarray(rows, dtype=np.int64)
+        return self._rows(t[rows], (r0 + rows) * self._spr)
 
-    def _scalars(self, path: str, idx, values: NDArray, names: list[str], colors: list,
+    def _rows(self, times: NDArray, steps: NDArray) -> Rows:
+        """The entities to be logged at these times and steps (shared by every entity logged there)."""
+        key = np.asarray(steps, dtype=np.int64).tobytes()
+        got = self._pending.get(key)
+        if got is None:
+            got = self._pending[key] = Rows(times, steps)
+        return got
+
+    def _flush(self) -> None:
+        """Send what is collected, in one call."""
+        send(self._rec, self._pending.values(), self._statics)
+        self._pending = {}
+
+    def _scalars(self, path: str, idx: Rows, values: NDArray, names: list[str], colors: list,
                  widths: list[float] | None = None, step: bool = False) -> None:
         """One entity, ``values`` (R, k) -> k series with static names and colors."""
-        mode = rr.components.InterpolationMode.StepAfter if step else None
-        self._style(path, lambda: rr.SeriesLines(names=names, colors=colors, widths=widths, interpolation_mode=mode))
+        if path not in self._styled:
+            self._statics.series_lines(path, names, colors, widths, step)
+            self._styled.add(path)
         if len(values):
-            vals = np.ascontiguousarray(values, dtype=np.float64).reshape(len(values), -1)
-            self._rec.send_columns(path, indexes=idx, columns=rr.Scalars.columns(scalars=vals))
+            idx.scalars(path, values)
 
-    def _events(self, path: str, idx, values: NDArray, names: list[str], colors: list, size: float = 3.0,
+    def _events(self, path: str, idx: Rows, values: NDArray, names: list[str], colors: list, size: float = 3.0,
                 marker: str = "Circle") -> None:
         """Exact instants as markers (SeriesPoints), one series per column of ``values``."""
-        shape = getattr(rr.components.MarkerShape, marker)
-        self._style(path, lambda: rr.SeriesPoints(names=names, colors=colors, marker_sizes=[size] * len(names),
-                                          markers=[shape] * len(names)))
+        if path not in self._styled:
+            self._statics.series_points(path, names, colors, size, marker)
+            self._styled.add(path)
         if len(values):
-            vals = np.ascontiguousarray(values, dtype=np.float64).reshape(len(values), -1)
-            self._rec.send_columns(path, indexes=idx, columns=rr.Scalars.columns(scalars=vals))
+            idx.scalars(path, values)
 
     # -- one window ---------------------------------------------------------------------------
 
@@ -301,8 +322,13 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
         g0 = -r0 % self.decimation  # first local row that is a multiple of the decimation
         rows = with_last(np.arange(g0, n, self.decimation), n, last)
         yield from self._world(s, r0, n, last, t, rows)
+        self._flush()
+        yield
         yield from self._plots(s, r0, n, last, t, rows)
+        self._flush()
+        yield
         yield from self._network(s, r0, n, last, t, rows)
+        self._flush()
 
 
 #: How an ``.rrd`` file rerun finished ends: the footer's magic and its version (4 bytes).

@@ -10,7 +10,7 @@ import numpy as np
 import rerun as rr
 from numpy.typing import NDArray
 
-__all__ = ["GeomShape", "QuadGeometry", "log_geometry", "xyzw"]
+__all__ = ["GeomShape", "QuadGeometry", "log_geometry", "geometry_statics", "xyzw"]
 
 
 def xyzw(q_wxyz: NDArray) -> NDArray[np.float32]:
@@ -100,10 +100,10 @@ class QuadGeometry:
                    float(np.linalg.norm(model.opt.gravity)), extent)
 
 
-def log_geometry(rec: rr.RecordingStream, root: str, geometry: QuadGeometry) -> None:
-    """Each geom as the closest rerun primitive, static, in the quad's body frame."""
+def _archetypes(geometry: QuadGeometry) -> list[tuple[str, object]]:
+    """Each geom as the closest rerun primitive, in the quad's body frame: ``(geom/<name>, archetype)``."""
+    out = []
     for s in geometry.shapes:
-        path = f"{root}/geom/{s.name}"
         q = rr.Quaternion(xyzw=xyzw(s.quat))
         solid = rr.components.FillMode.Solid
         if s.kind == "box":
@@ -125,7 +125,26 @@ def log_geometry(rec: rr.RecordingStream, root: str, geometry: QuadGeometry) -> 
         else:  # mesh
             v = np.array([_rotate(s.quat, p) for p in s.vertices]) + s.pos
             arch = rr.Mesh3D(vertex_positions=v, triangle_indices=s.faces, albedo_factor=s.rgba)
-        rec.log(path, arch, static=True)
+        out.append((f"geom/{s.name}", arch))
+    return out
+
+
+def log_geometry(rec: rr.RecordingStream, root: str, geometry: QuadGeometry) -> None:
+    """Each geom as the closest rerun primitive, static, in the quad's body frame (``root/geom/<name>``)."""
+    for sub, arch in _archetypes(geometry):
+        rec.log(f"{root}/{sub}", arch, static=True)
+
+
+def geometry_statics(geometry: QuadGeometry) -> list[tuple[str, str, object, tuple[str, str]]]:
+    """What :func:`log_geometry` logs, converted once for any number of quads: ``(geom/<name>,
+    component, arrow array, (archetype, component type))`` rows for
+    :meth:`~quavmj.outputs.recording_batch.Statics.add`."""
+    out = []
+    for sub, arch in _archetypes(geometry):
+        for b in arch.as_component_batches():
+            d = b.component_descriptor()
+            out.append((sub, d.component, b.as_arrow_array(), (d.archetype, d.component_type)))
+    return out
 
 
 def _rotate(q_wxyz: NDArray, v: NDArray) -> NDArray:

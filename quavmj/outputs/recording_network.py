@@ -25,6 +25,7 @@ import pyarrow as pa
 import rerun as rr
 from numpy.typing import NDArray
 
+from quavmj.outputs.recording_batch import packed
 from quavmj.outputs.recording_layout import PALETTE
 
 __all__ = ["NetworkEntities", "RATIO_WINDOW_S", "ratio_colors"]
@@ -88,8 +89,8 @@ class NetworkEntities:
                 pa.array(np.arange(0, len(seg) + 1, 2, dtype=np.int32)),
                 pa.FixedSizeListArray.from_arrays(pa.array(seg.reshape(-1)), type=_STRIPS.value_type), type=_STRIPS)
             self._style("world/links", lambda: rr.LineStrips3D.from_fields(radii=[rr.Radius.ui_points(2.0)]))
-            self._rec.send_columns("world/links", indexes=idx, columns=rr.LineStrips3D.columns(
-                strips=strips, colors=ratio_colors(ratio.reshape(-1))).partition(np.full(len(r), E)))
+            idx.add("world/links", "LineStrips3D:strips", strips, E)
+            idx.add("world/links", "LineStrips3D:colors", pa.array(packed(ratio_colors(ratio.reshape(-1))), pa.uint32()), E)
         yield
         drop = hist["link_dropped"]
         grew = np.diff(drop[max(off - 1, 0):], axis=0) > 0 if off else np.diff(drop, axis=0, prepend=0) > 0

@@ -12,7 +12,6 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 import numpy as np
-import rerun as rr
 from numpy.typing import NDArray
 
 from quavmj.outputs.recording_layout import AGENT, AXES, AXIS_COLORS, agent_color, dark, derive, known, per_agent
@@ -100,7 +99,7 @@ class PlotEntities:
                     f, steps, times = sent[loop]
                     k = np.flatnonzero(f[:, i])
                     y = i + (RASTER_OFFSET if loop == "p" else -RASTER_OFFSET)
-                    exact = [rr.TimeColumn("sim_time", duration=times[k]), rr.TimeColumn("step", sequence=steps[k])]
+                    exact = self._rows(times[k], steps[k])
                     self._events(f"plots/transmissions/quad_{i}/{grp}", exact, np.full(len(k), y),
                                  [f"agent {i} {grp}"], [c if loop == "p" else dark(c)], size=1.5)
                     lost = a.get(f"dropped_{loop}")

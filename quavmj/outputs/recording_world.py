@@ -15,6 +15,7 @@ import pyarrow as pa
 import rerun as rr
 from numpy.typing import NDArray
 
+from quavmj.outputs.recording_batch import fixed
 from quavmj.outputs.recording_geometry import xyzw
 from quavmj.outputs.recording_layout import LEADER_COLOR, agent_color
 from quavmj.outputs.recording_rows import with_last
@@ -38,7 +39,7 @@ class WorldEntities:
     """``world/...`` of one window (a part of :class:`~quavmj.outputs.recording.Recorder`)."""
 
     def _world(self, s, r0: int, n: int, last: bool, t: NDArray, r: NDArray) -> Iterator[None]:
-        rec, N = self._rec, self.n
+        N = self.n
         idx = self._times(t, r0, r)
         pos, quat = s["pos"], s["quat"]
         hover = self.geometry.mass * self.geometry.gravity
@@ -46,8 +47,8 @@ class WorldEntities:
         for i in range(N):
             root = f"world/quad_{i}"
             if some:
-                rec.send_columns(root, indexes=idx, columns=rr.Transform3D.columns(
-                    translation=pos[r, i], quaternion=xyzw(quat[r, i])))
+                idx.add(root, "Transform3D:translation", fixed(pos[r, i], "Transform3D:translation"))
+                idx.add(root, "Transform3D:quaternion", fixed(xyzw(quat[r, i]), "Transform3D:quaternion"))
             self._trail(f"world/trails/quad_{i}", pos[:n, i], agent_color(i), r0, n, last, t)
             # Arrows live in the body frame: thrust is F e3 there, the world force is rotated in.
             if "thrust" in s:
@@ -55,20 +56,18 @@ class WorldEntities:
                 if some:
                     vec = np.zeros((len(r), 3))
                     vec[:, 2] = s["thrust"][r, i] * (THRUST_ARROW_M / hover)
-                    rec.send_columns(f"{root}/thrust", indexes=idx, columns=rr.Arrows3D.columns(vectors=vec))
+                    idx.add(f"{root}/thrust", "Arrows3D:vectors", fixed(vec, "Arrows3D:vectors"))
             if "dist_force" in s:
                 self._style(f"{root}/disturbance", lambda: rr.Arrows3D.from_fields(colors=[(200, 0, 200)], radii=[LINE_PT]))
                 if some:
                     vec = _rotate_to_body(quat[r, i], s["dist_force"][r, i] * DIST_ARROW_M_PER_N)
-                    rec.send_columns(f"{root}/disturbance", indexes=idx,
-                                     columns=rr.Arrows3D.columns(vectors=vec))
+                    idx.add(f"{root}/disturbance", "Arrows3D:vectors", fixed(vec, "Arrows3D:vectors"))
             yield
         if "leader" in s:
             self._style("world/leader", lambda: rr.Points3D.from_fields(colors=[LEADER_COLOR], radii=[rr.Radius.ui_points(6.0)],
                                                                 labels=["leader"]))
             if some:
-                rec.send_columns("world/leader", indexes=idx,
-                                 columns=rr.Points3D.columns(positions=s["leader"][r]))
+                idx.add("world/leader", "Points3D:positions", fixed(s["leader"][r], "Points3D:positions"))
             self._trail("world/trails/leader", s["leader"][:n], LEADER_COLOR, r0, n, last, t)
         if "ref_pos" in s:  # a wireframe cube around each reference: visible around its quad
             half = REF_BOX * self.geometry.extent
@@ -76,8 +75,7 @@ class WorldEntities:
                 half_sizes=[[half, half, half]] * N, colors=[agent_color(i) for i in range(N)],
                 radii=[rr.Radius.ui_points(1.0)], fill_mode=rr.components.FillMode.MajorWireframe))
             if some:
-                rec.send_columns("world/reference", indexes=idx, columns=rr.Boxes3D.columns(
-                    centers=s["ref_pos"][r].reshape(-1, 3)).partition(np.full(len(r), N)))
+                idx.add("world/reference", "Boxes3D:centers", fixed(s["ref_pos"][r].reshape(-1, 3), "Boxes3D:centers"), N)
         if "lo_p1" in s and "hi_p1" in s:
             for i in range(N):
                 path = f"world/constraints/quad_{i}"
@@ -86,8 +84,8 @@ class WorldEntities:
                                                          fill_mode=rr.components.FillMode.MajorWireframe))
                 if some:
                     lo, hi = s["lo_p1"][r, i], s["hi_p1"][r, i]
-                    rec.send_columns(path, indexes=idx, columns=rr.Boxes3D.columns(
-                        centers=0.5 * (lo + hi), half_sizes=0.5 * (hi - lo)))
+                    idx.add(path, "Boxes3D:centers", fixed(0.5 * (lo + hi), "Boxes3D:centers"))
+                    idx.add(path, "Boxes3D:half_sizes", fixed(0.5 * (hi - lo), "Boxes3D:half_sizes"))
         yield
 
     def _trail(self, root: str, p: NDArray, color, r0: int, n: int, last: bool, t: NDArray) -> None:
@@ -95,7 +93,7 @@ class WorldEntities:
         ``head`` (the path since the last update, at every trail sample).
 
         Re-sending the whole path at every sample would cost O(T^2) bytes; this costs
-        ~T^2 / (2 K) points for K samples per update, and two ``send_columns`` calls a window.
+        ~T^2 / (2 K) points for K samples per update (every trail at the same rows: one batch).
         """
         stride, K = self._stride, self._per_update
         rows = with_last(np.arange(-r0 % stride, n, stride), n, last)
@@ -110,8 +108,8 @@ class WorldEntities:
         for name, sel, start in (("past", upd, np.zeros(len(upd), np.int64)),
                                  ("head", np.arange(len(j)), (j // K) * K)):
             if len(sel):
-                self._rec.send_columns(f"{root}/{name}", indexes=self._times(t, r0, rows[sel]),
-                                       columns=rr.LineStrips3D.columns(strips=_strips(pts, start, j[sel] + 1)))
+                self._times(t, r0, rows[sel]).add(f"{root}/{name}", "LineStrips3D:strips",
+                                                  _strips(pts, start, j[sel] + 1))
 
 
 def _rotate_to_body(q_wxyz: NDArray, v: NDArray) -> NDArray:
@@ -134,4 +132,4 @@ def _strips(pts: NDArray[np.float32], start: NDArray, stop: NDArray) -> pa.Array
     flat = np.repeat(start - offs[:-1], lengths) + np.arange(offs[-1])
     inner = pa.FixedSizeListArray.from_arrays(pa.array(pts[flat].reshape(-1)),
                                               type=_STRIPS.value_type)
-    return pa.ListArray.from_arrays(pa.array(offs), inner, type=_STRIPS)  # columns(): a row each
+    return pa.ListArray.from_arrays(pa.array(offs), inner, type=_STRIPS)  # one strip a row
