@@ -10,11 +10,15 @@ while a chunk is inside compiled code, in pieces of one agent's entities, and st
 chunk's end with a margin (:meth:`BackgroundRecorder.stepping`); after the run it writes what is
 left without pause (:meth:`BackgroundRecorder.finish`).
 
-It takes all the rows that are ready whenever it writes, at least ``min_rows`` at a time: each
-window costs a ``send_columns`` per entity (~0.25 ms each, ~22 ms a window at N = 4), whatever
-its length. Measured on the paper run (2 cores): the chunks and the Python work between them take
-as long with the writer running as without it (984-988 vs 970-997 ms, 21-22 vs 20-21 ms); what
-the recording adds is the tail, the last window and rerun's footer (~45-60 ms).
+It takes all the rows that are ready whenever it writes, at least ``min_rows`` at a time (a
+quarter of a run of known length, :data:`WINDOWS`): each window costs a chunk of the file per
+entity (~0.1 ms of rerun's encoding and ~2.8 KB each, ~130 entities at N = 4) whatever its
+length, so windows are few and long; the last quarter is written after the loop, with rerun's
+footer. Measured on the paper run (40 s, 4000 logged rows; 2 cores, another job running),
+7 paired runs: the recording added 21.9 % to the stepping written all after the loop (what a
+``min_rows`` above the run's rows does: the shipped 8000 did, once the log became every 10th
+step), 9.6 % in two windows, 7.1 % in four (the stepping 1.4 % slower, 64 ms after the loop),
+8.0 % with every chunk of the last quarter a window of its own (and 18 MB instead of 16).
 """
 
 from __future__ import annotations
@@ -28,9 +32,11 @@ from quavmj.outputs.recording import Recorder, Source
 __all__ = ["BackgroundRecorder"]
 
 #: Share of a chunk's stepping time the writer may use (the rest is margin for its last piece),
-#: and near the run's end, where every chunk is a window of its own: whatever the writer has
-#: not caught up with when the loop ends is added to the run's wall time.
+#: and within ``min_rows`` of the run's end: whatever the writer has not caught up with when the
+#: loop ends is added to the run's wall time.
 BUDGET, END_BUDGET = 0.4, 0.9
+#: A run of known length is written in this many windows, all but the last while the loop steps.
+WINDOWS = 4
 
 
 class BackgroundRecorder:
@@ -40,9 +46,11 @@ class BackgroundRecorder:
     GIL) everything is written in :meth:`finish`."""
 
     def __init__(self, recorder: Recorder, source: Source, total_rows: int | None = None,
-                 min_rows: int = 8000) -> None:
+                 min_rows: int | None = None) -> None:
         self.recorder = recorder
         self._source = source
+        if min_rows is None:
+            min_rows = -(-total_rows // WINDOWS) if total_rows else 8000
         self._min_rows = max(2, int(min_rows))
         self._total = total_rows  # near the end, every chunk is written: the last window is short
         self._ready = 0
@@ -96,12 +104,10 @@ class BackgroundRecorder:
         self._thread.join()
 
     def _window_ready(self) -> bool:
-        """At least ``min_rows`` are ready; or, once a window was written (the writer keeps up)
-        and the run is within ``min_rows`` of its end, any new chunk: the last window is short.
-        (A run shorter than ``min_rows`` is written in one window, after the loop: at N = 64 a
-        window costs ~0.3 s of ``send_columns`` whatever its length.)"""
-        ahead = self._ready - self.recorder.next_row
-        return ahead >= self._min_rows or (self._near_end() and ahead >= 2)
+        """At least ``min_rows`` are ready. (A window costs about as much whatever its length,
+        so the rows of the last ``min_rows`` wait for :meth:`finish`, and a run shorter than
+        ``min_rows`` is written in one window, after the loop.)"""
+        return self._ready - self.recorder.next_row >= self._min_rows
 
     def _near_end(self) -> bool:
         return (self._total is not None and self._total - self._ready < self._min_rows

@@ -198,7 +198,7 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
         check_time(t, r0, self._t_before)
         last = final or bad < L
         if self._rec is None:
-            self._open(s, t, n)
+            yield from self._open(s, t, n)
         yield
         yield from self._window(s, r0, n, last, t)
         if bad < L:
@@ -237,12 +237,17 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
 
     # -- the first window: layout, blueprint, static entities ---------------------------------
 
-    def _open(self, s: Mapping[str, NDArray], t: NDArray, n: int) -> None:
-        """The file, its saved blueprint and static entities, from the first window's arrays."""
+    def _open(self, s: Mapping[str, NDArray], t: NDArray, n: int) -> Iterator[None]:
+        """The file, its saved blueprint and static entities, from the first window's arrays, in
+        three pieces (the layout; the blueprint written with the file's header, ~70 ms at N = 4;
+        the statics)."""
         N, geometry = self.n, self.geometry
         bp = self._layout(s, n)
-        rec = self._rec = rr.RecordingStream(self._ids[0], recording_id=self._ids[1])
+        yield
+        rec = rr.RecordingStream(self._ids[0], recording_id=self._ids[1])
         rec.save(self._tmp, default_blueprint=bp)
+        self._rec = rec
+        yield
         row_dt = self._row_dt or (float(np.median(np.diff(t))) if n > 1 else 1.0)
         self._stride = max(1, int(round(TRAIL_DT_S / row_dt)))
         self._per_update = max(1, int(round(TRAIL_UPDATE_S / (self._stride * row_dt))))
