@@ -5,9 +5,12 @@
 Without a recording it records the paper scenario first (``--duration`` seconds, default 20).
 Then it serves the file with ``rerun --serve-web --bind 127.0.0.1``, opens the viewer in the
 system Chromium through playwright, waits until the page has drawn and stopped changing (about
-100 s with the software rasteriser), saves ``DIR/default.png``, and for each of the first agent's tabs
-clicks its label and saves ``DIR/tab_<name>.png``; ``DIR/report.json`` holds the load time and the
-viewer's console errors. It installs nothing: it needs the Debian package ``chromium``
+100 s with the software rasteriser), saves ``DIR/default.png``, and then opens every tab of the
+saved layout (read from the file's blueprint: each agent's tab, each of its tabs, each Controller
+page, and the overview's tabs when the network adds some) by clicking its label, and saves
+``DIR/<agent>_<tab>[_<page>].png`` and ``DIR/overview_<k>.png``; ``DIR/report.json`` holds the
+load time, what each screenshot shows and the viewer's console errors. ``--agents`` limits the
+agents visited (each screenshot takes ~10-60 s with the software rasteriser). It installs nothing: it needs the Debian package ``chromium``
 (``/usr/bin/chromium``) and the Python package ``playwright``, which is told to use that
 browser and never downloads one. Without them it says so and exits 2. Not part of the default
 test command; ``tests/test_viewer_check.py`` (slow) runs it when both are present.
@@ -29,16 +32,17 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["main", "missing", "blank", "CHROMIUM", "TABS"]
+__all__ = ["main", "missing", "blank", "layout_tabs", "tab_labels", "CHROMIUM", "TABS"]
 
 CHROMIUM = "/usr/bin/chromium"
 TABS = ("Tracking", "Constraints", "Observers", "Triggers", "Barrier", "Controller")
-#: Where the viewer draws the first agent's tab labels at VIEWPORT (read off its screenshot of the
-#: saved layout: the right half of the window, second tab row). The viewer is a canvas, with no
-#: page elements to find them by; a click that misses leaves the page unchanged, which the
-#: report says (``unchanged``).
-TAB_AT = {"Constraints": (947, 78), "Observers": (1045, 78), "Triggers": (1135, 78), "Barrier": (1212, 78),
-          "Controller": (1296, 78), "Tracking": (854, 78)}  # Tracking, open at first, last
+#: Where the viewer draws tab bars at VIEWPORT (read off its screenshots of the saved layout): the
+#: right column's nested tab bars (agents, their tabs, the Controller pages) are centred at
+#: TOP + BAR * depth; the overview's, under the 3D view, at OVERVIEW_Y. The viewer is a canvas,
+#: with no page elements to find the labels by: :func:`tab_labels` finds them along the bar (runs
+#: of dark pixels); a click that misses leaves the page unchanged, which the report says.
+TOP, BAR, OVERVIEW_Y = 50, 28, 611
+RIGHT, LEFT = (805, 1600), (5, 800)
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 VIEWPORT = {"width": 1600, "height": 1000}
@@ -70,6 +74,82 @@ def colourful(img: np.ndarray) -> float:
     """Share of saturated pixels: ~0.3 % on the viewer's welcome screen (one blue button), over
     1 % once plots and the formation are drawn."""
     return float(((img.max(axis=2) - img.min(axis=2)) > 0.3).mean())
+
+
+def tab_labels(img: np.ndarray, y: int, x_range: tuple[int, int], gap: int = 12) -> list[int]:
+    """x of the centre of each tab label drawn along the bar at ``y``: runs of dark text pixels (an
+    icon and its words, a few px apart) more than ``gap`` px from the next, and the selected tab's
+    filled box (saturated, white text) as one label. Columns dark over the whole band (a panel's
+    border, an icon's stroke) do not count."""
+    x0, x1 = x_range
+    band = img[y - 6:y + 7, x0:x1]
+    lum, sat = band.mean(axis=2), band.max(axis=2) - band.min(axis=2)
+    dark = ((lum < 0.75) & (sat < 0.25)).sum(axis=0)
+    text = (dark > 0) & (dark < band.shape[0] - 1)
+    box = (sat > 0.3).sum(axis=0) >= band.shape[0] - 2
+
+    def groups(cols: np.ndarray) -> list[tuple[int, int]]:
+        xs = np.flatnonzero(cols) + x0
+        if not len(xs):
+            return []
+        return [(int(g[0]), int(g[-1])) for g in np.split(xs, np.flatnonzero(np.diff(xs) > gap) + 1)]
+
+    boxes = groups(box)
+    labels = [g for g in groups(text) if not any(a <= g[1] and g[0] <= b for a, b in boxes)] + boxes
+    return sorted((a + b) // 2 for a, b in labels)
+
+
+def layout_tabs(rrd: Path) -> dict:
+    """The saved layout's tabs, from the file's blueprint: ``{"agents": [(name, [(tab, [page, ...]),
+    ...]), ...], "overview": [view name, ...]}`` (no overview tabs without the network)."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(str(rrd))
+    (bp,) = reader.blueprints()
+    nodes: dict[str, dict] = {}
+    root = None
+    for c in reader.stream(store=bp).to_chunks():
+        rb = c.to_record_batch()
+        path = c.entity_path.strip("/")
+        node = nodes.setdefault(path, {})
+        for col, key in (("ContainerBlueprint:container_kind", "kind"), ("ContainerBlueprint:contents", "contents"),
+                         ("ContainerBlueprint:display_name", "name"), ("ViewBlueprint:display_name", "name")):
+            if col in rb.schema.names:
+                vals = [v for v in rb.column(col).to_pylist() if v]
+                if vals:
+                    node[key] = vals[-1] if key == "contents" else vals[-1][0]
+        if "ViewportBlueprint:root_container" in rb.schema.names:
+            import uuid
+
+            v = rb.column("ViewportBlueprint:root_container").to_pylist()[-1]
+            while isinstance(v, list) and v and isinstance(v[0], list):  # a batch of one 16-byte id
+                v = v[0]
+            root = "container/" + str(uuid.UUID(bytes=bytes(v)))
+    TABS_KIND = 1  # ContainerKind.Tabs
+
+    def kids(p):
+        return [q.strip("/") for q in nodes.get(p, {}).get("contents", [])]
+
+    def name(p):
+        return nodes.get(p, {}).get("name", p)
+
+    out: dict = {"agents": [], "overview": []}
+    for p in [root] + [q for q in nodes if q.startswith("container/")]:
+        n = nodes.get(p, {})
+        if n.get("kind") != TABS_KIND:
+            continue
+        if all(nodes.get(q, {}).get("kind") == TABS_KIND for q in kids(p)) and kids(p):  # the agents' tabs
+            for a in kids(p):
+                tabs = [(name(t), [name(g) for g in kids(t)] if nodes.get(t, {}).get("kind") == TABS_KIND else [])
+                        for t in kids(a)]
+                out["agents"].append((name(a), tabs))
+        elif all(q.startswith("view/") for q in kids(p)):  # the overview under the 3D view
+            out["overview"] = [name(q) for q in kids(p)]
+    return out
+
+
+def _slug(text: str) -> str:
+    return "".join(ch if ch.isalnum() else "_" for ch in text).strip("_")
 
 
 def _free_port() -> int:
@@ -131,6 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=20.0, help="seconds of the paper run to record (no RECORDING)")
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds to wait for the viewer to load")
     ap.add_argument("--settle", type=float, default=8.0, help="seconds to wait after switching a tab")
+    ap.add_argument("--agents", type=int, default=None, help="visit the tabs of the first AGENTS agents only")
     a = ap.parse_args(argv)
     why = missing()
     if why is not None:
@@ -163,16 +244,50 @@ def main(argv: list[str] | None = None) -> int:
                 page.goto(f"http://127.0.0.1:{web}/?url={proxy.replace(':', '%3A').replace('/', '%2F')}")
                 report["load_s"] = round(_wait_drawn(page, a.timeout, keep=out / "loading.png"), 1)
                 shots = {"default": page.screenshot(timeout=120_000)}
-                for tab, (x, y) in TAB_AT.items():  # click the first agent's tab labels
-                    page.mouse.click(x, y)
+                report["layout"] = tabs = layout_tabs(rrd)
+                shown = {"default": "the saved layout as it opens"}
+                last = [shots["default"]]
+                missed: list[str] = []
+
+                def click(label: str, k: int, y: int, x_range: tuple[int, int], count: int, buttons: bool = False) -> bool:
+                    xs = tab_labels(_pixels(last[0]), y, x_range)  # a bar of views ends with the view's buttons
+                    if len(xs) != count and not (buttons and len(xs) > count):
+                        missed.append(f"{label}: {len(xs)} labels at y = {y}, expected {count}")
+                        return False
+                    page.mouse.click(xs[k], y)
+                    return True
+
+                def shot(key: str, what: str) -> None:
                     time.sleep(a.settle)
-                    shots[f"tab_{tab}"] = page.screenshot(timeout=300_000)
-                    print(f"viewer_check: {tab} at {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
+                    last[0] = shots[key] = page.screenshot(timeout=300_000)
+                    shown[key] = what
+                    (out / f"{key}.png").write_bytes(shots[key])  # kept if the check is stopped later
+                    print(f"viewer_check: {key} at {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
+
+                agents = tabs["agents"][:a.agents] if a.agents is not None else tabs["agents"]
+                for i, (agent, inner) in enumerate(agents):
+                    order = list(range(1, len(inner))) + [0] if i == 0 else list(range(len(inner)))
+                    for j in order:  # agent 0 opens on its first tab: that one last, so that the click shows
+                        if i > 0 and j == order[0] and not click(agent, i, TOP, RIGHT, len(tabs["agents"])):
+                            break
+                        tab, pages = inner[j]
+                        if not (i > 0 and j == 0) and not click(f"{agent} / {tab}", j, TOP + BAR, RIGHT, len(inner)):
+                            continue
+                        for m, pg in enumerate(pages or [None]):
+                            if m and not click(f"{agent} / {tab} / {pg}", m, TOP + 2 * BAR, RIGHT, len(pages)):
+                                continue
+                            key = f"{_slug(agent.split('(')[0])}_{_slug(tab)}" + (f"_{_slug(pg)}" if pg else "")
+                            shot(key, f"{agent} / {tab}" + (f" / page {pg}" if pg else ""))
+                ov = tabs["overview"]
+                for k in list(range(1, len(ov))) + ([0] if ov else []):
+                    if click(f"overview / {ov[k]}", k, OVERVIEW_Y, LEFT, len(ov), buttons=True):
+                        shot(f"overview_{k}", f"overview / {ov[k]}")
+                report["missed_clicks"] = missed
                 ctx.close()
             before = shots["default"]
             for name, png in shots.items():
                 (out / f"{name}.png").write_bytes(png)
-                report["screenshots"].append({"name": f"{name}.png", "blank": blank(png),
+                report["screenshots"].append({"name": f"{name}.png", "shows": shown[name], "blank": blank(png),
                                               "unchanged": name != "default" and png == before})
                 before = png
         finally:  # the `rerun` script runs the viewer binary as a child: end the whole session
@@ -183,8 +298,11 @@ def main(argv: list[str] | None = None) -> int:
                 os.killpg(server.pid, signal.SIGKILL)
         (out / "report.json").write_text(json.dumps(report, indent=2))
     print(f"viewer_check: loaded in {report['load_s']} s; {len(report['screenshots'])} screenshots in {out}; "
-          f"{len(report['console_errors'])} console errors")
-    return 0 if not any(s["blank"] or s["unchanged"] for s in report["screenshots"]) else 1
+          f"{len(report['console_errors'])} console errors; {len(report['missed_clicks'])} tabs not found")
+    for m in report["missed_clicks"]:
+        print(f"viewer_check: not found: {m}", file=sys.stderr)
+    bad = any(s["blank"] or s["unchanged"] for s in report["screenshots"]) or report["missed_clicks"]
+    return 1 if bad else 0
 
 
 if __name__ == "__main__":

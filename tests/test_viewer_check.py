@@ -15,10 +15,16 @@ def test_real_viewer_shows_every_tab(tmp_path):
     if why is not None:
         pytest.skip(f"real-viewer check needs system Chromium and playwright: {why}")
     out = tmp_path / "shots"
-    assert viewer_check.main(["--out", str(out), "--duration", "12"]) == 0
+    assert viewer_check.main(["--out", str(out), "--duration", "12", "--agents", "1"]) == 0  # ~1 min a tab
     report = json.loads((out / "report.json").read_text())
     names = {s["name"] for s in report["screenshots"]}
-    assert {"default.png"} | {f"tab_{t}.png" for t in viewer_check.TABS} <= names
+    (_, tabs), *_ = report["layout"]["agents"]  # the first agent's tabs, as the blueprint lays them out
+    assert [t for t, _ in tabs] == list(viewer_check.TABS)
+    pages = dict(tabs)["Controller"]
+    assert len(pages) >= 2  # the paper controller's other arrays: more than one page of four
+    assert {"default.png"} | {f"agent_0_{t}.png" for t in viewer_check.TABS if t != "Controller"} | {
+        f"agent_0_Controller_{p.replace('-', '_')}.png" for p in pages} <= names
+    assert not report["missed_clicks"]
     for s in report["screenshots"]:
         assert not s["blank"] and not s["unchanged"], s["name"]  # drawn, and the tab click took
         assert not viewer_check.blank((out / s["name"]).read_bytes())

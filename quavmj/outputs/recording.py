@@ -276,7 +276,8 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
             camera = np.concatenate([s["pos"][:n].reshape(-1, 3)]
                                     + ([s["leader"][:n]] if "leader" in s else []))[::7]
         return blueprint(N, camera, self.geometry.extent, self._entities, self._held, self._settle,
-                         network=self._has_links(s), active_tab=active_tab)
+                         network=self._has_links(s), active_tab=active_tab,
+                         lost=any(k.startswith("dropped_") for k in s))
 
     def _style(self, path: str, make: Callable[[], object]) -> None:
         """An entity's static style (an archetype), built once and sent with the next batch."""

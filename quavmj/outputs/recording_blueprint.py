@@ -33,11 +33,19 @@ def _camera(points: NDArray, airframe_extent: float) -> rrb.EyeControls3D:
                              look_target=centre, eye_up=[0.0, 0.0, 1.0])
 
 
+def _page(j: int, n: int) -> str:
+    """The label of the Controller page that starts at view j of n: "1-4", ..., "17" (one view)."""
+    last = min(j + PAGE, n)
+    return f"{j + 1}-{last}" if last > j + 1 else f"{j + 1}"
+
+
 def blueprint(N: int, points: NDArray, airframe_extent: float, plots: list[Plot], held: list[str],
-              settle_s: float | None = None, network: bool = False, active_tab: str | None = None) -> rrb.Blueprint:
+              settle_s: float | None = None, network: bool = False, active_tab: str | None = None,
+              lost: bool = False) -> rrb.Blueprint:
     """The default layout (module docstring). ``points`` (K, 3): where the formation will be;
     ``held``: the generic held arrays (``plots/quad_i/controller/<key>``); ``network``: the run
-    logged its links (``recording_network``); ``active_tab``: the agent tab each agent opens on."""
+    logged its links (``recording_network``); ``active_tab``: the agent tab each agent opens on; ``lost``: the
+    raster marks the command packets a radio lost."""
     settled, settled_axis = None, None
     if settle_s:  # the data queried (so the y-range) and the x-axis shown: the viewer takes each apart
         start, end = rrb.TimeRangeBoundary.absolute(seconds=float(settle_s)), rrb.TimeRangeBoundary.infinite()
@@ -58,7 +66,7 @@ def blueprint(N: int, points: NDArray, airframe_extent: float, plots: list[Plot]
     def agent(i: int) -> rrb.Tabs:
         P = f"plots/quad_{i}"
         controller = views(P, "controller/") + [ts(f"{P}/controller/{k}", f"{k} (held)") for k in held]
-        pages = [rrb.Grid(*controller[j:j + PAGE], grid_columns=2, name=f"{j + 1}-{min(j + PAGE, len(controller))}")
+        pages = [rrb.Grid(*controller[j:j + PAGE], grid_columns=2, name=_page(j, len(controller)))
                  for j in range(0, len(controller), PAGE)]
         tabs = [
             rrb.Vertical(*views(P, "tracking/"), name="Tracking"),
@@ -77,12 +85,16 @@ def blueprint(N: int, points: NDArray, airframe_extent: float, plots: list[Plot]
         names = [t.name for t in tabs]
         return rrb.Tabs(*tabs, name=f"agent {i} (QUAV {i + 1})", active_tab=names.index(active_tab) if active_tab in names else 0)
 
-    raster = ts("plots/transmissions", "Transmissions: agent i at y = i, position loop above (+0.2), attitude below "
-                "(-0.2), in the agent's colour", legend=False)
+    if not network:
+        raster = ts("plots/transmissions", "Transmissions: agent i at y = i, position loop above (+0.2), attitude below "
+                    "(-0.2), in the agent's colour" + ("; x: a command packet lost" if lost else ""), legend=False)
+    else:  # three tabs' labels in half the window (the viewer showed a long first label and no third tab)
+        raster = ts("plots/transmissions", "Transmissions (y = agent; position +0.2, attitude -0.2"
+                    + ("; x: lost)" if lost else ")"), legend=False)
     overview = [raster]
     if network:
-        overview += [ts("plots/network/delivery", "neighbour links: delivery ratio over the last second"),
-                     ts("plots/network/losses", "neighbour links: packet losses (y = link)")]
+        overview += [ts("plots/network/delivery", "Link delivery (last 1 s)"),
+                     ts("plots/network/losses", "Link losses (y = link)")]
     view3d = rrb.Spatial3DView(origin="world", name="Formation (3D)", eye_controls=_camera(points, airframe_extent),
                                overrides={"world/constraints": rrb.EntityBehavior(visible=False)})
     return rrb.Blueprint(
@@ -90,6 +102,6 @@ def blueprint(N: int, points: NDArray, airframe_extent: float, plots: list[Plot]
             rrb.Vertical(view3d, rrb.Tabs(*overview, active_tab=0) if network else raster, row_shares=[3, 2]),
             rrb.Tabs(*[agent(i) for i in range(N)], active_tab=0),
             column_shares=[1, 1]),
-        rrb.TimePanel(timeline=TIME),
+        rrb.TimePanel(timeline=TIME, state="collapsed"),  # the time bar only: the plots get its streams' rows
         collapse_panels=True,
     )

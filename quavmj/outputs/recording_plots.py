@@ -23,8 +23,11 @@ __all__ = ["PlotEntities", "LOOPS", "RASTER_OFFSET"]
 LOOPS = (("p", "position"), ("att", "attitude"))
 #: Raster rows: agent i's position loop at y = i + offset, its attitude loop at y = i - offset.
 RASTER_OFFSET = 0.2
-#: A command packet the radio lost (``network.command_link = "radio"``), on the raster.
-LOST_COLOR = (230, 0, 0, 255)
+#: A command packet the radio lost (``network.command_link = "radio"``), on the raster: a black
+#: cross on a row of its own, between the loop's transmissions and the agent's line (at 5 % loss the
+#: attitude loop loses ~50 packets a second: crosses on the transmissions' row covered them, and
+#: red ones read as agent 3's transmissions).
+LOST_COLOR, LOST_OFFSET = (0, 0, 0, 255), 0.1
 
 
 class PlotEntities:
@@ -103,11 +106,12 @@ class PlotEntities:
                     self._events(f"plots/transmissions/quad_{i}/{grp}", exact, np.full(len(k), y),
                                  [f"agent {i} {grp}"], [c if loop == "p" else dark(c)], size=1.5)
                     lost = a.get(f"dropped_{loop}")
-                    if lost is not None:  # the radio command link lost some: a red cross at each
+                    if lost is not None:  # the radio command link lost some: a cross at each
                         k = np.flatnonzero(np.diff(lost, prepend=self._dropped.get(loop, {}).get(i, 0)) > 0)
                         self._dropped.setdefault(loop, {})[i] = int(lost[-1])
+                        y_lost = i + (LOST_OFFSET if loop == "p" else -LOST_OFFSET)
                         self._events(f"plots/transmissions/quad_{i}/{grp}_lost", self._times(t, r0, k),
-                                     np.full(len(k), y), [f"agent {i} {grp} lost"], [LOST_COLOR], size=4.0,
+                                     np.full(len(k), y_lost), [f"agent {i} {grp} lost"], [LOST_COLOR], size=2.5,
                                      marker="Cross")
             for key in self._held:
                 rows = self._held_rows(ch[key], r)
