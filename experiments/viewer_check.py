@@ -86,7 +86,7 @@ def tab_labels(img: np.ndarray, y: int, x_range: tuple[int, int], gap: int = 12)
     lum, sat = band.mean(axis=2), band.max(axis=2) - band.min(axis=2)
     dark = ((lum < 0.75) & (sat < 0.25)).sum(axis=0)
     text = (dark > 0) & (dark < band.shape[0] - 1)
-    box = (sat > 0.3).sum(axis=0) >= band.shape[0] - 2
+    box = (sat > 0.3).sum(axis=0) >= 3  # the box is taller than the band: a few rows at least, icon or text
 
     def groups(cols: np.ndarray) -> list[tuple[int, int]]:
         xs = np.flatnonzero(cols) + x0
@@ -212,6 +212,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds to wait for the viewer to load")
     ap.add_argument("--settle", type=float, default=8.0, help="seconds to wait after switching a tab")
     ap.add_argument("--agents", type=int, default=None, help="visit the tabs of the first AGENTS agents only")
+    ap.add_argument("--tries", type=int, default=4, help="screenshots after a click until the view changed")
+    ap.add_argument("--no-pause", action="store_true", help="leave the viewer following the stream")
     a = ap.parse_args(argv)
     why = missing()
     if why is not None:
@@ -243,7 +245,12 @@ def main(argv: list[str] | None = None) -> int:
                 t0 = time.perf_counter()
                 page.goto(f"http://127.0.0.1:{web}/?url={proxy.replace(':', '%3A').replace('/', '%2F')}")
                 report["load_s"] = round(_wait_drawn(page, a.timeout, keep=out / "loading.png"), 1)
+                if not a.no_pause:  # the viewer follows the stream, redrawing every frame: pause it at the end
+                    page.mouse.click(1250, 18)  # focus: an empty stretch of the top bar
+                    page.keyboard.press("Space")
+                    time.sleep(a.settle)
                 shots = {"default": page.screenshot(timeout=120_000)}
+                report["default_s"] = round(time.perf_counter() - t0, 1)
                 report["layout"] = tabs = layout_tabs(rrd)
                 shown = {"default": "the saved layout as it opens"}
                 last = [shots["default"]]
@@ -257,9 +264,17 @@ def main(argv: list[str] | None = None) -> int:
                     page.mouse.click(xs[k], y)
                     return True
 
-                def shot(key: str, what: str) -> None:
-                    time.sleep(a.settle)
-                    last[0] = shots[key] = page.screenshot(timeout=300_000)
+                def shot(key: str, what: str, x_range: tuple[int, int] = RIGHT) -> None:
+                    """After a click: until the clicked column's content changed (a busy viewer takes
+                    a few frames of several seconds each to switch), at most ``--tries`` screenshots."""
+                    before = _pixels(last[0])[TOP + 3 * BAR:, x_range[0]:x_range[1]]
+                    for _ in range(a.tries):
+                        time.sleep(a.settle)
+                        png = page.screenshot(timeout=300_000)
+                        after = _pixels(png)[TOP + 3 * BAR:, x_range[0]:x_range[1]]
+                        if float(np.abs(after - before).mean()) > 2e-3:
+                            break
+                    last[0] = shots[key] = png
                     shown[key] = what
                     (out / f"{key}.png").write_bytes(shots[key])  # kept if the check is stopped later
                     print(f"viewer_check: {key} at {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
@@ -281,7 +296,7 @@ def main(argv: list[str] | None = None) -> int:
                 ov = tabs["overview"]
                 for k in list(range(1, len(ov))) + ([0] if ov else []):
                     if click(f"overview / {ov[k]}", k, OVERVIEW_Y, LEFT, len(ov), buttons=True):
-                        shot(f"overview_{k}", f"overview / {ov[k]}")
+                        shot(f"overview_{k}", f"overview / {ov[k]}", (LEFT[0], LEFT[1]))
                 report["missed_clicks"] = missed
                 ctx.close()
             before = shots["default"]

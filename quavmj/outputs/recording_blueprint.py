@@ -75,7 +75,9 @@ def blueprint(N: int, points: NDArray, airframe_extent: float, plots: list[Plot]
             rrb.Grid(*views(P, "triggers/position"), *views(P, "triggers/attitude"),
                      ts(f"{P}/commands/thrust", "thrust held by the airframe (N), settled", True),
                      ts(f"{P}/commands/torque", "torque held by the airframe (N m), settled", True),
-                     ts(f"{P}/triggers/count", "cumulative transmissions"),
+                     # one view a loop: the attitude loop's ~30000 flattened the position loop's ~1000
+                     ts(f"{P}/triggers/count/position", "position loop: cumulative transmissions"),
+                     ts(f"{P}/triggers/count/attitude", "attitude loop: cumulative transmissions"),
                      name="Triggers", grid_columns=2),
             rrb.Vertical(*views(P, "barrier/"), name="Barrier"),
         ]

@@ -152,8 +152,9 @@ def layout(s: Mapping[str, NDArray], continuous: list[str]) -> list[Plot]:
     # The trigger error over its adaptive threshold: the loop transmits at 1. (Error and threshold
     # on one axis put a 0.035 threshold under peaks of 8 to 400: invisible.)
     for loop, title in (("p", "position"), ("att", "attitude")):
-        plot(f"triggers/{title}", [Col(f"_trig_ratio_{loop}", None, "trigger error / threshold", AGENT, 1.5)],
-             [(f"{title} trigger: error / threshold (transmits at 1), settled", True)], (0.0, 1.5))
+        # (The viewer cut a longer title at the width of a 2-column grid: what transmits is in the legend.)
+        plot(f"triggers/{title}", [Col(f"_trig_ratio_{loop}", None, "error / threshold (transmits at 1)", AGENT, 1.5)],
+             [(f"{title} trigger: error / threshold, settled", True)], (0.0, 1.5))
     plot("barrier/eps", [Col("eps_p", None, "eps_p", AGENT, 4.0), Col("eps_att", None, "eps_att", LEADER_COLOR, 1.5)],
          [("eps(t) of both loops", False)])
     plot("barrier/margins", [Col(f"_margin_{g}", None, f"{g} ({GROUP_TITLE[g]})", PALETTE[j], 2.0)
