@@ -1,11 +1,15 @@
 """The environments' observation (``quavmj.envs.spaces.Observer``) against its table, agent by agent,
-for exact and received neighbours; each call returns a fresh array."""
+for exact and received neighbours; each call returns a fresh array. Needs the ``rl`` extra (the
+``quavmj.envs`` package imports gymnasium)."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from quavmj.envs.spaces import Observer, obs_size, others_index, received_view
+pytest.importorskip("gymnasium", reason="quavmj.envs needs the rl extra: pip install -e '.[rl]'")
+
+from quavmj.envs.spaces import Observer, obs_size, others_index, received_view  # noqa: E402
 
 
 def _state(rng, n):
