@@ -279,3 +279,24 @@ def test_a_controller_without_loops_or_neighbour_channel_flies_over_the_network(
     ev = r.summary["agents"][0]["events"]["command"]
     assert ev["delivered"] == 297 and ev["latency_max_s"] == pytest.approx(3 * H)
     assert not np.array_equal(s["meas_pos"], s["pos"])
+
+
+def test_path_loss_shortcut_gives_the_full_formulas_values():
+    """Below ``pl_clear`` the packet error rate is returned as 0 without evaluating the formula: the
+    formula itself must give exactly 0 there, and above it the kernel is the formula."""
+    import math
+
+    def full(m, d, shadow):  # the formula as written before the shortcut (RFComms)
+        pl = m.l0 + 10.0 * m.exponent * math.log10(max(d, 1e-3)) + shadow
+        p_rx = 1e-3 * 10.0 ** ((m.tx_power - pl) / 10.0)
+        ber = math.erfc(math.sqrt(p_rx / (1e-3 * 10.0 ** (m.noise_floor / 10.0))))
+        return 1.0 if ber >= 1.0 else 1.0 - math.exp(m.bits * math.log1p(-ber))
+
+    for noise in (-90.0, -60.0):
+        m = link_model(LinkSpec(range=RangeSpec(kind="pathloss", max_range=1e4, noise_floor=noise)), H)
+        assert m.l0 < m.pl_clear < m.tx_power - noise  # formation distances are in the shortcut
+        rng = np.random.default_rng(4)
+        d = np.r_[np.geomspace(0.1, 2000.0, 400), 10.0 ** ((m.pl_clear - m.l0 + rng.normal(0, 0.5, 200)) / 25.0)]
+        for x, shadow in zip(d, rng.normal(0.0, 10.0, d.size)):
+            assert packet_error_rate(m, x, shadow) == full(m, x, shadow)
+        assert packet_error_rate.py_func(m, 1.0, 0.0) == 0.0 and full(m, 1.0, 0.0) == 0.0

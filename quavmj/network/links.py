@@ -60,8 +60,39 @@ class LinkModel(NamedTuple):
     tx_power: float  # dBm
     noise_floor: float  # dBm
     bits: float
+    n0: float  # mW, the noise floor's power
+    pl_clear: float  # dB, a path loss at or below which the packet error rate is exactly 0 (_clear_path_loss)
     capacity: float  # packets per step (0: unlimited)
     max_delay: int  # steps, the longest delay a packet can have
+
+
+def _noise_power(noise_floor: float) -> float:
+    """The noise floor [dBm] in mW."""
+    return 1e-3 * 10.0 ** (noise_floor / 10.0)
+
+
+def _ber(tx_power: float, n0: float, pl: float) -> float:
+    return math.erfc(math.sqrt(1e-3 * 10.0 ** ((tx_power - pl) / 10.0) / n0))
+
+
+def _clear_path_loss(tx_power: float, n0: float, margin_db: float = 1.0) -> float:
+    """A path loss [dB] below which the QPSK bit error rate underflows to exactly 0, so that the packet
+    error rate is exactly 0: the largest such loss found by bisection, less ``margin_db``.
+
+    Why: at formation distances the received power is 70 dB above the threshold, and the error-rate
+    formula's six transcendental calls per packet, edge and step then compute an exact 0. The 1 dB
+    margin puts the threshold where erfc's argument is 12 % beyond its underflow, far from any rounding.
+    """
+    lo, hi = -1000.0, 1000.0  # ber(lo) == 0, ber(hi) > 0 for any real radio
+    if _ber(tx_power, n0, lo) != 0.0:
+        return -math.inf
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if _ber(tx_power, n0, mid) == 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return lo - margin_db
 
 
 def link_model(spec: LinkSpec, h: float) -> LinkModel:
@@ -76,6 +107,7 @@ def link_model(spec: LinkSpec, h: float) -> LinkModel:
         p_bg=loss.p_bg, loss_good=loss.loss_good, loss_bad=loss.loss_bad,
         range_kind=("none", "disk", "pathloss").index(r.kind), max_range=r.max_range, exponent=r.exponent,
         l0=r.l0, sigma_db=r.sigma_db, tx_power=r.tx_power, noise_floor=r.noise_floor, bits=8.0 * r.packet_bytes,
+        n0=_noise_power(r.noise_floor), pl_clear=_clear_path_loss(r.tx_power, _noise_power(r.noise_floor)),
         capacity=0.0 if spec.capacity is None else spec.capacity * h,
         max_delay=steps_of(spec.latency + span * spec.jitter, h) + 1,
     )  # fmt: skip
@@ -140,9 +172,10 @@ def take_token(m, tokens, s):
 def packet_error_rate(m, d, shadow_db):
     """PER of one packet at distance ``d`` [m] with shadowing ``shadow_db`` [dB] (RFComms)."""
     pl = m.l0 + 10.0 * m.exponent * math.log10(max(d, 1e-3)) + shadow_db
+    if pl <= m.pl_clear:  # the bit error rate underflows: exactly 0 (_clear_path_loss)
+        return 0.0
     p_rx = 1e-3 * 10.0 ** ((m.tx_power - pl) / 10.0)  # mW
-    n0 = 1e-3 * 10.0 ** (m.noise_floor / 10.0)
-    ber = math.erfc(math.sqrt(p_rx / n0))
+    ber = math.erfc(math.sqrt(p_rx / m.n0))
     if ber >= 1.0:
         return 1.0
     return 1.0 - math.exp(m.bits * math.log1p(-ber))
