@@ -19,8 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quavmj.config.scenario import Scenario, load_scenario
-from quavmj.controllers.constraints import GROUPS
 from quavmj.config.schema import ConfigError
+from quavmj.controllers.constraints import GROUPS
 from quavmj.envs.action_controller import ActionController
 from quavmj.envs.reward import RewardWeights, reward
 from quavmj.envs.spaces import ActionMap, Observer, check_action, observation_bounds, others_index, received_view

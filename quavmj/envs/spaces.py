@@ -96,8 +96,8 @@ class Observer:
 
     The environment's per-step path: a handful of array operations written into buffers made once
     per episode, whatever N (no loop over agents); each call returns a fresh copy of the observation
-    (a policy or replay buffer may keep it), and ``parts`` (``pos_err``, ``vel_err``, ``margins``)
-    are this object's buffers, valid until the next call.
+    (a policy or replay buffer may keep it), clipped, and ``parts`` (``pos_err``, ``vel_err``,
+    ``margins``): views of the unclipped buffer, valid until the next call.
 
     Args:
         offsets: the formation offsets χ ``(N, 3)``.
@@ -110,14 +110,13 @@ class Observer:
     def __init__(self, offsets: np.ndarray, high: np.ndarray, others: np.ndarray,
                  received: Received | None = None) -> None:
         n = offsets.shape[0]
-        self.n, self.offsets, self.others, self.received = n, np.asarray(offsets, float), others, received
+        self.offsets, self.others, self.received = np.asarray(offsets, float), others, received
         self.high, self.low = high, -high
         self._obs = np.zeros((n, obs_size(n)))
         o, m = self._obs, 6 * (n - 1)
         self._blocks = {"pos_err": o[:, 0:3], "vel_err": o[:, 3:6], "quat": o[:, 6:10], "omega": o[:, 10:13],
                         "leader_rel": o[:, 13:16], "leader_vel": o[:, 16:19], "leader_acc": o[:, 19:22],
                         "neighbours": o[:, 22:22 + m].reshape(n, n - 1, 6), "margins": o[:, 22 + m:]}
-        self.pos_err, self.vel_err, self.margins = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 4))
         self._states = np.empty((n, 4, 3))  # p1, p2, att1, att2 of every agent
         self._above, self._below = np.empty((n, 4, 3)), np.empty((n, 4, 3))
         self._gathered = np.empty((n, n - 1, 3))
@@ -132,12 +131,11 @@ class Observer:
         ``lo``, ``hi``: ``(N, 4, 3)`` this step's absolute constraint bounds of the groups p1, p2,
         att1, att2 (as ``StateConstraints.evaluate`` gives them, stacked).
         """
-        b, pe, ve = self._blocks, self.pos_err, self.vel_err
+        b = self._blocks
+        pe = b["pos_err"]
         np.subtract(pos, leader_pos, out=pe)
         pe -= self.offsets  # p_i − (y₀ + χ_i)
-        np.subtract(vel, leader_vel, out=ve)
-        b["pos_err"][...] = pe
-        b["vel_err"][...] = ve
+        np.subtract(vel, leader_vel, out=b["vel_err"])
         b["quat"][...] = quat
         b["omega"][...] = omega
         np.subtract(leader_pos, pos, out=b["leader_rel"])
@@ -148,8 +146,7 @@ class Observer:
         np.subtract(hi, x, out=self._above)
         np.subtract(x, lo, out=self._below)
         np.minimum(self._above, self._below, out=self._above)
-        self._above.min(axis=2, out=self.margins)  # the least margin over the axes, per group
-        b["margins"][...] = self.margins
+        self._above.min(axis=2, out=b["margins"])  # the least margin over the axes, per group
         nb, r = b["neighbours"], self.received
         if r is None:  # (p_j − p_i) − (χ_j − χ_i) = e_j − e_i, and v_j − v_i, for every other j
             np.take(pe, self.others, axis=0, out=self._gathered)
@@ -167,7 +164,7 @@ class Observer:
         if not np.isfinite(obs).all():  # a diverged state's last observation
             np.nan_to_num(obs, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
         np.clip(obs, self.low, self.high, out=obs)
-        return obs, {"pos_err": pe, "vel_err": ve, "margins": self.margins}
+        return obs, {"pos_err": pe, "vel_err": b["vel_err"], "margins": b["margins"]}
 
 
 @dataclass(frozen=True)

@@ -71,8 +71,12 @@ def _noise_power(noise_floor: float) -> float:
     return 1e-3 * 10.0 ** (noise_floor / 10.0)
 
 
-def _ber(tx_power: float, n0: float, pl: float) -> float:
-    return math.erfc(math.sqrt(1e-3 * 10.0 ** ((tx_power - pl) / 10.0) / n0))
+@numba.njit(cache=True, inline="always")
+def _ber(tx_power, n0, pl):
+    """QPSK bit error rate at path loss ``pl`` [dB]: received power ``tx_power − pl`` [dBm] in mW over
+    the noise power ``n0`` [mW] (the kernel's formula; :func:`_clear_path_loss` bisects on it)."""
+    p_rx = 1e-3 * 10.0 ** ((tx_power - pl) / 10.0)  # mW
+    return math.erfc(math.sqrt(p_rx / n0))
 
 
 def _clear_path_loss(tx_power: float, n0: float, margin_db: float = 1.0) -> float:
@@ -101,13 +105,14 @@ def link_model(spec: LinkSpec, h: float) -> LinkModel:
     jit = spec.jitter / h if jitter_kind else 0.0
     span = {0: 0.0, 1: 1.0}.get(jitter_kind, _JITTER_CAP)
     r, loss = spec.range, spec.loss
+    n0 = _noise_power(r.noise_floor)
     return LinkModel(
         latency=spec.latency / h, jitter=jit, jitter_kind=jitter_kind,
         loss_kind=("none", "bernoulli", "gilbert_elliott").index(loss.kind), p=loss.p, p_gb=loss.p_gb,
         p_bg=loss.p_bg, loss_good=loss.loss_good, loss_bad=loss.loss_bad,
         range_kind=("none", "disk", "pathloss").index(r.kind), max_range=r.max_range, exponent=r.exponent,
         l0=r.l0, sigma_db=r.sigma_db, tx_power=r.tx_power, noise_floor=r.noise_floor, bits=8.0 * r.packet_bytes,
-        n0=_noise_power(r.noise_floor), pl_clear=_clear_path_loss(r.tx_power, _noise_power(r.noise_floor)),
+        n0=n0, pl_clear=_clear_path_loss(r.tx_power, n0),
         capacity=0.0 if spec.capacity is None else spec.capacity * h,
         max_delay=steps_of(spec.latency + span * spec.jitter, h) + 1,
     )  # fmt: skip
@@ -174,8 +179,7 @@ def packet_error_rate(m, d, shadow_db):
     pl = m.l0 + 10.0 * m.exponent * math.log10(max(d, 1e-3)) + shadow_db
     if pl <= m.pl_clear:  # the bit error rate underflows: exactly 0 (_clear_path_loss)
         return 0.0
-    p_rx = 1e-3 * 10.0 ** ((m.tx_power - pl) / 10.0)  # mW
-    ber = math.erfc(math.sqrt(p_rx / m.n0))
+    ber = _ber(m.tx_power, m.n0, pl)
     if ber >= 1.0:
         return 1.0
     return 1.0 - math.exp(m.bits * math.log1p(-ber))

@@ -52,7 +52,7 @@ class BackgroundRecorder:
         if min_rows is None:
             min_rows = -(-total_rows // WINDOWS) if total_rows else 8000
         self._min_rows = max(2, int(min_rows))
-        self._total = total_rows  # near the end, every chunk is written: the last window is short
+        self._total = total_rows  # within min_rows of it, the writer may use END_BUDGET of a chunk
         self._ready = 0
         self._final = self._stop = False
         self._until = 0.0  # perf_counter time until which the writer may hold the GIL

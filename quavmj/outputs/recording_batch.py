@@ -20,7 +20,7 @@ import pyarrow as pa
 import rerun as rr
 from numpy.typing import NDArray
 
-__all__ = ["Rows", "Statics", "send", "component", "as_list", "fixed", "packed", "TIME", "STEP"]
+__all__ = ["Rows", "Statics", "send", "component", "components", "as_list", "fixed", "packed", "TIME", "STEP"]
 
 TIME, STEP = "sim_time", "step"
 _INDEX_NS = pa.duration("ns")
@@ -52,6 +52,15 @@ def _descriptors() -> dict[str, tuple[str, str, pa.DataType]]:
 def component(name: str) -> tuple[str, str, pa.DataType]:
     """(archetype, component type, instance datatype) of a component, e.g. ``"Scalars:scalars"``."""
     return _descriptors()[name]
+
+
+def components(arch: rr.AsComponents) -> list[tuple[str, pa.Array, tuple[str, str]]]:
+    """An SDK archetype as ``(component, arrow array, (archetype, component type))`` for :meth:`Statics.add`."""
+    out = []
+    for b in arch.as_component_batches():
+        d = b.component_descriptor()
+        out.append((d.component, b.as_arrow_array(), (d.archetype, d.component_type)))
+    return out
 
 
 def _field(path: str, name: str, archetype: str, ctype: str, dtype: pa.DataType) -> pa.Field:
@@ -132,9 +141,8 @@ class Statics:
 
     def archetype(self, path: str, arch: rr.AsComponents) -> None:
         """Every component of an archetype built by the SDK (geometry: a few, once)."""
-        for b in arch.as_component_batches():
-            d = b.component_descriptor()
-            self.add(path, d.component, b.as_arrow_array(), (d.archetype, d.component_type))
+        for name, values, descriptor in components(arch):
+            self.add(path, name, values, descriptor)
 
     def series_lines(self, path: str, names: list[str], colors: list, widths: list[float] | None, step: bool) -> None:
         self.add(path, "SeriesLines:names", pa.array(names, pa.utf8()))

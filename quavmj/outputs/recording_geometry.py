@@ -10,7 +10,9 @@ import numpy as np
 import rerun as rr
 from numpy.typing import NDArray
 
-__all__ = ["GeomShape", "QuadGeometry", "log_geometry", "geometry_statics", "xyzw"]
+from quavmj.outputs.recording_batch import components
+
+__all__ = ["GeomShape", "QuadGeometry", "geometry_statics", "xyzw"]
 
 
 def xyzw(q_wxyz: NDArray) -> NDArray[np.float32]:
@@ -129,22 +131,11 @@ def _archetypes(geometry: QuadGeometry) -> list[tuple[str, object]]:
     return out
 
 
-def log_geometry(rec: rr.RecordingStream, root: str, geometry: QuadGeometry) -> None:
-    """Each geom as the closest rerun primitive, static, in the quad's body frame (``root/geom/<name>``)."""
-    for sub, arch in _archetypes(geometry):
-        rec.log(f"{root}/{sub}", arch, static=True)
-
-
 def geometry_statics(geometry: QuadGeometry) -> list[tuple[str, str, object, tuple[str, str]]]:
-    """What :func:`log_geometry` logs, converted once for any number of quads: ``(geom/<name>,
-    component, arrow array, (archetype, component type))`` rows for
-    :meth:`~quavmj.outputs.recording_batch.Statics.add`."""
-    out = []
-    for sub, arch in _archetypes(geometry):
-        for b in arch.as_component_batches():
-            d = b.component_descriptor()
-            out.append((sub, d.component, b.as_arrow_array(), (d.archetype, d.component_type)))
-    return out
+    """Each geom as the closest rerun primitive, static, in the quad's body frame, converted once
+    for any number of quads: ``(geom/<name>, component, arrow array, (archetype, component type))``
+    rows for :meth:`~quavmj.outputs.recording_batch.Statics.add` under ``world/quad_<i>/``."""
+    return [(sub, *c) for sub, arch in _archetypes(geometry) for c in components(arch)]
 
 
 def _rotate(q_wxyz: NDArray, v: NDArray) -> NDArray:

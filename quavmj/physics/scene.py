@@ -296,8 +296,8 @@ def _flatten_core(quad: mjcf.RootElement) -> NDArray[np.float64]:
 def build_scene(config: SceneConfig | None = None, progress: Callable[[int, int], None] | None = None) -> Scene:
     """Compose the arena and N quadrotors ``quad_0 .. quad_{N-1}``, compile once, index the agents.
 
-    ``progress(i, n)`` after each agent is composed (a large N takes minutes: ~40 ms per agent), and
-    ``progress(n, n)`` once more just before MuJoCo compiles the model.
+    ``progress(i, n)`` after each agent is composed (a large N takes minutes: ~40 ms per agent);
+    ``progress(n, n)``, the last, comes just before MuJoCo compiles the model.
     """
     config = SceneConfig() if config is None else config
     n = config.n_agents
@@ -356,8 +356,6 @@ def build_scene(config: SceneConfig | None = None, progress: Callable[[int, int]
     if wrench:  # commands reach MuJoCo through the stage-force callback (quavmj.physics.wrench_callback)
         stage_forces.install()
         arena.size.nuserdata = stage_forces.userdata_size(n)
-    if progress is not None:
-        progress(n, n)
     physics = mjcf.Physics.from_mjcf_model(arena)
     model = physics.model.ptr
     # Own the MjData: the Physics wrapper is dropped, the model is kept alive by our reference.

@@ -39,6 +39,12 @@ def _stat(pid: int) -> tuple[int, int] | None:
     return int(fields[1]), int(fields[19])
 
 
+def _same(pid: int, started: int) -> bool:
+    """``pid`` is alive and still the process seen (not a reused pid)."""
+    st = _stat(pid)
+    return st is not None and st[1] == started
+
+
 def descendants(root: int) -> dict[int, int]:
     """Every live descendant of ``root``: ``{pid: start time}``."""
     parent_of, start_of = {}, {}
@@ -70,11 +76,10 @@ def _reap(driver: int, leftover: str | None) -> None:
         if not ready:
             seen.update({p: t for p, t in descendants(driver).items() if p != me})
     deadline = time.monotonic() + GRACE_S
-    while time.monotonic() < deadline and any(_stat(p) is not None and _stat(p)[1] == t for p, t in seen.items()):
+    while time.monotonic() < deadline and any(_same(p, t) for p, t in seen.items()):
         time.sleep(0.1)
     for pid, started in seen.items():
-        st = _stat(pid)
-        if st is not None and st[1] == started:
+        if _same(pid, started):
             try:
                 os.kill(pid, signal.SIGKILL)
             except OSError:
