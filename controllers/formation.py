@@ -63,7 +63,7 @@ def store_stage(t, pos, euler, thrust, torque, inertia, mass, g, S, signals, tra
     S.t_prev[0] = t
 
 
-@njit(cache=True, inline="always")  # inlined into the run's loop too: no call per step
+@njit(cache=True)  # called by the run's loop, not inlined: compiled once for every pipeline (pipeline.py)
 def formation_step(k, t, pos, vel, quat, R, euler, omega, leader_pos, leader_vel, leader_acc, thrust, torque,
                    signals, transmitted, P, S):
     """One controller step for all agents (the module docstring's sequence); outputs in place.

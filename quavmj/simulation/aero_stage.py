@@ -42,17 +42,26 @@ def make(run) -> AeroState:
 @numba.njit(cache=True, inline="always")
 def aerodynamics(k, w, st):
     """Rotor drag, ground effect and downwash of this step into ``D1`` / ``D2``."""
-    f = w.rotor_f
+    # inlined into the loop: hands the kernel only the fields it uses (a call with all of ``w`` copies it)
+    return _aerodynamics_kernel(k, w.rotor_f, w.chunk_wind, w.chunk_first, w.R, w.mass, w.inertia, w.pos, w.vel,
+                                w.omega, w.D1, w.D2, st)
+
+
+# Called, not inlined: compiled once (cached) and shared by every loop that enables it (pipeline.py, "Compile time")
+@numba.njit(cache=True)
+def _aerodynamics_kernel(k, rotor_f, chunk_wind, chunk_first, R, mass, inertia, pos, vel, omega, D1, D2, st):
+    """The work of :func:`aerodynamics`, on the fields of ``w`` it hands over."""
+    f = rotor_f
     if not np.isfinite(f[0, 0]):  # the rotors have not run yet
         return 0
     n = f.shape[0]
-    wind = w.chunk_wind[k - w.chunk_first[0]]
-    P, R, m, J, pos, D1, D2, out = st.positions, w.R, w.mass, w.inertia, w.pos, w.D1, w.D2, st.scratch
+    wind = chunk_wind[k - chunk_first[0]]
+    P, m, J, out = st.positions, mass, inertia, st.scratch
     k_f, k_d, k_z, radius = st.coef[0], st.coef[1], st.coef[2], st.coef[3]
     for i in range(n):
         Fb0 = Fb1 = Fb2 = M0 = M1 = M2 = 0.0
         if st.rotor_drag:
-            rotor_drag(R, w.vel, w.omega, wind, i, P, f, k_f, k_d, k_z, out)
+            rotor_drag(R, vel, omega, wind, i, P, f, k_f, k_d, k_z, out)
             Fb0, Fb1, Fb2, M0, M1, M2 = out[0], out[1], out[2], out[3], out[4], out[5]
         if st.ground_effect:
             for r in range(4):

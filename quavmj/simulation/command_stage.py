@@ -85,19 +85,27 @@ def make(run) -> CommandState:
 @numba.njit(cache=True, inline="always")
 def command_link(k, w, st):
     """Send the transmitting loops' packets, deliver what is due, hold the last received command."""
+    # inlined into the loop: hands the kernel only the fields it uses (a call with all of ``w`` copies it)
+    return _command_link_kernel(k, w.control_every, w.log_every, w.thrust, w.torque, w.transmitted, w.rx_thrust,
+                                w.rx_torque, st)
+
+
+# Called, not inlined: compiled once (cached) and shared by every loop that enables it (pipeline.py, "Compile time")
+@numba.njit(cache=True)
+def _command_link_kernel(k, control_every, log_every, thrust, torque, transmitted, rx_thrust, rx_torque, st):
+    """The work of :func:`command_link`, on the fields of ``w`` it hands over."""
     m, L = st.model, st.links
     stats, carries = L.stats, st.carries
-    n, nl = w.thrust.shape[0], carries.shape[0]
+    n, nl = thrust.shape[0], carries.shape[0]
     depth = st.hist_thrust.shape[0]
     r = k % depth
-    st.hist_thrust[r] = w.thrust
-    st.hist_torque[r] = w.torque
+    st.hist_thrust[r] = thrust
+    st.hist_torque[r] = torque
     refill_tokens(m, L.tokens)
-    if k % w.control_every == 0:
-        tr = w.transmitted
+    if k % control_every == 0:
         for i in range(n):
             for l in range(nl):
-                if st.implicit or tr[i, l] > 0.5:
+                if st.implicit or transmitted[i, l] > 0.5:
                     e = i * nl + l
                     stats[e, SENT] += 1
                     if not take_token(m, L.tokens, 0 if st.shared else i):
@@ -106,8 +114,8 @@ def command_link(k, w, st):
                     delay = attempt(m, L, e, 0.0)
                     if delay >= 0:
                         enqueue(L, e, k, delay)
-    log = k % w.log_every == 0
-    row = k // w.log_every
+    log = k % log_every == 0
+    row = k // log_every
     for i in range(n):
         for l in range(nl):
             e = i * nl + l
@@ -118,13 +126,13 @@ def command_link(k, w, st):
             if s < 0:
                 continue
             if carries[l, 0]:
-                w.rx_thrust[i] = st.hist_thrust[s % depth, i]
+                rx_thrust[i] = st.hist_thrust[s % depth, i]
             if carries[l, 1]:
                 for c in range(3):
-                    w.rx_torque[i, c] = st.hist_torque[s % depth, i, c]
+                    rx_torque[i, c] = st.hist_torque[s % depth, i, c]
     if log:
-        st.log_thrust[row] = w.rx_thrust
-        st.log_torque[row] = w.rx_torque
+        st.log_thrust[row] = rx_thrust
+        st.log_torque[row] = rx_torque
     return 0
 
 

@@ -92,16 +92,24 @@ def make(run) -> NeighbourState:
 @numba.njit(cache=True, inline="always")
 def neighbours(k, w, st):
     """Broadcast, deliver, update what each controller holds of its in-neighbours; Assumption 3."""
+    # inlined into the loop: hands the kernel only the fields it uses (a call with all of ``w`` copies it)
+    return _neighbours_kernel(k, w.h, w.log_every, w.pos, w.obs_pos, w.obs_vel, st)
+
+
+# Called, not inlined: compiled once (cached) and shared by every loop that enables it (pipeline.py, "Compile time")
+@numba.njit(cache=True)
+def _neighbours_kernel(k, h, log_every, pos, obs_pos, obs_vel, st):
+    """The work of :func:`neighbours`, on the fields of ``w`` it hands over."""
     m, L = st.model, st.links
     indptr, indices, dist, live = st.indptr, st.indices, st.dist, st.nb_live
-    hist, pos, stats = st.hist, w.pos, L.stats
+    hist, stats = st.hist, L.stats
     n = pos.shape[0]
     depth = hist.shape[0]
     r = k % depth
     for j in range(n):
         for c in range(3):
-            hist[r, j, c] = w.obs_pos[j, c]
-            hist[r, j, 3 + c] = w.obs_vel[j, c]
+            hist[r, j, c] = obs_pos[j, c]
+            hist[r, j, 3 + c] = obs_vel[j, c]
     changed = k == 0
     for i in range(n):  # range from the true positions
         for e in range(indptr[i], indptr[i + 1]):
@@ -125,7 +133,6 @@ def neighbours(k, w, st):
             delay = attempt(m, L, e, dist[e])
             if delay >= 0:
                 enqueue(L, e, k, delay)
-    h = w.h
     for e in range(indices.shape[0]):
         s = deliver(L, e, k)
         if s >= 0:
@@ -148,8 +155,8 @@ def neighbours(k, w, st):
         tr[0] = 1 if ok else 0
     if tr[0] == 0:
         tr[1] += 1
-    if k % w.log_every == 0:
-        row = k // w.log_every
+    if k % log_every == 0:
+        row = k // log_every
         st.log_age[row] = st.nb_age
         for e in range(indices.shape[0]):
             st.log_live[row, e] = live[e] > 0

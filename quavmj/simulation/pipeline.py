@@ -17,6 +17,17 @@ Both loops are produced from this one declaration by :func:`compile_plan`:
   as compiled *segments*, and :func:`run_python` calls segments and Python stages in the
   declared order.
 
+Compile time. A stage declared ``inline="always"`` is inlined by numba into the generated loop,
+so its body is typed, lowered and optimised again in every loop that contains it; a stage that is
+called is compiled once, cached, and shared by every loop. The stages every run has
+(``quavmj.simulation.stages``, the envelope checks, ``measure``) are inlined, because a call
+copies the whole :class:`~quavmj.simulation.buffers.StepData` (all stages called made a step
+~11 % slower); the realism stages, each in some loops only, and the controller's kernel are
+called (no per-step cost measured). Inside the inlined stages an array assignment goes through
+``stages.copy_into``: inlined, each ``a[r] = b`` cost ~0.3 s of compile in every loop. With that
+split a paper loop compiles in ~9 s instead of ~23 s, one with sensors and the network in ~14 s
+instead of ~54 s (this VM, its stages already cached).
+
 Adding a stage: write its function (``f(k, w)``, or ``f(k, w, state)`` with a ``state`` factory
 ``make(run) -> NamedTuple of arrays`` called once per run) in its own module and insert one
 :class:`Stage` line below. Nothing else changes.

@@ -75,28 +75,38 @@ def make(run) -> RotorState:
 @numba.njit(cache=True, inline="always")
 def actuation(k, w, st):
     """Mixer (or the controller's rotor commands), rotor lag, the rotors' wrench into MuJoCo."""
+    # inlined into the loop: hands the kernel only the fields it uses (a call with all of ``w`` copies it)
+    return _actuation_kernel(k, w.log_every, w.rotor_cmd, w.rotor_f, w.rx_thrust, w.rx_torque, w.thrust, w.torque,
+                             w.clipped, w.sat_count, w.stop, w.ctrl, w.xfrc_applied, w.userdata, w.body_id,
+                             w.qvel_adr, w.ctrl_adr, w.R, w.mass, w.inertia, w.D1, w.D2, w.wrench_mode, st)
+
+
+# Called, not inlined: compiled once (cached) and shared by every loop that enables it (pipeline.py, "Compile time")
+@numba.njit(cache=True)
+def _actuation_kernel(k, log_every, rotor_cmd, rotor_f, rx_thrust, rx_torque, thrust, torque, clipped, sat_count,
+                      stop, ctrl, xfrc_applied, userdata, body_id, qvel_adr, ctrl_adr, R, mass, inertia, D1, D2,
+                      wrench_mode, st):
+    """The work of :func:`actuation`, on the fields of ``w`` it hands over."""
     # every array taken out of its tuple once (each take is a reference-count pair in compiled code)
     A, Ainv, f_max, coef, cmd, applied, Fs, tau, work = st.A, st.Ainv, st.f_max, st.coef, st.cmd, st.applied, \
         st.F, st.tau, st.work
-    f, rx_thrust, rx_torque, clipped, sat_count, sat_steps = w.rotor_f, w.rx_thrust, w.rx_torque, w.clipped, \
-        w.sat_count, st.sat_steps
+    f, sat_steps = rotor_f, st.sat_steps
     n = Fs.shape[0]
     for i in range(n):
         fm = f_max[i]
         if st.direct:  # the controller's four rotor thrusts, clipped to [0, f_max] (flagged)
-            rc = w.rotor_cmd
             sat = False
             for r in range(4):
-                c = rc[i, r]
+                c = rotor_cmd[i, r]
                 if not np.isfinite(c):
-                    w.stop[0], w.stop[1] = i, THRUST
+                    stop[0], stop[1] = i, THRUST
                     return BAD_COMMAND
                 if c < 0.0 or c > fm:
                     sat = True
                 cmd[i, r] = min(max(c, 0.0), fm)
             F, tx, ty, tz = rotor_wrench(A, cmd, i)
-            w.thrust[i] = F  # the commanded wrench, for the log
-            w.torque[i, 0], w.torque[i, 1], w.torque[i, 2] = tx, ty, tz
+            thrust[i] = F  # the commanded wrench, for the log
+            torque[i, 0], torque[i, 1], torque[i, 2] = tx, ty, tz
         else:
             sat = mix(rx_thrust[i], rx_torque[i, 0], rx_torque[i, 1], rx_torque[i, 2], Ainv, fm, cmd, i, work)
         if not np.isfinite(f[i, 0]):  # first step: the rotors are already at their first command
@@ -112,10 +122,10 @@ def actuation(k, w, st):
             for r in range(4):
                 if cmd[i, r] <= EPS or cmd[i, r] >= fm - EPS:
                     sat_steps[i, r] += 1
-    apply_kernel(w.ctrl, w.xfrc_applied, w.userdata, w.body_id, w.qvel_adr, w.ctrl_adr, w.R, w.mass, w.inertia,
-                 Fs, tau, st.no_limit_F, st.no_limit_tau, w.D1, w.D2, w.wrench_mode, st.unclipped)  # fmt: skip
-    if k % w.log_every == 0:
-        row = k // w.log_every
+    apply_kernel(ctrl, xfrc_applied, userdata, body_id, qvel_adr, ctrl_adr, R, mass, inertia,
+                 Fs, tau, st.no_limit_F, st.no_limit_tau, D1, D2, wrench_mode, st.unclipped)  # fmt: skip
+    if k % log_every == 0:
+        row = k // log_every
         st.log_cmd[row] = cmd
         st.log_thrust[row] = applied
         st.log_F[row] = Fs

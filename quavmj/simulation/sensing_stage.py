@@ -78,30 +78,40 @@ def make(run) -> SensorState:
 @numba.njit(cache=True, inline="always")
 def sensors(k, w, st):
     """The measurements of step k into ``obs_*`` (held between samples), and their log row."""
+    # inlined into the loop: hands the kernel only the fields it uses (a call with all of ``w`` copies it)
+    return _sensors_kernel(k, w.log_every, w.pos, w.vel, w.quat, w.R, w.euler, w.omega, w.obs_pos, w.obs_vel,
+                           w.obs_quat, w.obs_R, w.obs_euler, w.obs_omega, st)
+
+
+# Called, not inlined: compiled once (cached) and shared by every loop that enables it (pipeline.py, "Compile time")
+@numba.njit(cache=True)
+def _sensors_kernel(k, log_every, pos, vel, quat, R, euler, omega, obs_pos, obs_vel, obs_quat, obs_R, obs_euler,
+                    obs_omega, st):
+    """The work of :func:`sensors`, on the fields of ``w`` it hands over."""
     d, every_m, every_g = st.timing[0], st.timing[1], st.timing[2]
     depth = st.hist_pos.shape[0]
     r = k % depth
-    st.hist_pos[r] = w.pos
-    st.hist_vel[r] = w.vel
-    st.hist_quat[r] = w.quat
-    st.hist_R[r] = w.R
-    st.hist_euler[r] = w.euler
+    st.hist_pos[r] = pos
+    st.hist_vel[r] = vel
+    st.hist_quat[r] = quat
+    st.hist_R[r] = R
+    st.hist_euler[r] = euler
     j = k - d
     sg = st.sigma
-    n = w.pos.shape[0]
+    n = pos.shape[0]
     if j >= 0 and j % every_m == 0:
         s = j % depth
         mocap_sample(st.hist_pos[s], st.hist_vel[s], st.hist_quat[s], st.hist_R[s], st.hist_euler[s], sg[0], sg[1],
-                     sg[2], st.keys[:n], st.counters[:n], w.obs_pos, w.obs_vel, w.obs_quat, w.obs_R, w.obs_euler,
+                     sg[2], st.keys[:n], st.counters[:n], obs_pos, obs_vel, obs_quat, obs_R, obs_euler,
                      st.qbuf, st.vbuf, st.qadr, st.vadr, st.scratch)  # fmt: skip
     if k % every_g == 0:
-        gyro_sample(w.omega, st.bias, sg[3], sg[4], st.keys[n:], st.counters[n:], w.obs_omega)
-    if k % w.log_every == 0:
-        row = k // w.log_every
-        st.log_pos[row] = w.obs_pos
-        st.log_vel[row] = w.obs_vel
-        st.log_euler[row] = w.obs_euler
-        st.log_omega[row] = w.obs_omega
+        gyro_sample(omega, st.bias, sg[3], sg[4], st.keys[n:], st.counters[n:], obs_omega)
+    if k % log_every == 0:
+        row = k // log_every
+        st.log_pos[row] = obs_pos
+        st.log_vel[row] = obs_vel
+        st.log_euler[row] = obs_euler
+        st.log_omega[row] = obs_omega
     return 0
 
 

@@ -45,9 +45,17 @@ def make(run) -> SeparationState:
 
 @numba.njit(cache=True, inline="always")
 def separation(k, w, st):
-    """Minimum distance so far; a contact that starts is an event. Reads the contacts MuJoCo found
-    in the previous step's forward pass (the state this step starts from)."""
-    pos, vel = w.pos, w.vel
+    """Minimum distance so far; a contact that starts is an event."""
+    # inlined into the loop: hands the kernel only the fields it uses (a call with all of ``w`` copies it)
+    return _separation_kernel(k, w.log_every, w.pos, w.vel, st)
+
+
+# Called, not inlined: compiled once (cached) and shared by every loop that enables it (pipeline.py, "Compile time")
+@numba.njit(cache=True)
+def _separation_kernel(k, log_every, pos, vel, st):
+    """The work of :func:`separation`, on the fields of ``w`` it hands over. Reads the contacts
+    MuJoCo found in the previous step\'s forward pass (the state this step starts from)."""
+    pos, vel = pos, vel
     n = pos.shape[0]
     best = st.min_dist[0] ** 2  # compared squared: the root only for a new minimum
     for i in range(n):
@@ -77,8 +85,8 @@ def separation(k, w, st):
             st.n_events[0] = e + 1
         else:
             st.touching[i] = -1
-    if k % w.log_every == 0:
-        row = k // w.log_every
+    if k % log_every == 0:
+        row = k // log_every
         for i in range(n):
             st.log_contact[row, i] = 1.0 if st.touching[i] >= 0 else 0.0
     return 0

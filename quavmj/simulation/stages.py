@@ -13,7 +13,15 @@ from quavmj.physics.actuation import apply_kernel
 from quavmj.physics.state import read_state_kernel
 from quavmj.physics.wind import drag_kernel
 
-__all__ = ["read_state", "transmissions", "disturbances", "actuation", "log"]
+__all__ = ["read_state", "transmissions", "disturbances", "actuation", "log", "copy_into"]
+
+
+@numba.njit(cache=True)
+def copy_into(dst, src):
+    """``dst[...] = src``, as a call: compiled once per array type and cached, where the same
+    assignment inlined into the generated loop is compiled again in every loop (pipeline.py,
+    "Compile time")."""
+    dst[...] = src
 
 
 # Inlined into the generated loop: a call would copy the whole StepData each time.
@@ -41,8 +49,8 @@ def disturbances(k, w):
     """``D1``, ``D2`` of this step: the chunk's precomputed row, plus drag on the airspeed."""
     j = k - w.chunk_first[0]
     D1 = w.D1
-    D1[:] = w.chunk_D1[j]
-    w.D2[:] = w.chunk_D2[j]
+    copy_into(D1, w.chunk_D1[j])
+    copy_into(w.D2, w.chunk_D2[j])
     drag_kernel(w.vel, w.chunk_wind[j], w.drag_lin, w.drag_quad, w.mass, D1)
     return 0
 
@@ -64,16 +72,16 @@ def log(k, w):
     """Every ``log_every``-th step: the state, commands, disturbances and controller signals."""
     if k % w.log_every == 0:
         r = k // w.log_every
-        w.log_pos[r] = w.pos
-        w.log_vel[r] = w.vel
-        w.log_quat[r] = w.quat
-        w.log_euler[r] = w.euler
-        w.log_omega[r] = w.omega
-        w.log_thrust[r] = w.thrust
-        w.log_torque[r] = w.torque
-        w.log_dist_true_p[r] = w.D1
-        w.log_dist_true_att[r] = w.D2
-        w.log_clipped[r] = w.clipped
-        w.log_signals[r] = w.signals
-        w.log_transmitted[r] = w.transmitted
+        copy_into(w.log_pos[r], w.pos)
+        copy_into(w.log_vel[r], w.vel)
+        copy_into(w.log_quat[r], w.quat)
+        copy_into(w.log_euler[r], w.euler)
+        copy_into(w.log_omega[r], w.omega)
+        copy_into(w.log_thrust[r], w.thrust)
+        copy_into(w.log_torque[r], w.torque)
+        copy_into(w.log_dist_true_p[r], w.D1)
+        copy_into(w.log_dist_true_att[r], w.D2)
+        copy_into(w.log_clipped[r], w.clipped)
+        copy_into(w.log_signals[r], w.signals)
+        copy_into(w.log_transmitted[r], w.transmitted)
     return 0
