@@ -87,3 +87,20 @@ def test_a_new_stage_is_one_line_and_runs_where_declared(monkeypatch, loop):
     np.testing.assert_array_equal(state.seen, res.series["thrust"])
     for key in ("pos", "quat", "thrust", "torque"):
         np.testing.assert_array_equal(res.series[key], ref.series[key], err_msg=key)
+
+
+def test_read_only_inputs_run_the_loop_compiled_for_writable_ones():
+    """numba types a read-only array apart from a writable one, so a scenario whose arrays arrive
+    read-only (a drag model's coefficients, a frozen scenario's offsets) compiled the whole loop a
+    second time (~20 s). The runner hands the loop arrays of its own: the same loop, the same types."""
+    import numba
+
+    from quavmj.config.scenario import load_scenario
+    from quavmj.simulation.runner import loop_args, prepare
+
+    calm = prepare(load_scenario("hover", overrides={"duration": 0.01}), None, None)
+    windy = prepare(load_scenario("hover", overrides={
+        "duration": 0.01, "disturbance": [{"kind": "constant_wind", "velocity": [5.0, 0.0, 0.0]}],
+        "airframe.drag_lin": [0.25, 0.25, 0.25], "airframe.drag_quad": [0.03, 0.03, 0.03]}), None, None)
+    assert windy.plan.run_chunk is calm.plan.run_chunk
+    assert numba.typeof(loop_args(windy, 0, 0)) == numba.typeof(loop_args(calm, 0, 0))

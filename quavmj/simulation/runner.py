@@ -36,6 +36,7 @@ from quavmj.physics.mjlib import mj_step_c, pointers
 from quavmj.physics.scene import Scene, SceneConfig, build_scene
 from quavmj.simulation import controller_binding as binding
 from quavmj.simulation import envelope, measure_stage, metrics, pipeline, run_budget, stages, warmup
+from quavmj.simulation.loop_types import writable
 from quavmj.simulation.stage_switches import collisions_on
 from quavmj.simulation.buffers import (
     ChunkInputs, Envelope, MjArrays, PlantIndex, StepData, make_buffers, make_log)
@@ -263,8 +264,9 @@ def prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.D
     plan = pipeline.compile_plan(kernel, len(kargs), frozenset({"disturbances"} if per_step else ()), chosen,
                                  commands)
     name = type(ctrl).__name__ if controller is not None else getattr(sc.controller, "kind", "formation")
-    run = PreparedRun(sc, scene, ctrl, dist, w, plan, (), kargs, t, per_step, name)
-    run.states = tuple(make(run) for make in plan.state_factories)
+    # the loop's arguments, read-only arrays copied: one compiled signature per pipeline (loop_types)
+    run = PreparedRun(sc, scene, ctrl, dist, writable(w), plan, (), writable(kargs), t, per_step, name)
+    run.states = writable(tuple(make(run) for make in plan.state_factories))
     return run
 
 
