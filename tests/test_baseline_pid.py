@@ -532,3 +532,24 @@ def test_one_call_computes_the_documented_laws():
     want = J * alpha + np.cross(obs.omega, J * obs.omega)
     np.testing.assert_allclose(tau, want, rtol=1e-10, atol=1e-12)
     assert np.abs(np.cross(obs.omega, J * obs.omega)).max() > 1e-3  # the gyro term matters here
+
+
+def test_read_only_inputs_need_no_second_compiled_kernel():
+    """The gains record holds writable copies of the airframe's arrays and of per-agent gains,
+    whatever the caller's (the runner's airframe is read-only, a test's is not): numba compiles
+    ``pid_step`` once for both."""
+    import numba
+
+    x0 = np.zeros((2, 12))
+    x0[:, 2] = 1.0
+    frozen = airframe(2, 0.03, (1.4e-5, 1.4e-5, 2.2e-5), 0.6, (0.01, 0.01, 0.003))
+    k_att = np.full((2, 3), 8.0)
+    for a in (*frozen[:4], k_att):
+        a.setflags(write=False)
+    types = []
+    for af, params in ((airframe(2, 0.03, (1.4e-5, 1.4e-5, 2.2e-5), 0.6, (0.01, 0.01, 0.003)), PIDParams()),
+                       (frozen, PIDParams(k_att=k_att))):
+        ctrl = make(params, n=2)
+        ctrl.reset(0.0, observe(x0, hover_leader(0.0)), af, H)
+        types.append(numba.typeof(ctrl.kernel_args))
+    assert types[0] == types[1]

@@ -92,7 +92,7 @@ def _per_axis(name: str, value, n: int) -> np.ndarray:
     a = np.asarray(value, dtype=float)
     if a.ndim == 2 and a.shape != (n, 3):
         raise ValueError(f"pid.{name}: shape {a.shape} for N={n} agents, expected (3,) or ({n}, 3)")
-    return np.ascontiguousarray(np.broadcast_to(a, (n, 3)), dtype=float)
+    return np.array(np.broadcast_to(a, (n, 3)), dtype=float, order="C")  # a writable C copy: one compiled signature
 
 
 def _per_agent(name: str, value, n: int) -> np.ndarray:
@@ -100,7 +100,7 @@ def _per_agent(name: str, value, n: int) -> np.ndarray:
     a = np.asarray(value, dtype=float)
     if a.ndim == 1 and a.shape != (n,):
         raise ValueError(f"pid.{name}: {a.shape[0]} values for N={n} agents, expected 1 or {n}")
-    return np.ascontiguousarray(np.broadcast_to(a, (n,)), dtype=float)
+    return np.array(np.broadcast_to(a, (n,)), dtype=float, order="C")  # a writable C copy: one compiled signature
 
 
 class PIDController(KernelStep):
@@ -219,7 +219,7 @@ class PIDController(KernelStep):
             if bad.any():
                 idx = tuple(np.argwhere(bad)[0].tolist())
                 raise ValueError(f"pid.airframe.{name}: agent {idx[0]}: must be finite and > 0, got {float(a[idx])!r}")
-            out.append(np.ascontiguousarray(a))
+            out.append(np.array(a, order="C"))  # writable, whatever the caller's: one compiled signature
         return (*out, float(g))
 
     def _check_obs(self, obs: Observation) -> None:
