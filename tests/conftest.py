@@ -9,6 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+# First, before any test module imports mujoco: quavmj sets MUJOCO_GL=egl unless it is set, and MuJoCo
+# fixes its GL backend at its first import (imported first, it takes GLFW, which needs a display).
+import quavmj  # noqa: F401
+
 
 class NoKernel:
     """A controller seen through the protocol only (no compiled kernel): drives the Python loop."""

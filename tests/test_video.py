@@ -168,6 +168,23 @@ def test_a_missing_gl_backend_says_what_to_set_or_install(run_dir):
         "MUJOCO_GL=egl" in last and "libosmesa6" in last, proc.stderr
 
 
+def test_mujoco_imported_before_quavmj_is_named_as_the_cause():
+    """MuJoCo fixes its GL backend at its first import: imported before quavmj set MUJOCO_GL=egl, it takes
+    GLFW, which has no display here; the error says so rather than blaming the EGL install."""
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "MUJOCO_GL",
+                                                             "PYOPENGL_PLATFORM")}
+    code = ("import mujoco, quavmj\n"
+            "from quavmj.config.scenario import load_scenario\n"
+            "from quavmj.outputs.video import FrameRenderer, VideoError\n"
+            "try:\n    FrameRenderer(load_scenario('paper'), 64, 48)\nexcept VideoError as e:\n    print(e)\n"
+            "else:\n    print('rendered')\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    if proc.stdout.strip() == "rendered":
+        pytest.skip("GLFW made a context here (a display or a headless GLFW)")
+    assert "mujoco was imported with MUJOCO_GL=(unset) before quavmj set MUJOCO_GL=egl" in proc.stdout, proc.stdout
+
+
 def test_check_view_in_process():
     sc = load_scenario("paper")
     check_view(sc, 320, 240, "agent:3")

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import sys
 import tempfile
 from pathlib import Path
 from typing import Callable
@@ -66,6 +67,13 @@ def check_view(sc: Scenario, width: int, height: int, camera: str) -> None:
 
 def _missing_backend(err: Exception) -> VideoError:
     gl = gl_backend() or "(unset)"
+    # MuJoCo fixes its backend when it is first imported: imported before quavmj set MUJOCO_GL, it took
+    # its own default (GLFW, which needs a display) whatever MUJOCO_GL says now.
+    chosen = getattr(sys.modules.get("mujoco.rendering.classic.gl_context"), "_MUJOCO_GL", None)
+    if chosen is not None and chosen != gl_backend().lower().strip():
+        return VideoError(f"no OpenGL for offscreen rendering: mujoco was imported with MUJOCO_GL="
+                          f"{chosen or '(unset)'} before quavmj set MUJOCO_GL={gl}; import quavmj before "
+                          f"mujoco, or set MUJOCO_GL in the environment")
     hint = {"egl": "install Mesa's EGL (apt-get install libegl1 libgl1-mesa-dri) or a GPU driver, or use MUJOCO_GL=osmesa",
             "osmesa": "install OSMesa (apt-get install libosmesa6)",
             }.get(gl, "set MUJOCO_GL=egl (Mesa EGL) or MUJOCO_GL=osmesa (apt-get install libosmesa6)")
