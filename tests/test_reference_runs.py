@@ -2,9 +2,11 @@
 
 The references (tests/data/reference_runs.json) were recorded before the step pipeline was
 declared and the package split into subpackages; a refactor must reproduce them exactly. A hash
-is a property of one build of the numerical stack, so the check is exact only where the
-versions recorded beside the hashes are the ones installed; elsewhere it is skipped and says why
-(regenerate with ``python tests/data/make_reference.py`` after checking the change on purpose).
+is a property of one build of the numerical stack, so the check is exact only where the installed
+versions are among those recorded beside the hashes (every set of versions that was checked to give
+them: MuJoCo 4.1.0 and 4.2.0 give the same bits); elsewhere it is skipped and says why (regenerate
+with ``python tests/data/make_reference.py``, which adds the versions when the hashes are unchanged,
+after checking a change on purpose).
 On a mismatch the message names every array that differs.
 """
 
@@ -45,7 +47,7 @@ def _params():
 @pytest.mark.parametrize(("name", "spec"), _params())
 def test_run_reproduces_its_reference_bit_for_bit(name, spec):
     here = _versions()
-    if here != REFERENCE["versions"]:
+    if here not in REFERENCE["versions"]:
         pytest.skip(f"references recorded with {REFERENCE['versions']}, this is {here}")
     ref = REFERENCE["cases"][name]
     res = run_case(spec)

@@ -1,7 +1,9 @@
 """Record the reference runs that pin the simulation bit for bit (tests/test_reference_runs.py).
 
 Run it only on purpose: when a change is *meant* to alter results, after checking the diff.
-It writes ``reference_runs.json``: per case, the SHA-256 of every member of the run's series.
+It writes ``reference_runs.json``: per case, the SHA-256 of every member of the run's series, and
+the versions of the numerical stack that give them (a full run whose hashes are all unchanged adds
+the installed versions to that list; any change replaces it).
 
     python tests/data/make_reference.py [--quick]   # --quick: every case except the 40 s run
 """
@@ -71,12 +73,10 @@ def main(quick: bool) -> None:
     import numba
 
     ref_path = HERE / "reference_runs.json"
-    old = json.loads(ref_path.read_text()) if ref_path.exists() else {"cases": {}}
-    out = {
-        "versions": {"mujoco": mujoco.__version__, "numpy": np.__version__, "numba": numba.__version__,
-                     "python": platform.python_version(), "machine": platform.machine()},
-        "cases": dict(old["cases"]),
-    }
+    old = json.loads(ref_path.read_text()) if ref_path.exists() else {"cases": {}, "versions": []}
+    here = {"mujoco": mujoco.__version__, "numpy": np.__version__, "numba": numba.__version__,
+            "python": platform.python_version(), "machine": platform.machine()}
+    out = {"versions": [here], "cases": dict(old["cases"])}
     for name, spec in cases().items():
         if quick and spec.get("slow"):
             continue
@@ -89,6 +89,9 @@ def main(quick: bool) -> None:
             "sha256": {k: array_digest(v) for k, v in sorted(res.series.items())},
         }
         print(f"{name}: {len(res.series)} arrays, {res.series['t'].shape[0]} rows")
+    if out["cases"] == old["cases"]:  # the same bits: a full run's versions join the verified ones
+        out["versions"] = old["versions"] + ([] if quick or here in old["versions"] else [here])
+        print(f"every hash unchanged: {len(out['versions'])} verified version sets")
     ref_path.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
 
 
