@@ -209,7 +209,7 @@ def _source(pipeline: tuple[Stage, ...], segments: list[list[int]], kernel_ref, 
     lines = _imports(pipeline, used, kernel_ref, "PIPELINE")
     states = "".join(f", st{i}" for i in used if pipeline[i].state)
     kargs = "".join(f", ka{i}" for i in range(n_kargs))
-    flags = f"cache={cache}, nogil=True"
+    flags = f"cache={cache}, nogil=True, no_cfunc_wrapper=True"  # called from Python only
     whole = segments == [list(range(len(pipeline)))]
     for n, seg in enumerate(segments):
         lines += ["", "", f"@numba.njit({flags})"]
@@ -234,7 +234,7 @@ def _span_source(pipeline: tuple[Stage, ...], kernel_ref, n_kargs: int, cache: b
     lines = _imports(pipeline, range(len(pipeline)), kernel_ref, "PIPELINE (a span)")
     states = "".join(f", st{i}" for i, s in enumerate(pipeline) if s.state)
     kargs = "".join(f", ka{i}" for i in range(n_kargs))
-    lines += ["", "", f"@numba.njit(cache={cache}, nogil=True)",
+    lines += ["", "", f"@numba.njit(cache={cache}, nogil=True, no_cfunc_wrapper=True)",
               f"def run_span(k0, k1, head, tail, w, mj_step, m_ptr, d_ptr{states}{kargs}):",
               "    # head: the stages before control at k0 too (an episode's first observation);",
               "    # tail: the stages before control at k1 (not after the last step of a run)",

@@ -18,10 +18,15 @@ __all__ = ["read_state", "transmissions", "disturbances", "actuation", "log", "c
 
 @numba.njit(cache=True)
 def copy_into(dst, src):
-    """``dst[...] = src``, as a call: compiled once per array type and cached, where the same
-    assignment inlined into the generated loop is compiled again in every loop (pipeline.py,
-    "Compile time")."""
-    dst[...] = src
+    """``dst[...] = src`` for two arrays of one shape, as a call: compiled once per array type and
+    cached, where the same assignment inlined into the generated loop is compiled again in every loop
+    (pipeline.py, "Compile time"). An element loop, not ``dst[...] = src``: the slice assignment
+    brings numba's broadcasting error (a formatted message, ~100 kB of LLVM IR) into every loop."""
+    if dst.shape != src.shape:
+        raise ValueError("copy_into: the arrays' shapes differ")
+    d, s = dst.reshape(dst.size), src.reshape(src.size)
+    for i in range(d.size):
+        d[i] = s[i]
 
 
 # Inlined into the generated loop: a call would copy the whole StepData each time.
