@@ -40,11 +40,15 @@ def one_error_line(proc: subprocess.CompletedProcess) -> str:
          "initial state: outside constraint group p1 for agent 3, axis z"),
     ],
 )
-def test_bad_input_is_one_line_and_writes_nothing(tmp_path, args, key):
+def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, args, key):
+    """In process (the console script's own line is tests/test_bad_input.py's): exit code 2, one line."""
+    from quavmj.cli import main
+
     out = tmp_path / "run"
-    proc = quavmj("run", "--out", str(out), "--quiet", *args)
-    assert proc.returncode == 2, proc.stderr
-    assert key in one_error_line(proc)
+    code = main(["run", "--out", str(out), "--quiet", *args])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert key in one_error_line(subprocess.CompletedProcess([], code, "", err))
     assert not out.exists()
 
 

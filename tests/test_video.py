@@ -138,11 +138,19 @@ def test_speed_up_and_run_with_video(tmp_path):
     (["{run}", "--width", "8192"], "width: 8192 px is above the offscreen buffer's limit of 4096 px"),
     (["{run}", "--width", "321"], "width: 321 px is odd"),
 ])
-def test_render_bad_input_is_one_line_exit_2(run_dir, tmp_path, args, message):
-    proc = quavmj_cli("render", *[a.format(tmp=tmp_path, run=run_dir) for a in args])
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("quavmj: error: ") and message in lines[0], proc.stderr
+def test_render_bad_input_is_one_line_exit_2(run_dir, tmp_path, capsys, args, message):
+    """In process: exit code 2 and one line (the first case also through the console script)."""
+    from quavmj.cli import main
+
+    argv = ["render", *[a.format(tmp=tmp_path, run=run_dir) for a in args]]
+    if message.startswith("is not a finished run"):
+        proc = quavmj_cli(*argv)
+        code, err = proc.returncode, proc.stderr
+    else:
+        code, err = main(argv), capsys.readouterr().err
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("quavmj: error: ") and message in lines[0], err
     assert not list(run_dir.glob("*.mp4"))
 
 
