@@ -19,14 +19,17 @@ Both loops are produced from this one declaration by :func:`compile_plan`:
 
 Compile time. A stage declared ``inline="always"`` is inlined by numba into the generated loop,
 so its body is typed, lowered and optimised again in every loop that contains it; a stage that is
-called is compiled once, cached, and shared by every loop. The stages every run has
+called is typed, lowered and optimised once and cached, and every loop only links its LLVM IR in
+(the final module pass and the machine code are still per loop). The stages every run has
 (``quavmj.simulation.stages``, the envelope checks, ``measure``) are inlined, because a call
 copies the whole :class:`~quavmj.simulation.buffers.StepData` (all stages called made a step
 ~11 % slower); the realism stages, each in some loops only, and the controller's kernel are
 called (no per-step cost measured). Inside the inlined stages an array assignment goes through
 ``stages.copy_into``: inlined, each ``a[r] = b`` cost ~0.3 s of compile in every loop. With that
 split a paper loop compiles in ~9 s instead of ~23 s, one with sensors and the network in ~14 s
-instead of ~54 s (this VM, its stages already cached).
+instead of ~54 s (this VM, its stages already cached; its speed varies up to 2x). What is left is mostly the
+loop's own body: optimising it, and the wrapper that unboxes StepData's 66 arrays from Python (the
+generated functions have no cfunc wrapper, which would be a second one).
 
 Adding a stage: write its function (``f(k, w)``, or ``f(k, w, state)`` with a ``state`` factory
 ``make(run) -> NamedTuple of arrays`` called once per run) in its own module and insert one
