@@ -39,6 +39,7 @@ def test_a_users_compiled_controller_runs_through_the_cli(tmp_path, capfd):
         np.testing.assert_array_equal(again.series["pos"], npz["pos"])
 
 
+@pytest.mark.slow  # > 7 s here on a cold cache (a pipeline variant of its own to compile)
 def test_its_kernel_is_imported_by_name_so_numba_caches_the_loop():
     quavmj.run("paper", overrides={"duration": 0.1, "controller.kind": COMPILED})
     folder = Path(os.environ["NUMBA_CACHE_DIR"]) / "pipelines"
@@ -57,6 +58,7 @@ def test_python_and_compiled_paths_of_the_same_controller_agree():
         np.testing.assert_array_equal(slow.series[key], fast.series[key], err_msg=key)
 
 
+@pytest.mark.slow  # > 7 s here on a cold cache (its two workers compile the user's loop at once)
 def test_a_two_run_sweep_of_a_users_controller_on_the_local_pool(tmp_path):
     spec = {"name": "user", "base": "paper", "duration": 0.2,
             "base_overrides": {"controller.kind": COMPILED},
@@ -122,6 +124,7 @@ def test_an_installed_entry_point_names_a_controller(monkeypatch):
     assert controller_kinds.resolve("mine").__name__ == "CompiledPD"
 
 
+@pytest.mark.slow  # > 7 s here on a cold cache (a pipeline variant of its own to compile)
 def test_a_users_controller_is_recorded_with_its_transmissions(tmp_path):
     """`--record` with a controller named by module:Class: the rerun file is written and complete."""
     res = quavmj.run("paper", overrides={"duration": 0.3, "controller.kind": COMPILED, "output.record": True},

@@ -127,6 +127,7 @@ def test_network_off_records_no_links(tmp_path):
     assert not any(p.startswith(("/world/links", "/plots/network")) for p in paths)
 
 
+@pytest.mark.slow  # > 7 s here on a cold cache (a pipeline variant of its own to compile)
 def test_radio_command_losses_are_crosses_on_the_raster(tmp_path):
     res = quavmj.run("paper", overrides={"duration": 1.0, "output.record": True, "network.enabled": True,
                                          "network.command_link": "radio", "network.commands.loss.kind": "bernoulli",

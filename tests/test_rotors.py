@@ -186,6 +186,7 @@ def test_rotor_series_and_summary():
     assert np.abs(run.series["torque_achieved"] - run.series["torque"]).max() > 1.0
 
 
+@pytest.mark.slow  # > 7 s here on a cold cache (a pipeline variant of its own to compile)
 @pytest.mark.parametrize("preset", ["paper", "x2"])
 def test_the_large_presets_hover_under_the_se3_baseline(preset):
     sc = quavmj.load_scenario("hover", {
@@ -200,6 +201,7 @@ def test_the_large_presets_hover_under_the_se3_baseline(preset):
     np.testing.assert_allclose(run.series["rotor_thrust"][-1].sum(axis=1), af.mass * 9.8, rtol=1e-3)
 
 
+@pytest.mark.slow  # > 7 s here on a cold cache (a pipeline variant of its own to compile)
 def test_a_crazyflie_hovers_under_the_se3_baseline():
     """cf2 preset (27 g, 72 ms rotor lag), 0.2 m off its reference: the SE(3) baseline at its default
     gains (accelerations, scaled by the airframe's m and J at reset) brings it to within 5 mm in 6 s.
@@ -218,6 +220,7 @@ def test_a_crazyflie_hovers_under_the_se3_baseline():
         np.testing.assert_allclose(f, 0.027 * 9.8 / 4, rtol=1e-2)  # shared (the last of the yaw still settling)
 
 
+@pytest.mark.slow  # > 7 s here on a cold cache (a pipeline variant of its own to compile)
 def test_a_controller_can_command_the_rotors():
     class RotorHover(HoverPD):
         commands = "rotors"

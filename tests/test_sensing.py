@@ -83,6 +83,7 @@ def _quat_from_euler(e):
                      cs * st * cp + ss * ct * sp, ss * ct * cp - cs * st * sp], axis=-1)
 
 
+@pytest.mark.slow  # > 7 s here on a cold cache (a pipeline variant of its own to compile)
 def test_mocap_latency_is_exact_and_the_rate_holds_samples():
     d, every = 7, 4  # 7 ms latency, 250 Hz
     r = _run(0.5, **{"sensors.mocap.latency": d * 1e-3, "sensors.mocap.rate": 250.0})
@@ -112,6 +113,7 @@ def test_gyro_noise_density_and_bias_walk_match_their_parameters():
     assert np.all(np.abs(steps.std(axis=0) / (bw / np.sqrt(rate)) - 1) < 0.05)
 
 
+@pytest.mark.slow  # > 7 s here on a cold cache (a pipeline variant of its own to compile)
 def test_streams_are_per_agent_and_follow_the_seed():
     ov = {"sensors.mocap.sigma_pos": 0.001}
     a, b, c = _run(0.2, **ov), _run(0.2, **ov), _run(0.2, seed=1, **ov)
