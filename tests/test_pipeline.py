@@ -60,7 +60,6 @@ def test_generated_loop_calls_the_stages_in_declared_order():
     assert "if k % w.control_every == 0:" in body  # the controller's period: held between calls
 
 
-@pytest.mark.slow  # > 7 s here on a cold cache (a pipeline variant of its own to compile)
 def test_python_hosted_stages_split_the_pipeline_into_compiled_segments():
     plan = pipeline.compile_plan(None, 0, frozenset({"disturbances"}))
     kinds = [(kind, x if kind == "python" else "seg") for kind, x in plan.parts]

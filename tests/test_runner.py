@@ -81,7 +81,6 @@ def test_a_users_controller_runs_unchanged():
     assert np.isnan(res.series["dist_est_p"]).all()  # no observer: said so, not faked
 
 
-@pytest.mark.slow  # > 7 s here on a cold cache (a pipeline variant of its own to compile)
 def test_per_step_disturbance_takes_the_python_loop_and_acts():
     push = CustomDisturbance(lambda t, s: (np.tile([0.0, 0.0, -2.0], (4, 1)), np.zeros((4, 3))))
     res = quavmj.run("paper", overrides=SHORT, disturbance=push)
