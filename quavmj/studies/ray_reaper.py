@@ -5,10 +5,15 @@ within a second (they share the driver's fate), but its two agents (``ray::Dashb
 ``ray::RuntimeEnvAgent``) see the raylet die and then wait 60 s trying to report it to the dead GCS
 (Ray 2.61: ``publish_error_to_driver(..., 60)``, a fixed timeout). A reaper process started beside
 the local cluster watches the driver through a pipe — end of file means the driver is gone, however
-it ended — and keeps a list of the driver's descendants (pid and start time, from ``/proc``). When
-the pipe closes it gives them :data:`GRACE_S`, then kills those still alive (a pid whose start time
-changed belongs to another process and is left alone) and removes the session's temporary
-directory, which the killed driver could not. Linux only (elsewhere nothing is started).
+it ended — and keeps a list of the driver's descendants that are Ray's (pid and start time, from
+``/proc``). When the pipe closes it gives them :data:`GRACE_S`, then kills those still alive (a pid
+whose start time changed belongs to another process and is left alone) and removes the session's
+temporary directory, which the killed driver could not. Linux only (elsewhere nothing is started).
+
+Only Ray's processes: the driver's other children (multiprocessing's resource tracker, a local pool's
+workers, a user's own) are not the reaper's to end. A process is Ray's if it did not exist when the
+reaper started and its command line is Ray's: a ``ray::`` process title (workers, agents) or a
+program or script under the ``ray`` package (raylet, GCS, dashboard, log monitor).
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ import subprocess
 import sys
 import time
 
-__all__ = ["GRACE_S", "start", "stop", "descendants"]
+__all__ = ["GRACE_S", "start", "stop", "descendants", "is_ray"]
 
 #: Seconds the driver's descendants get to end by themselves once the driver is gone.
 GRACE_S = 2.0
@@ -64,9 +69,22 @@ def descendants(root: int) -> dict[int, int]:
     return out
 
 
-def _reap(driver: int, leftover: str | None) -> None:
-    """The reaper's loop: watch stdin (the driver's pipe), then kill what the driver left and remove
-    the directory ``leftover``."""
+def is_ray(pid: int) -> bool:
+    """``pid``'s command line is one of Ray's processes (see the module's docstring)."""
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            argv = f.read().split(b"\0")
+    except OSError:
+        return False
+    if argv and argv[0].startswith(b"ray::"):
+        return True
+    return any(os.sep.encode() + b"ray" + os.sep.encode() in a and b"-packages" in a for a in argv[:3])
+
+
+def _reap(driver: int, leftover: str | None, before: dict[int, int]) -> None:
+    """The reaper's loop: watch stdin (the driver's pipe), then kill what the driver left of Ray and
+    remove the directory ``leftover``; ``before``: the driver's descendants when it started the
+    reaper (never the reaper's to end)."""
     seen: dict[int, int] = {}
     me = os.getpid()
     while True:
@@ -74,7 +92,8 @@ def _reap(driver: int, leftover: str | None) -> None:
         if ready and not os.read(sys.stdin.fileno(), 4096):
             break  # end of file: the driver closed the pipe or is gone
         if not ready:
-            seen.update({p: t for p, t in descendants(driver).items() if p != me})
+            seen.update({p: t for p, t in descendants(driver).items()
+                         if p != me and before.get(p) != t and p not in seen and is_ray(p)})
     deadline = time.monotonic() + GRACE_S
     while time.monotonic() < deadline and any(_same(p, t) for p, t in seen.items()):
         time.sleep(0.1)
@@ -93,7 +112,8 @@ def start(leftover: str | None = None) -> subprocess.Popen | None:
     ``leftover``: a directory to remove once they are gone (the Ray session's)."""
     if not sys.platform.startswith("linux"):
         return None
-    args = [sys.executable, "-m", "quavmj.studies.ray_reaper", str(os.getpid())] + ([leftover] if leftover else [])
+    before = ",".join(f"{p}:{t}" for p, t in descendants(os.getpid()).items())  # taken here: the reaper starts late
+    args = [sys.executable, "-m", "quavmj.studies.ray_reaper", str(os.getpid()), leftover or "", before]
     return subprocess.Popen(args,
                             stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)  # not in the terminal's group: Ctrl-C leaves it to reap
@@ -111,4 +131,5 @@ def stop(reaper: subprocess.Popen | None, timeout: float = GRACE_S + 3.0) -> Non
 
 
 if __name__ == "__main__":
-    _reap(int(sys.argv[1]), sys.argv[2] if len(sys.argv) > 2 else None)
+    _reap(int(sys.argv[1]), sys.argv[2] or None,
+          {int(p): int(t) for p, t in (x.split(":") for x in sys.argv[3].split(",") if x)})
