@@ -49,14 +49,13 @@ def aerodynamics(k, w, st):
 
 # Called, not inlined: compiled once (cached) and shared by every loop that enables it (pipeline.py, "Compile time")
 @numba.njit(cache=True)
-def _aerodynamics_kernel(k, rotor_f, chunk_wind, chunk_first, R, mass, inertia, pos, vel, omega, D1, D2, st):
+def _aerodynamics_kernel(k, f, chunk_wind, chunk_first, R, m, J, pos, vel, omega, D1, D2, st):
     """The work of :func:`aerodynamics`, on the fields of ``w`` it hands over."""
-    f = rotor_f
     if not np.isfinite(f[0, 0]):  # the rotors have not run yet
         return 0
     n = f.shape[0]
     wind = chunk_wind[k - chunk_first[0]]
-    P, m, J, out = st.positions, mass, inertia, st.scratch
+    P, out = st.positions, st.scratch
     k_f, k_d, k_z, radius = st.coef[0], st.coef[1], st.coef[2], st.coef[3]
     for i in range(n):
         Fb0 = Fb1 = Fb2 = M0 = M1 = M2 = 0.0

@@ -27,9 +27,9 @@ copies the whole :class:`~quavmj.simulation.buffers.StepData` (all stages called
 called (no per-step cost measured). Inside the inlined stages an array assignment goes through
 ``stages.copy_into``: inlined, each ``a[r] = b`` cost ~0.3 s of compile in every loop. With that
 split a paper loop compiles in ~9 s instead of ~23 s, one with sensors and the network in ~14 s
-instead of ~54 s (this VM, its stages already cached; its speed varies up to 2x). What is left is mostly the
-loop's own body: optimising it, and the wrapper that unboxes StepData's 66 arrays from Python (the
-generated functions have no cfunc wrapper, which would be a second one).
+instead of ~54 s (this VM, its stages already cached; its speed varies up to 2x). What is left is
+mostly the loop's own body: optimising it, and the wrapper that unboxes StepData's 66 arrays from
+Python (the generated functions have no cfunc wrapper, which would be a second one).
 
 Adding a stage: write its function (``f(k, w)``, or ``f(k, w, state)`` with a ``state`` factory
 ``make(run) -> NamedTuple of arrays`` called once per run) in its own module and insert one

@@ -83,14 +83,14 @@ def actuation(k, w, st):
 
 # Called, not inlined: compiled once (cached) and shared by every loop that enables it (pipeline.py, "Compile time")
 @numba.njit(cache=True)
-def _actuation_kernel(k, log_every, rotor_cmd, rotor_f, rx_thrust, rx_torque, thrust, torque, clipped, sat_count,
+def _actuation_kernel(k, log_every, rotor_cmd, f, rx_thrust, rx_torque, thrust, torque, clipped, sat_count,
                       stop, ctrl, xfrc_applied, userdata, body_id, qvel_adr, ctrl_adr, R, mass, inertia, D1, D2,
                       wrench_mode, st):
     """The work of :func:`actuation`, on the fields of ``w`` it hands over."""
     # every array taken out of its tuple once (each take is a reference-count pair in compiled code)
     A, Ainv, f_max, coef, cmd, applied, Fs, tau, work = st.A, st.Ainv, st.f_max, st.coef, st.cmd, st.applied, \
         st.F, st.tau, st.work
-    f, sat_steps = rotor_f, st.sat_steps
+    sat_steps = st.sat_steps
     n = Fs.shape[0]
     for i in range(n):
         fm = f_max[i]

@@ -55,7 +55,6 @@ def separation(k, w, st):
 def _separation_kernel(k, log_every, pos, vel, st):
     """The work of :func:`separation`, on the fields of ``w`` it hands over. Reads the contacts
     MuJoCo found in the previous step\'s forward pass (the state this step starts from)."""
-    pos, vel = pos, vel
     n = pos.shape[0]
     best = st.min_dist[0] ** 2  # compared squared: the root only for a new minimum
     for i in range(n):
