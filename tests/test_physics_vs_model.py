@@ -119,3 +119,16 @@ def test_wrench_path_equals_actuator_path(integrator):
     random held commands plus the paper's disturbances, four agents."""
     dp, datt, dw = _paths(integrator, 1e-3)
     assert dp <= 1e-9 and datt <= 1e-9 and dw <= 1e-9, (dp, datt, dw)
+
+
+def test_the_models_gyroscopic_term_is_np_cross_bit_for_bit():
+    """``reference_model._cross`` replaces ``np.cross`` for speed (half of a harness step's time):
+    the same products in the same order, so the model's trajectories keep their bits."""
+    rng = np.random.default_rng(3)
+    for n in (1, 4, 64):
+        a, b = rng.normal(size=(n, 3)), rng.normal(size=(n, 3)) * rng.uniform(1e-6, 1e6, (n, 1))
+        np.testing.assert_array_equal(ref._cross(a, b), np.cross(a, b))
+    x = rng.normal(size=(N, 12))
+    J = np.array([0.0211, 0.0219, 0.0366])
+    xdot = ref.dynamics(x, np.full(N, 13.7), np.zeros((N, 3)), mass=1.4, inertia=J)
+    np.testing.assert_array_equal(xdot[:, 9:12], -np.cross(x[:, 9:12], J * x[:, 9:12]) / J)

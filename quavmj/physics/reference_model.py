@@ -82,7 +82,22 @@ def euler_rate_matrix(euler: ArrayLike) -> NDArray[np.float64]:
 
 
 def _as_agents(value: ArrayLike, n: int, shape: tuple[int, ...]) -> NDArray[np.float64]:
-    return np.broadcast_to(np.asarray(value, dtype=float), (n, *shape))
+    """``value`` as ``(n, *shape)`` floats: itself when it already is (the common case, and a quarter
+    of a step's time when broadcast anyway), else a broadcast view."""
+    value = np.asarray(value, dtype=float)
+    if value.shape == (n, *shape):
+        return value
+    return np.broadcast_to(value, (n, *shape))
+
+
+def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Row-wise ``a x b`` of ``(N, 3)`` arrays: the products and differences of ``np.cross``, in its
+    order (so the same bits), without its axis bookkeeping (~10x the arithmetic for N of a few)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
 
 
 def dynamics(
@@ -133,7 +148,7 @@ def dynamics(
     xdot[:, 0:3] = v
     xdot[:, 3:6] = accel
     xdot[:, 6:9] = np.einsum("nij,nj->ni", euler_rate_matrix(euler), omega)
-    xdot[:, 9:12] = (tau_total - np.cross(omega, J * omega)) / J
+    xdot[:, 9:12] = (tau_total - _cross(omega, J * omega)) / J
     return xdot
 
 
