@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -24,12 +22,19 @@ LATENCY = {"name": "command latency", "key": "network.commands.latency", "unit":
            "values": [1, 100], "spacing": "log", "quantum": 1,
            "set": {"network.enabled": True, "network.command_link": "radio"}}  # fmt: skip
 # The CI form: one controller, one axis of two values, one seed, 1 s runs, no bisection -> two cells.
-TWO_CELLS = {"name": "two-cells", "base": "paper", "duration": 1.0, "settle_s": 0.5, "seeds": 1, "max_rounds": 0,
-             "controller": [{"name": "time", "set": {"controller.trigger": "time"}}], "axis": [LATENCY]}  # fmt: skip
+STUDY = {"name": "two-cells", "base": "paper", "duration": 1.0, "settle_s": 0.5, "seeds": 1, "max_rounds": 0,
+         "controller": [{"name": "time", "set": {"controller.trigger": "time"}}], "axis": [LATENCY]}  # fmt: skip
+# The two cells this file runs vary the neighbours' latency instead: their runs fly the loop of the
+# quick set's other network runs (tests/test_network.py), then in the cache, where the command
+# link's would be a loop of its own to compile in the study's worker (~30 s cold; .ci/run's study
+# from the wheel flies that one).
+NEIGHBOUR_LATENCY = {**LATENCY, "name": "neighbour latency", "key": "network.neighbours.latency",
+                     "set": {"network.enabled": True}}  # fmt: skip
+TWO_CELLS = {**STUDY, "axis": [NEIGHBOUR_LATENCY]}
 
 
 def _study(**changes) -> dict:
-    return {**TWO_CELLS, **changes}
+    return {**STUDY, **changes}
 
 
 # --------------------------------------------------------------------------------------------
@@ -197,14 +202,17 @@ def test_a_different_study_is_not_mixed_into_a_study_directory(tmp_path):
         study({**spec, "seeds": 2}, tmp_path / "s")
 
 
-def test_cli_bad_study_file_is_one_line_exit_2(tmp_path):
+def test_cli_bad_study_file_is_one_line_exit_2(tmp_path, capsys):
+    """In process (the console script's own line is tests/test_bad_input.py's)."""
+    from quavmj.cli import main
+
     bad = tmp_path / "bad.toml"
     bad.write_text('[[controller]]\nname = "a"\n[[axis]]\nname = "x"\nkey = "airframe.masss"\nvalues = [1]\n')
-    proc = subprocess.run([sys.executable, "-m", "quavmj.cli", "study", "robustness", "--file", str(bad), "--out",
-                           str(tmp_path / "out")], capture_output=True, text=True)  # fmt: skip
-    assert proc.returncode == 2, proc.stderr
-    assert proc.stderr.strip().startswith("quavmj: error: axis[0].key: 'airframe.masss' is not a scenario key")
-    assert not (tmp_path / "out").exists()
+    code = main(["study", "robustness", "--file", str(bad), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.strip().startswith("quavmj: error: axis[0].key: 'airframe.masss' is not a scenario key")
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
 
 
 # --------------------------------------------------------------------------------------------
@@ -256,10 +264,10 @@ def test_report_breaking_point_agrees_with_its_rows(two_cells):
     else:
         expected = "1 ms (1/1 held; fails at 100: 0/1)"
     md = (out / "robustness.md").read_text()
-    row = next(line for line in md.splitlines() if line.startswith("| command latency [ms] |"))
-    assert row == f"| command latency [ms] | {expected} |"
+    row = next(line for line in md.splitlines() if line.startswith("| neighbour latency [ms] |"))
+    assert row == f"| neighbour latency [ms] | {expected} |"
     assert "**2 runs**" in md and "## Communication saved by AETM" in md
-    assert (out / "fig_axis_command_latency.png").stat().st_size > 0
+    assert (out / "fig_axis_neighbour_latency.png").stat().st_size > 0
 
 
 @pytest.mark.slow  # > 7 s: two worker pools and a pipeline variant of its own
