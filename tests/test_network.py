@@ -251,9 +251,9 @@ def test_the_same_seed_gives_the_same_packets_on_the_local_pool_and_on_ray(tmp_p
                 ray.shutdown()
         assert row["status"] == "ok", row
         summary = json.loads((tmp_path / name / "summary.json").read_text())
-        series = np.load(tmp_path / name / "timeseries.npz")
-        got[name] = (summary["network"], [a["events"] for a in summary["agents"]],
-                     {k: series[k] for k in ("delivered_p", "delivered_att", "link_age", "pos")})
+        with np.load(tmp_path / name / "timeseries.npz") as series:
+            got[name] = (summary["network"], [a["events"] for a in summary["agents"]],
+                         {k: series[k] for k in ("delivered_p", "delivered_att", "link_age", "pos")})
     (net_l, ev_l, arr_l), (net_r, ev_r, arr_r) = got["local"], got["ray"]
     assert net_l == net_r and ev_l == ev_r
     assert all(np.array_equal(arr_l[k], arr_r[k]) for k in arr_l)

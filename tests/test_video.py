@@ -68,7 +68,8 @@ def hidden_quads(fr: FrameRenderer, pos, quat, leader, offsets) -> np.ndarray:
 @pytest.mark.parametrize("camera", ["formation", "top", "agent:2"])
 def test_each_quads_projected_position_shows_the_quad(run_dir, camera):
     sc = load_scenario(run_dir / "scenario.toml")
-    z = np.load(run_dir / "timeseries.npz")
+    with np.load(run_dir / "timeseries.npz") as npz:  # closed: an open one warns when collected, in any later test
+        z = {k: npz[k] for k in ("t", "pos", "quat", "leader")}
     offsets = np.asarray(sc.agents.offsets, float)
     fr = FrameRenderer(sc, 320, 240, camera)
     r = int(np.searchsorted(z["t"], 0.5))  # t = 0.5 s
@@ -103,7 +104,8 @@ def test_render_a_finished_run_to_mp4_frames_not_blank(run_dir, tmp_path):
     assert np.abs(frames[-1].astype(int) - frames[0].astype(int)).mean() > 0.5  # the formation moved
     # the video shows what the renderer draws (up to H.264's losses)
     sc = load_scenario(run_dir / "scenario.toml")
-    z = np.load(run_dir / "timeseries.npz")
+    with np.load(run_dir / "timeseries.npz") as npz:
+        z = {k: npz[k] for k in ("t", "pos", "quat", "leader")}
     fr = FrameRenderer(sc, 320, 240)
     rows = np.searchsorted(z["t"], np.arange(30) / 30.0 - 1e-12)
     for r in rows:
