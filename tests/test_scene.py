@@ -171,3 +171,38 @@ def test_assets_load_through_importlib_resources():
 def test_bad_config_raises_a_clear_value_error(kwargs, message):
     with pytest.raises(ValueError, match=message):
         build_scene(SceneConfig(**kwargs))
+
+
+def _model_bytes(model) -> dict:
+    """Every array of an MjModel (mujoco's own field list), as bytes."""
+    out = {}
+    for name in dir(model):
+        value = getattr(model, name, None)
+        if isinstance(value, np.ndarray):
+            out[name] = value.tobytes()
+    return out
+
+
+def test_a_scene_built_again_is_a_copy_of_the_first_composition_field_by_field():
+    """``build_scene`` composes a configuration once per process and copies its compiled model
+    after: the copy must be what a new composition gives, and be the caller's own."""
+    from quavmj.physics import scene as scene_module
+
+    cfg = SceneConfig(n_agents=3, actuation="wrench", collision=(0.1, 0.05))
+    scene_module._COMPILED.clear()
+    first = build_scene(cfg)
+    calls = []
+    again = build_scene(cfg, progress=lambda i, n: calls.append((i, n)))
+    assert calls == [(3, 3)]  # from the cache: only the last progress call
+    assert again.model is not first.model and again.data is not first.data
+    scene_module._COMPILED.clear()
+    fresh = build_scene(cfg)
+    a, b = _model_bytes(again.model), _model_bytes(fresh.model)
+    assert a.keys() == b.keys() and len(a) > 100
+    assert [k for k in a if a[k] != b[k]] == []
+    again.model.opt.timestep = 0.5  # the caller's own model: the next build is untouched
+    assert build_scene(cfg).model.opt.timestep == cfg.timestep
+    # a configuration that differs in one agent's mass is composed anew
+    other = build_scene(SceneConfig(n_agents=3, actuation="wrench", collision=(0.1, 0.05),
+                                    mass=[1.4, 1.4, 1.5]))
+    assert other.model.body_mass[other.body_id].tolist() == [1.4, 1.4, 1.5]

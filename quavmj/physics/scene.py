@@ -8,7 +8,9 @@ array operations (see :mod:`quavmj.physics.state`, :mod:`quavmj.physics.actuatio
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import hashlib
 import warnings
 from dataclasses import dataclass, field
 from importlib.resources import files
@@ -226,7 +228,9 @@ class Scene:
     linear velocity, body angular velocity), ``body_id[i]`` the body ``quad_i/`` (the attachment frame,
     one body per quad: see ``_flatten_core``) that carries the inertial (xfrc_applied there acts at
     the COM), ``ctrl_adr[i]`` the thrust actuator (tau_x, tau_y, tau_z follow; -1 in wrench mode,
-    which has no actuators).
+    which has no actuators). ``model`` is the scene's own; ``mjcf_model``, the composed tree it was
+    compiled from, is shared by every scene of the same configuration in this process (read it, do
+    not edit it).
     """
 
     config: SceneConfig
@@ -293,13 +297,51 @@ def _flatten_core(quad: mjcf.RootElement) -> NDArray[np.float64]:
     return com
 
 
-def build_scene(config: SceneConfig | None = None, progress: Callable[[int, int], None] | None = None) -> Scene:
-    """Compose the arena and N quadrotors ``quad_0 .. quad_{N-1}``, compile once, index the agents.
+#: Compiled scenes of this process, by configuration (:func:`_compiled`); the oldest goes first.
+_COMPILED: dict[bytes, tuple[mjcf.RootElement, mujoco.MjModel]] = {}
+_COMPILED_MAX = 8
 
-    ``progress(i, n)`` after each agent is composed (a large N takes minutes: ~40 ms per agent);
-    ``progress(n, n)``, the last, comes just before MuJoCo compiles the model.
+
+def _config_key(config: SceneConfig) -> bytes:
+    """Every field of ``config`` as bytes (arrays with their shape and dtype), and the two MJCF files:
+    equal keys compose equal models."""
+    parts = []
+    for f in dataclasses.fields(config):
+        value = getattr(config, f.name)
+        if isinstance(value, np.ndarray):
+            parts.append(f"{f.name}={value.dtype.str}{value.shape}:".encode() + value.tobytes())
+        else:
+            parts.append(f"{f.name}={value!r}".encode())
+    for name in ("arena.xml", "quadrotor.xml"):
+        parts.append((files("quavmj.assets") / name).read_bytes())
+    return hashlib.sha256(b"\0".join(parts)).digest()
+
+
+def _compiled(config: SceneConfig, progress: Callable[[int, int], None] | None) -> tuple[mjcf.RootElement, mujoco.MjModel]:
+    """The composed MJCF tree and compiled model of ``config``, composed once per process.
+
+    Why: composing with ``dm_control.mjcf`` costs ~40 ms per agent (2.6 s at N = 64), and a
+    benchmark, a sweep's worker or a test file builds the same scene again and again. MuJoCo
+    compiles the same XML to the same model, so a copy of the cached one is the model a new
+    composition would give (``tests/test_scene.py`` checks it field by field). The cached tree
+    and model are never handed out to be edited: :func:`build_scene` copies the model.
     """
-    config = SceneConfig() if config is None else config
+    key = _config_key(config)
+    hit = _COMPILED.get(key)
+    if hit is not None:
+        if progress is not None:
+            progress(config.n_agents, config.n_agents)
+        return hit
+    arena = _compose(config, progress)
+    model = mjcf.Physics.from_mjcf_model(arena).model.ptr
+    while len(_COMPILED) >= _COMPILED_MAX:
+        del _COMPILED[next(iter(_COMPILED))]
+    _COMPILED[key] = (arena, model)
+    return arena, model
+
+
+def _compose(config: SceneConfig, progress: Callable[[int, int], None] | None) -> mjcf.RootElement:
+    """The arena with N quadrotors attached, as ``dm_control.mjcf`` elements (not compiled)."""
     n = config.n_agents
     arena = _load_part("arena.xml")
     arena.model = "formation"
@@ -311,14 +353,7 @@ def build_scene(config: SceneConfig | None = None, progress: Callable[[int, int]
         arena.option.viscosity = AIR_VISCOSITY
 
     quad_xml = (files("quavmj.assets") / "quadrotor.xml").read_text()
-    wrench = config.actuation == "wrench"
-    if wrench:
-        ok, why = stage_forces.self_test()
-        if not ok:  # the probed mjData layout is not trusted: the exact, slower actuator path
-            warnings.warn(f"physics.actuation: the wrench path failed its self-test on this MuJoCo build "
-                          f"({why}); using the MJCF actuators instead", RuntimeWarning, stacklevel=2)
-            config = dataclasses.replace(config, actuation="actuators")
-            wrench = False
+    wrench = config.actuation == "wrench"  # decided by build_scene (the wrench path's self-test)
     for i in range(n):
         quad = mjcf.from_xml_string(quad_xml)  # a fresh element tree per copy (dm_control rule)
         quad.model = f"quad_{i}"
@@ -353,11 +388,32 @@ def build_scene(config: SceneConfig | None = None, progress: Callable[[int, int]
         for i in range(n):
             arena.sensor.add("contact", name=f"contact_{i}", subtree1=f"quad_{i}/", data="found", reduce="mindist",
                              num=1)
-    if wrench:  # commands reach MuJoCo through the stage-force callback (quavmj.physics.wrench_callback)
-        stage_forces.install()
+    if wrench:  # room for the stage-force callback's commands (quavmj.physics.wrench_callback)
         arena.size.nuserdata = stage_forces.userdata_size(n)
-    physics = mjcf.Physics.from_mjcf_model(arena)
-    model = physics.model.ptr
+    return arena
+
+
+def build_scene(config: SceneConfig | None = None, progress: Callable[[int, int], None] | None = None) -> Scene:
+    """Compose the arena and N quadrotors ``quad_0 .. quad_{N-1}``, compile once, index the agents.
+
+    ``progress(i, n)`` after each agent is composed (a large N takes minutes: ~40 ms per agent);
+    ``progress(n, n)``, the last, comes just before MuJoCo compiles the model. A configuration
+    built before in this process is not composed again: its compiled model is copied
+    (:func:`_compiled`), and ``progress(n, n)`` is the only call.
+    """
+    config = SceneConfig() if config is None else config
+    n = config.n_agents
+    wrench = config.actuation == "wrench"
+    if wrench:
+        ok, why = stage_forces.self_test()
+        if not ok:  # the probed mjData layout is not trusted: the exact, slower actuator path
+            warnings.warn(f"physics.actuation: the wrench path failed its self-test on this MuJoCo build "
+                          f"({why}); using the MJCF actuators instead", RuntimeWarning, stacklevel=2)
+            config = dataclasses.replace(config, actuation="actuators")
+            wrench = False
+        stage_forces.install()  # commands reach MuJoCo through the stage-force callback (physics.wrench_callback)
+    arena, compiled = _compiled(config, progress)
+    model = copy.copy(compiled)  # a model of the caller's own: editing it leaves the cached one as built
     # Own the MjData: the Physics wrapper is dropped, the model is kept alive by our reference.
     data = mujoco.MjData(model)
 
