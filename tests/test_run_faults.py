@@ -246,14 +246,19 @@ def test_a_large_formation_is_announced_before_its_scene_builds(tmp_path, monkey
 
 def test_a_large_scene_shows_its_progress_while_it_builds(monkeypatch):
     """The progress display says how far the scene is while it builds (LARGE_N lowered to 4 here)."""
+    from quavmj.physics import scene
     from quavmj.simulation import run_budget, runner
 
     monkeypatch.setattr(run_budget, "LARGE_N", 4)
+    monkeypatch.setattr(scene, "_COMPILED", {})  # composed here, not taken from an earlier test's build
     said: list[str] = []
     quavmj.run("paper", overrides={"duration": 0.01}, phase=said.append)
     building = [s for s in said if s.startswith("building the scene")]
     assert building == [f"building the scene: {i}/4 agents ({25 * i} %)" for i in (1, 2, 3)]
     assert said[len(building)] == "compiling the MuJoCo model of 4 agents …"
+    said.clear()
+    quavmj.run("paper", overrides={"duration": 0.01}, phase=said.append)  # built before: nothing to wait for
+    assert not [s for s in said if "scene" in s or "MuJoCo model" in s]
     said.clear()
     monkeypatch.setattr(run_budget, "LARGE_N", 5)  # below it: nothing said before the loop
     quavmj.run("paper", overrides={"duration": 0.01}, phase=said.append)

@@ -193,7 +193,7 @@ def test_a_scene_built_again_is_a_copy_of_the_first_composition_field_by_field()
     first = build_scene(cfg)
     calls = []
     again = build_scene(cfg, progress=lambda i, n: calls.append((i, n)))
-    assert calls == [(3, 3)]  # from the cache: only the last progress call
+    assert calls == []  # from the cache: nothing to wait for
     assert again.model is not first.model and again.data is not first.data
     scene_module._COMPILED.clear()
     fresh = build_scene(cfg)

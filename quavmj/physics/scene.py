@@ -328,9 +328,7 @@ def _compiled(config: SceneConfig, progress: Callable[[int, int], None] | None) 
     """
     key = _config_key(config)
     hit = _COMPILED.get(key)
-    if hit is not None:
-        if progress is not None:
-            progress(config.n_agents, config.n_agents)
+    if hit is not None:  # nothing to wait for: no progress to report
         return hit
     arena = _compose(config, progress)
     model = mjcf.Physics.from_mjcf_model(arena).model.ptr
@@ -399,7 +397,7 @@ def build_scene(config: SceneConfig | None = None, progress: Callable[[int, int]
     ``progress(i, n)`` after each agent is composed (a large N takes minutes: ~40 ms per agent);
     ``progress(n, n)``, the last, comes just before MuJoCo compiles the model. A configuration
     built before in this process is not composed again: its compiled model is copied
-    (:func:`_compiled`), and ``progress(n, n)`` is the only call.
+    (:func:`_compiled`), with no ``progress`` call.
     """
     config = SceneConfig() if config is None else config
     n = config.n_agents
