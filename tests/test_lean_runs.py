@@ -117,19 +117,29 @@ def test_a_run_without_out_writes_to_a_printed_default(tmp_path, monkeypatch, ca
     assert len(list((tmp_path / "runs").iterdir())) == 2
 
 
-def test_every_number_of_a_summary_has_a_unit(tmp_path):
-    """A run with every stage on (rotors, aerodynamics, collisions, sensors, network): every number
-    of its summary.json has a unit in its ``units`` table."""
+EVERY_STAGE = ["--set", "airframe.model='rotors'", "--set", "airframe.preset='cf2'", "--set", "controller.kind='se3'",
+               "--set", "aerodynamics.downwash=true", "--set", "network.enabled=true",
+               "--set", "network.command_link='radio'", "--set", "sensors.enabled=true"]  # fmt: skip
+
+
+@pytest.mark.parametrize("scenario, sets, expected", [
+    # the paper's loop with the network: the quick set's other network runs compile it anyway
+    pytest.param("paper", ["--set", "network.enabled=true"], {"agents[].min_margin.att1", "network.spanning_tree.lost_s"},
+                 id="network"),
+    # every stage at once (rotors, aerodynamics, collisions, sensors, network): a loop of its own,
+    # 60-100 s to compile on a cold cache here
+    pytest.param("hover", EVERY_STAGE, {"agents[].min_margin.att1", "network.spanning_tree.lost_s",
+                                        "collisions.min_distance_m"}, id="every-stage", marks=pytest.mark.slow),
+])  # fmt: skip
+def test_every_number_of_a_summary_has_a_unit(tmp_path, scenario, sets, expected):
+    """Every number of a run's summary.json has a unit in its ``units`` table."""
     out = tmp_path / "run"
-    code = main(["run", "hover", "--duration", "0.1", "--quiet", "--out", str(out),
-                 "--set", "airframe.model='rotors'", "--set", "airframe.preset='cf2'", "--set", "controller.kind='se3'",
-                 "--set", "aerodynamics.downwash=true", "--set", "network.enabled=true",
-                 "--set", "network.command_link='radio'", "--set", "sensors.enabled=true"])  # fmt: skip
+    code = main(["run", scenario, "--duration", "0.1", "--quiet", "--out", str(out), *sets])
     assert code == 0
     summary = json.loads((out / "summary.json").read_text())
     units = summary.pop("units")
     paths = number_paths(summary)
-    assert {"agents[].min_margin.att1", "network.spanning_tree.lost_s", "collisions.min_distance_m"} <= paths
+    assert expected <= paths
     missing = sorted(p for p in paths if p not in units)
     assert not missing, f"numbers without a unit: {missing}"
     assert units["agents[].min_margin.att1"] == "rad" and units["agents[].rms_track_err"] == "m"

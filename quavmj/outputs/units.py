@@ -3,8 +3,9 @@
 Every number is in SI units — m, m/s, rad, rad/s, N, s — in the files and in what the CLI prints;
 counts are ``count``, ratios ``1``. A key's unit follows from its name: a suffix (``_s``, ``_m``,
 ``_N``, ``_steps``), the key itself, or, where the key alone is ambiguous (a constraint group's
-margin), its parent and key. ``tests/test_units.py`` checks that every number of a run with every
-stage on has a unit here, so a new metric without one fails.
+margin), its parent and key. ``tests/test_lean_runs.py`` checks that every number of a run with the
+network on (quick) and of one with every stage on (slow) has a unit here, so a new metric without one
+fails.
 """
 
 from __future__ import annotations
@@ -13,10 +14,11 @@ from typing import Any
 
 __all__ = ["unit", "number_paths", "units_table"]
 
-#: Keys whose unit depends on their parent table: ``min_margin.<group>`` (controllers/README.md §3).
+#: Keys whose unit depends on their parent table: ``min_margin.<group>`` (controllers/README.md §3),
+#: a link's ends (the agents it joins).
 BY_PATH = {"min_margin.p1": "m", "min_margin.p2": "m/s", "min_margin.att1": "rad", "min_margin.att2": "rad/s",
            "first_violation_s.p1": "s", "first_violation_s.p2": "s", "first_violation_s.att1": "s",
-           "first_violation_s.att2": "s"}
+           "first_violation_s.att2": "s", "neighbour_links.from": "index", "neighbour_links.to": "index"}
 #: Keys with a unit of their own.
 BY_KEY = {
     "rms_track_err": "m", "max_track_err": "m", "meas_rms_pos_err": "m", "meas_rms_omega_err": "rad/s",
