@@ -195,6 +195,7 @@ def test_a_scene_built_again_is_a_copy_of_the_first_composition_field_by_field()
     again = build_scene(cfg, progress=lambda i, n: calls.append((i, n)))
     assert calls == []  # from the cache: nothing to wait for
     assert again.model is not first.model and again.data is not first.data
+    assert first.mjcf_model is not None and again.mjcf_model is None  # the cache keeps models, not trees
     scene_module._COMPILED.clear()
     fresh = build_scene(cfg)
     a, b = _model_bytes(again.model), _model_bytes(fresh.model)

@@ -228,13 +228,12 @@ class Scene:
     linear velocity, body angular velocity), ``body_id[i]`` the body ``quad_i/`` (the attachment frame,
     one body per quad: see ``_flatten_core``) that carries the inertial (xfrc_applied there acts at
     the COM), ``ctrl_adr[i]`` the thrust actuator (tau_x, tau_y, tau_z follow; -1 in wrench mode,
-    which has no actuators). ``model`` is the scene's own; ``mjcf_model``, the composed tree it was
-    compiled from, is shared by every scene of the same configuration in this process (read it, do
-    not edit it).
+    which has no actuators). ``model`` is the scene's own; ``mjcf_model`` is the composed tree it was
+    compiled from, or ``None`` when the model was copied from one built before in this process.
     """
 
     config: SceneConfig
-    mjcf_model: mjcf.RootElement
+    mjcf_model: mjcf.RootElement | None
     model: mujoco.MjModel
     data: mujoco.MjData
     n: int
@@ -297,8 +296,9 @@ def _flatten_core(quad: mjcf.RootElement) -> NDArray[np.float64]:
     return com
 
 
-#: Compiled scenes of this process, by configuration (:func:`_compiled`); the oldest goes first.
-_COMPILED: dict[bytes, tuple[mjcf.RootElement, mujoco.MjModel]] = {}
+#: Compiled models of this process, by configuration (:func:`_compiled`); the oldest goes first.
+#: Only the models: a composed tree is ~100x a model's memory (it is the Scene's until the run ends).
+_COMPILED: dict[bytes, mujoco.MjModel] = {}
 _COMPILED_MAX = 8
 
 
@@ -317,24 +317,25 @@ def _config_key(config: SceneConfig) -> bytes:
     return hashlib.sha256(b"\0".join(parts)).digest()
 
 
-def _compiled(config: SceneConfig, progress: Callable[[int, int], None] | None) -> tuple[mjcf.RootElement, mujoco.MjModel]:
-    """The composed MJCF tree and compiled model of ``config``, composed once per process.
+def _compiled(config: SceneConfig, progress: Callable[[int, int], None] | None) -> tuple[mjcf.RootElement | None, mujoco.MjModel]:
+    """The composed MJCF tree (``None`` from the cache) and compiled model of ``config``, composed
+    once per process.
 
     Why: composing with ``dm_control.mjcf`` costs ~40 ms per agent (2.6 s at N = 64), and a
     benchmark, a sweep's worker or a test file builds the same scene again and again. MuJoCo
     compiles the same XML to the same model, so a copy of the cached one is the model a new
-    composition would give (``tests/test_scene.py`` checks it field by field). The cached tree
-    and model are never handed out to be edited: :func:`build_scene` copies the model.
+    composition would give (``tests/test_scene.py`` checks it field by field). The cached model
+    is never handed out to be edited: :func:`build_scene` copies it.
     """
     key = _config_key(config)
     hit = _COMPILED.get(key)
     if hit is not None:  # nothing to wait for: no progress to report
-        return hit
+        return None, hit
     arena = _compose(config, progress)
     model = mjcf.Physics.from_mjcf_model(arena).model.ptr
     while len(_COMPILED) >= _COMPILED_MAX:
         del _COMPILED[next(iter(_COMPILED))]
-    _COMPILED[key] = (arena, model)
+    _COMPILED[key] = model
     return arena, model
 
 
