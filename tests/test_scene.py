@@ -183,13 +183,13 @@ def _model_bytes(model) -> dict:
     return out
 
 
-def test_a_scene_built_again_is_a_copy_of_the_first_composition_field_by_field():
+def test_a_scene_built_again_is_a_copy_of_the_first_composition_field_by_field(monkeypatch):
     """``build_scene`` composes a configuration once per process and copies its compiled model
     after: the copy must be what a new composition gives, and be the caller's own."""
     from quavmj.physics import scene as scene_module
 
     cfg = SceneConfig(n_agents=3, actuation="wrench", collision=(0.1, 0.05))
-    scene_module._COMPILED.clear()
+    monkeypatch.setattr(scene_module, "_COMPILED", {})  # this test's own cache, emptied again below
     first = build_scene(cfg)
     calls = []
     again = build_scene(cfg, progress=lambda i, n: calls.append((i, n)))

@@ -82,8 +82,8 @@ def euler_rate_matrix(euler: ArrayLike) -> NDArray[np.float64]:
 
 
 def _as_agents(value: ArrayLike, n: int, shape: tuple[int, ...]) -> NDArray[np.float64]:
-    """``value`` as ``(n, *shape)`` floats: itself when it already is (the common case, and a quarter
-    of a step's time when broadcast anyway), else a broadcast view."""
+    """``value`` as ``(n, *shape)`` floats: ``value`` itself when it has that shape already (the
+    common case: ``np.broadcast_to`` of it anyway cost a quarter of a step), else a broadcast view."""
     value = np.asarray(value, dtype=float)
     if value.shape == (n, *shape):
         return value
