@@ -8,6 +8,10 @@ split but cost every kernel's compile (minutes on this machine), for no more evi
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numba
 import numpy as np
 import pytest
@@ -62,3 +66,17 @@ def test_the_display_says_what_happens_after_the_loop(tmp_path):
                phase=lambda what: seen.append((what, (out / "timeseries.npz").exists())))
     assert seen == [("writing timeseries.npz …", False)]
     assert (out / "timeseries.npz").exists() and (out / "summary.json").exists()
+
+
+@pytest.mark.parametrize("env_opt, numba_first, expected", [(None, False, 1), (None, True, 1), ("3", False, 3)])
+def test_kernels_compile_at_llvm_o1_unless_the_user_sets_numba_opt(env_opt, numba_first, expected):
+    """The first compile is a quarter shorter at -O1, at the same speed and the same bits (quavmj/__init__).
+    A user's own ``NUMBA_OPT`` wins, and a numba imported before quavmj is told as well."""
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_OPT"}
+    if env_opt is not None:
+        env["NUMBA_OPT"] = env_opt
+    imports = "import numba, quavmj" if numba_first else "import quavmj, numba"
+    code = f"{imports}; from numba.core import config; config.reload_config(); print(int(numba.config.OPT))"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120,
+                          check=True)  # fmt: skip
+    assert int(proc.stdout) == expected, proc.stderr
