@@ -77,6 +77,40 @@ def _wobble(t, state):
     return d1, d2
 
 
+# Scheduling under `pytest -n auto` (pyproject: --dist loadgroup)
+#
+# On a cold kernel cache most of the quick set's time is numba compiling a few large loops, and two
+# workers that start the same one compile it twice (the network loop did: 17 s and 33 s here, at
+# the same time). xdist hands each group below to one worker, the largest groups first, before any
+# ungrouped test. So one worker starts with the paper loop (and the controller's `formation_step`
+# in it), then flies the network loop that reuses it, while the other flies the two baseline
+# harnesses, which compile only their own kernels; the ungrouped tests, many of which fly the paper
+# loop, start once it is in the cache. A name here that no longer exists only makes the cold set
+# slower: `test_compile_groups.py` checks that each still names a test.
+COMPILE_GROUPS: dict[str, tuple[str, ...]] = {
+    "formation-loops": (
+        "test_aerodynamics.py::test_ideal_runs_have_no_collisions_unless_asked",  # the paper loop
+        "test_lean_runs.py::test_every_number_of_a_summary_has_a_unit",  # the network loop, then its users
+        "test_network.py::test_capacity_per_sender_and_shared_drops_the_excess",
+        "test_network.py::test_out_of_range_links_leave_the_graph_and_the_lost_spanning_tree_is_reported",
+        "test_network.py::test_a_cut_link_leaves_the_receiving_controller_on_the_stale_value",
+        "test_recording_run.py::test_network_run_records_links_and_every_loss",
+        "test_robustness.py::test_an_interrupted_study_keeps_its_runs_and_resumes_without_duplicates",
+        "test_robustness.py::test_results_have_one_row_per_cell_with_its_run",
+        "test_robustness.py::test_report_breaking_point_agrees_with_its_rows",
+    ),
+    "baseline-harnesses": ("test_baseline_pid.py::", "test_baseline_se3.py::"),
+}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        where = item.nodeid.split("/")[-1].split("[")[0]
+        for group, names in COMPILE_GROUPS.items():
+            if any(where == name or (name.endswith("::") and where.startswith(name)) for name in names):
+                item.add_marker(pytest.mark.xdist_group(group))
+
+
 # Factories of a scenario (for make_reference.py's cases)
 def python_formation(sc):
     """The scenario's own controller, driven through the Python loop."""
