@@ -77,14 +77,16 @@ def _wobble(t, state):
     return d1, d2
 
 
-# Scheduling under `pytest -n auto` (pyproject: --dist loadgroup)
+# Scheduling under `pytest -n auto` (pyproject: --dist loadgroup --no-loadscope-reorder)
 #
-# On a cold kernel cache most of the quick set's time is numba compiling a few large loops, and two
-# workers that start the same one compile it twice (the network loop did: 17 s and 33 s here, at
-# the same time). xdist hands each group below to one worker, the largest groups first, before any
-# ungrouped test. So one worker starts with the paper loop (and the controller's `formation_step`
-# in it), then flies the network loop that reuses it, while the other flies the two baseline
-# harnesses, which compile only their own kernels; the ungrouped tests, many of which fly the paper
+# On a cold kernel cache most of the quick set's time is numba compiling a few large loops and many
+# small kernels, and two workers that start the same one at once compile it twice: the network loop
+# did (17 s and 33 s here), and so did a file's kernels whenever both workers took tests of the same
+# file. So every test runs with the rest of its file on one worker (an xdist group per file), and
+# the groups below come first, in this order: the paper loop (with the controller's
+# `formation_step` inside) and then the network loop that reuses it on one worker; the two baseline
+# harnesses, which compile only their own kernels, on the other; then the files whose runs host a
+# stage in Python (compiled segments of their own). The other files, many of which fly the paper
 # loop, start once it is in the cache. A name here that no longer exists only makes the cold set
 # slower: `test_compile_groups.py` checks that each still names a test.
 COMPILE_GROUPS: dict[str, tuple[str, ...]] = {
@@ -99,16 +101,27 @@ COMPILE_GROUPS: dict[str, tuple[str, ...]] = {
         "test_robustness.py::test_results_have_one_row_per_cell_with_its_run",
         "test_robustness.py::test_report_breaking_point_agrees_with_its_rows",
     ),
-    "baseline-harnesses": ("test_baseline_pid.py::", "test_baseline_se3.py::"),
+    "baseline-harnesses": ("test_baseline_pid.py", "test_baseline_se3.py"),
+    "python-hosted-loops": ("test_constraint_reports.py", "test_controller_protocol.py", "test_envelope.py",
+                            "test_reference_runs.py"),
 }
 
 
+def _group(nodeid: str) -> tuple[int, str]:
+    """(rank, group) of a test: a group above by its place in the table, else its file's, after them."""
+    file, _, rest = nodeid.split("/")[-1].partition("::")
+    test = f"{file}::{rest.split('[')[0]}"
+    for rank, (group, names) in enumerate(COMPILE_GROUPS.items()):
+        if test in names or file in names:
+            return rank, group
+    return len(COMPILE_GROUPS), file
+
+
 def pytest_collection_modifyitems(config, items):
+    groups = {item.nodeid: _group(item.nodeid) for item in items}
+    items.sort(key=lambda item: groups[item.nodeid][0])  # stable: within a rank, collection order
     for item in items:
-        where = item.nodeid.split("/")[-1].split("[")[0]
-        for group, names in COMPILE_GROUPS.items():
-            if any(where == name or (name.endswith("::") and where.startswith(name)) for name in names):
-                item.add_marker(pytest.mark.xdist_group(group))
+        item.add_marker(pytest.mark.xdist_group(groups[item.nodeid][1]))
 
 
 # Factories of a scenario (for make_reference.py's cases)

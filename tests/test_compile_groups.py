@@ -23,7 +23,7 @@ def _functions(file: str) -> set[str]:
 
 @pytest.mark.parametrize("name", [n for names in COMPILE_GROUPS.values() for n in names])
 def test_each_grouped_name_is_a_test_of_its_file(name):
-    file, _, function = name.partition("::")
+    file, _, function = name.partition("::")  # "file.py" alone: the whole file
     assert (HERE / file).is_file(), f"{name}: no such test file"
     tests = {f for f in _functions(file) if f.startswith("test_")}
     if function:
@@ -40,11 +40,16 @@ class _Item:
         self.marks.append(mark)
 
 
-def test_grouped_tests_get_their_mark_and_the_others_none():
-    items = [_Item("tests/test_baseline_pid.py::test_follows_a_circle"),
-             _Item("tests/test_lean_runs.py::test_every_number_of_a_summary_has_a_unit[network]"),
+def test_tests_are_grouped_by_file_the_tables_groups_first():
+    items = [_Item("tests/test_scene.py::test_baseline_pid"),
              _Item("tests/test_lean_runs.py::test_the_paper_run_directory_is_lean"),
-             _Item("tests/test_scene.py::test_baseline_pid")]
+             _Item("tests/test_baseline_se3.py::test_follows_a_1m_circle_at_half_rad_per_s"),
+             _Item("tests/test_lean_runs.py::test_every_number_of_a_summary_has_a_unit[network]"),
+             _Item("tests/test_scene.py::test_b")]
     pytest_collection_modifyitems(None, items)
-    groups = [[m.args[0] for m in item.marks if m.name == "xdist_group"] for item in items]
-    assert groups == [["baseline-harnesses"], ["formation-loops"], [], []]
+    order = [(item.nodeid.split("::")[1], [m.args[0] for m in item.marks if m.name == "xdist_group"]) for item in items]
+    assert order == [("test_every_number_of_a_summary_has_a_unit[network]", ["formation-loops"]),
+                     ("test_follows_a_1m_circle_at_half_rad_per_s", ["baseline-harnesses"]),
+                     ("test_baseline_pid", ["test_scene.py"]),
+                     ("test_the_paper_run_directory_is_lean", ["test_lean_runs.py"]),
+                     ("test_b", ["test_scene.py"])]
