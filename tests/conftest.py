@@ -80,19 +80,29 @@ def _wobble(t, state):
 # Scheduling under `pytest -n auto` (pyproject: --dist loadgroup --no-loadscope-reorder)
 #
 # On a cold kernel cache most of the quick set's time is numba compiling a few large loops and many
-# small kernels, and two workers that start the same one at once compile it twice: the network loop
-# did (17 s and 33 s here), and so did a file's kernels whenever both workers took tests of the same
-# file. So every test runs with the rest of its file on one worker (an xdist group per file), and
-# the groups below come first, in this order: the paper loop (with the controller's
-# `formation_step` inside) and then the network loop that reuses it on one worker; the two baseline
-# harnesses, which compile only their own kernels, on the other; then the files whose runs host a
-# stage in Python (compiled segments of their own). The other files, many of which fly the paper
-# loop, start once it is in the cache. A name here that no longer exists only makes the cold set
-# slower: `test_compile_groups.py` checks that each still names a test.
+# small kernels. Two workers that start the same one at once compile it twice: the network loop did
+# (17 s and 33 s here), and so did a file's kernels whenever both workers took tests of one file. So
+# every test runs with the rest of its file on one worker (an xdist group per file), after the two
+# groups below, which the two workers start with:
+#
+# * one worker compiles the paper loop, with the controller's `formation_step` inside, and then the
+#   loops of the runs that host a stage in Python (segments without `formation_step`);
+# * the other flies the two baseline harnesses (their own kernels only) and then the network loop.
+#   By then `formation_step` is in the cache, and a loop that calls a cached `formation_step`
+#   compiles in about half the time of one whose process compiled it (measured here: the network
+#   loop 17 s against 40 s, the paper loop 15 s against 25 s; numba re-optimises the callee's
+#   in-process build in every caller).
+#
+# The other files, many of which fly the paper loop, start once it is in the cache. A name here that
+# no longer exists only makes the cold set slower: `test_compile_groups.py` checks each.
 COMPILE_GROUPS: dict[str, tuple[str, ...]] = {
-    "formation-loops": (
-        "test_aerodynamics.py::test_ideal_runs_have_no_collisions_unless_asked",  # the paper loop
-        "test_lean_runs.py::test_every_number_of_a_summary_has_a_unit",  # the network loop, then its users
+    "paper-loop-then-python-hosted": (
+        "test_aerodynamics.py::test_ideal_runs_have_no_collisions_unless_asked",
+        "test_constraint_reports.py", "test_controller_protocol.py", "test_envelope.py", "test_reference_runs.py",
+    ),
+    "baselines-then-network-loop": (
+        "test_baseline_pid.py", "test_baseline_se3.py",
+        "test_lean_runs.py::test_every_number_of_a_summary_has_a_unit",
         "test_network.py::test_capacity_per_sender_and_shared_drops_the_excess",
         "test_network.py::test_out_of_range_links_leave_the_graph_and_the_lost_spanning_tree_is_reported",
         "test_network.py::test_a_cut_link_leaves_the_receiving_controller_on_the_stale_value",
@@ -101,25 +111,24 @@ COMPILE_GROUPS: dict[str, tuple[str, ...]] = {
         "test_robustness.py::test_results_have_one_row_per_cell_with_its_run",
         "test_robustness.py::test_report_breaking_point_agrees_with_its_rows",
     ),
-    "baseline-harnesses": ("test_baseline_pid.py", "test_baseline_se3.py"),
-    "python-hosted-loops": ("test_constraint_reports.py", "test_controller_protocol.py", "test_envelope.py",
-                            "test_reference_runs.py"),
 }
 
 
-def _group(nodeid: str) -> tuple[int, str]:
-    """(rank, group) of a test: a group above by its place in the table, else its file's, after them."""
+def _group(nodeid: str) -> tuple[tuple[int, int], str]:
+    """((rank, place), group) of a test: a group above (its rank and the test's place in it), else
+    its file's group, after them."""
     file, _, rest = nodeid.split("/")[-1].partition("::")
     test = f"{file}::{rest.split('[')[0]}"
     for rank, (group, names) in enumerate(COMPILE_GROUPS.items()):
-        if test in names or file in names:
-            return rank, group
-    return len(COMPILE_GROUPS), file
+        for place, name in enumerate(names):
+            if name in (test, file):
+                return (rank, place), group
+    return (len(COMPILE_GROUPS), 0), file
 
 
 def pytest_collection_modifyitems(config, items):
     groups = {item.nodeid: _group(item.nodeid) for item in items}
-    items.sort(key=lambda item: groups[item.nodeid][0])  # stable: within a rank, collection order
+    items.sort(key=lambda item: groups[item.nodeid][0])  # stable: collection order within a place
     for item in items:
         item.add_marker(pytest.mark.xdist_group(groups[item.nodeid][1]))
 

@@ -48,8 +48,8 @@ def test_tests_are_grouped_by_file_the_tables_groups_first():
              _Item("tests/test_scene.py::test_b")]
     pytest_collection_modifyitems(None, items)
     order = [(item.nodeid.split("::")[1], [m.args[0] for m in item.marks if m.name == "xdist_group"]) for item in items]
-    assert order == [("test_every_number_of_a_summary_has_a_unit[network]", ["formation-loops"]),
-                     ("test_follows_a_1m_circle_at_half_rad_per_s", ["baseline-harnesses"]),
+    assert order == [("test_follows_a_1m_circle_at_half_rad_per_s", ["baselines-then-network-loop"]),
+                     ("test_every_number_of_a_summary_has_a_unit[network]", ["baselines-then-network-loop"]),
                      ("test_baseline_pid", ["test_scene.py"]),
                      ("test_the_paper_run_directory_is_lean", ["test_lean_runs.py"]),
                      ("test_b", ["test_scene.py"])]
