@@ -121,13 +121,30 @@ def test_wrench_path_equals_actuator_path(integrator):
     assert dp <= 1e-9 and datt <= 1e-9 and dw <= 1e-9, (dp, datt, dw)
 
 
-def test_the_models_gyroscopic_term_is_np_cross_bit_for_bit():
-    """``reference_model._cross`` replaces ``np.cross`` for speed (half of a harness step's time):
-    the same products in the same order, so the model's trajectories keep their bits."""
+def _eq1_as_arrays(x, F, tau, f_w, t_w, m, J, g):
+    """Eq. (1) z-up as numpy array expressions over all agents (the module's form before it was
+    compiled agent by agent), with ``np.cross`` and ``einsum``."""
+    R, H = ref.rotation_matrix(x[:, 6:9]), ref.euler_rate_matrix(x[:, 6:9])
+    w = x[:, 9:12]
+    accel = R[:, :, 2] * (F / m)[:, None] - np.array([0.0, 0.0, g]) + f_w / m[:, None]
+    tau_body = tau + np.einsum("nji,nj->ni", R, t_w)
+    return np.concatenate([x[:, 3:6], accel, np.einsum("nij,nj->ni", H, w),
+                           (tau_body - np.cross(w, J * w)) / J], axis=1)
+
+
+def test_the_compiled_model_is_eq_1_agent_by_agent():
+    """The model's per-agent arithmetic is eq. (1) written as array expressions, to rounding, for
+    every input at once (each term of v', Sigma' and Omega' is exercised), and its gyroscopic term
+    is ``np.cross``'s bit for bit."""
     rng = np.random.default_rng(3)
     for n in (1, 4, 64):
-        a, b = rng.normal(size=(n, 3)), rng.normal(size=(n, 3)) * rng.uniform(1e-6, 1e6, (n, 1))
-        np.testing.assert_array_equal(ref._cross(a, b), np.cross(a, b))
+        x = rng.normal(size=(n, 12))
+        x[:, 7] = rng.uniform(-1.4, 1.4, n)  # theta away from the Euler singularity
+        F, tau = rng.uniform(0.0, 40.0, n), rng.normal(size=(n, 3))
+        f_w, t_w = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+        m, J = rng.uniform(0.02, 2.0, n), rng.uniform(1e-5, 0.05, (n, 3))
+        got = ref.dynamics(x, F, tau, f_w, t_w, mass=m, inertia=J, g=9.81)
+        np.testing.assert_allclose(got, _eq1_as_arrays(x, F, tau, f_w, t_w, m, J, 9.81), rtol=1e-12, atol=1e-12)
     x = rng.normal(size=(N, 12))
     J = np.array([0.0211, 0.0219, 0.0366])
     xdot = ref.dynamics(x, np.full(N, 13.7), np.zeros((N, 3)), mass=1.4, inertia=J)

@@ -30,6 +30,7 @@ through :func:`disturbance_wrench`.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -46,58 +47,114 @@ __all__ = [
 #: Gravity of the paper scenario [m/s^2].
 G = 9.8
 
+# The arithmetic is compiled, one agent at a time: the controller tests fly this model in closed loop
+# at 1 kHz, and as numpy array expressions on (1, 3) arrays an RK4 step cost ~600 us, almost all of
+# it numpy's per-call overhead (half of those tests' time). The functions below keep the numpy API.
+
+
+@numba.njit(cache=True, inline="always")
+def _rotation(phi: float, theta: float, psi: float):
+    """The nine entries of ``R = Rz(psi) Ry(theta) Rx(phi)``, row by row."""
+    cphi, ctheta, cpsi = np.cos(phi), np.cos(theta), np.cos(psi)
+    sphi, stheta, spsi = np.sin(phi), np.sin(theta), np.sin(psi)
+    return (cpsi * ctheta, cpsi * stheta * sphi - spsi * cphi, cpsi * stheta * cphi + spsi * sphi,
+            spsi * ctheta, spsi * stheta * sphi + cpsi * cphi, spsi * stheta * cphi - cpsi * sphi,
+            -stheta, ctheta * sphi, ctheta * cphi)
+
+
+@numba.njit(cache=True, inline="always")
+def _euler_rate(phi: float, theta: float):
+    """The nine entries of ``H(Sigma)`` (``Sigma' = H Omega``), row by row."""
+    cphi, sphi = np.cos(phi), np.sin(phi)
+    ctheta, ttheta = np.cos(theta), np.tan(theta)
+    return (1.0, sphi * ttheta, cphi * ttheta,
+            0.0, cphi, -sphi,
+            0.0, sphi / ctheta, cphi / ctheta)
+
+
+@numba.njit(cache=True)
+def _matrices(euler: NDArray[np.float64], which: int, out: NDArray[np.float64]) -> None:
+    """``out[i]`` = the nine entries of R (``which`` 0) or H (1) of ``euler[i]``: ``(M, 3)`` -> ``(M, 9)``."""
+    for i in range(euler.shape[0]):
+        if which == 0:
+            entries = _rotation(euler[i, 0], euler[i, 1], euler[i, 2])
+        else:
+            entries = _euler_rate(euler[i, 0], euler[i, 1])
+        for j in range(9):
+            out[i, j] = entries[j]
+
+
+def _matrix_of(euler: ArrayLike, which: int) -> NDArray[np.float64]:
+    euler = np.ascontiguousarray(euler, dtype=float)
+    out = np.empty(euler.shape[:-1] + (3, 3))
+    _matrices(euler.reshape(-1, 3), which, out.reshape(-1, 9))
+    return out
+
 
 def rotation_matrix(euler: ArrayLike) -> NDArray[np.float64]:
     """``R = Rz(psi) Ry(theta) Rx(phi)`` for ZYX Euler angles ``(..., 3)`` -> ``(..., 3, 3)``."""
-    euler = np.asarray(euler, dtype=float)
-    cphi, ctheta, cpsi = np.cos(euler[..., 0]), np.cos(euler[..., 1]), np.cos(euler[..., 2])
-    sphi, stheta, spsi = np.sin(euler[..., 0]), np.sin(euler[..., 1]), np.sin(euler[..., 2])
-    R = np.empty(euler.shape[:-1] + (3, 3))
-    R[..., 0, 0] = cpsi * ctheta
-    R[..., 0, 1] = cpsi * stheta * sphi - spsi * cphi
-    R[..., 0, 2] = cpsi * stheta * cphi + spsi * sphi
-    R[..., 1, 0] = spsi * ctheta
-    R[..., 1, 1] = spsi * stheta * sphi + cpsi * cphi
-    R[..., 1, 2] = spsi * stheta * cphi - cpsi * sphi
-    R[..., 2, 0] = -stheta
-    R[..., 2, 1] = ctheta * sphi
-    R[..., 2, 2] = ctheta * cphi
-    return R
+    return _matrix_of(euler, 0)
 
 
 def euler_rate_matrix(euler: ArrayLike) -> NDArray[np.float64]:
     """``H(Sigma)`` with ``Sigma' = H Omega`` (controllers/README.md §1), ``(..., 3)`` -> ``(..., 3, 3)``."""
-    euler = np.asarray(euler, dtype=float)
-    cphi, sphi = np.cos(euler[..., 0]), np.sin(euler[..., 0])
-    ctheta, ttheta = np.cos(euler[..., 1]), np.tan(euler[..., 1])
-    H = np.zeros(euler.shape[:-1] + (3, 3))
-    H[..., 0, 0] = 1.0
-    H[..., 0, 1] = sphi * ttheta
-    H[..., 0, 2] = cphi * ttheta
-    H[..., 1, 1] = cphi
-    H[..., 1, 2] = -sphi
-    H[..., 2, 1] = sphi / ctheta
-    H[..., 2, 2] = cphi / ctheta
-    return H
+    return _matrix_of(euler, 1)
 
 
-def _as_agents(value: ArrayLike, n: int, shape: tuple[int, ...]) -> NDArray[np.float64]:
-    """``value`` as ``(n, *shape)`` floats: ``value`` itself when it has that shape already (the
-    common case: ``np.broadcast_to`` of it anyway cost a quarter of a step), else a broadcast view."""
+@numba.njit(cache=True)
+def _derivative(x, F, tau, f_w, t_w, m, J, g, out) -> None:
+    """``out = x'`` of eq. (1) z-up, agent by agent (the arguments as :func:`_agents` makes them)."""
+    for i in range(x.shape[0]):
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _rotation(x[i, 6], x[i, 7], x[i, 8])
+        h00, h01, h02, h10, h11, h12, h20, h21, h22 = _euler_rate(x[i, 6], x[i, 7])
+        w0, w1, w2 = x[i, 9], x[i, 10], x[i, 11]
+        a = F[i] / m[i]
+        out[i, 0], out[i, 1], out[i, 2] = x[i, 3], x[i, 4], x[i, 5]
+        # v' = (F/m) R e3 - g e3 + f_w / m
+        out[i, 3] = r02 * a + f_w[i, 0] / m[i]
+        out[i, 4] = r12 * a + f_w[i, 1] / m[i]
+        out[i, 5] = (r22 * a - g) + f_w[i, 2] / m[i]
+        # Sigma' = H Omega
+        out[i, 6] = h00 * w0 + h01 * w1 + h02 * w2
+        out[i, 7] = h10 * w0 + h11 * w1 + h12 * w2
+        out[i, 8] = h20 * w0 + h21 * w1 + h22 * w2
+        # Omega' = J^-1 (tau + R^T t_w - Omega x J Omega)
+        t0 = tau[i, 0] + (r00 * t_w[i, 0] + r10 * t_w[i, 1] + r20 * t_w[i, 2])
+        t1 = tau[i, 1] + (r01 * t_w[i, 0] + r11 * t_w[i, 1] + r21 * t_w[i, 2])
+        t2 = tau[i, 2] + (r02 * t_w[i, 0] + r12 * t_w[i, 1] + r22 * t_w[i, 2])
+        jw0, jw1, jw2 = J[i, 0] * w0, J[i, 1] * w1, J[i, 2] * w2
+        out[i, 9] = (t0 - (w1 * jw2 - w2 * jw1)) / J[i, 0]
+        out[i, 10] = (t1 - (w2 * jw0 - w0 * jw2)) / J[i, 1]
+        out[i, 11] = (t2 - (w0 * jw1 - w1 * jw0)) / J[i, 2]
+
+
+@numba.njit(cache=True)
+def _rk4(x, h, F, tau, f_w, t_w, m, J, g):
+    """Classical RK4 of :func:`_derivative` over one step ``h``, every input held."""
+    k1, k2, k3, k4 = np.empty_like(x), np.empty_like(x), np.empty_like(x), np.empty_like(x)
+    _derivative(x, F, tau, f_w, t_w, m, J, g, k1)
+    _derivative(x + 0.5 * h * k1, F, tau, f_w, t_w, m, J, g, k2)
+    _derivative(x + 0.5 * h * k2, F, tau, f_w, t_w, m, J, g, k3)
+    _derivative(x + h * k3, F, tau, f_w, t_w, m, J, g, k4)
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def _as_agents(value: ArrayLike | None, n: int, shape: tuple[int, ...]) -> NDArray[np.float64]:
+    """``value`` as a C-contiguous ``(n, *shape)`` float array (``None``: zeros), so that the
+    compiled functions see one type whatever the caller passed (a scalar mass, one inertia for all)."""
+    if value is None:
+        return np.zeros((n, *shape))
     value = np.asarray(value, dtype=float)
-    if value.shape == (n, *shape):
-        return value
-    return np.broadcast_to(value, (n, *shape))
+    if value.shape != (n, *shape):
+        value = np.broadcast_to(value, (n, *shape))
+    return np.ascontiguousarray(value)
 
 
-def _cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Row-wise ``a x b`` of ``(N, 3)`` arrays: the products and differences of ``np.cross``, in its
-    order (so the same bits), without its axis bookkeeping (~10x the arithmetic for N of a few)."""
-    out = np.empty_like(a)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
+def _agents(x, thrust, torque, dist_force, dist_torque, mass, inertia, g) -> tuple:
+    """The compiled functions' arguments after ``x``: every input as its ``(N, ...)`` array."""
+    n = x.shape[0]
+    return (_as_agents(thrust, n, ()), _as_agents(torque, n, (3,)), _as_agents(dist_force, n, (3,)),
+            _as_agents(dist_torque, n, (3,)), _as_agents(mass, n, ()), _as_agents(inertia, n, (3,)), float(g))
 
 
 def dynamics(
@@ -126,30 +183,10 @@ def dynamics(
     Returns:
         ``x'`` with shape ``(N, 12)``.
     """
-    x = np.asarray(x, dtype=float)
-    n = x.shape[0]
-    m = _as_agents(mass, n, ())
-    J = _as_agents(inertia, n, (3,))
-    F = _as_agents(thrust, n, ())
-    tau = _as_agents(torque, n, (3,))
-    v, euler, omega = x[:, 3:6], x[:, 6:9], x[:, 9:12]
-    R = rotation_matrix(euler)
-
-    accel = R[:, :, 2] * (F / m)[:, None]
-    accel[:, 2] -= g
-    tau_total = tau.copy()
-    if dist_force is not None:
-        accel += _as_agents(dist_force, n, (3,)) / m[:, None]
-    if dist_torque is not None:
-        # World torque seen in the body frame: R^T t_w.
-        tau_total += np.einsum("nji,nj->ni", R, _as_agents(dist_torque, n, (3,)))
-
-    xdot = np.empty_like(x)
-    xdot[:, 0:3] = v
-    xdot[:, 3:6] = accel
-    xdot[:, 6:9] = np.einsum("nij,nj->ni", euler_rate_matrix(euler), omega)
-    xdot[:, 9:12] = (tau_total - _cross(omega, J * omega)) / J
-    return xdot
+    x = np.ascontiguousarray(x, dtype=float)
+    out = np.empty_like(x)
+    _derivative(x, *_agents(x, thrust, torque, dist_force, dist_torque, mass, inertia, g), out)
+    return out
 
 
 def disturbance_wrench(
@@ -177,22 +214,20 @@ def rk4_step(
     torque: ArrayLike,
     dist_force: ArrayLike | None = None,
     dist_torque: ArrayLike | None = None,
-    **params,
+    *,
+    mass: ArrayLike,
+    inertia: ArrayLike,
+    g: float = G,
 ) -> NDArray[np.float64]:
     """One classical RK4 step of :func:`dynamics` with every input held over ``[t, t+h)``.
 
     Thrust and ``torque`` are held in the body frame (they are actuator
     commands); ``dist_force`` and ``dist_torque`` are held in the world frame, as
-    MuJoCo holds ``xfrc_applied`` over all four RK4 stages. ``params`` are the
-    keyword-only physical parameters of :func:`dynamics`.
+    MuJoCo holds ``xfrc_applied`` over all four RK4 stages. ``mass``, ``inertia``
+    and ``g`` are :func:`dynamics`' physical parameters.
     """
-    x = np.asarray(x, dtype=float)
-    args = (thrust, torque, dist_force, dist_torque)
-    k1 = dynamics(x, *args, **params)
-    k2 = dynamics(x + 0.5 * h * k1, *args, **params)
-    k3 = dynamics(x + 0.5 * h * k2, *args, **params)
-    k4 = dynamics(x + h * k3, *args, **params)
-    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    x = np.ascontiguousarray(x, dtype=float)
+    return _rk4(x, float(h), *_agents(x, thrust, torque, dist_force, dist_torque, mass, inertia, g))
 
 
 def simulate(
