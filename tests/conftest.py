@@ -77,7 +77,7 @@ def _wobble(t, state):
     return d1, d2
 
 
-# Scheduling under `pytest -n auto` (pyproject: --dist loadgroup --no-loadscope-reorder)
+# Scheduling under `pytest -n auto` (pyproject's addopts: --dist loadgroup --no-loadscope-reorder)
 #
 # On a cold kernel cache most of the quick set's time is numba compiling a few large loops and many
 # small kernels. Two workers that start the same one at once compile it twice: the network loop did
@@ -88,10 +88,11 @@ def _wobble(t, state):
 # * one worker compiles the paper loop, with the controller's `formation_step` inside, and then the
 #   loops of the runs that host a stage in Python (segments without `formation_step`);
 # * the other flies the two baseline harnesses (their own kernels only) and then the network loop.
-#   By then `formation_step` is in the cache, and a loop that calls a cached `formation_step`
-#   compiles in about half the time of one whose process compiled it (measured here: the network
-#   loop 17 s against 40 s, the paper loop 15 s against 25 s; numba re-optimises the callee's
-#   in-process build in every caller).
+#   By then `formation_step` is in the cache, and a loop whose process loaded `formation_step` from
+#   the cache compiles in about two thirds of the time of one whose process compiled it (measured
+#   here, one process after the other: the network loop 19 s against 31 s, the paper loop 15 s
+#   against 26 s). Why, we did not find: recompiling `formation_step` or freezing the garbage
+#   collector after its compile changed nothing.
 #
 # The other files, many of which fly the paper loop, start once it is in the cache. A name here that
 # no longer exists only makes the cold set slower: `test_compile_groups.py` checks each.
