@@ -85,7 +85,7 @@ def _matrices(euler: NDArray[np.float64], which: int, out: NDArray[np.float64]) 
 
 
 def _matrix_of(euler: ArrayLike, which: int) -> NDArray[np.float64]:
-    euler = np.ascontiguousarray(euler, dtype=float)
+    euler = _plain(euler)
     out = np.empty(euler.shape[:-1] + (3, 3))
     _matrices(euler.reshape(-1, 3), which, out.reshape(-1, 9))
     return out
@@ -139,15 +139,21 @@ def _rk4(x, h, F, tau, f_w, t_w, m, J, g):
     return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
+def _plain(value: ArrayLike) -> NDArray[np.float64]:
+    """``value`` as a writable C-contiguous float array: the one array type the compiled functions
+    are built for (a read-only or strided input would compile them again, ~3 s)."""
+    return np.require(np.asarray(value, dtype=float), requirements=("C", "W"))
+
+
 def _as_agents(value: ArrayLike | None, n: int, shape: tuple[int, ...]) -> NDArray[np.float64]:
-    """``value`` as a C-contiguous ``(n, *shape)`` float array (``None``: zeros), so that the
-    compiled functions see one type whatever the caller passed (a scalar mass, one inertia for all)."""
+    """``value`` as a plain ``(n, *shape)`` array (``None``: zeros), whatever the caller passed (a
+    scalar mass, one inertia for all)."""
     if value is None:
         return np.zeros((n, *shape))
     value = np.asarray(value, dtype=float)
     if value.shape != (n, *shape):
         value = np.broadcast_to(value, (n, *shape))
-    return np.ascontiguousarray(value)
+    return _plain(value)
 
 
 def _agents(x, thrust, torque, dist_force, dist_torque, mass, inertia, g) -> tuple:
@@ -183,7 +189,7 @@ def dynamics(
     Returns:
         ``x'`` with shape ``(N, 12)``.
     """
-    x = np.ascontiguousarray(x, dtype=float)
+    x = _plain(x)
     out = np.empty_like(x)
     _derivative(x, *_agents(x, thrust, torque, dist_force, dist_torque, mass, inertia, g), out)
     return out
@@ -226,7 +232,7 @@ def rk4_step(
     MuJoCo holds ``xfrc_applied`` over all four RK4 stages. ``mass``, ``inertia``
     and ``g`` are :func:`dynamics`' physical parameters.
     """
-    x = np.ascontiguousarray(x, dtype=float)
+    x = _plain(x)
     return _rk4(x, float(h), *_agents(x, thrust, torque, dist_force, dist_torque, mass, inertia, g))
 
 
