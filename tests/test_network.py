@@ -21,7 +21,7 @@ H = 1e-3
 STALE = STAT_FIELDS.index("stale")
 
 
-@numba.njit
+@numba.njit(cache=True)  # compiled once per cache, not in every test process (~5 s)
 def _stream(m, L, steps, d):
     """One link, a packet sent every step at distance d: (delay or LOST/OUT_OF_RANGE, send step
     of what the receiver holds after each step)."""

@@ -22,12 +22,12 @@ from quavmj.physics.airframes import PRESETS, load_airframe
 PAPER = load_airframe("paper")
 
 
-@numba.njit
+@numba.njit(cache=True)
 def _mix_one(F, tx, ty, tz, Ainv, f_max, f, work):
     return R.mix(F, tx, ty, tz, Ainv, f_max, f, 0, work)
 
 
-@numba.njit
+@numba.njit(cache=True)
 def _lag_one(cmd, f, coef, applied):
     R.lag_step(cmd, f, coef, applied, 0)
 
