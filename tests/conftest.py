@@ -118,7 +118,8 @@ COMPILE_GROUPS: dict[str, tuple[str, ...]] = {
 def _group(nodeid: str) -> tuple[tuple[int, int], str]:
     """((rank, place), group) of a test: a group above (its rank and the test's place in it), else
     its file's group, after them."""
-    file, _, rest = nodeid.split("/")[-1].partition("::")
+    path, _, rest = nodeid.partition("::")  # the path first: a parameter's id may hold a "/"
+    file = path.rsplit("/", 1)[-1]
     test = f"{file}::{rest.split('[')[0]}"
     for rank, (group, names) in enumerate(COMPILE_GROUPS.items()):
         for place, name in enumerate(names):

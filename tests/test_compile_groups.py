@@ -1,4 +1,5 @@
-"""The scheduling table of ``tests/conftest.py`` (``COMPILE_GROUPS``) names tests that exist.
+"""The scheduling of ``tests/conftest.py``: its table (``COMPILE_GROUPS``) names tests that exist, and
+every test gets its group (its file's, or the table's) in the table's order.
 
 A stale name would not fail anything else: the group would just lose the test, and the cold quick
 set would again compile a loop on both workers at once.
@@ -45,11 +46,11 @@ def test_tests_are_grouped_by_file_the_tables_groups_first():
              _Item("tests/test_lean_runs.py::test_the_paper_run_directory_is_lean"),
              _Item("tests/test_baseline_se3.py::test_follows_a_1m_circle_at_half_rad_per_s"),
              _Item("tests/test_lean_runs.py::test_every_number_of_a_summary_has_a_unit[network]"),
-             _Item("tests/test_scene.py::test_b")]
+             _Item("tests/test_scene.py::test_b[a limit: < pi/2]")]  # a "/" in a parameter's id
     pytest_collection_modifyitems(None, items)
     order = [(item.nodeid.split("::")[1], [m.args[0] for m in item.marks if m.name == "xdist_group"]) for item in items]
     assert order == [("test_follows_a_1m_circle_at_half_rad_per_s", ["baselines-then-network-loop"]),
                      ("test_every_number_of_a_summary_has_a_unit[network]", ["baselines-then-network-loop"]),
                      ("test_baseline_pid", ["test_scene.py"]),
                      ("test_the_paper_run_directory_is_lean", ["test_lean_runs.py"]),
-                     ("test_b", ["test_scene.py"])]
+                     ("test_b[a limit: < pi/2]", ["test_scene.py"])]

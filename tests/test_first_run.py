@@ -76,7 +76,8 @@ def test_kernels_compile_at_llvm_o1_unless_the_user_sets_numba_opt(env_opt, numb
     if env_opt is not None:
         env["NUMBA_OPT"] = env_opt
     imports = "import numba, quavmj" if numba_first else "import quavmj, numba"
-    code = f"{imports}; from numba.core import config; config.reload_config(); print(int(numba.config.OPT))"
+    # as imported (what numba's code generator reads first), then as each compile reloads it from the environment
+    code = f"{imports}; from numba.core import config; print(int(config.OPT)); config.reload_config(); print(int(config.OPT))"
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120,
                           check=True)  # fmt: skip
-    assert int(proc.stdout) == expected, proc.stderr
+    assert [int(v) for v in proc.stdout.split()] == [expected, expected], proc.stderr

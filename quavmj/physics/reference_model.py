@@ -84,7 +84,25 @@ def _matrices(euler: NDArray[np.float64], which: int, out: NDArray[np.float64]) 
             out[i, j] = entries[j]
 
 
+def _plain(value: ArrayLike) -> NDArray[np.float64]:
+    """``value`` as a writable C-contiguous float array: the one array type the compiled functions
+    are built for (a read-only or strided input would compile them again, ~3 s)."""
+    return np.require(np.asarray(value, dtype=float), requirements=("C", "W"))
+
+
+def _as_agents(value: ArrayLike | None, n: int, shape: tuple[int, ...]) -> NDArray[np.float64]:
+    """``value`` as a plain ``(n, *shape)`` array (``None``: zeros), whatever the caller passed (a
+    scalar mass, one inertia for all)."""
+    if value is None:
+        return np.zeros((n, *shape))
+    value = np.asarray(value, dtype=float)
+    if value.shape != (n, *shape):
+        value = np.broadcast_to(value, (n, *shape))
+    return _plain(value)
+
+
 def _matrix_of(euler: ArrayLike, which: int) -> NDArray[np.float64]:
+    """R (``which`` 0) or H (1) of every row of ``euler`` ``(..., 3)``, shaped ``(..., 3, 3)``."""
     euler = _plain(euler)
     out = np.empty(euler.shape[:-1] + (3, 3))
     _matrices(euler.reshape(-1, 3), which, out.reshape(-1, 9))
@@ -137,23 +155,6 @@ def _rk4(x, h, F, tau, f_w, t_w, m, J, g):
     _derivative(x + 0.5 * h * k2, F, tau, f_w, t_w, m, J, g, k3)
     _derivative(x + h * k3, F, tau, f_w, t_w, m, J, g, k4)
     return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-
-def _plain(value: ArrayLike) -> NDArray[np.float64]:
-    """``value`` as a writable C-contiguous float array: the one array type the compiled functions
-    are built for (a read-only or strided input would compile them again, ~3 s)."""
-    return np.require(np.asarray(value, dtype=float), requirements=("C", "W"))
-
-
-def _as_agents(value: ArrayLike | None, n: int, shape: tuple[int, ...]) -> NDArray[np.float64]:
-    """``value`` as a plain ``(n, *shape)`` array (``None``: zeros), whatever the caller passed (a
-    scalar mass, one inertia for all)."""
-    if value is None:
-        return np.zeros((n, *shape))
-    value = np.asarray(value, dtype=float)
-    if value.shape != (n, *shape):
-        value = np.broadcast_to(value, (n, *shape))
-    return _plain(value)
 
 
 def _agents(x, thrust, torque, dist_force, dist_torque, mass, inertia, g) -> tuple:
