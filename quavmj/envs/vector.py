@@ -5,9 +5,11 @@ calling process as a third party that only forwards and batches. On a two-core m
 workers and the caller then share two cores (measured here: two workers about as fast as one
 environment in the caller; README "Environments"). This vector environment splits the copies into
 ``workers`` contiguous groups: group 0 is stepped in the calling process while the others step in
-spawned worker processes, so every process does environment work. Each copy writes its result into
-its row of one shared float64 buffer (:class:`_Layout`), so a step costs one short message each way
-per worker, and the caller batches every copy's row at once.
+spawned worker processes, so every process does environment work. The actions travel in one shared
+float64 buffer and each copy writes its result into its row of another (:class:`_Layout`), so a step
+costs one byte to each worker and, unless an info's strings changed, an empty message back (no
+pickling: a pickled step had cost 100-150 µs of a 1 ms step here), and the caller batches every
+copy's row at once.
 
 Semantics are gymnasium 1.x's: batched Box spaces, ``reset(seed=s)`` seeds copy i with ``s + i``,
 autoreset ``NEXT_STEP`` (the step after an episode ends resets that copy and returns its first
@@ -20,8 +22,9 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import pickle
 import traceback
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -30,6 +33,21 @@ from gymnasium.vector.utils import batch_space
 from quavmj.envs.formation_env import FormationEnv
 
 __all__ = ["FormationVectorEnv"]
+
+#: The two short messages of a step (any other message is a pickle, which starts with b"\x80").
+#: To a worker: step your copies with the actions in your rows of the shared action buffer.
+_STEP = b"s"
+#: From a worker: done, and the infos' other entries are the same as in your last answer.
+_SAME = b""
+
+
+def _same(a: list[dict], b: list[dict] | None) -> bool:
+    """Whether two answers' infos' other entries are equal (strings, as a rule; anything that does not
+    compare as one bool counts as different)."""
+    try:
+        return b is not None and bool(a == b)
+    except (ValueError, TypeError):
+        return False
 
 
 class _Layout:
@@ -55,6 +73,7 @@ class _Layout:
             at += size
         self.present = slice(at, at + len(schema))
         self.width = at + len(schema)
+        self._plans: dict[bytes, tuple] = {}  # read's plans, by the presence flags' bytes
 
     def views(self, row: np.ndarray) -> dict:
         """``row``'s parts shaped as what they hold (made once per row; :meth:`write` fills them)."""
@@ -82,29 +101,56 @@ class _Layout:
     def read(self, rows: np.ndarray, rests: list[dict]) -> tuple:
         """``(obs, rewards, terminated, truncated, infos)`` of every copy, as fresh arrays.
 
-        One copy of the rows; each info entry is a view into it (float entries) or a cast of it.
+        One copy of the rows; each info entry is a view into it (float entries) or a cast of it. Which
+        entries each copy's info held is planned once per pattern of presence flags (:meth:`_plan`):
+        from one step to the next the pattern rarely changes.
         """
         m, block = rows.shape[0], rows.copy()
-        obs = block[:, self.obs].reshape(m, *self.obs_shape)
-        masks = block[:, self.present].T != 0.0  # (entries, copies)
-        seen = masks.any(axis=1).tolist()
-        everywhere = masks.all(axis=1).tolist()
+        flags = block[:, self.present]
+        plan = self._plans.get(flags.tobytes())
+        if plan is None:
+            plan = self._plan(flags)
+        entries, masks = plan
+        masks = masks.copy()  # this step's masks: one fresh array, a row per entry
         infos: dict = {}
-        for key, (where, shape, dtype, j) in self.entries.items():
-            if seen[j]:
-                value = block[:, where].reshape(m, *shape)
-                if dtype != np.float64:
-                    value = value.astype(dtype)
-                if not everywhere[j]:  # absent where the copy's info had no such entry: 0, as _add_info
-                    value[~masks[j]] = 0
-                infos[key], infos[f"_{key}"] = value, masks[j]
+        for (key, mask_key, where, shape, dtype, absent), mask in zip(entries, masks):
+            value = block[:, where].reshape(shape)
+            if dtype is not None:
+                value = value.astype(dtype)
+            if absent is not None:  # absent where the copy's info had no such entry: 0, as _add_info
+                value[absent] = 0
+            infos[key], infos[mask_key] = value, mask
+        if _same(rests, rests[:1] * len(rests)):  # the usual case: every copy's strings alike
+            for key, value in rests[0].items():
+                values = np.empty(m, dtype=object)
+                values.fill(value)
+                infos[key], infos[f"_{key}"] = values, np.ones(m, dtype=bool)
+            rests = []
         for key in dict.fromkeys(k for rest in rests for k in rest):  # object arrays, None where absent
             values, mask = np.full(m, None, dtype=object), np.zeros(m, dtype=bool)
             for i, rest in enumerate(rests):
                 if key in rest:
                     values[i], mask[i] = rest[key], True
             infos[key], infos[f"_{key}"] = values, mask
+        obs = block[:, self.obs].reshape(m, *self.obs_shape)
         return obs, block[:, self.reward], block[:, self.terminated] != 0.0, block[:, self.truncated] != 0.0, infos
+
+    def _plan(self, flags: np.ndarray) -> tuple[list[tuple], np.ndarray]:
+        """For presence flags ``(copies, entries)``: each entry some copy holds, as ``(key, its mask's
+        key, columns, batched shape, dtype to cast to or None, copies to zero or None)``, and their
+        masks ``(held entries, copies)``."""
+        m, masks = flags.shape[0], flags.T != 0.0  # (entries, copies)
+        entries, held = [], []
+        for key, (where, shape, dtype, j) in self.entries.items():
+            if masks[j].any():
+                absent = None if masks[j].all() else ~masks[j]
+                cast = None if dtype == np.float64 else dtype
+                entries.append((key, f"_{key}", where, (m, *shape), cast, absent))
+                held.append(j)
+        if len(self._plans) >= 64:  # many patterns (copies ending at different steps): keep the newest
+            self._plans.clear()
+        plan = self._plans[flags.tobytes()] = (entries, masks[held])
+        return plan
 
 
 class _Group:
@@ -150,9 +196,10 @@ def _layout_of(env: FormationEnv) -> _Layout:
     return _Layout(env.observation_space.shape, env.episode.info_schema())
 
 
-def _serve(conn, env_kwargs: dict, m: int, shared, first: int, cpu: int | None) -> None:
-    """A worker process: build its group on rows ``first:first + m`` of the shared buffer, then answer
-    ``(command, payload)`` messages until ``close``."""
+def _serve(conn, env_kwargs: dict, m: int, shared, actions, first: int, cpu: int | None) -> None:
+    """A worker process: build its group on rows ``first:first + m`` of the shared buffers, then answer
+    messages until ``close``: ``_STEP`` (its actions are in the shared action rows) or a pickled
+    ``(command, payload)``; a step's answer is ``_SAME`` when the infos' other entries did not change."""
     from quavmj.studies.worker_lifetime import end_with_parent
 
     end_with_parent()
@@ -162,26 +209,36 @@ def _serve(conn, env_kwargs: dict, m: int, shared, first: int, cpu: int | None) 
         group = _Group(env_kwargs, m)
         layout = _layout_of(group.envs[0])
         group.attach(layout, np.frombuffer(shared, dtype=np.float64).reshape(-1, layout.width)[first:first + m])
+        mine = np.frombuffer(actions, dtype=np.float64).reshape(-1, *group.envs[0].action_space.shape)
+        mine = mine[first:first + m]
     except Exception as err:  # noqa: BLE001 - reported to the caller, which raises it
         conn.send(("error", _one_line(err)))
         return
     conn.send(("ok", None))
+    last = None  # the infos' other entries of the last answer
     while True:
         try:
-            command, payload = conn.recv()
+            message = conn.recv_bytes()
         except (EOFError, KeyboardInterrupt):
             return
         try:
-            if command == "step":
-                conn.send(("ok", group.step(payload)))
-            elif command == "reset":
-                conn.send(("ok", group.reset(*payload)))
-            elif command == "close":
-                group.close()
-                conn.send(("ok", None))
-                return
+            if message == _STEP:
+                rests = group.step(mine)
+            else:
+                command, payload = pickle.loads(message)
+                if command == "close":
+                    group.close()
+                    conn.send(("ok", None))
+                    return
+                rests = group.reset(*payload)
         except Exception as err:  # noqa: BLE001
             conn.send(("error", _one_line(err)))
+            continue
+        if _same(rests, last):
+            conn.send_bytes(_SAME)
+        else:
+            conn.send(("ok", rests))
+            last = rests
 
 
 def _one_line(err: BaseException) -> str:
@@ -224,6 +281,9 @@ class FormationVectorEnv(VectorEnv):
         self._layout = _layout_of(env)
         shared = multiprocessing.RawArray("d", num_envs * self._layout.width)
         self._rows = np.frombuffer(shared, dtype=np.float64).reshape(num_envs, self._layout.width)
+        actions = multiprocessing.RawArray("d", num_envs * int(np.prod(env.action_space.shape)))
+        self._actions = np.frombuffer(actions, dtype=np.float64).reshape(num_envs, *env.action_space.shape)
+        self._last: list[list[dict] | None] = [None] * (workers - 1)  # each worker's last answer
         self._local.attach(self._layout, self._rows[: sizes[0]])
         ctx = multiprocessing.get_context("spawn")  # never fork a process that holds MuJoCo and compiled code
         cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
@@ -232,8 +292,8 @@ class FormationVectorEnv(VectorEnv):
             for g, m in enumerate(sizes[1:], start=1):
                 here, there = ctx.Pipe()
                 cpu = cpus[g] if pin else None
-                proc = ctx.Process(target=_serve, args=(there, env_kwargs, m, shared, int(self._bounds[g]), cpu),
-                                   daemon=True, name="quavmj-env-worker")
+                args = (there, env_kwargs, m, shared, actions, int(self._bounds[g]), cpu)
+                proc = ctx.Process(target=_serve, args=args, daemon=True, name="quavmj-env-worker")
                 proc.start()
                 there.close()
                 self._conns.append(here)
@@ -253,13 +313,17 @@ class FormationVectorEnv(VectorEnv):
 
     def _receive(self, g: int):
         """Group g's answer (g ≥ 1), or a RuntimeError naming the worker and its copies."""
-        a, b = self._bounds[g], self._bounds[g + 1] - 1
         try:
-            status, payload = self._conns[g - 1].recv()
+            message = self._conns[g - 1].recv_bytes()
         except (EOFError, OSError):
             self._ended(g)
+        if message == _SAME:
+            return self._last[g - 1]
+        status, payload = pickle.loads(message)
         if status == "error":
+            a, b = self._bounds[g], self._bounds[g + 1] - 1
             raise RuntimeError(f"environment worker {g} (copies {a}-{b}): {payload}")
+        self._last[g - 1] = payload
         return payload
 
     def _ended(self, g: int):
@@ -269,23 +333,23 @@ class FormationVectorEnv(VectorEnv):
         raise RuntimeError(f"environment worker {g} (copies {a}-{b}) ended (exit code {proc.exitcode}); "
                            "close this vector environment and make a new one")
 
-    def _exchange(self, command: str, payloads: list, local) -> list:
-        """Send each worker its ``(command, payload)``, run ``local(payloads[0])`` here meanwhile, and
-        gather every answer in copy order.
+    def _exchange(self, messages: list[bytes], local: Callable[[], list[dict]]) -> list:
+        """Send worker g ``messages[g - 1]``, run ``local()`` here meanwhile, and gather every answer
+        in copy order.
 
         Every worker's answer is read even after an error, so that the next message pairs with its
         answer; the first error is raised (the copies may then be out of step: reset them).
         """
         sent = []
-        for conn, payload in zip(self._conns, payloads[1:]):
+        for conn, message in zip(self._conns, messages):
             try:
-                conn.send((command, payload))
+                conn.send_bytes(message)
                 sent.append(True)
             except OSError:  # a worker that died: _receive says so
                 sent.append(False)
         error, results = None, []
         try:
-            results.append(local(payloads[0]))
+            results.append(local())
         except Exception as err:  # noqa: BLE001 - raised below, once the workers have answered
             error = err
         for g in range(1, len(self._bounds) - 1):
@@ -311,8 +375,9 @@ class FormationVectorEnv(VectorEnv):
             seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise ValueError(f"seed: a list of {self.num_envs} seeds (one per copy), got {len(seeds)}")
-        rests = self._exchange("reset", [(part, options) for part in self._split(seeds)],
-                               lambda p: self._local.reset(*p))
+        parts = self._split(seeds)
+        rests = self._exchange([pickle.dumps(("reset", (part, options))) for part in parts[1:]],
+                               lambda: self._local.reset(parts[0], options))
         obs, _, _, _, infos = self._layout.read(self._rows, [r for group in rests for r in group])
         return obs, infos
 
@@ -326,7 +391,9 @@ class FormationVectorEnv(VectorEnv):
         if bad.any():
             c, i = (int(x) for x in np.argwhere(bad)[0][:2])
             raise ValueError(f"actions: copy {c}, agent {i}: non-finite value {a[c, i].tolist()}")
-        rests = self._exchange("step", self._split(a), self._local.step)
+        self._actions[...] = a
+        mine = self._actions[: self._bounds[1]]
+        rests = self._exchange([_STEP] * len(self._conns), lambda: self._local.step(mine))
         return self._layout.read(self._rows, [r for group in rests for r in group])
 
     def close_extras(self, **kwargs: Any) -> None:
