@@ -1,5 +1,6 @@
 """``FormationVectorEnv`` (issue 19): the same batches as gymnasium's ``SyncVectorEnv`` of the same
-environments, autoreset included; its bad input; a worker that dies. Needs the ``rl`` extra."""
+environments, autoreset included, over one worker process and over two, every step's arrays its own;
+its bad input; a worker that dies. Needs the ``rl`` extra."""
 
 from __future__ import annotations
 
@@ -15,10 +16,10 @@ from quavmj.envs.vector import FormationVectorEnv  # noqa: E402
 KW = {"scenario": "paper", "overrides": {"duration": 0.06}}
 
 
-def test_batches_equal_sync_vector_env_with_autoreset_and_terminations():
-    n = 3
+@pytest.mark.parametrize("n, workers", [(3, 2), (5, 3)])  # (5, 3): two worker processes, each its own answers
+def test_batches_equal_sync_vector_env_with_autoreset_and_terminations(n, workers):
     sync = gymnasium.vector.SyncVectorEnv([lambda: FormationEnv(**KW)] * n)
-    vec = FormationVectorEnv(n, 2, **KW)
+    vec = FormationVectorEnv(n, workers, **KW)
     try:
         assert vec.observation_space == sync.observation_space and vec.action_space == sync.action_space
         rng = np.random.default_rng(3)
@@ -26,7 +27,9 @@ def test_batches_equal_sync_vector_env_with_autoreset_and_terminations():
         ended = terminated = 0
         for _ in range(16):
             a = rng.uniform(-1.0, 1.0, vec.action_space.shape)
-            a[0] = rng.uniform(-0.05, 0.05, a[0].shape)  # copy 0 flies on (truncated), the others tumble
+            # the first and the last copy fly on (truncated), the others tumble: at (5, 3) the last
+            # worker's copy keeps its strings while the other worker's change
+            a[[0, -1]] = rng.uniform(-0.05, 0.05, a[[0, -1]].shape)
             ours, theirs = vec.step(a), sync.step(a)
             results.append((ours, theirs))
             ended += int(np.sum(theirs[2] | theirs[3]))
@@ -41,6 +44,10 @@ def test_batches_equal_sync_vector_env_with_autoreset_and_terminations():
                 assert x.dtype == y.dtype and x.shape == y.shape, key
                 assert all(a == b for a, b in zip(x.ravel(), y.ravel())), key
         assert any("message" in ours[-1] for ours, _ in results)  # a termination's message, batched
+        for j, (later, _) in enumerate(results):  # every step's arrays are its own
+            for earlier, _ in results[:j]:
+                for key, x in later[-1].items():
+                    assert key not in earlier[-1] or not np.may_share_memory(x, earlier[-1][key]), key
     finally:
         vec.close()
         sync.close()
