@@ -284,6 +284,8 @@ class FormationVectorEnv(VectorEnv):
         actions = multiprocessing.RawArray("d", num_envs * int(np.prod(env.action_space.shape)))
         self._actions = np.frombuffer(actions, dtype=np.float64).reshape(num_envs, *env.action_space.shape)
         self._last: list[list[dict] | None] = [None] * (workers - 1)  # each worker's last answer
+        self._steps = [_STEP] * (workers - 1)  # a step's messages, one per worker
+        self._mine = self._actions[: sizes[0]]  # this process's copies' actions
         self._local.attach(self._layout, self._rows[: sizes[0]])
         ctx = multiprocessing.get_context("spawn")  # never fork a process that holds MuJoCo and compiled code
         cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
@@ -392,8 +394,7 @@ class FormationVectorEnv(VectorEnv):
             c, i = (int(x) for x in np.argwhere(bad)[0][:2])
             raise ValueError(f"actions: copy {c}, agent {i}: non-finite value {a[c, i].tolist()}")
         self._actions[...] = a
-        mine = self._actions[: self._bounds[1]]
-        rests = self._exchange([_STEP] * len(self._conns), lambda: self._local.step(mine))
+        rests = self._exchange(self._steps, lambda: self._local.step(self._mine))
         return self._layout.read(self._rows, [r for group in rests for r in group])
 
     def close_extras(self, **kwargs: Any) -> None:

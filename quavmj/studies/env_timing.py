@@ -42,40 +42,10 @@ def _hover(env) -> np.ndarray:
     return ep.actions.normalise(cmd)
 
 
-def bench_env(n: int = 4, steps: int = 2000, repeats: int = 3) -> dict:
-    """Env steps per second of ``FormationEnv.step`` (median of ``repeats``; min and max in the row)."""
-    from quavmj.envs import FormationEnv
-
-    env = FormationEnv(**env_kwargs(n))
-    env.reset(seed=0)
-    a = _hover(env)
-    for _ in range(20):  # warm (the span compiles or loads from the cache at the first reset)
-        env.step(a)
-    rates = []
-    for _ in range(repeats):
-        env.reset(seed=0)
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            env.step(a)
-        rates.append(steps / (time.perf_counter() - t0))
-    period = env.episode.config.control_period
-    med = float(np.median(rates))
-    return {"row": "env_step", "n": n, "control_period_s": period, "steps_per_s": med, "min": float(min(rates)),
-            "max": float(max(rates)), "real_time_factor": med * period, "repeats": repeats}
-
-
 def _make(n: int):
     from quavmj.envs import FormationEnv
 
     return FormationEnv(**env_kwargs(n))
-
-
-def _rate(vec, copies: int, steps: int, action: np.ndarray) -> float:
-    a = np.broadcast_to(action, (copies, *action.shape)).copy()
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        vec.step(a)
-    return copies * steps / (time.perf_counter() - t0)
 
 
 def _chunks(envs: list, action: np.ndarray, k: int) -> np.ndarray:
@@ -88,6 +58,30 @@ def _chunks(envs: list, action: np.ndarray, k: int) -> np.ndarray:
         now = time.perf_counter()
         d[j], t = now - t, now
     return d
+
+
+def bench_env(n: int = 4, steps: int = 2000, repeats: int = 3) -> dict:
+    """Env steps per second of ``FormationEnv.step`` (median of ``repeats``; min and max in the row)."""
+    env = _make(n)
+    env.reset(seed=0)
+    a = _hover(env)
+    _chunks([env], a, 20)  # warm (the span compiles or loads from the cache at the first reset)
+    rates = []
+    for _ in range(repeats):
+        env.reset(seed=0)
+        rates.append(steps / float(_chunks([env], a, steps).sum()))
+    period = env.episode.config.control_period
+    med = float(np.median(rates))
+    return {"row": "env_step", "n": n, "control_period_s": period, "steps_per_s": med, "min": float(min(rates)),
+            "max": float(max(rates)), "real_time_factor": med * period, "repeats": repeats}
+
+
+def _rate(vec, copies: int, steps: int, action: np.ndarray) -> float:
+    a = np.broadcast_to(action, (copies, *action.shape)).copy()
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        vec.step(a)
+    return copies * steps / (time.perf_counter() - t0)
 
 
 def _free_run(conn, n: int, m: int) -> None:
@@ -131,7 +125,7 @@ class _Ceiling:
             raise RuntimeError("the ceiling's process did not start")
 
     def rate(self, rounds: int) -> float:
-        """Steps per second, summed over the copies, of ``rounds`` synchronised rounds."""
+        """Steps per second, summed over the copies, of ``rounds`` rounds, each as long as its slower half."""
         self.conn.send(rounds)
         here = _chunks(self.envs, self.action, rounds)
         there = self.conn.recv()
@@ -179,12 +173,15 @@ def bench_vector_env(n: int = 4, copies: tuple[int, ...] = (2, 8), rounds: int =
                 _rate(vec, m, 20, action)
         rates: dict = {key: [] for key in kinds}
         ones = []
+        def one() -> float:
+            return 1.0 / float(np.mean(_chunks([env], action, steps // 2)))
+
         for _ in range(rounds):
-            before = 1.0 / float(np.mean(_chunks([env], action, steps // 2)))
+            before = one()
             for (kind, m), vec in kinds.items():
                 k = max(1, steps // m)
                 rates[kind, m].append(vec.rate(k) if kind == "ceiling" else _rate(vec, m, k, action))
-            ones.append(0.5 * (before + 1.0 / float(np.mean(_chunks([env], action, steps // 2)))))
+            ones.append(0.5 * (before + one()))
     finally:
         for vec in kinds.values():
             vec.close()
