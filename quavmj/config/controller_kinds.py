@@ -6,7 +6,9 @@
   ``"se3"`` (geometric tracking on SE(3)), ``"pid"`` (cascaded PID);
 * the name of an entry point in the group ``quavmj.controllers`` of an installed package
   (``[project.entry-points."quavmj.controllers"] mine = "mypkg.ctrl:MyController"``);
-* a ``"package.module:Class"`` path importable from the current environment.
+* a ``"package.module:Class"`` path importable from the current environment, or from the current
+  directory (as ``python -m`` finds a module there: the directory is appended to ``sys.path``, after
+  everything installed, only when nothing installed has that name).
 
 Naming a module runs its code, as any Python plugin does: a scenario file that names one is as
 trusted as the module itself.
@@ -22,12 +24,16 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import importlib.util
+import inspect
+import os
+import sys
 from importlib import metadata
 from typing import Any
 
 from quavmj.config.schema import ConfigError
 
-__all__ = ["BUILTIN", "ENTRY_POINT_GROUP", "resolve", "params_type", "check_protocol"]
+__all__ = ["BUILTIN", "ENTRY_POINT_GROUP", "check_protocol", "params_type", "resolve"]
 
 #: Built-in kinds other than "formation" (whose table is the scenario's ControllerSpec).
 BUILTIN = {
@@ -36,6 +42,8 @@ BUILTIN = {
 }
 ENTRY_POINT_GROUP = "quavmj.controllers"
 _REQUIRED = ("reset", "step")
+#: The protocol's call signatures (quavmj.controllers.interface, version 2), without ``self``.
+SIGNATURES = {"reset": ("t", "obs", "airframe", "h"), "step": ("k", "t", "obs", "thrust", "torque")}
 #: What the runner reads from a built controller without a default (quavmj.controllers.interface).
 _REQUIRED_ATTRIBUTES = ("n", "signals", "signal_layout")
 
@@ -57,6 +65,7 @@ def resolve(kind: str) -> type:
         raise ConfigError("controller.kind", f"{kind!r} is not a built-in or installed controller ({', '.join(names)}) "
                           "nor a 'package.module:Class' path")
     module_name, _, attr = target.partition(":")
+    _find_in_cwd(module_name)
     try:
         module = importlib.import_module(module_name)
     except Exception as err:  # the user's module: say which and why, in one line
@@ -74,15 +83,48 @@ def resolve(kind: str) -> type:
     return obj
 
 
+def _find_in_cwd(module_name: str) -> None:
+    """Let a module in the current directory be found, as ``python -m`` would, when nothing on
+    ``sys.path`` has its top-level name (the directory goes last: it never shadows an installed one)."""
+    top = module_name.split(".")[0]
+    if not top.isidentifier() or top in sys.modules:
+        return
+    try:
+        if importlib.util.find_spec(top) is not None:
+            return
+    except (ImportError, ValueError):
+        return
+    cwd = os.getcwd()
+    if cwd not in sys.path and (os.path.isfile(os.path.join(cwd, f"{top}.py"))
+                                or os.path.isdir(os.path.join(cwd, top))):
+        sys.path.append(cwd)
+        importlib.invalidate_caches()
+
+
 def check_protocol(obj: Any, name: str, *, built: bool = True, path: str = "controller.kind") -> None:
     """ConfigError naming the protocol members ``obj`` lacks: the methods of a class, and once it is
-    ``built`` also the attributes its ``__init__`` sets (a run would otherwise fail mid-way)."""
+    ``built`` also the attributes its ``__init__`` sets (a run would otherwise fail mid-way); a
+    ``reset`` or ``step`` that cannot take the protocol's arguments is named with the signature
+    expected (a controller written to an earlier version of the protocol)."""
     missing = [m for m in _REQUIRED if not callable(getattr(obj, m, None))]
     if built:
         missing += [m for m in _REQUIRED_ATTRIBUTES if not hasattr(obj, m)]
     if missing:
         raise ConfigError(path, f"{name!r} does not implement the controller protocol "
                           f"(no {', '.join(missing)}; see quavmj.controllers.interface)")
+    for method, params in SIGNATURES.items():
+        fn = getattr(obj, method)
+        try:
+            sig = inspect.signature(fn)
+        except (TypeError, ValueError):  # a builtin or C method: nothing to check
+            continue
+        bound_self = isinstance(obj, type) and inspect.isfunction(fn)  # a plain method of a class: self first
+        try:
+            sig.bind(*([None] if bound_self else []), *params)
+        except TypeError:
+            shown = str(sig).replace("(self, ", "(").replace("(self)", "()")
+            raise ConfigError(path, f"{name!r}: {method}{shown} does not match the protocol's "
+                              f"{method}({', '.join(params)}) (quavmj.controllers.interface, version 2)") from None
 
 
 def params_type(cls: type, target: str | None = None) -> type:

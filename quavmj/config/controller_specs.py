@@ -77,4 +77,30 @@ def plugin_controller(table: dict) -> PluginControllerSpec:
         if err.path == "controller" and sep and field in {f.name for f in dataclasses.fields(params_cls)}:
             raise ConfigError(f"controller.{field}", rest) from None
         raise
+    check_bounds(params)
     return PluginControllerSpec(kind, params)
+
+
+def _entries(value: Any, path: str):
+    """``(path, number)`` for a scalar or every entry of a nested sequence."""
+    if isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            yield from _entries(v, f"{path}[{i}]")
+    elif isinstance(value, (int, float)) and not isinstance(value, bool):
+        yield path, value
+
+
+def check_bounds(params: Any) -> None:
+    """ConfigError at ``controller.<field>[i]`` for a value outside a bound its ``Params`` field
+    declares (``quavmj.controllers.plugin_params.param``), for every controller kind alike."""
+    import operator
+
+    from quavmj.controllers.plugin_params import BOUNDS
+
+    ops = {"gt": operator.gt, "ge": operator.ge, "lt": operator.lt, "le": operator.le}
+    for f in dataclasses.fields(params):
+        bounds = f.metadata.get("bounds") or {}
+        for where, x in _entries(getattr(params, f.name), f"controller.{f.name}"):
+            for name, bound in bounds.items():
+                if not ops[name](x, bound):
+                    raise ConfigError(where, f"must be {BOUNDS[name]} {bound:g}, got {x!r}")
