@@ -1,4 +1,4 @@
-"""The README's "Sensing and network" table: the paper scenario under latency, loss, bursts and
+"""The table of docs/sensing-network.md: the paper scenario under latency, loss, bursts and
 mocap noise, with AETM, fixed-threshold and time-driven triggering.
 
     python experiments/sensing_network_table.py [DURATION_S] > table.md

@@ -324,8 +324,9 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     what = p.add_subparsers(dest="what", required=True, metavar="WHAT")
     k = what.add_parser("keys", help="every scenario key with its type, default, unit and meaning, and the "
                                      "allowed kinds (Markdown, generated from the dataclasses)")
-    k.add_argument("--update", type=Path, metavar="README", default=None,
-                   help="rewrite the generated block of this README instead of printing")
+    k.add_argument("--update", type=Path, metavar="PAGE", nargs="?", const=Path("docs/scenario.md"), default=None,
+                   help="rewrite the generated block of this page instead of printing (default docs/scenario.md, "
+                        "from the repository root)")
     k.set_defaults(func=cmd_scenario_keys)
     return parser
 

@@ -76,7 +76,7 @@ def test_unwritable_output_directory(tmp_path):
 
 #: The subcommands of quavmj/cli.py, in the order ``quavmj --help`` lists them.
 SUBCOMMANDS = ("run", "render", "view", "reproduce", "sweep", "bench", "compare", "study", "cache", "scenario")
-#: The options of ``quavmj run`` that the README's "Running" section documents.
+#: The options of ``quavmj run`` that docs/run-directory.md documents.
 RUN_OPTIONS = ("--out", "--trigger", "--observer", "--init", "--duration", "--seed", "--record", "--strict", "--set",
                "--force", "--video", "--quiet")  # fmt: skip
 

@@ -296,13 +296,13 @@ def test_parallel_env_is_the_formation_env_per_agent():
         par.step({**{f"quad_{i}": a[i] for i in range(4)}, "quad_1": np.array([0.0, np.inf, 0.0, 0.0])})
 
 
-def test_the_readme_example_runs():
+def test_the_documented_example_runs():
     import re
     from pathlib import Path
 
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text().split("## Environments and video", 1)[1]
+    text = (Path(__file__).resolve().parents[1] / "docs" / "environments.md").read_text()
     code = re.search(r"```python\n(.*?)```", text, flags=re.S).group(1)
     scope: dict = {}
-    exec(compile(code.replace('"duration": 10.0', '"duration": 0.5'), "README", "exec"), scope)  # noqa: S102
+    exec(compile(code.replace('"duration": 10.0', '"duration": 0.5'), "docs/environments.md", "exec"), scope)  # noqa: S102
     assert isinstance(scope["reward"], float) and scope["env"].unwrapped.episode.k == 10
     assert set(scope["obs"]) == set(scope["par"].agents) == {f"quad_{i}" for i in range(4)}

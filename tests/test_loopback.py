@@ -31,7 +31,7 @@ def test_view_starts_the_viewer_bound_to_loopback(tmp_path, monkeypatch):
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="Ray 2.61 binds its GCS, raylet and workers to :: whatever "
-                   "_node_ip_address (ray-project/ray PR 59852 binds the node address, after 2.61); README Sweeps")
+                   "_node_ip_address (ray-project/ray PR 59852 binds the node address, after 2.61); docs/studies/sweeps.md")
 def test_a_local_ray_listens_on_loopback_only():
     ray = pytest.importorskip("ray", reason="ray is not installed (pip install 'quavmj[ray]')")
     psutil = pytest.importorskip("psutil")

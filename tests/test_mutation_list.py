@@ -1,4 +1,4 @@
-"""The mutation run's list stays applicable (tools/mutation/, README "Development"): every planted
+"""The mutation run's list stays applicable (tools/mutation/, docs/development.md): every planted
 bug's original snippet occurs exactly once in its file, and its tests exist. Cheap: it reads files
 and runs nothing, so a refactoring that moves a line makes this fail instead of the list rotting."""
 

@@ -1,4 +1,4 @@
-"""The README's minimal controller, extracted verbatim from the README and flown by kind."""
+"""The controllers page's minimal controller, extracted verbatim from docs/controllers/index.md and flown by kind."""
 
 from __future__ import annotations
 
@@ -11,12 +11,12 @@ import pytest
 
 import quavmj
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+PAGE = Path(__file__).resolve().parents[1] / "docs" / "controllers" / "index.md"
 
 
 @pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
-def test_the_readme_controller_runs_by_module_and_class(tmp_path, monkeypatch):
-    text = README.read_text().split("## Your own controller", 1)[1]
+def test_the_documented_controller_runs_by_module_and_class(tmp_path, monkeypatch):
+    text = PAGE.read_text()
     code = re.search(r"```python\n(.*?)```", text, flags=re.S).group(1)
     (tmp_path / "readme_controller.py").write_text(code)
     monkeypatch.syspath_prepend(str(tmp_path))

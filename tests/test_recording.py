@@ -36,7 +36,7 @@ STAND_IN_XML = """
 
 def synthetic_series(T: int = 2001, N: int = 3, h: float = 0.001, seed: int = 0,
                      p_trigger: float = 0.03, att_trigger: float = 0.2) -> dict[str, np.ndarray]:
-    """A run-shaped series (names and shapes of README.md, section "Running", plus paper-controller signals)."""
+    """A run-shaped series (names and shapes of docs/run-directory.md, plus paper-controller signals)."""
     rng = np.random.default_rng(seed)
     t = np.arange(T) * h
     tt = t[:, None, None]

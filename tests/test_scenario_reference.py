@@ -1,5 +1,5 @@
-"""The scenario key reference (issue 17, item 1): generated from the dataclasses, complete, in the
-README, and the shipped example scenarios run."""
+"""The scenario key reference: generated from the dataclasses, complete, in docs/scenario.md, and
+the shipped example scenarios run."""
 
 from __future__ import annotations
 
@@ -19,12 +19,12 @@ from quavmj.config.schema import Array, key
 from quavmj.physics.leader import LeaderSpec
 
 REPO = Path(__file__).resolve().parents[1]
-REGENERATE = "quavmj scenario keys --update README.md"
+REGENERATE = "quavmj scenario keys --update"
 
 
-def test_the_readme_holds_the_generated_reference():
-    assert reference.readme_block(REPO / "README.md") == reference.markdown(), (
-        f"README.md's scenario keys are out of date: run `{REGENERATE}`")
+def test_the_docs_hold_the_generated_reference():
+    assert reference.readme_block(REPO / reference.PAGE) == reference.markdown(), (
+        f"{reference.PAGE}'s scenario keys are out of date: run `{REGENERATE}` from the repository root")
 
 
 def test_the_cli_prints_the_same_reference(capsys):
@@ -93,7 +93,7 @@ def test_a_table_added_to_the_tree_appears_without_a_change_to_the_generator():
 
 
 def test_update_readme_rewrites_only_the_block(tmp_path):
-    readme = tmp_path / "README.md"
+    readme = tmp_path / "scenario.md"
     readme.write_text(f"# x\n\n{reference.BEGIN}\nstale\n{reference.END}\n\nafter\n")
     assert reference.update_readme(readme) is True
     assert reference.readme_block(readme) == reference.markdown()

@@ -62,7 +62,7 @@ Array = typing.Annotated[Any, _ArrayMarker]
 
 def key(default: Any = dataclasses.MISSING, *, doc: str, unit: str = "", shape: str = "", shown: str = "",
         factory: Any = dataclasses.MISSING) -> Any:
-    """A scenario field with its entry in the key reference (``quavmj scenario keys``, README).
+    """A scenario field with its entry in the key reference (``quavmj scenario keys``, docs/scenario.md).
 
     ``doc`` is the one-line meaning, ``unit`` the SI unit ("" for none), ``shape`` what an array
     takes (``"(3,) or (N,3)"``), ``shown`` the default as a reader should read it where the value

@@ -2,7 +2,7 @@
 
 ``import quavmj.envs`` registers ``quavmj/Formation-v0`` (the paper scenario) and ``quavmj/Hover-v0``
 (the hover scenario) with gymnasium, so that ``gymnasium.make("quavmj/Formation-v0")`` works; any
-scenario: ``gymnasium.make("quavmj/Formation-v0", scenario="my.toml")``. README "Environments".
+scenario: ``gymnasium.make("quavmj/Formation-v0", scenario="my.toml")``. Documented in docs/environments.md.
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ __all__ = ["FormationEnv"]
 
 
 class FormationEnv(gymnasium.Env):
-    """A scenario's formation driven by a policy (README "Environments").
+    """A scenario's formation driven by a policy (docs/environments.md).
 
     Observation ``(N, D)`` and action ``(N, 4)`` Boxes of float64 (``quavmj.envs.spaces``); the reward
     is the agents' mean of :func:`quavmj.envs.reward.reward`; ``terminated`` on a constraint

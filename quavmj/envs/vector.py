@@ -3,7 +3,7 @@
 Why not ``gymnasium.vector.AsyncVectorEnv``: it steps every copy in a worker process and keeps the
 calling process as a third party that only forwards and batches. On a two-core machine the two
 workers and the caller then share two cores (measured here: two workers about as fast as one
-environment in the caller; README "Environments"). This vector environment splits the copies into
+environment in the caller; docs/environments.md). This vector environment splits the copies into
 ``workers`` contiguous groups: group 0 is stepped in the calling process while the others step in
 spawned worker processes, so every process does environment work. The actions travel in one shared
 float64 buffer and each copy writes its result into its row of another (:class:`_Layout`), so a step
@@ -255,7 +255,7 @@ class FormationVectorEnv(VectorEnv):
             there are at least ``workers`` of them; the calling process is left unpinned. Off by
             default: on the project's 2-core VM a woken worker sometimes preempted the caller on its
             core (a step's message took 212 µs instead of 57 µs), but over whole runs pinned and
-            unpinned workers measured within the VM's spread of each other (README "Environments").
+            unpinned workers measured within the VM's spread of each other (docs/environments.md).
         env_kwargs: :class:`~quavmj.envs.FormationEnv`'s arguments (picklable: a scenario name, path or
             table, overrides, control period…); ``render_mode`` is not supported.
     """

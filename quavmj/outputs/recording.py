@@ -1,6 +1,6 @@
 """A run's time series as a rerun recording (``DIR/recording.rrd``).
 
-The recording holds the same arrays as ``timeseries.npz`` (README.md, section "Running"),
+The recording holds the same arrays as ``timeseries.npz`` (docs/run-directory.md),
 sent as whole columns, every entity logged at the same rows in one arrow record batch
 (``recording_batch``): per-step ``rr.log`` costs ~35 us a call, which would be seconds for a 40 s
 run, and even one ``send_columns`` per entity costs ~0.3 ms (130 entities). Continuous signals are

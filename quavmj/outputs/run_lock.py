@@ -27,7 +27,7 @@ from quavmj.outputs.files import OutputDirError, check_out_dir
 __all__ = ["LOCK_NAME", "RUN_OUTPUTS", "RunDirLocked", "RunLock", "check_run_dir", "holder", "open_run_dir"]
 
 LOCK_NAME = ".quavmj-run.lock"
-#: Every file a run writes under its final name (README, section "Running").
+#: Every file a run writes under its final name (docs/run-directory.md).
 RUN_OUTPUTS = ("scenario.toml", "timeseries.npz", "summary.json", "recording.rrd")
 #: The temporary files of those outputs (quavmj.outputs.files, quavmj.outputs.recording).
 _TEMP = re.compile(r"^\.(" + "|".join(re.escape(n) for n in RUN_OUTPUTS) + r")\..+\.tmp$")

@@ -1,6 +1,6 @@
 """A run's arrays and metrics from its log: the ``timeseries.npz`` members and ``summary.json``.
 
-``series`` turns log rows into the arrays of the run-directory contract (README "Running");
+``series`` turns log rows into the arrays of the run-directory contract (docs/run-directory.md);
 ``summary`` computes the per-agent metrics: tracking error after ``settle_s``, the tightest margin
 and first violation of each constraint group, transmissions, saturated steps.
 """

@@ -67,7 +67,7 @@ class Stage:
         state: ``"module:function"`` of a factory ``make(run) -> state`` called once per run with
             the runner's run record; ``None`` for a stage without state of its own.
         stops: the loop checks the stage's return code and ends the run on a nonzero one.
-        doc: one line for the README and :func:`describe`.
+        doc: one line for docs/architecture.md (tools/docs/generate.py) and :func:`describe`.
         when: ``"module:function"`` of a predicate ``f(scenario) -> bool``: the stage is part of
             a run only where it is true (a realism stage that is off is not in the loop at all,
             so an ideal run is bit for bit what it was). ``None``: always.
@@ -134,7 +134,7 @@ PIPELINE: tuple[Stage, ...] = (
 
 
 def describe(pipeline: tuple[Stage, ...] = PIPELINE) -> str:
-    """The pipeline as a numbered list (``quavmj run --explain``-style help and the README)."""
+    """The pipeline as a numbered list (``quavmj run --explain``-style help; docs/architecture.md has it as a table)."""
     return "\n".join(f"{i}. {s.name}{' (when enabled)' if s.when else ''}: {s.doc}"
                      for i, s in enumerate(pipeline, 1))
 

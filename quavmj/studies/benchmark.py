@@ -89,7 +89,7 @@ CONTROLLER_ROWS = (
 
 
 #: Rows of rotor airframes (issue: rotors N = 4 >= 25x, N = 64 >= 4x, with downwash N = 64 >= 3x), flown
-#: by the SE(3) baseline: the paper's controller does not survive the rotors' torque limits (README).
+#: by the SE(3) baseline: the paper's controller does not survive the rotors' torque limits (docs/airframes.md).
 AIRFRAME_SIZES = (4, 64)
 AIRFRAME_ROWS = (
     ("ideal", {}),

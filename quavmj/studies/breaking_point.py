@@ -1,7 +1,7 @@
 """Where a controller breaks along an axis: hold fractions per value, the bracket, the next value
 to bisect at, and a confidence statement from the seed count. Pure functions of the study's rows.
 
-Definitions (README "Robustness atlas"):
+Definitions (docs/studies/robustness.md):
 
 * a run **holds** when its status is ``ok``: no constraint crossed, no divergence;
 * a value **holds** when at least ``hold_fraction`` of its valid runs hold (a run that raised or a

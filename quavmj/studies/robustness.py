@@ -154,7 +154,7 @@ def study(
         spec = spec.quick()
     if workers is not None and workers < 1:
         raise ConfigError("--workers", f"must be >= 1, got {workers}")
-    header = "# quavmj robustness study, resolved (quavmj study robustness; README \"Robustness atlas\").\n"
+    header = "# quavmj robustness study, resolved (quavmj study robustness; docs/studies/robustness.md).\n"
     header += tomli_w.dumps(spec.to_table())
     out = _prepare_dir(Path(out_dir), header)
     write_atomic(out / "study.toml", header)

@@ -110,7 +110,7 @@ def _plot_axis(out: Path, spec: StudySpec, axis: Axis, rows: Sequence[dict]) -> 
 
 def headline_figure(spec: StudySpec, rows: Sequence[dict], axes: Sequence[str], path: Path) -> Path:
     """One panel per axis in ``axes``: the fraction of seeds holding against the value, per controller
-    (README "Robustness atlas"; the same numbers as the report's tolerance curves)."""
+    (docs/studies/robustness.md; the same numbers as the report's tolerance curves)."""
     from matplotlib.figure import Figure
 
     cols = min(len(axes), 3)

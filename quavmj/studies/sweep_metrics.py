@@ -18,7 +18,7 @@ PAPER_LOOPS = ("p", "att")
 
 
 def metric_names(n: int, loops: tuple[str, ...] = PAPER_LOOPS) -> list[str]:
-    """Every metric a row carries for ``n`` agents (``summary.json`` of README.md, section "Running",
+    """Every metric a row carries for ``n`` agents (``summary.json`` of docs/run-directory.md,
     flattened); ``loops`` are the controller's transmitted loops beyond the paper's two."""
     loops = PAPER_LOOPS + tuple(x for x in loops if x not in PAPER_LOOPS)
     names = ["constraints_held", "saturated", "sim_s", "wall_s"]
