@@ -19,6 +19,35 @@ import sys
 __version__ = "0.1.0"
 
 
+def _source_tree_top() -> str | None:
+    """The checkout's top level when this package is imported from its source folder, else None.
+
+    The repository keeps ``controllers/``, ``experiments/`` and ``assets/`` beside ``quavmj/``;
+    an install maps them into this package (pyproject's ``package-dir``). Imported from a checkout
+    instead, e.g. by Python started in the repository's root, where ``./quavmj`` comes first on
+    ``sys.path`` and shadows any install, ``quavmj.controllers`` would not exist. Extending
+    ``__path__`` with the top level finds each of them where the install would (the same folders,
+    the same import names), and only in a checkout: an installed copy has no ``pyproject.toml``
+    naming this project beside it.
+    """
+    top = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    try:
+        with open(os.path.join(top, "pyproject.toml"), encoding="utf-8") as fh:
+            ours = 'name = "quavmj"' in fh.read()
+    except OSError:
+        return None
+    mapped = ("controllers", "experiments", "assets")
+    if ours and all(os.path.isfile(os.path.join(top, d, "__init__.py")) for d in mapped):
+        return top
+    return None
+
+
+_top = _source_tree_top()
+if _top is not None and _top not in __path__:
+    __path__.append(_top)  # after quavmj/ itself: a name in quavmj/ always wins
+del _top
+
+
 # Headless by default, and set before anything imports mujoco: both
 # mujoco and dm_control pick their GL backend at import, and mujoco's default (GLFW) costs ~40 ms
 # of start-up for a window this project never opens. Linux only: elsewhere "egl" is invalid.

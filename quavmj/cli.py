@@ -380,8 +380,23 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _one_line(err: BaseException) -> str:
+    import subprocess
+
+    if isinstance(err, subprocess.CalledProcessError):  # the child's own last words, not "returned 1"
+        return _child_line(err)
     text = str(err)
     return text.splitlines()[0] if text else type(err).__name__
+
+
+def _child_line(err) -> str:
+    """``a subprocess (python -c …) exited 1: ModuleNotFoundError: No module named 'x'``: the last
+    non-blank line the child wrote on stderr (a traceback's last line is its error)."""
+    cmd = err.cmd if isinstance(err.cmd, (list, tuple)) else [str(err.cmd)]
+    prog = Path(str(cmd[0])).name if cmd else "?"
+    shown = " ".join([prog, *(str(c) for c in cmd[1:2])]) + (" …" if len(cmd) > 2 else "")
+    stderr = err.stderr.decode(errors="replace") if isinstance(err.stderr, bytes) else (err.stderr or "")
+    last = next((line.strip() for line in reversed(stderr.splitlines()) if line.strip()), "")
+    return f"a subprocess ({shown}) exited {err.returncode}" + (f": {last}" if last else " (no message on stderr)")
 
 
 def _os_error_line(err: OSError) -> str:
