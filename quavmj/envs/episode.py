@@ -27,7 +27,7 @@ from quavmj.envs.spaces import ActionMap, Observer, check_action, observation_bo
 from quavmj.physics import wrench_callback
 from quavmj.physics.mjlib import pointers
 from quavmj.simulation import controller_binding as binding_view
-from quavmj.simulation import envelope, pipeline
+from quavmj.simulation import envelope, pipeline, warmup
 from quavmj.simulation import runner as runner_mod
 from quavmj.simulation.compose import build_constraints, build_graph
 
@@ -147,6 +147,11 @@ class Episode:
     def reset(self, seed: int | None) -> tuple[np.ndarray, dict]:
         """A new episode of the scenario with ``seed`` (every random draw of the run) or its own seed."""
         sc = self.base if seed is None else dataclasses.replace(self.base, seed=int(seed))
+        # the first reset compiles the span (tens of seconds, once): say so before it starts
+        with warmup.announce():
+            return self._reset(sc)
+
+    def _reset(self, sc: Scenario) -> tuple[np.ndarray, dict]:
         self._build(sc)
         r = self.run
         self.observer = Observer(r.w.offsets, self.high, self.others, self.received)

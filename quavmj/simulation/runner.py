@@ -320,7 +320,7 @@ def loop_args(r: PreparedRun, m_ptr: int, d_ptr: int) -> tuple:
     return (r.w, mj_step_c(), m_ptr, d_ptr, *r.states, *r.kernel_args)
 
 
-def _warm_up(r: PreparedRun) -> float:
+def _warm_up(r: PreparedRun, earlier_s: float = 0.0) -> float:
     """Compile the run's loop (or load it from the cache) before the clock starts; its seconds.
 
     The loop is compiled for the types of the first chunk's arguments, which every chunk shares,
@@ -338,7 +338,7 @@ def _warm_up(r: PreparedRun) -> float:
         calls = [(r.plan.run_chunk, (0, 0, *args))]
     else:
         calls = [(fn, (0, *args)) for kind, fn in r.plan.parts if kind == "compiled"]
-    warmup.warm_up(calls)
+    warmup.warm_up(calls, earlier_s)
     return time.perf_counter() - start
 
 
@@ -413,8 +413,12 @@ def run(
     sc = load_scenario(scenario, overrides)
     if out_dir is not None:
         check_run_dir(out_dir, force)
-    r = prepare(sc, controller, disturbance, scene_phase(sc.n, phase))
-    compile_s = _warm_up(r)  # bad input is rejected above: a compile announced is a run that starts
+    # The compile notice is up before anything compiles: a controller's reset may compile its
+    # kernel while the run is prepared, long before the loop is warmed up.
+    with warmup.announce() as early:
+        r = prepare(sc, controller, disturbance, scene_phase(sc.n, phase))
+    # compile_s: every compile of the run, the ones while preparing and the loop's (or its cache load)
+    compile_s = early.seconds + _warm_up(r, early.seconds)  # bad input is rejected above: a compile announced is a run that starts
     lock = open_run_dir(out_dir, force) if out_dir is not None else None
     try:
         return _run_locked(r, compile_s, lock, progress, phase)

@@ -59,15 +59,22 @@ def _remember(seconds: float) -> None:
 
 
 class _Notice(event.Listener):
-    """Prints the line at the start of the first real compile; records whether one happened."""
+    """Prints the line at the start of the first real compile; records whether one happened and
+    the seconds spent compiling (nested compiles, a kernel compiling the kernels it calls, counted once)."""
 
     def __init__(self, stream) -> None:
         self.stream = stream
         self.compiled = False
+        self.seconds = 0.0
+        self._depth = 0
+        self._since = 0.0
 
     def on_start(self, ev) -> None:
         global _announced
         self.compiled = True
+        if self._depth == 0:
+            self._since = time.perf_counter()
+        self._depth += 1
         with _lock:
             if _announced:
                 return
@@ -75,7 +82,9 @@ class _Notice(event.Listener):
         print(f"quavmj: compiling the step kernels (once; about {estimate_s():.0f} s)", file=self.stream, flush=True)
 
     def on_end(self, ev) -> None:
-        pass
+        self._depth = max(0, self._depth - 1)
+        if self._depth == 0:
+            self.seconds += time.perf_counter() - self._since
 
 
 @contextlib.contextmanager
@@ -86,11 +95,12 @@ def announce(stream=None) -> Iterator[_Notice]:
         yield notice
 
 
-def warm_up(calls: Sequence[tuple[Callable, tuple[Any, ...]]]) -> float:
+def warm_up(calls: Sequence[tuple[Callable, tuple[Any, ...]]], earlier_s: float = 0.0) -> float:
     """Compile each ``(function, arguments)`` for the types of its arguments; the seconds it took.
 
     A function that is not a numba dispatcher is skipped. The seconds include loading a cached
-    build; when numba really compiled, they are remembered as the next first-run estimate.
+    build; when numba really compiled, they plus ``earlier_s`` (what the run compiled before, e.g.
+    a controller's kernel in its ``reset``) are remembered as the next first-run estimate.
     """
     start = time.perf_counter()
     with announce() as notice:
@@ -101,6 +111,6 @@ def warm_up(calls: Sequence[tuple[Callable, tuple[Any, ...]]]) -> float:
                 continue
             compile_(tuple(typeof(a) for a in args))
     seconds = time.perf_counter() - start
-    if notice.compiled:
-        _remember(seconds)
+    if notice.compiled or earlier_s >= 1.0:
+        _remember(seconds + earlier_s)
     return seconds
