@@ -244,10 +244,14 @@ CASES = [
     ("sinusoid-wrong-shape", sets("disturbance=[{kind='sinusoids', a1=[1, 2]}]"),
      "disturbance[0]: Sinusoids.a1: expected shape (4, 3), got (2,)"),
     ("paper-disturbance-with-3-agents", sets(*N3, "graph.kind=chain"),
-     "disturbance[0]: the paper's table has 4 agents, the scenario has 3: use kind = \"sinusoids\""),
+     "disturbance[0]: the paper's table has 4 agents, the scenario has 3: use {kind = \"sinusoids\", "
+     "a1 = [0.95, 1.225, 1.2], w1 = [0.3, 0.275, 0.425], a2 = [1.225, 1.15, 1.2], w2 = [0.375, 0.175, 0.25]} "
+     "(the paper's table averaged per axis, the same for every agent; a sinusoids table without amplitudes flies "
+     "no disturbance)"),
     # --- graph ------------------------------------------------------------------------------
     ("paper-graph-with-3-agents", sets(*N3, "disturbance=[]"),
-     'graph.kind: the paper graph has 4 agents, the scenario has 3: use "chain" or "custom"'),
+     'graph.kind: the paper graph has 4 agents, the scenario has 3: use "tree" (binary, rooted at agent 0), '
+     '"chain" or "custom"'),
     ("custom-graph-without-arrays", sets(CUSTOM),
      'graph: kind = "custom" needs adjacency and pinning'),
     ("graph-no-spanning-tree", sets(CUSTOM, "graph.adjacency=[[0,0,0,0],[0,0,0,0],[0,0,0,0],[0,0,0,0]]",

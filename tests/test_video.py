@@ -116,6 +116,10 @@ def test_render_a_finished_run_to_mp4_frames_not_blank(run_dir, tmp_path):
     corner = (slice(0, 30), slice(0, 160))  # the overlay's first two lines: time, tracking error
     assert np.abs(drawn[corner].astype(int) - frames[-1][corner].astype(int)).mean() > 6
     assert not list(tmp_path.glob(".video*"))  # written atomically: no temporary left
+    from quavmj.outputs.files import FILE_MODE
+
+    # the mode of every other run file (mkstemp alone gives 0600)
+    assert out.stat().st_mode & 0o777 == FILE_MODE == (run_dir / "summary.json").stat().st_mode & 0o777
 
 
 @needs_encoder

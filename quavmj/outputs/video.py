@@ -24,6 +24,7 @@ import numpy as np
 from quavmj.config.scenario import Scenario
 from quavmj.config.schema import ConfigError
 from quavmj.outputs.cameras import parse_camera
+from quavmj.outputs.files import FILE_MODE
 from quavmj.outputs.video_overlay import draw_overlay, overlay_lines, run_events
 
 __all__ = ["MAX_SIZE", "VideoError", "check_view", "check_encoder", "FrameRenderer", "finished_run", "render_run",
@@ -274,6 +275,7 @@ def render_run(run_dir: str | Path, out: str | Path | None = None, *, width: int
                     progress(i + 1, len(rows))
         finally:
             writer.close()
+        os.chmod(tmp, FILE_MODE)  # mkstemp made it 0600: the mode of every other run file
         os.replace(tmp, out)
     except BaseException:
         try:

@@ -49,12 +49,24 @@ def _drag(sc: Scenario) -> W.DragModel | None:
     return W.DragModel(c1.copy(), c2.copy(), agent_masses(sc))
 
 
+def sinusoids_hint() -> str:
+    """A disturbance table for any N that flies what ``kind = "paper"`` stands for: the paper's
+    amplitudes and frequencies averaged over its four agents, per axis (a ``sinusoids`` table's
+    amplitudes default to zero, which would fly no disturbance at all)."""
+    base = D.PaperSinusoids.paper()
+    avg = {k: [round(float(x), 3) for x in np.mean(np.asarray(getattr(base, k), float), axis=0)]
+           for k in ("a1", "w1", "a2", "w2")}
+    table = ", ".join(f"{k} = {v}" for k, v in avg.items())
+    return (f"use {{kind = \"sinusoids\", {table}}} (the paper's table averaged per axis, the same "
+            "for every agent; a sinusoids table without amplitudes flies no disturbance)")
+
+
 def _one_disturbance(spec, sc: Scenario, drag: W.DragModel | None, path: str) -> D.Disturbance:
     n = sc.n
     try:
         if isinstance(spec, PaperDisturbanceSpec):
             if n != len(PAPER_OFFSETS):
-                raise ConfigError(path, f"the paper's table has 4 agents, the scenario has {n}: use kind = \"sinusoids\"")
+                raise ConfigError(path, f"the paper's table has 4 agents, the scenario has {n}: {sinusoids_hint()}")
             base = D.PaperSinusoids.paper()
             return D.PaperSinusoids(base.a1 * spec.scale, base.w1, base.a2 * spec.scale, base.w2)
         if isinstance(spec, SinusoidsSpec):
@@ -90,7 +102,8 @@ def build_graph(sc: Scenario) -> LeaderGraph:
     try:
         if g.kind == "paper":
             if n != 4:
-                raise ConfigError("graph.kind", f"the paper graph has 4 agents, the scenario has {n}: use \"chain\" or \"custom\"")
+                raise ConfigError("graph.kind", f"the paper graph has 4 agents, the scenario has {n}: use \"tree\" (binary, "
+                                  "rooted at agent 0), \"chain\" or \"custom\"")
             return LeaderGraph.paper()
         if g.kind == "chain":
             return LeaderGraph.chain(n)
