@@ -5,6 +5,7 @@ site_dir: site
 strict: true
 theme:
   name: material
+  font: false  # no request to Google Fonts: the site works offline and tells no third party who reads it
   features:
     - navigation.sections
     - navigation.top

@@ -44,3 +44,20 @@ def test_the_paper_graph_error_names_the_tree_and_following_it_loads():
         build_graph(sc)
     assert str(err.value).startswith("graph.kind: ")
     assert build_graph(load_scenario("paper", {**SIX, "disturbance": []})) is not None
+
+
+def test_the_resolved_scenario_holds_the_ideal_airframes_limits_and_repeats():
+    """scenario.toml holds every value the run used, the ideal airframe's clip limits included
+    (left at their defaults they were omitted), and reading it back gives the same file."""
+    from quavmj.config.scenario import THRUST_MAX, TORQUE_MAX, dump_scenario, parse_scenario, scenario_hash
+
+    text = dump_scenario(load_scenario("paper"))
+    air = tomllib.loads(text)["airframe"]
+    assert air["thrust_max"] == THRUST_MAX == 48.0 and air["torque_max"] == list(TORQUE_MAX) == [100.0] * 3
+    again = parse_scenario(tomllib.loads(text))
+    assert dump_scenario(again) == text and again.airframe.limits() == load_scenario("paper").airframe.limits()
+    assert again == load_scenario("paper") and scenario_hash(again) == scenario_hash(load_scenario("paper"))
+    mine = tomllib.loads(dump_scenario(load_scenario("paper", {"airframe.thrust_max": 30.0})))["airframe"]
+    assert mine["thrust_max"] == 30.0
+    rotors = tomllib.loads(dump_scenario(load_scenario("paper", {"airframe.model": "rotors", "controller.kind": "se3"})))
+    assert "thrust_max" not in rotors["airframe"]  # set by the rotors, and refused in the file

@@ -156,6 +156,13 @@ class Airframe:
             if self.tau_m is not None:
                 raise ConfigError("tau_m", "applies to model = 'rotors' (the ideal airframe has no rotors)")
             defaults = {"mass": PAPER_MASS, "inertia": PAPER_INERTIA}
+            # A limit written as its default is the default: the resolved scenario.toml writes the
+            # limits out (dump_scenario), and reading it back must give the same scenario and hash.
+            if self.thrust_max is not None and self.thrust_max == THRUST_MAX:
+                object.__setattr__(self, "thrust_max", None)
+            if self.torque_max is not None and np.shape(self.torque_max) == (3,) and \
+                    tuple(float(x) for x in self.torque_max) == tuple(float(x) for x in TORQUE_MAX):
+                object.__setattr__(self, "torque_max", None)
         for name, value in defaults.items():
             if getattr(self, name) is None:
                 object.__setattr__(self, name, value)
@@ -476,7 +483,14 @@ def dump_scenario(scenario: Scenario) -> str:
         "# quavmj scenario, fully resolved: `quavmj run` on this file repeats the run exactly.\n"
         "# Schema: quavmj/config/scenario.py (TOML key path = dataclass field path).\n"
     )
-    return header + tomli_w.dumps(scenario_table(scenario))
+    table = scenario_table(scenario)
+    if scenario.airframe.model == "ideal":  # the limits the run clipped to, also where left at their defaults
+        thrust, torque = scenario.airframe.limits()
+        limits = {"thrust_max": float(thrust), "torque_max": [float(x) for x in torque]}
+        order = [f.name for f in dataclasses.fields(Airframe)]  # the file lists them in field order
+        merged = {**table["airframe"], **limits}
+        table["airframe"] = {k: merged[k] for k in order if k in merged}
+    return header + tomli_w.dumps(table)
 
 
 def scenario_hash(scenario: Scenario) -> str:
