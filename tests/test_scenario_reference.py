@@ -113,3 +113,36 @@ def test_each_example_scenario_loads_and_runs(name):
         assert {d.kind for d in sc.disturbance} == {"constant_wind", "dryden"}
     if name == "chain8_strong":
         assert sc.n == 8 and sc.graph.kind == "chain" and sc.disturbance[0].kind == "strong"
+
+
+def test_a_parameter_class_documents_its_keys_from_its_attributes_section():
+    """The baselines' rows carry a unit and a meaning read from their Params docstrings (they read
+    "see ...SE3Params" before); an interval in brackets is not taken for a unit."""
+
+    @dataclasses.dataclass(frozen=True)
+    class P:
+        """Gains.
+
+        Attributes:
+            kp: position gain k_p [1/s²], per world axis.
+            w: weight w ∈ [0, 1] of the consensus error; 0 = leader
+                following. More text.
+            bare: no unit here.
+
+        Notes:
+            kp: not an attribute.
+        """
+
+        kp: float = 1.0
+        w: float = 0.0
+        bare: float = 0.0
+        missing: float = 0.0
+
+    got = {r.path: r for r in reference.rows(P, "controller")}
+    assert (got["controller.kp"].unit, got["controller.kp"].doc) == ("1/s²", "position gain k_p, per world axis")
+    assert (got["controller.w"].unit, got["controller.w"].doc) == ("", "weight w ∈ [0, 1] of the consensus error; 0 = leader following")
+    assert (got["controller.bare"].unit, got["controller.bare"].doc) == ("", "no unit here")
+    assert got["controller.missing"].doc == reference.UNDOCUMENTED
+    baselines = [r for r in reference.rows() if r.kind in ("se3", "pid")]
+    assert baselines and not [r.path for r in baselines if r.doc.startswith("see ") or r.doc == reference.UNDOCUMENTED]
+    assert {r.path: r.unit for r in baselines if r.kind == "se3"}["controller.omega_x"] == "rad/s"

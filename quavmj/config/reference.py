@@ -115,7 +115,7 @@ def _default(f: dataclasses.Field) -> Any:
 def _entry(cls: type, f: dataclasses.Field) -> tuple[str, str, str, str]:
     """``(unit, shape, doc, shown default)`` of a field: its metadata, else the controllers' table."""
     meta = f.metadata
-    if "doc" in meta:
+    if meta.get("doc"):  # schema.key, or a plug-in's quavmj.controllers.plugin_params.param(doc=...)
         return meta.get("unit", ""), meta.get("shape", ""), meta["doc"], meta.get("shown", "")
     from quavmj.config.key_docs import DOCS
 
@@ -123,7 +123,43 @@ def _entry(cls: type, f: dataclasses.Field) -> tuple[str, str, str, str]:
         if f.name in DOCS.get(base, {}):
             unit, shape, doc = DOCS[base][f.name]
             return unit, shape, doc, ""
-    return "", "", UNDOCUMENTED, ""
+    for base in cls.__mro__:  # a parameter class documenting its fields in an "Attributes:" section
+        if f.name in (documented := attribute_docs(base)):
+            unit, doc = documented[f.name]
+            return unit or meta.get("unit", ""), "", doc, ""
+    return meta.get("unit", ""), "", UNDOCUMENTED, ""
+
+
+def attribute_docs(cls: type) -> dict[str, tuple[str, str]]:
+    """``field -> (unit, meaning)`` from the Google-style ``Attributes:`` section of a class's
+    docstring (the baselines' parameter classes, a plug-in's ``Params``): the unit is the first
+    ``[...]`` of the entry, the meaning its text up to the first period."""
+    import inspect
+    import re
+
+    text = inspect.getdoc(cls) or ""
+    if cls.__doc__ is None or "Attributes:" not in text:
+        return {}
+    section = text.split("Attributes:", 1)[1]
+    entries: dict[str, str] = {}
+    name = None
+    for line in section.splitlines():
+        m = re.match(r"^    (\w+): (.*)$", line)
+        if m:
+            name = m.group(1)
+            entries[name] = m.group(2).strip()
+        elif name and line.startswith("        "):
+            entries[name] += " " + line.strip()
+        elif line.strip() and not line.startswith(" "):
+            break  # the next section
+    out = {}
+    for field, body in entries.items():
+        # the unit: the first [...] that is not an interval ([0, 1] stays in the text)
+        unit = next((m for m in re.finditer(r"\s*\[([^\],]*)\]", body)), None)
+        meaning = body if unit is None else body[:unit.start()] + body[unit.end():]
+        meaning = re.split(r"(?<=[^.])\.(?:\s|$)", meaning, maxsplit=1)[0].strip()
+        out[field] = ("" if unit is None or unit.group(1) in ("-", "") else unit.group(1), meaning.replace("|", "\\|"))
+    return out
 
 
 # --------------------------------------------------------------------------------------------
