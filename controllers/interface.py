@@ -81,6 +81,9 @@ class Formation(NamedTuple):
     offsets: np.ndarray  # (N,3) m, χ_i: agent i's reference is y₀ + χ_i
     adjacency: np.ndarray  # (N,N) a_ij > 0: agent i receives agent j's state
     pinning: np.ndarray  # (N,) b_i > 0: agent i receives the leader's state
+    #: (N,) rad, the desired yaw ψ_d of each agent (the scenario's agents.yaw_d; None only where a
+    #: caller builds a Formation by hand)
+    yaw_d: np.ndarray | None = None
 
 
 class NeighbourChannel(NamedTuple):

@@ -4,12 +4,15 @@ bounds its Params declare are checked for it (scalar and per-agent)."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import subprocess
 import sys
 import textwrap
+import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from quavmj.config.controller_kinds import SIGNATURES, check_protocol, resolve
@@ -134,3 +137,46 @@ def test_the_documented_template_declares_its_bounds():
 
     with pytest.raises(ConfigError, match=r"controller.kd: must be > 0, got -1.0"):
         check_bounds(scope["HoverPD"].Params(kd=-1.0))
+
+
+class SeesYaw:
+    """Records the desired yaw its formation carries."""
+
+    @dataclasses.dataclass(frozen=True)
+    class Params:
+        pass
+
+    kernel, kernel_args, loops, period = None, (), (), None
+    seen: list = []
+
+    def __init__(self, params, formation):
+        self.n = len(formation.offsets)
+        self.signals, self.signal_layout, self.transmitted = np.zeros((self.n, 0)), {}, np.zeros((self.n, 0))
+        SeesYaw.seen.append(formation.yaw_d)
+
+    def reset(self, t, obs, airframe, h):
+        self.m, self.g = airframe.mass, airframe.gravity
+
+    def step(self, k, t, obs, thrust, torque):
+        thrust[:] = self.m * self.g
+        torque[:] = 0.0
+
+
+def test_the_desired_yaw_reaches_a_plugin_and_the_resolved_file_holds_it():
+    from quavmj.config.scenario import dump_scenario, parse_scenario, scenario_hash
+    from quavmj.simulation.compose import build_controller
+
+    kind = f"{__name__}:SeesYaw"
+    SeesYaw.seen.clear()
+    build_controller(load_scenario("paper", {"controller.kind": kind}))
+    build_controller(load_scenario("paper", {"controller.kind": kind, "agents.yaw_d": [0.0, 0.1, 0.2, 0.3]}))
+    np.testing.assert_array_equal(SeesYaw.seen[0], [0.5] * 4)  # the paper's ψ_d (controllers/README.md §3)
+    np.testing.assert_array_equal(SeesYaw.seen[1], [0.0, 0.1, 0.2, 0.3])
+    sc = load_scenario("paper", {"controller.kind": kind})
+    text = dump_scenario(sc)
+    assert tomllib.loads(text)["agents"]["yaw_d"] == 0.5
+    again = parse_scenario(tomllib.loads(text))
+    assert again == sc and scenario_hash(again) == scenario_hash(sc) and dump_scenario(again) == text
+    assert "yaw_d" not in tomllib.loads(dump_scenario(load_scenario("paper")))["agents"]  # built-ins: controller.psi_d
+    with pytest.raises(ConfigError, match=r"agents.yaw_d"):
+        load_scenario("paper", {"agents.yaw_d": [0.1, 0.2]})

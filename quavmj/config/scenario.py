@@ -51,6 +51,8 @@ __all__ = [
 ]
 
 PAPER_OFFSETS = ((1.0, -1.0, 0.0), (-1.0, 1.0, 0.0), (2.0, -2.0, 0.0), (-2.0, 2.0, 0.0))
+#: The paper's desired yaw ψ_d [rad] (controllers/README.md §3), the formation controller's default.
+PAPER_YAW_D = 0.5
 
 
 def _agent_array(value: Any, n: int, tail: tuple[int, ...], name: str, broadcast: bool = True) -> np.ndarray:
@@ -232,6 +234,9 @@ class Agents:
     mass: Array | None = key(None, unit="kg", shape="(N,) or ()", shown="airframe.mass", doc="per-agent masses")
     inertia: Array | None = key(None, unit="kg m^2", shape="(N,3) or (3,)", shown="airframe.inertia",
                                 doc="per-agent inertia diagonals")
+    yaw_d: Array | None = key(None, unit="rad", shape="(N,) or ()", shown="0.5 (the paper's psi_d)",
+                              doc="desired yaw of each agent, given to a plug-in controller (Formation.yaw_d); "
+                                  "the built-in controllers take controller.psi_d")
 
     def __post_init__(self):
         if self.n < 1:
@@ -246,6 +251,10 @@ class Agents:
             if not (mass > 0).all():
                 i = int(np.argmax(~(mass > 0)))
                 raise ConfigError(f"mass[{i}]", f"must be > 0 kg, got {mass[i]}")
+        if self.yaw_d is not None:
+            yaw = _agent_array(self.yaw_d, self.n, (), "yaw_d")
+            if (yaw == PAPER_YAW_D).all():  # written out at its default (dump_scenario): the default
+                object.__setattr__(self, "yaw_d", None)
         if self.inertia is not None:
             inertia = _agent_array(self.inertia, self.n, (3,), "inertia")
             if not (inertia > 0).all():
@@ -490,7 +499,15 @@ def dump_scenario(scenario: Scenario) -> str:
         order = [f.name for f in dataclasses.fields(Airframe)]  # the file lists them in field order
         merged = {**table["airframe"], **limits}
         table["airframe"] = {k: merged[k] for k in order if k in merged}
+    if isinstance(scenario.controller, PluginControllerSpec) and scenario.agents.yaw_d is None:
+        table["agents"] = {**table["agents"], "yaw_d": PAPER_YAW_D}  # what Formation.yaw_d was
     return header + tomli_w.dumps(table)
+
+
+def yaw_d(sc: Scenario) -> np.ndarray:
+    """Each agent's desired yaw ψ_d [rad] ``(N,)``: ``agents.yaw_d``, or the paper's 0.5 rad."""
+    value = PAPER_YAW_D if sc.agents.yaw_d is None else sc.agents.yaw_d
+    return np.broadcast_to(np.asarray(value, float), (sc.n,)).copy()
 
 
 def scenario_hash(scenario: Scenario) -> str:
@@ -503,6 +520,27 @@ def paper_file() -> Path:
     return Path(str(files("quavmj.experiments") / "paper.toml"))
 
 
-__all__ += ["read_toml", "paper_file", "Physics", "Airframe", "Aerodynamics", "Agents", "Graph", "Constraints", "ControllerSpec",
-            "Output", "Safety", "PaperDisturbanceSpec", "SinusoidsSpec", "StrongDisturbanceSpec", "ConstantWindSpec",
-            "DrydenWindSpec", "Circle", "Hover", "Line", "PaperLeader", "Parametric", "LeaderGraph"]
+__all__ += [
+    "Aerodynamics",
+    "Agents",
+    "Airframe",
+    "Circle",
+    "ConstantWindSpec",
+    "Constraints",
+    "ControllerSpec",
+    "DrydenWindSpec",
+    "Graph",
+    "Hover",
+    "LeaderGraph",
+    "Line",
+    "Output",
+    "PaperDisturbanceSpec",
+    "PaperLeader",
+    "Parametric",
+    "Physics",
+    "Safety",
+    "SinusoidsSpec",
+    "StrongDisturbanceSpec",
+    "paper_file",
+    "read_toml",
+]

@@ -24,6 +24,7 @@ from quavmj.config.scenario import (
     ConstantWindSpec,
     DrydenWindSpec,
     PaperDisturbanceSpec,
+    yaw_d,
     PluginControllerSpec,
     Scenario,
     SinusoidsSpec,
@@ -158,7 +159,7 @@ def build_controller(sc: Scenario) -> Controller:
 
         adjacency, pinning = build_graph(sc).arrays()
         formation = Formation(np.asarray(sc.agents.offsets, float).copy(), np.asarray(adjacency, float).copy(),
-                              np.asarray(pinning, float).copy())
+                              np.asarray(pinning, float).copy(), yaw_d(sc))
         try:
             built = resolve(ctl.kind)(ctl.params, formation)
         except ConfigError:
