@@ -55,4 +55,6 @@ nav:
       - MCAP: recordings/mcap.md
   - Environments and video: environments.md
   - Performance: performance.md
-  - Development: development.md
+  - Development:
+      - Tests and the mutation run: development.md
+      - Writing these pages: writing-docs.md
