@@ -154,6 +154,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         overrides["output.record"] = True
     if args.strict:
         overrides["safety.strict"] = True
+    if args.mcap:
+        overrides["output.mcap"] = True
     scenario = load_scenario(args.scenario, overrides)
     out = args.out
     if out is None:  # never compute for nothing: a default directory, said before the run starts
@@ -288,6 +290,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, help="seed of every random draw of the run (wind turbulence); sets seed")
     p.add_argument("--record", action="store_true", help="also write recording.rrd (rerun)")
     p.add_argument("--strict", action="store_true", help="a constraint violation is fatal (exit 4)")
+    p.add_argument("--mcap", action="store_true", help="also write run.mcap (ROS 2 messages; see quavmj export)")
     p.add_argument("--set", action="append", metavar="KEY.PATH=VALUE", help="override any scenario value (repeatable)")
     p.add_argument("--video", action="store_true",
                    help="also render DIR/video.mp4 (640x480, 30 fps, real time; needs quavmj[video]); see quavmj render")
@@ -338,6 +341,7 @@ _EXTRA_COMMANDS = {
     "compare": ("quavmj.studies.compare", "the paper's controller beside the SE(3) and PID baselines"),
     "study": ("quavmj.studies.robustness", "the robustness atlas: where each controller breaks (resumable)"),
     "cache": ("quavmj.cache", "show the compiled-kernel cache; --prune removes unused versions"),
+    "export": ("quavmj.outputs.mcap.cli", "write a finished run as MCAP (ROS 2 messages: Foxglove, PlotJuggler, rosbag)"),
 }
 
 

@@ -297,6 +297,8 @@ class Output:
     record: bool = key(False, doc="also write recording.rrd (rerun), as --record")
     record_every: int = key(2, doc="the recording keeps every k-th logged row of its continuous signals (trigger instants are kept)")
     settle_s: float = key(10.0, unit="s", doc="tracking metrics are taken after it (a shorter run: its second half)")
+    mcap: bool = key(False, doc="also write run.mcap (ROS 2 messages for Foxglove, PlotJuggler, rosbag tools), as --mcap")
+    mcap_profile: str = key("crazyswarm2", doc="the MCAP topic names: crazyswarm2 (/cf1 ...) or px4 (/px4_1 ...)")
 
     def __post_init__(self):
         for name in ("log_every", "record_every"):
@@ -304,6 +306,8 @@ class Output:
                 raise ConfigError(name, f"must be >= 1, got {getattr(self, name)}")
         if self.settle_s < 0:
             raise ConfigError("settle_s", f"must be >= 0 s, got {self.settle_s}")
+        if self.mcap_profile not in ("crazyswarm2", "px4"):  # quavmj.outputs.mcap.topics.PROFILES
+            raise ConfigError("mcap_profile", f"unknown topic profile {self.mcap_profile!r} (known: crazyswarm2, px4)")
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["OutputDirError", "OutputWriteError", "check_out_dir", "prepare_out_dir", "write_atomic", "write_npz_atomic", "write_png_atomic"]
+__all__ = ["OutputDirError", "OutputWriteError", "check_out_dir", "prepare_out_dir", "write_atomic", "write_stream_atomic", "write_npz_atomic", "write_png_atomic"]
 
 
 class OutputDirError(ValueError):
@@ -118,6 +118,12 @@ def write_atomic(path: str | Path, data: str | bytes) -> None:
     """Write ``data`` to a temporary file beside ``path``, then rename it into place."""
     payload = data.encode() if isinstance(data, str) else data
     _replace_into(Path(path), lambda fh: fh.write(payload), len(payload))
+
+
+def write_stream_atomic(path: str | Path, write, needed: int | None = None) -> None:
+    """``write(fh)`` streams into a temporary file beside ``path``, then it is renamed into place
+    (for outputs too large to hold whole in memory, such as an MCAP export)."""
+    _replace_into(Path(path), write, needed)
 
 
 #: A large member is deflated only if a sample of it shrinks below this fraction of its size.

@@ -28,7 +28,7 @@ __all__ = ["LOCK_NAME", "RUN_OUTPUTS", "RunDirLocked", "RunLock", "check_run_dir
 
 LOCK_NAME = ".quavmj-run.lock"
 #: Every file a run writes under its final name (README, section "Running").
-RUN_OUTPUTS = ("scenario.toml", "timeseries.npz", "summary.json", "recording.rrd")
+RUN_OUTPUTS = ("scenario.toml", "timeseries.npz", "summary.json", "recording.rrd", "run.mcap")
 #: The temporary files of those outputs (quavmj.outputs.files, quavmj.outputs.recording).
 _TEMP = re.compile(r"^\.(" + "|".join(re.escape(n) for n in RUN_OUTPUTS) + r")\..+\.tmp$")
 #: How long a run waits for a lock another process may be probing (check_run_dir) at that instant.

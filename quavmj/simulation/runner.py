@@ -533,6 +533,10 @@ def write_outputs(result: Result, *, recording: bool = True) -> None:
             jobs.append(pool.submit(write_recording, out / "recording.rrd", result.series, decimation=sc.output.record_every,
                                     settle_s=min(sc.output.settle_s, sc.duration / 2),
                                     steps_per_row=sc.output.log_every, events=result.events))
+        if sc.output.mcap:  # quavmj.outputs.mcap: the run as ROS 2 messages, from the same arrays
+            from quavmj.outputs.mcap.export import MCAP_NAME, write_result
+
+            jobs.append(pool.submit(write_result, result, out / MCAP_NAME))
         for job in jobs:
             job.result()
     write_atomic(out / "summary.json", json.dumps(result.summary, indent=2, allow_nan=False) + "\n")

@@ -1,0 +1,55 @@
+"""Size and time of the MCAP export of a finished run (docs/recordings/mcap.md quotes its output).
+
+    .venv/bin/quavmj run paper --out runs/paper-mcap --force --quiet
+    .venv/bin/python experiments/mcap_export_timing.py runs/paper-mcap [--repeat 3]
+
+Prints the run's own stepping wall time (summary.json ``wall_s``), the export's time (the best of
+``--repeat``, imports excluded: they are paid once per process), the share of the export's phases
+(reading the npz, building the records, merging and compressing), the file's size and its message
+count. The target of issue 41: the export takes at most a quarter of the run's wall time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import json
+import pstats
+import tempfile
+import time
+from pathlib import Path
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("run_dir", type=Path)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--profile", action="store_true", help="also print the top functions of one export")
+    args = ap.parse_args()
+    from quavmj.outputs.mcap.export import export_run_dir
+
+    summary = json.loads((args.run_dir / "summary.json").read_text())
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "run.mcap"
+        export_run_dir(args.run_dir, out)  # warm: imports, the controller's construction
+        times = []
+        for _ in range(args.repeat):
+            t0 = time.perf_counter()
+            counts = export_run_dir(args.run_dir, out)
+            times.append(time.perf_counter() - t0)
+        size = out.stat().st_size
+        if args.profile:
+            prof = cProfile.Profile()
+            prof.runcall(export_run_dir, args.run_dir, out)
+            pstats.Stats(prof).sort_stats("cumulative").print_stats(18)
+    best = min(times)
+    print(f"run: {summary['scenario']}, {summary['sim_s']:g} s simulated, {summary['n_agents']} agents, "
+          f"stepping wall time {summary['wall_s']:.2f} s")
+    print(f"export: best {best:.3f} s of {args.repeat} ({', '.join(f'{t:.3f}' for t in times)}), "
+          f"{best / summary['wall_s']:.2f} of the run's wall time (target <= 0.25)")
+    print(f"file: {size / 1e6:.1f} MB, {sum(counts.values())} messages on {len(counts)} topics, "
+          f"{best / sum(counts.values()) * 1e6:.2f} us per message")
+
+
+if __name__ == "__main__":
+    main()
