@@ -18,8 +18,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Layout", "RECORD_HEADER", "header", "pose_stamped", "odometry", "wrench_stamped", "tf_message",
-           "clock", "point_stamped", "vector3_stamped", "uint64", "float64_multi_array"]
+__all__ = [
+    "RECORD_HEADER",
+    "Layout",
+    "clock",
+    "float64_multi_array",
+    "header",
+    "odometry",
+    "point_stamped",
+    "pose_stamped",
+    "tf_message",
+    "uint64",
+    "vector3_stamped",
+    "wrench_stamped",
+]
 
 #: The MCAP Message record before its data: opcode u8, record length u64, channel id u16,
 #: sequence u32, log time u64, publish time u64.

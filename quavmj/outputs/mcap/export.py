@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -19,7 +19,7 @@ from quavmj.outputs.mcap.source import ArraySource, NpzSource
 from quavmj.outputs.mcap.topics import RunInfo, profile
 from quavmj.outputs.mcap.writer import write_mcap
 
-__all__ = ["ExportError", "export_run_dir", "write_result", "run_info", "check_target", "MCAP_NAME"]
+__all__ = ["MCAP_NAME", "ExportError", "check_target", "export_run_dir", "run_info", "write_result"]
 
 MCAP_NAME = "run.mcap"
 

@@ -7,7 +7,7 @@ No ROS install is needed: the schema travels in the file and every reader decode
 
 from __future__ import annotations
 
-__all__ = ["DEFINITIONS", "schema_text", "schema_name"]
+__all__ = ["DEFINITIONS", "schema_name", "schema_text"]
 
 #: ``pkg/Type`` -> its field lines. Non-primitive fields are written fully qualified.
 DEFINITIONS: dict[str, str] = {

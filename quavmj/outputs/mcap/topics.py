@@ -12,15 +12,25 @@ agent's body frame ``cf<i>`` (x forward, z up through the rotors: FLU) is its ch
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
 from quavmj.outputs.mcap import cdr
 
-__all__ = ["TopicProfile", "PROFILES", "UnknownProfile", "profile", "RunInfo", "Topic", "Window", "build_topics",
-           "MARGIN_GROUPS", "LINK_FIELDS"]
+__all__ = [
+    "LINK_FIELDS",
+    "MARGIN_GROUPS",
+    "PROFILES",
+    "RunInfo",
+    "Topic",
+    "TopicProfile",
+    "UnknownProfile",
+    "Window",
+    "build_topics",
+    "profile",
+]
 
 
 class UnknownProfile(ValueError):

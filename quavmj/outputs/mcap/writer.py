@@ -3,15 +3,22 @@
 from __future__ import annotations
 
 import json
-from typing import BinaryIO, Callable
+from collections.abc import Callable
+from typing import BinaryIO
 
 import numpy as np
 
 from quavmj.outputs.mcap import schemas
 from quavmj.outputs.mcap.container import McapFile
-from quavmj.outputs.mcap.topics import RunInfo, Topic, TopicProfile, Window, build_topics
+from quavmj.outputs.mcap.topics import (
+    RunInfo,
+    Topic,
+    TopicProfile,
+    Window,
+    build_topics,
+)
 
-__all__ = ["write_mcap", "CHUNK_BYTES", "FRAME_TREE"]
+__all__ = ["CHUNK_BYTES", "FRAME_TREE", "write_mcap"]
 
 #: Uncompressed bytes a chunk aims at (rosbag2's MCAP plugin writes 4 MiB chunks by default).
 CHUNK_BYTES = 4 << 20
