@@ -404,7 +404,7 @@ def test_a_target_that_cannot_be_written_is_one_line(run_dir, tmp_path):
 def test_a_failed_export_leaves_nothing(run_dir, tmp_path, monkeypatch):
     from quavmj.outputs.mcap.container import McapFile
 
-    def broken(self, blocks):
+    def broken(self, *args):
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(McapFile, "write_chunk", broken)

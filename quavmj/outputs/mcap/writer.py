@@ -26,27 +26,27 @@ CHUNK_BYTES = 4 << 20
 FRAME_TREE = "world (ENU, z up) -> <agent> (body, FLU) via /tf"
 
 
-def _records(topic: Topic, cid: int, template: np.ndarray, dtype: np.dtype, info: RunInfo, win: Window):
-    """The channel's records in ``win``: (log times (M,), records (M, L) uint8)."""
-    k, fields = topic.messages(win)
-    m = len(k)
-    raw = np.empty((m, template.size), np.uint8)
+def _fill(topic: Topic, raw: np.ndarray, template: np.ndarray, dtype: np.dtype, ns: np.ndarray,
+          stamps: tuple[np.ndarray, np.ndarray], fields: dict[str, np.ndarray], n: int) -> None:
+    """Write ``topic``'s records into ``raw`` (M, L) uint8 (rows of a larger array may be a view)."""
+    m = raw.shape[0]
     raw[:] = template
-    rec = raw.view(dtype).reshape(m)
-    ns = info.ns(k)
+    rec = raw.view(dtype)[:, 0]
     rec["log_time"] = ns
     rec["publish_time"] = ns
     rec["sequence"] = np.arange(topic.count, topic.count + m) % (1 << 32)
     topic.count += m
     names = dtype.names
     if "sec" in names or "t0_sec" in names:
-        sec, nsec = (ns // 1_000_000_000).astype(np.int64), (ns % 1_000_000_000).astype(np.int64)
-        for prefix in [""] if "sec" in names else [f"t{j}_" for j in range(info.n)]:
-            rec[f"{prefix}sec"] = sec
-            rec[f"{prefix}nanosec"] = nsec
+        for prefix in [""] if "sec" in names else [f"t{j}_" for j in range(n)]:
+            rec[f"{prefix}sec"] = stamps[0]
+            rec[f"{prefix}nanosec"] = stamps[1]
     for name, value in fields.items():
         rec[name] = value
-    return ns, raw
+
+
+def _stamps(ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return (ns // 1_000_000_000).astype(np.int64), (ns % 1_000_000_000).astype(np.int64)
 
 
 def write_mcap(fh: BinaryIO, source, info: RunInfo, prof: TopicProfile, *, metadata: dict[str, str] | None = None,
@@ -68,18 +68,35 @@ def write_mcap(fh: BinaryIO, source, info: RunInfo, prof: TopicProfile, *, metad
             schema_ids[t.msgtype] = f.add_schema(schemas.schema_name(t.msgtype), schemas.schema_text(t.msgtype))
         cid = f.add_channel(t.name, schema_ids[t.msgtype])
         plans.append((t, cid, t.layout.template(cid), t.layout.dtype()))
-    per_row = sum(t.layout.size * {"row": 1, "control": info.log_every / info.control_every,
-                                   "event": info.log_every}[t.rate] for t in topics)
+    row_plans = [p for p in plans if p[0].rate == "row"]
+    event_plans = [p for p in plans if p[0].rate != "row"]
+    offsets = np.concatenate([[0], np.cumsum([p[2].size for p in row_plans])]).astype(int)
+    width = int(offsets[-1])
+    per_row = width + sum(t.layout.size * (info.log_every / info.control_every if t.rate == "control" else
+                                           info.log_every) for t, *_ in event_plans)
     rows_per_chunk = max(1, int(CHUNK_BYTES // max(per_row, 1)))
+    row_channels = [(cid, int(off)) for (_, cid, _, _), off in zip(row_plans, offsets)]
     total = info.rows
-    for r0 in range(0, total, rows_per_chunk):
-        win = Window(info, source, r0, min(total, r0 + rows_per_chunk))
-        blocks = []
-        for t, cid, template, dtype in plans:
-            ns, raw = _records(t, cid, template, dtype, info, win)
-            blocks.append((cid, ns, raw))
-        f.write_chunk(blocks)
-        if progress is not None:
-            progress(win.r1, total)
-    f.finish()
+    try:
+        for r0 in range(0, total, rows_per_chunk):
+            win = Window(info, source, r0, min(total, r0 + rows_per_chunk))
+            row_ns = info.ns(win.row_steps())
+            stamps = _stamps(row_ns)
+            rows = np.empty((len(row_ns), width), np.uint8)
+            for (t, _, template, dtype), off in zip(row_plans, offsets):
+                _, fields = t.messages(win)
+                _fill(t, rows[:, off:off + template.size], template, dtype, row_ns, stamps, fields, info.n)
+            events = []
+            for t, cid, template, dtype in event_plans:
+                k, fields = t.messages(win)
+                ns = info.ns(k)
+                raw = np.empty((len(k), template.size), np.uint8)
+                _fill(t, raw, template, dtype, ns, _stamps(ns), fields, info.n)
+                events.append((cid, ns, raw))
+            f.write_chunk(row_ns, rows, row_channels, events)
+            if progress is not None:
+                progress(win.r1, total)
+        f.finish()
+    finally:
+        f.close()
     return {t.name: t.count for t in topics}
