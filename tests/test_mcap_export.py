@@ -411,3 +411,39 @@ def test_a_failed_export_leaves_nothing(run_dir, tmp_path, monkeypatch):
     with pytest.raises(OSError, match="cannot write"):
         export_run_dir(run_dir, tmp_path / "x.mcap")
     assert list(tmp_path.iterdir()) == []
+
+
+# ---------------------------------------------------------------------------------------------
+# Slow: the 40 s paper run, and a packaged reader
+
+
+@pytest.mark.slow
+def test_the_paper_run_exports_every_topic_with_poses_exact(tmp_path):
+    res = quavmj.run("paper", overrides={"output.mcap": True}, out_dir=tmp_path / "paper")
+    z = np.load(tmp_path / "paper" / "timeseries.npz")
+    msgs = _read(tmp_path / "paper" / MCAP_NAME)
+    per_agent = ["pose", "odom", "wrench", "reference", "margin/position", "margin/velocity", "margin/attitude",
+                 "margin/rate", "transmit/p", "transmit/att"]
+    assert sorted(msgs) == sorted(["/clock", "/tf", "/leader/reference", "/leader/velocity",
+                                   *(f"/cf{i + 1}/{t}" for i in range(4) for t in per_agent)])
+    for i in range(4):
+        pose = msgs[f"/cf{i + 1}/pose"]
+        assert len(pose) == 4000
+        np.testing.assert_array_equal([_xyz(m[1].pose.position) for m in pose], z["pos"][:, i])
+        assert len(msgs[f"/cf{i + 1}/transmit/att"]) == res.summary["agents"][i]["triggers_att"]
+    assert len(msgs["/clock"]) == 40_000
+
+
+@pytest.mark.slow
+def test_a_packaged_mcap_reader_opens_the_export(run_dir):
+    """The ``mcap`` CLI's ``doctor`` where one is installed. Tried (Debian bookworm, apt-get update,
+    December 2026): ``apt-cache search mcap``, ``plotjuggler``, ``foxglove`` list no MCAP reader
+    (``python3-rosbag`` reads ROS 1 bags only), so this skips unless one is on PATH."""
+    import shutil
+
+    tool = shutil.which("mcap")
+    if tool is None:
+        pytest.skip("no packaged MCAP reader installs here (apt-cache search mcap/plotjuggler/foxglove: none)")
+    p = subprocess.run([tool, "doctor", str(run_dir / MCAP_NAME)], check=False, capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr

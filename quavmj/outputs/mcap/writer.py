@@ -34,7 +34,7 @@ def _fill(topic: Topic, raw: np.ndarray, template: np.ndarray, dtype: np.dtype, 
     rec = raw.view(dtype)[:, 0]
     rec["log_time"] = ns
     rec["publish_time"] = ns
-    rec["sequence"] = np.arange(topic.count, topic.count + m) % (1 << 32)
+    rec["sequence"] = np.arange(topic.count, topic.count + m, dtype=np.int64) & 0xFFFFFFFF
     topic.count += m
     names = dtype.names
     if "sec" in names or "t0_sec" in names:
