@@ -1,4 +1,4 @@
-"""The quavmj command: run, view, render, reproduce, compare, sweep, study, bench, cache, scenario.
+"""The quavmj command: run, view, render, reproduce, compare, sweep, study, bench, cache, export, scenario.
 
 Each subcommand is a thin layer over a Python function that the tests call
 directly. Errors are one line on stderr (``quavmj: error: <key path>: ...``)

@@ -75,10 +75,11 @@ def test_unwritable_output_directory(tmp_path):
 
 
 #: The subcommands of quavmj/cli.py, in the order ``quavmj --help`` lists them.
-SUBCOMMANDS = ("run", "render", "view", "reproduce", "sweep", "bench", "compare", "study", "cache", "scenario")
+SUBCOMMANDS = ("run", "render", "view", "reproduce", "sweep", "bench", "compare", "study", "cache", "export",
+               "scenario")
 #: The options of ``quavmj run`` that the README's "Running" section documents.
 RUN_OPTIONS = ("--out", "--trigger", "--observer", "--init", "--duration", "--seed", "--record", "--strict", "--set",
-               "--force", "--video", "--quiet")  # fmt: skip
+               "--force", "--video", "--quiet", "--mcap")  # fmt: skip
 
 
 def test_help_lists_the_subcommands():
