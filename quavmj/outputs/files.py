@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["OutputDirError", "OutputWriteError", "check_out_dir", "prepare_out_dir", "write_atomic", "write_stream_atomic", "write_npz_atomic", "write_png_atomic"]
+__all__ = ["OutputDirError", "OutputWriteError", "check_out_dir", "prepare_out_dir", "write_atomic", "write_npz_atomic", "write_png_atomic", "write_stream_atomic"]
 
 
 class OutputDirError(ValueError):
