@@ -185,6 +185,17 @@ def test_px4_profile_renames_namespaces_and_frames(run_dir, tmp_path):
         assert t0 == t1 and _xyz(a.pose.position) == _xyz(b.pose.position)
 
 
+def test_mcap_is_off_by_default_and_force_leaves_no_stale_file(tmp_path):
+    """``output.mcap`` off writes no run.mcap, and a run with --force into a directory that held one
+    removes it (a file of the earlier run beside the new results would be read as theirs)."""
+    out = tmp_path / "r"
+    quavmj.run("paper", overrides={"duration": 0.2, "output.mcap": True}, out_dir=out)
+    assert (out / MCAP_NAME).is_file()
+    quavmj.run("paper", overrides={"duration": 0.2}, out_dir=out, force=True)
+    assert not (out / MCAP_NAME).exists()
+    assert quavmj.load_scenario("paper").output.mcap is False
+
+
 # ---------------------------------------------------------------------------------------------
 # Quick tests without a simulation
 
