@@ -458,3 +458,29 @@ def test_a_packaged_mcap_reader_opens_the_export(run_dir):
     p = subprocess.run([tool, "doctor", str(run_dir / MCAP_NAME)], check=False, capture_output=True, text=True,
                        timeout=300)
     assert p.returncode == 0, p.stdout + p.stderr
+
+
+@pytest.mark.slow
+def test_a_rotor_run_over_a_lossy_network_exports_its_rotors_links_and_deliveries(tmp_path):
+    """The optional topics from a real run's arrays (the synthetic test above assumes their names)."""
+    out = tmp_path / "net"
+    quavmj.run("paper", overrides={"duration": 1.0, "output.mcap": True, "airframe.model": "rotors",
+                                   "network.enabled": True, "network.command_link": "radio",
+                                   "network.commands.loss.kind": "bernoulli", "network.commands.loss.p": 0.3,
+                                   "network.neighbours.loss.kind": "bernoulli", "network.neighbours.loss.p": 0.2},
+               out_dir=out)
+    z = np.load(out / "timeseries.npz")
+    msgs = _read(out / MCAP_NAME)
+    for i in range(4):
+        np.testing.assert_array_equal([m[1].data for m in msgs[f"/cf{i + 1}/rotors"]], z["rotor_thrust"][:, i])
+        for loop in ("p", "att"):
+            got = [m[1].data for m in msgs[f"/cf{i + 1}/command_link/{loop}"]]
+            np.testing.assert_array_equal(got, np.c_[z[f"delivered_{loop}"][:, i], z[f"dropped_{loop}"][:, i]])
+    links = list(zip(z["link_from"], z["link_to"]))
+    assert links
+    for e, (j, i) in enumerate(links):
+        got = [m[1].data for m in msgs[f"/cf{i + 1}/network/from_cf{j + 1}"]]
+        expect = np.c_[z["link_sent"][:, e], z["link_delivered"][:, e], z["link_dropped"][:, e], z["link_age"][:, e],
+                       z["link_live"][:, e]]
+        np.testing.assert_array_equal(got, expect)
+    assert z["link_dropped"][-1].sum() > 0 and z["dropped_p"][-1].sum() + z["dropped_att"][-1].sum() > 0
