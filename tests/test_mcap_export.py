@@ -134,6 +134,7 @@ def test_mcap_reader_validates_and_decodes_as_rosbags_does(run_dir):
     with open(path, "rb") as fh:  # every record, every chunk's CRC checked
         records = list(StreamReader(fh, validate_crcs=True).records)
     assert records
+    _check_message_indexes(path)
     theirs = _read(path)
     with open(path, "rb") as fh:
         reader = make_reader(fh, validate_crcs=True, decoder_factories=[DecoderFactory()])
@@ -151,6 +152,32 @@ def test_mcap_reader_validates_and_decodes_as_rosbags_does(run_dir):
     for topic in ("/cf2/odom", "/tf", "/cf3/margin/rate", "/cf1/transmit/att", "/clock"):
         for mine, ref in zip(seen[topic][::7], theirs[topic][::7]):
             assert _flat(mine) == _flat(ref[1])
+
+
+def _check_message_indexes(path: Path) -> None:
+    """Every Message Index entry points at a Message record of its channel with its log time, and
+    the indexes of a chunk cover each of its messages once."""
+    import zstandard
+    from mcap.records import Chunk, MessageIndex
+    from mcap.stream_reader import StreamReader
+
+    chunk, covered, total = None, 0, 0
+    with open(path, "rb") as fh:
+        for rec in StreamReader(fh, emit_chunks=True).records:
+            if isinstance(rec, Chunk):
+                assert chunk is None or covered == total  # the previous chunk's messages were all indexed
+                chunk = zstandard.ZstdDecompressor().decompress(rec.data, max_output_size=rec.uncompressed_size)
+                covered, total, at = 0, 0, 0
+                while at < len(chunk):
+                    total += chunk[at] == 0x05
+                    at += 9 + int.from_bytes(chunk[at + 1:at + 9], "little")
+            elif isinstance(rec, MessageIndex):
+                for t, off in rec.records:
+                    assert chunk[off] == 0x05
+                    assert int.from_bytes(chunk[off + 9:off + 11], "little") == rec.channel_id
+                    assert int.from_bytes(chunk[off + 15:off + 23], "little") == t
+                covered += len(rec.records)
+    assert chunk is not None and covered == total
 
 
 def _flat(msg) -> list:
@@ -363,6 +390,7 @@ def test_messages_of_many_chunks_stay_in_time_order(tmp_path, monkeypatch):
             assert idx.message_start_time <= idx.message_end_time
     for topic, times in by_topic.items():
         assert times == sorted(times), topic
+    _check_message_indexes(out)
     assert by_topic["/clock"] == [k * 1_000_000 for k in range(rows * every)]
     assert len(by_topic["/cf2/transmit/a"]) == int(arr["transmit_a"][:, 1].sum())
 
