@@ -16,15 +16,18 @@ import numpy as np
 import pytest
 
 import quavmj
+
+pytest.importorskip("mcap", reason="the mcap extra (pip install quavmj[mcap] or [test])")
+pytest.importorskip("mcap_ros2", reason="the mcap extra (pip install quavmj[mcap] or [test])")
+rosbags_hl = pytest.importorskip("rosbags.highlevel", reason="rosbags, in the test extra")
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from scipy.spatial.transform import Rotation
+
 from quavmj.outputs.mcap import cdr, schemas
 from quavmj.outputs.mcap.export import MCAP_NAME, ExportError, export_run_dir
 from quavmj.outputs.mcap.source import ArraySource
 from quavmj.outputs.mcap.topics import RunInfo, UnknownProfile, profile
 from quavmj.outputs.mcap.writer import write_mcap
-
-rosbags_hl = pytest.importorskip("rosbags.highlevel")
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-from scipy.spatial.transform import Rotation
 
 TS = get_typestore(Stores.ROS2_HUMBLE)
 GROUPS = {"position": ("p1", "pos"), "velocity": ("p2", "vel"), "attitude": ("att1", "euler"), "rate": ("att2", "omega")}
@@ -512,3 +515,12 @@ def test_a_rotor_run_over_a_lossy_network_exports_its_rotors_links_and_deliverie
                        z["link_live"][:, e]]
         np.testing.assert_array_equal(got, expect)
     assert z["link_dropped"][-1].sum() > 0 and z["dropped_p"][-1].sum() + z["dropped_att"][-1].sum() > 0
+
+
+def test_without_the_mcap_extra_a_run_asking_for_it_is_refused_before_it_starts(tmp_path, monkeypatch):
+    from quavmj.config.schema import ConfigError
+
+    monkeypatch.setitem(sys.modules, "zstandard", None)  # as if not installed
+    with pytest.raises(ConfigError, match=r"output.mcap: needs the mcap extra .*pip install 'quavmj\[mcap\]'"):
+        quavmj.run("paper", overrides={"duration": 0.1, "output.mcap": True}, out_dir=tmp_path / "r")
+    assert not (tmp_path / "r").exists()

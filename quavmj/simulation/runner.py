@@ -413,6 +413,10 @@ def run(
     sc = load_scenario(scenario, overrides)
     if out_dir is not None:
         check_run_dir(out_dir, force)
+        if sc.output.mcap:  # the mcap extra is there, before anything runs
+            from quavmj.outputs.mcap import check_available
+
+            check_available()
     r = prepare(sc, controller, disturbance, scene_phase(sc.n, phase))
     compile_s = _warm_up(r)  # bad input is rejected above: a compile announced is a run that starts
     lock = open_run_dir(out_dir, force) if out_dir is not None else None

@@ -39,6 +39,9 @@ class _Line:
 
 
 def _cli(args) -> int:
+    from quavmj.outputs.mcap import check_available
+
+    check_available()
     from quavmj.outputs.mcap.export import ExportError, export_run_dir
     from quavmj.outputs.mcap.topics import UnknownProfile
 
