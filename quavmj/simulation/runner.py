@@ -413,6 +413,10 @@ def run(
     sc = load_scenario(scenario, overrides)
     if out_dir is not None:
         check_run_dir(out_dir, force)
+        if sc.output.mcap:  # the mcap extra is there, before anything runs
+            from quavmj.outputs.mcap import check_available
+
+            check_available()
     r = prepare(sc, controller, disturbance, scene_phase(sc.n, phase))
     compile_s = _warm_up(r)  # bad input is rejected above: a compile announced is a run that starts
     lock = open_run_dir(out_dir, force) if out_dir is not None else None
@@ -533,6 +537,10 @@ def write_outputs(result: Result, *, recording: bool = True) -> None:
             jobs.append(pool.submit(write_recording, out / "recording.rrd", result.series, decimation=sc.output.record_every,
                                     settle_s=min(sc.output.settle_s, sc.duration / 2),
                                     steps_per_row=sc.output.log_every, events=result.events))
+        if sc.output.mcap:  # quavmj.outputs.mcap: the run as ROS 2 messages, from the same arrays
+            from quavmj.outputs.mcap.export import MCAP_NAME, write_result
+
+            jobs.append(pool.submit(write_result, result, out / MCAP_NAME))
         for job in jobs:
             job.result()
     write_atomic(out / "summary.json", json.dumps(result.summary, indent=2, allow_nan=False) + "\n")
