@@ -4,10 +4,10 @@ A fenced block is run according to its language, in the order of its page, in on
 directory per page:
 
 * ``python``: as a script (``python -c``), from that directory;
-* ``sh``: with ``bash -e -o pipefail``, the running interpreter's ``bin`` first on ``PATH`` (so
-  ``quavmj`` and ``python`` are this installation's);
+* ``sh`` (or ``bash``): with ``bash -e -o pipefail``, the running interpreter's ``bin`` first on
+  ``PATH`` (so ``quavmj`` and ``python`` are this installation's);
 * ``toml``: parsed (a TOML error fails);
-* ``text``: output or a listing, never run (a generated ``--help``, a folder tree).
+* ``text`` (or no language): output or a listing, never run (a generated ``--help``, a folder tree).
 
 A marker comment on the line just before a block changes that:
 
@@ -26,7 +26,7 @@ from pathlib import Path
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
 #: Languages a block may have; "text" is never run.
-LANGUAGES = ("python", "sh", "toml", "text")
+LANGUAGES = ("python", "sh", "bash", "toml", "text", "")
 
 _FENCE = re.compile(r"^```([\w-]*)[^\n]*\n(.*?)^```[ \t]*$", re.DOTALL | re.MULTILINE)
 _MARK = re.compile(r"<!-- docs: (skip \((?P<why>[^)]+)\)|file (?P<file>[\w./-]+)|needs (?P<needs>[\w.]+)) -->\s*$")

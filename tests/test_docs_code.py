@@ -38,7 +38,7 @@ def run_block(b: Block, cwd: Path) -> None:
         return
     if b.lang == "python":
         cmd = [sys.executable, "-c", b.code]
-    elif b.lang == "sh":
+    elif b.lang in ("sh", "bash"):
         cmd = ["bash", "-e", "-o", "pipefail", "-c", b.code]
     else:
         return
@@ -48,7 +48,7 @@ def run_block(b: Block, cwd: Path) -> None:
 
 def _run_page(name: str, tmp_path: Path) -> None:
     for b in blocks(DOCS / name):
-        if b.skip or b.lang == "text":
+        if b.skip or b.lang in ("text", ""):
             continue
         if b.needs and importlib.util.find_spec(b.needs) is None:
             continue
