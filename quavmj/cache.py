@@ -23,6 +23,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from quavmj.errors import QuavmjError
+
 __all__ = ["cache_root", "numba_cache_dir", "prune", "add_cli"]
 
 _PACKAGE = Path(__file__).resolve().parent
@@ -31,7 +33,7 @@ _SOURCES = (_PACKAGE, _PACKAGE / "controllers", _PACKAGE.parent / "controllers")
 KEEP_DAYS = 7.0
 
 
-class UnsafeCacheDir(Exception):
+class UnsafeCacheDir(QuavmjError):
     """A cache directory another user could write into (numba unpickles what it finds there)."""
 
 

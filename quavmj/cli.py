@@ -23,12 +23,14 @@ import traceback
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+from quavmj.errors import QuavmjError
+
 __all__ = ["main", "parse_set"]
 
 EXIT_FAILED, EXIT_INPUT, EXIT_DIVERGED, EXIT_VIOLATED, EXIT_INTERRUPTED = 1, 2, 3, 4, 130
 
 
-class CliError(Exception):
+class CliError(QuavmjError):
     """Bad command-line input; the message is printed as one line."""
 
 

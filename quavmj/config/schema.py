@@ -23,10 +23,12 @@ import types
 import typing
 from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
 
+from quavmj.errors import QuavmjError
+
 __all__ = ["Array", "ConfigError", "from_dict", "to_dict", "replace_path", "key"]
 
 
-class ConfigError(ValueError):
+class ConfigError(QuavmjError, ValueError):
     """A scenario value is wrong; ``str(err)`` is one line starting with the key path."""
 
     def __init__(self, path: str, message: str):

@@ -11,14 +11,16 @@ from pathlib import Path
 
 import numpy as np
 
+from quavmj.errors import QuavmjError
+
 __all__ = ["OutputDirError", "OutputWriteError", "check_out_dir", "prepare_out_dir", "write_atomic", "write_npz_atomic", "write_png_atomic", "write_stream_atomic"]
 
 
-class OutputDirError(ValueError):
+class OutputDirError(QuavmjError, ValueError):
     """The output directory cannot be used; the message names it."""
 
 
-class OutputWriteError(OSError):
+class OutputWriteError(QuavmjError, OSError):
     """An output could not be written (disk full, quota, I/O error): one line naming the file and
     the space it needed. Nothing is left under its name or as a temporary file."""
 

@@ -26,6 +26,7 @@ from quavmj.config.controller_kinds import check_protocol
 from quavmj.config.scenario import Scenario, dump_scenario, load_scenario
 from quavmj.config.schema import ConfigError
 from quavmj.controllers.interface import Controller
+from quavmj.errors import QuavmjError
 from quavmj.outputs.files import write_atomic, write_npz_atomic
 from quavmj.outputs.run_lock import RunLock, check_run_dir, open_run_dir
 from quavmj.outputs.units import units_table
@@ -55,7 +56,7 @@ INTERRUPTED = -1  # _step_all's code for Ctrl-C between chunks
 GROUP_STATE = metrics.GROUP_STATE
 
 
-class RecordingFailed(RuntimeError):
+class RecordingFailed(QuavmjError, RuntimeError):
     """The recording could not be written (and was removed); the run's other files were written.
 
     ``result`` is the run's Result, as ``run`` would have returned it.

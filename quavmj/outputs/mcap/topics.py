@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from quavmj.errors import QuavmjError
 from quavmj.outputs.mcap import cdr
 
 __all__ = [
@@ -33,7 +34,7 @@ __all__ = [
 ]
 
 
-class UnknownProfile(ValueError):
+class UnknownProfile(QuavmjError, ValueError):
     """A topic profile that does not exist; the message lists those that do."""
 
 

@@ -1,0 +1,70 @@
+"""The exceptions quavmj raises, under one base: ``except quavmj.errors.QuavmjError`` catches them all.
+
+Modelled on Gymnasium's ``gymnasium.error``: one base class, and every exception of the package
+beneath it. Each keeps the builtin base it had as a second parent, so code that catches
+``ValueError`` (a bad scenario value), ``OSError`` (a write that failed) or ``RuntimeError`` still
+does.
+
+Why the classes stay in their modules and are re-exported lazily here: this module imports nothing
+from quavmj (the modules that raise import :class:`QuavmjError` from it, never the other way at
+import time), and ``import quavmj.errors`` stays as cheap as ``import quavmj`` (no numpy, numba or
+mujoco); a name of :data:`__all__` is imported from its defining module on first access.
+
+Deliberately not beneath :class:`QuavmjError`:
+
+* :class:`~quavmj.stop_signals.SignalInterrupt` is a ``KeyboardInterrupt`` (a stop signal is not an
+  error, and ``except Exception`` must not swallow it); it is re-exported here all the same.
+* ``GraphCycleWarning`` (``quavmj.controllers.graph``) is a ``UserWarning``, issued, never raised.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+__all__ = [
+    "QuavmjError",
+    "ConfigError",
+    "OutputDirError",
+    "OutputWriteError",
+    "RunDirLocked",
+    "VideoError",
+    "ExportError",
+    "UnknownProfile",
+    "UnsafeCacheDir",
+    "RecordingFailed",
+    "CliError",
+    "SignalInterrupt",
+]
+
+
+class QuavmjError(Exception):
+    """Base of every exception quavmj raises; ``str(err)`` is one line a user can act on."""
+
+
+#: Where each re-exported class is defined (imported from there on first access).
+_DEFINED_IN = {
+    "ConfigError": "quavmj.config.schema",
+    "OutputDirError": "quavmj.outputs.files",
+    "OutputWriteError": "quavmj.outputs.files",
+    "RunDirLocked": "quavmj.outputs.run_lock",
+    "VideoError": "quavmj.outputs.video",
+    "ExportError": "quavmj.outputs.mcap.export",
+    "UnknownProfile": "quavmj.outputs.mcap.topics",
+    "UnsafeCacheDir": "quavmj.cache",
+    "RecordingFailed": "quavmj.simulation.runner",
+    "CliError": "quavmj.cli",
+    "SignalInterrupt": "quavmj.stop_signals",
+}
+
+
+def __getattr__(name: str):
+    module = _DEFINED_IN.get(name)
+    if module is None:
+        raise AttributeError(f"module 'quavmj.errors' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # resolved once
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
