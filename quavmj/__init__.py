@@ -32,16 +32,11 @@ if "NUMBA_CACHE_DIR" not in os.environ:  # see quavmj.cache: keyed on the kernel
     if "numba" in sys.modules:  # numba read its config already: tell it too
         sys.modules["numba"].config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
 
-# LLVM -O1 for the kernels unless the user chose a level: the step loop's time is MuJoCo's and the
-# arithmetic of small per-agent stages, where -O3 bought nothing measurable here (paper run, N = 4
-# and 64 loops, controller kernel: same speed within this VM's noise) but cost a quarter more of
-# every first compile (the paper run's first start: 60 s -> 45 s). Same bits: neither level may
-# reorder floating-point arithmetic without fastmath, and the reference runs are checked bit for bit.
-if "NUMBA_OPT" not in os.environ:
-    os.environ["NUMBA_OPT"] = "1"
-    if "numba" in sys.modules:  # numba read its config already: tell it too (read at each compile)
-        numba_config = sys.modules["numba"].config
-        numba_config.OPT = numba_config._OptLevel(1)
+# LLVM -O1 for quavmj's own kernels only (quavmj.numba_opt), never through NUMBA_OPT: the level of
+# any other numba code in the process is numba's or the user's. numba itself is not imported here.
+from quavmj import numba_opt  # noqa: E402
+
+numba_opt.install()
 
 __all__ = ["__version__", "run", "load_scenario", "Result"]
 

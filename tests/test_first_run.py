@@ -68,16 +68,51 @@ def test_the_display_says_what_happens_after_the_loop(tmp_path):
     assert (out / "timeseries.npz").exists() and (out / "summary.json").exists()
 
 
-@pytest.mark.parametrize("env_opt, numba_first, expected", [(None, False, 1), (None, True, 1), ("3", False, 3)])
-def test_kernels_compile_at_llvm_o1_unless_the_user_sets_numba_opt(env_opt, numba_first, expected):
-    """The first compile is a quarter shorter at -O1, at the same speed and the same bits (quavmj/__init__).
-    A user's own ``NUMBA_OPT`` wins, and a numba imported before quavmj is told as well."""
+_LEVELS = """
+import numba, quavmj  # either order: {imports}
+from numba.core import codegen, config
+seen = []
+full = codegen.CPUCodegen._pass_builder
+def spy(self, **kw):  # the level of each optimisation pass set numba builds (0: its cheap inlining pass)
+    seen.append(int(kw.get("opt", config.OPT)))
+    return full(self, **kw)
+codegen.CPUCodegen._pass_builder = spy
+def ours(x):
+    return x + 1.0
+ours.__module__ = "quavmj.probe"  # a function of quavmj's, to the listener
+def theirs(x):
+    return x + 2.0
+def ours_too(x):
+    return x - 1.0
+ours_too.__module__ = "quavmj.probe"
+inner = numba.njit(ours_too)
+def theirs_calls_ours(x):
+    return inner(x) * 2.0
+for label, fn in (("theirs", numba.njit(theirs)), ("ours", numba.njit(ours)), ("mixed", numba.njit(theirs_calls_ours))):
+    seen.clear()
+    fn(1.0)
+    levels = [v for i, v in enumerate(seen) if v and (i == 0 or v != seen[i - 1])]
+    print(label, "/".join(map(str, dict.fromkeys(levels))), int(config.OPT))
+import os
+print("env", os.environ.get("NUMBA_OPT"))
+"""
+
+
+@pytest.mark.parametrize("env_opt, numba_first", [(None, False), (None, True), ("2", False)])
+def test_kernels_compile_at_llvm_o1_and_nothing_else_does(env_opt, numba_first):
+    """quavmj's own kernels compile at -O1 (a quarter shorter a first compile, same speed and bits:
+    quavmj.numba_opt), any other function at numba's level, and ``import quavmj`` leaves NUMBA_OPT
+    unset; a user's own ``NUMBA_OPT`` wins for both. "mixed" is a user's function whose compile
+    compiles one of quavmj's inside it: each gets its own level, and the level after is the user's."""
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_OPT"}
     if env_opt is not None:
         env["NUMBA_OPT"] = env_opt
     imports = "import numba, quavmj" if numba_first else "import quavmj, numba"
-    # as imported (what numba's code generator reads first), then as each compile reloads it from the environment
-    code = f"{imports}; from numba.core import config; print(int(config.OPT)); config.reload_config(); print(int(config.OPT))"
+    code = _LEVELS.replace("import numba, quavmj  # either order: {imports}", imports)
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120,
                           check=True)  # fmt: skip
-    assert [int(v) for v in proc.stdout.split()] == [expected, expected], proc.stderr
+    user = 3 if env_opt is None else int(env_opt)
+    ours = 1 if env_opt is None else int(env_opt)
+    mixed = f"{ours}/{user}" if ours != user else f"{user}"  # the inner (quavmj's) compile ends first
+    assert proc.stdout.split("\n")[:4] == [f"theirs {user} {user}", f"ours {ours} {user}", f"mixed {mixed} {user}",
+                                            f"env {env_opt}"], proc.stderr
