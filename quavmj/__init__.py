@@ -1,18 +1,26 @@
 """quavmj: a MuJoCo-physics testbed for quadrotor formation control.
 
-Import names a user writes:
+What a script writes (``from quavmj import ...``; each is in :data:`__all__`):
 
-* ``quavmj``              the testbed (scene, state, actuation, disturbances, model,
-                          scenarios, runner, recording, CLI);
-* ``quavmj.controllers``  the MuJoCo-free controller stack;
-* ``quavmj.experiments``  scenario files and the paper-reproduction scripts.
+* :func:`run` (one run; returns a :class:`Result`), :func:`load_scenario` (a scenario name, TOML file
+  or table, with overrides, checked; returns a :class:`Scenario`);
+* :func:`sweep` and :func:`study` (many runs: a sweep's tables, a robustness study's atlas);
+* :class:`Controller`, the protocol a controller of your own implements (``quavmj.controllers.interface``);
+* :mod:`errors`, whose ``QuavmjError`` is the base of every exception quavmj raises.
 
-This module stays light: it must not import mujoco, so that
-``import quavmj.controllers`` pulls in numpy only.
+Subpackages: ``quavmj.controllers`` (the MuJoCo-free controller stack), ``quavmj.experiments``
+(scenario files and the paper-reproduction scripts), ``quavmj.envs`` (gymnasium/PettingZoo).
+
+This module stays light: it imports neither numpy, numba nor mujoco (the names above are imported on
+first access), so that ``import quavmj.controllers`` pulls in numpy only. What importing it sets in the
+process: ``MUJOCO_GL=egl`` on Linux unless set (headless rendering), ``NUMBA_CACHE_DIR`` unless set
+(quavmj.cache), and, for the compiles of quavmj's own functions only, LLVM -O1 (quavmj.numba_opt);
+``NUMBA_OPT`` and other numba code are left alone.
 """
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 
@@ -38,17 +46,28 @@ from quavmj import numba_opt  # noqa: E402
 
 numba_opt.install()
 
-__all__ = ["__version__", "run", "load_scenario", "Result"]
+from quavmj import errors  # noqa: E402  (it imports nothing)
+
+__all__ = ["__version__", "Scenario", "load_scenario", "run", "Result", "sweep", "study", "Controller", "errors"]
+
+#: name -> module it is defined in, imported on first access (the runner imports mujoco and numba).
+_LAZY = {
+    "Scenario": "quavmj.config.scenario",
+    "load_scenario": "quavmj.config.scenario",
+    "run": "quavmj.simulation.runner",
+    "Result": "quavmj.simulation.runner",
+    "sweep": "quavmj.studies.sweep",
+    "study": "quavmj.studies.robustness",
+    "Controller": "quavmj.controllers.interface",
+}
 
 
 def __getattr__(name: str):
-    # Lazy: the runner imports mujoco, the controllers must not have to.
-    if name in ("run", "Result"):
-        from quavmj.simulation import runner
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'quavmj' has no attribute {name!r}")
+    return getattr(importlib.import_module(module), name)
 
-        return getattr(runner, name)
-    if name == "load_scenario":
-        from quavmj.config import scenario
 
-        return scenario.load_scenario
-    raise AttributeError(f"module 'quavmj' has no attribute {name!r}")
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
