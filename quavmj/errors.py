@@ -23,17 +23,17 @@ import importlib
 
 __all__ = [
     "QuavmjError",
-    "ConfigError",
-    "OutputDirError",
-    "OutputWriteError",
-    "RunDirLocked",
-    "VideoError",
-    "ExportError",
-    "UnknownProfile",
-    "UnsafeCacheDir",
-    "RecordingFailed",
-    "CliError",
-    "SignalInterrupt",
+    "ConfigError",  # noqa: F822 (resolved by __getattr__)
+    "OutputDirError",  # noqa: F822 (resolved by __getattr__)
+    "OutputWriteError",  # noqa: F822 (resolved by __getattr__)
+    "RunDirLocked",  # noqa: F822 (resolved by __getattr__)
+    "VideoError",  # noqa: F822 (resolved by __getattr__)
+    "ExportError",  # noqa: F822 (resolved by __getattr__)
+    "UnknownProfile",  # noqa: F822 (resolved by __getattr__)
+    "UnsafeCacheDir",  # noqa: F822 (resolved by __getattr__)
+    "RecordingFailed",  # noqa: F822 (resolved by __getattr__)
+    "CliError",  # noqa: F822 (resolved by __getattr__)
+    "SignalInterrupt",  # noqa: F822 (resolved by __getattr__)
 ]
 
 
