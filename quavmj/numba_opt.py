@@ -18,8 +18,9 @@ if it already is).
 
 What it does not scope: numba creates its one LLVM target machine (the machine-code generator) at
 the level of the process, when its CPU target is first set up; that stays numba's default (3) unless
-the user sets ``NUMBA_OPT``. The machine level changes neither the floating-point results nor, here,
-the speed.
+the user sets ``NUMBA_OPT``. The machine level changes no floating-point result (the reference runs,
+compiled cold this way, are bit for bit), and neither the cold compile nor the speed of the controller
+kernel measurably (``experiments/numba_opt_timing.py``: the two settings interleaved, within noise).
 """
 
 from __future__ import annotations
