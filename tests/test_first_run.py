@@ -116,3 +116,16 @@ def test_kernels_compile_at_llvm_o1_and_nothing_else_does(env_opt, numba_first):
     mixed = f"{ours}/{user}" if ours != user else f"{user}"  # the inner (quavmj's) compile ends first
     assert proc.stdout.split("\n")[:4] == [f"theirs {user} {user}", f"ours {ours} {user}", f"mixed {mixed} {user}",
                                             f"env {env_opt}"], proc.stderr
+
+
+def test_the_level_applies_to_the_testbed_and_the_controllers_kernels():
+    """``owns`` picks quavmj's dispatchers by their function's module: the testbed's and the controllers'
+    (installed as quavmj.controllers), not a user's."""
+    from quavmj import numba_opt
+    from quavmj.controllers import observer
+    from quavmj.network.connectivity import leader_reaches_all
+
+    kernels = [v for v in vars(observer).values() if isinstance(v, numba.core.dispatcher.Dispatcher)]
+    assert kernels and all(numba_opt.owns(k) for k in kernels)
+    assert numba_opt.owns(leader_reaches_all) and numba_opt.installed()
+    assert not numba_opt.owns(numba.njit(lambda x: x)) and not numba_opt.owns(pd_kernel)
