@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib
 import inspect
+import os
 import pkgutil
 import subprocess
 import sys
@@ -24,8 +25,10 @@ from quavmj.errors import QuavmjError
 
 def _modules() -> list[str]:
     names = []
-    for package in (quavmj, quavmj.controllers):  # the controllers install under quavmj but live apart
-        for info in pkgutil.walk_packages(package.__path__, package.__name__ + "."):
+    # each package's own folder (in a checkout quavmj's __path__ also holds the repository's top level,
+    # where controllers/ lives: it installs under quavmj, and is walked as quavmj.controllers)
+    for package in (quavmj, quavmj.controllers):
+        for info in pkgutil.walk_packages([os.path.dirname(package.__file__)], package.__name__ + "."):
             if info.name.rsplit(".", 1)[-1] != "__main__":  # running it is the CLI
                 names.append(info.name)
     return names
