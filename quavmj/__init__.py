@@ -1,18 +1,26 @@
 """quavmj: a MuJoCo-physics testbed for quadrotor formation control.
 
-Import names a user writes:
+What a script writes (``from quavmj import ...``; each is in :data:`__all__`):
 
-* ``quavmj``              the testbed (scene, state, actuation, disturbances, model,
-                          scenarios, runner, recording, CLI);
-* ``quavmj.controllers``  the MuJoCo-free controller stack;
-* ``quavmj.experiments``  scenario files and the paper-reproduction scripts.
+* :func:`run` (one run; returns a :class:`Result`), :func:`load_scenario` (a scenario name, TOML file
+  or table, with overrides, checked; returns a :class:`Scenario`);
+* :func:`sweep` and :func:`study` (many runs: a sweep's tables, a robustness study's atlas);
+* :class:`Controller`, the protocol a controller of your own implements (``quavmj.controllers.interface``);
+* :mod:`errors`, whose ``QuavmjError`` is the base of every exception quavmj raises.
 
-This module stays light: it must not import mujoco, so that
-``import quavmj.controllers`` pulls in numpy only.
+Subpackages: ``quavmj.controllers`` (the MuJoCo-free controller stack), ``quavmj.experiments``
+(scenario files and the paper-reproduction scripts), ``quavmj.envs`` (gymnasium/PettingZoo).
+
+This module stays light: it imports neither numpy, numba nor mujoco (the names above are imported on
+first access), so that ``import quavmj.controllers`` pulls in numpy only. What importing it sets in the
+process: ``MUJOCO_GL=egl`` on Linux unless set (headless rendering), ``NUMBA_CACHE_DIR`` unless set
+(quavmj.cache), and, for the compiles of quavmj's own functions only, LLVM -O1 (quavmj.numba_opt);
+``NUMBA_OPT`` and other numba code are left alone.
 """
 
 from __future__ import annotations
 
+import importlib
 import os
 import sys
 
@@ -61,28 +69,34 @@ if "NUMBA_CACHE_DIR" not in os.environ:  # see quavmj.cache: keyed on the kernel
     if "numba" in sys.modules:  # numba read its config already: tell it too
         sys.modules["numba"].config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
 
-# LLVM -O1 for the kernels unless the user chose a level: the step loop's time is MuJoCo's and the
-# arithmetic of small per-agent stages, where -O3 bought nothing measurable here (paper run, N = 4
-# and 64 loops, controller kernel: same speed within this VM's noise) but cost a quarter more of
-# every first compile (the paper run's first start: 60 s -> 45 s). Same bits: neither level may
-# reorder floating-point arithmetic without fastmath, and the reference runs are checked bit for bit.
-if "NUMBA_OPT" not in os.environ:
-    os.environ["NUMBA_OPT"] = "1"
-    if "numba" in sys.modules:  # numba read its config already: tell it too (read at each compile)
-        numba_config = sys.modules["numba"].config
-        numba_config.OPT = numba_config._OptLevel(1)
+# LLVM -O1 for quavmj's own kernels only (quavmj.numba_opt), never through NUMBA_OPT: the level of
+# any other numba code in the process is numba's or the user's. numba itself is not imported here.
+from quavmj import numba_opt  # noqa: E402
 
-__all__ = ["__version__", "run", "load_scenario", "Result"]
+numba_opt.install()
+
+from quavmj import errors  # noqa: E402  (it imports nothing)
+
+__all__ = ["__version__", "Scenario", "load_scenario", "run", "Result", "sweep", "study", "Controller", "errors"]
+
+#: name -> module it is defined in, imported on first access (the runner imports mujoco and numba).
+_LAZY = {
+    "Scenario": "quavmj.config.scenario",
+    "load_scenario": "quavmj.config.scenario",
+    "run": "quavmj.simulation.runner",
+    "Result": "quavmj.simulation.runner",
+    "sweep": "quavmj.studies.sweep",
+    "study": "quavmj.studies.robustness",
+    "Controller": "quavmj.controllers.interface",
+}
 
 
 def __getattr__(name: str):
-    # Lazy: the runner imports mujoco, the controllers must not have to.
-    if name in ("run", "Result"):
-        from quavmj.simulation import runner
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'quavmj' has no attribute {name!r}")
+    return getattr(importlib.import_module(module), name)
 
-        return getattr(runner, name)
-    if name == "load_scenario":
-        from quavmj.config import scenario
 
-        return scenario.load_scenario
-    raise AttributeError(f"module 'quavmj' has no attribute {name!r}")
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
