@@ -1,7 +1,7 @@
 """The mutation run: plant each bug of ``mutants.toml`` in a copy of the repository, run its tests.
 
-``python tools/mutation/run.py [--only ID ...] [--table FILE]`` (from the repository root, in the
-test environment). For each mutant, one at a time: its ``original`` snippet is replaced by its
+``python tools/mutation/run.py [--only ID ...] [--table FILE] [--mutants FILE]`` (from the
+repository root, in the test environment). For each mutant, one at a time: its ``original`` snippet is replaced by its
 ``replacement`` in a copy of the repository, the mutant's ``tests`` run there (``pytest -x``, the
 quick set's markers), and the mutant is *caught* if they fail, *survived* if they pass. The
 result is printed per mutant as it finishes and written as a Markdown table.
@@ -215,6 +215,8 @@ def table(outcomes: list[Outcome], wall: float) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", nargs="+", metavar="ID", help="run these mutants only")
+    ap.add_argument("--mutants", type=Path, default=MUTANTS,
+                    help="the list of mutants (default: mutants.toml beside this script), e.g. a fresh set to measure")
     ap.add_argument("--jit", choices=("on", "off"), help="run only the mutants whose tests run with the JIT on / off")
     ap.add_argument("--list", action="store_true", help="list the mutants and exit")
     ap.add_argument("--check", action="store_true", help="check that every mutant applies, and exit")
@@ -226,7 +228,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="skip running each mutant's tests on the unmutated copy first")
     args = ap.parse_args(argv)
 
-    mutants = load()
+    mutants = load(args.mutants)
     bad = problems(mutants)
     if bad:
         print("mutants.toml does not apply to this repository:", *bad, sep="\n  ", file=sys.stderr)
