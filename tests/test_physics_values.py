@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from quavmj.controllers.graph import LeaderGraph
 from scipy import signal
 
@@ -196,3 +198,19 @@ def test_dryden_gust_between_two_grid_points_is_their_weighted_mean():
     quarter = d.gusts(np.array([0.5025]))[0, 0, 0]
     want = 0.75 * g[0] + 0.25 * g[1]
     assert quarter == pytest.approx(want, rel=1e-12), f"gust at 0.5025 s {quarter}, 3/4 of 0.50 s + 1/4 of 0.51 s {want}"
+
+
+@settings(max_examples=40, deadline=None)
+@given(f0=st.lists(st.floats(0.0, 10.0), min_size=4, max_size=4), cmd=st.lists(st.floats(0.0, 10.0), min_size=4, max_size=4),
+       up=st.floats(1e-3, 0.2), down=st.floats(1e-3, 0.2))
+def test_a_rotor_going_up_follows_tau_up_and_going_down_tau_down(f0, cmd, up, down):
+    h = 1e-3
+    coef = np.array([[*R.lag_coefficients(up, h), *R.lag_coefficients(down, h)]])
+    f, c, applied = np.array([f0]), np.array([cmd]), np.zeros((1, 4))
+    R.lag_step(c, f, coef, applied, 0)
+    for r in range(4):
+        tau = up if cmd[r] >= f0[r] else down
+        end = cmd[r] + (f0[r] - cmd[r]) * math.exp(-h / tau)
+        mean = cmd[r] + (f0[r] - cmd[r]) * tau / h * (1 - math.exp(-h / tau))  # the exact mean over the step
+        assert f[0, r] == pytest.approx(end, rel=1e-12, abs=1e-12), f"rotor {r}: {f0[r]} -> {cmd[r]}: end {f[0, r]}"
+        assert applied[0, r] == pytest.approx(mean, rel=1e-9, abs=1e-12), f"rotor {r}: mean {applied[0, r]}, {mean}"
