@@ -214,3 +214,34 @@ def test_a_rotor_going_up_follows_tau_up_and_going_down_tau_down(f0, cmd, up, do
         mean = cmd[r] + (f0[r] - cmd[r]) * tau / h * (1 - math.exp(-h / tau))  # the exact mean over the step
         assert f[0, r] == pytest.approx(end, rel=1e-12, abs=1e-12), f"rotor {r}: {f0[r]} -> {cmd[r]}: end {f[0, r]}"
         assert applied[0, r] == pytest.approx(mean, rel=1e-9, abs=1e-12), f"rotor {r}: mean {applied[0, r]}, {mean}"
+
+
+# --------------------------------------------------------------------------------------------
+# The mixer: the allocation matrix by hand, and its inverse on feasible commands (quick; the
+# slow-marked test of tests/test_rotors.py does 200 per preset)
+
+
+def test_the_allocation_matrix_by_hand():
+    p = np.array([[0.2, 0.1, 0.0], [-0.2, 0.1, 0.0], [-0.2, -0.1, 0.0], [0.2, -0.1, 0.0]])
+    spin = np.array([1.0, -1.0, 1.0, -1.0])
+    A = R.allocation_matrix(p, spin, 0.02)
+    want = np.array([[1, 1, 1, 1], [0.1, 0.1, -0.1, -0.1], [-0.2, 0.2, 0.2, -0.2], [0.02, -0.02, 0.02, -0.02]])
+    assert np.allclose(A, want, rtol=0, atol=1e-15), f"A = {A.tolist()}, by hand {want.tolist()}"
+    # one newton on rotor 0 alone: thrust 1, roll +y_0, pitch -x_0, yaw +k_tau
+    assert np.allclose(A @ [1, 0, 0, 0], [1.0, 0.1, -0.2, 0.02])
+
+
+@pytest.mark.parametrize("preset", ["paper", "cf2", "x2"])
+def test_the_mixer_returns_the_rotor_thrusts_of_any_feasible_command(preset):
+    from quavmj.physics.airframes import load_airframe
+
+    af = load_airframe(preset)
+    Ainv = np.linalg.inv(af.A)[None]
+    rng = np.random.default_rng(2)
+    f, work = np.zeros((1, 4)), np.zeros((3, 4))
+    for _ in range(20):
+        f_true = rng.uniform(0.05, 0.95, 4) * af.f_max
+        u = af.A @ f_true
+        sat = R.mix(*u, Ainv, af.f_max, f, 0, work)
+        assert not sat and np.allclose(f[0], f_true, rtol=0, atol=1e-12 * af.f_max), (
+            f"{preset}: command {u.tolist()} mixed to {f[0].tolist()}, the thrusts were {f_true.tolist()}")
