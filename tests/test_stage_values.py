@@ -192,3 +192,53 @@ def test_changing_the_seed_changes_every_random_stream_and_nothing_else():
         assert np.array_equal(x, y), "the paper's sinusoids follow the seed"
     assert build_graph(load_scenario("paper", {"seed": 0})).arrays()[0].tolist() == \
         build_graph(load_scenario("paper", {"seed": 1})).arrays()[0].tolist()
+
+
+# --------------------------------------------------------------------------------------------
+# The aerodynamics stage: the kernels' forces assembled into D1 (world, per mass) and D2 (body, per inertia)
+
+
+def _rot(axis, angle):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+
+
+def test_the_aerodynamics_stage_adds_each_effect_in_its_frame():
+    from quavmj.physics.aerodynamics import downwash, ground_effect
+    from quavmj.simulation import aero_stage
+
+    run = _prepared(**{"airframe.model": "rotors", "aerodynamics.rotor_drag": True,
+                       "aerodynamics.ground_effect": True, "aerodynamics.downwash": True})
+    st = _state(run, aero_stage.AeroState)
+    rot = run.sc.airframe.rotors()
+    P, (k_f, k_d, k_z, radius) = st.positions, st.coef
+    rng = np.random.default_rng(12)
+    n = 4
+    R = np.stack([_rot(rng.normal(size=3), rng.uniform(0.05, 0.4)) for _ in range(n)])
+    pos = np.array([[0.0, 0.0, 0.15], [0.1, 0.05, 0.9], [3.0, 0.0, 0.3], [-2.0, 1.0, 1.5]])  # 1 above 0, near ground
+    vel, omega = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    f = rng.uniform(1.0, 0.9 * rot.f_max, size=(n, 4))
+    wind = np.zeros((1, n, 3))
+    wind[0] = rng.normal(size=(n, 3))
+    m, J = run.w.mass.copy(), run.w.inertia.copy()
+    D1, D2 = np.zeros((n, 3)), np.zeros((n, 3))
+    aero_stage._aerodynamics_kernel(5, f, wind, np.array([5]), R, m, J, pos, vel, omega, D1, D2, st)
+    want1, want2 = np.zeros((n, 3)), np.zeros((n, 3))
+    for i in range(n):
+        v_hub = R[i].T @ (vel[i] - wind[0, i]) + np.cross(omega[i], P)
+        F = -np.sqrt(f[i] / k_f)[:, None] * np.array([k_d, k_d, k_z]) * v_hub  # (4,3) body
+        z = pos[i, 2] + (R[i] @ P.T)[2] - st.ground_z  # each rotor's height
+        extra = np.array([ground_effect(z[r], f[i, r], radius) for r in range(4)])
+        F[:, 2] += extra
+        want1[i] = R[i] @ F.sum(axis=0) / m[i]
+        want2[i] = np.cross(P, F).sum(axis=0) / J[i]
+        for q in range(n):
+            dz = pos[q, 2] - pos[i, 2]
+            if q != i and dz > 0:
+                want1[i, 2] -= downwash(dz, np.hypot(*(pos[q, :2] - pos[i, :2])), f[q].sum(), radius, radius) / m[i]
+    assert np.allclose(D1, want1, rtol=1e-10, atol=1e-12), f"D1 {D1.round(5).tolist()}, expected {want1.round(5).tolist()}"
+    assert np.allclose(D2, want2, rtol=1e-10, atol=1e-12), f"D2 {D2.round(5).tolist()}, expected {want2.round(5).tolist()}"
+    # the case exercises every term: agent 0 is in agent 1's wake, near the ground, drag on all
+    assert downwash(0.75, np.hypot(0.1, 0.05), f[1].sum(), radius, radius) > 0.01
+    assert ground_effect(0.15, f[0, 0], radius) > 1e-4 * f[0, 0]
