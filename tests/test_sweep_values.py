@@ -94,3 +94,30 @@ def test_aggregate_agrees_with_numpy_on_any_values(values):
     x = np.asarray(values)
     assert r["mean"] == pytest.approx(x.mean(), rel=1e-12, abs=1e-9)
     assert r["std"] == pytest.approx(x.std(ddof=1), rel=1e-9, abs=1e-9)
+
+
+def test_the_plan_nests_samples_then_grid_then_seeds():
+    spec = parse_sweep({"name": "nest", "base": "paper", "duration": 0.1, "count": 2, "sample_seed": 4,
+                        "seeds": [7, 8], "grid": [{"path": "controller.trigger", "values": ["aetm", "fixed"]}],
+                        "random": [{"path": PATH, "low": 0.02, "high": 0.08}]})
+    runs = plan_runs(spec)
+    got = [(r.sample, r.params["controller.trigger"], r.seed) for r in runs]
+    want = [(j, trig, seed) for j in range(2) for trig in ("aetm", "fixed") for seed in (7, 8)]
+    assert got == want, f"plan order {got}"
+    for r in runs:
+        ctrl = r.scenario["controller"]
+        assert r.scenario["seed"] == r.seed and ctrl["trigger_p"]["mode"] == ctrl["trigger_att"]["mode"] == r.params["controller.trigger"]
+        assert r.params[PATH] == np.random.default_rng([4, r.sample]).uniform(0.02, 0.08)
+
+
+def test_an_array_draw_is_planned_element_by_element():
+    spec = parse_sweep({"name": "arr", "base": "paper", "duration": 0.1, "count": 1, "sample_seed": 3,
+                        "random": [{"path": "agents.offsets", "dist": "normal", "mean": 0.0, "std": 0.1,
+                                    "shape": [4, 3], "mode": "add"}]})
+    (run,) = plan_runs(spec)
+    base = np.asarray(load_scenario("paper").agents.offsets)
+    want = base + np.random.default_rng([3, 0]).normal(0.0, 0.1, (4, 3))
+    assert np.allclose(run.scenario["agents"]["offsets"], want, rtol=0, atol=1e-15)
+    for i in range(4):
+        for c in range(3):
+            assert run.params[f"agents.offsets[{i},{c}]"] == want[i, c], (i, c)
