@@ -242,3 +242,43 @@ def test_the_aerodynamics_stage_adds_each_effect_in_its_frame():
     # the case exercises every term: agent 0 is in agent 1's wake, near the ground, drag on all
     assert downwash(0.75, np.hypot(0.1, 0.05), f[1].sum(), radius, radius) > 0.01
     assert ground_effect(0.15, f[0, 0], radius) > 1e-4 * f[0, 0]
+
+
+# --------------------------------------------------------------------------------------------
+# The command link: the actuator holds the command of the last packet that arrived
+
+
+@pytest.mark.parametrize("latency_steps", [0, 4])
+def test_the_actuator_holds_the_last_delivered_command_of_each_loop(latency_steps):
+    from quavmj.simulation import command_stage
+
+    run = _prepared(**{"network.enabled": True, "network.command_link": "radio",
+                       "network.commands.latency": latency_steps * H})
+    st = _state(run, command_stage.CommandState)
+    w, n = run.w, 4
+    assert run.controller.loop_outputs == {"p": ("thrust",), "att": ("torque",)}
+    assert st.carries.tolist() == [[True, False], [False, True]]  # loop p carries the thrust, att the torque
+    hover = w.mass * run.sc.physics.gravity
+    assert np.allclose(w.rx_thrust, hover) and not w.rx_torque.any(), "before the first packet: hover, no torque"
+    rx_thrust, rx_torque = w.rx_thrust.copy(), w.rx_torque.copy()
+    sent_p = {i: [] for i in range(n)}
+    for k in range(40):
+        thrust = 10.0 + 0.1 * k + np.arange(n)  # a ramp: each step's command differs
+        torque = np.outer(np.arange(1, n + 1), [k, -k, 2 * k]) * 1e-3
+        transmitted = np.zeros((n, 2))
+        transmitted[:, 1] = 1.0  # att every step
+        for i in range(n):
+            if (k + i) % 3 == 0:  # p every third step, staggered by agent
+                transmitted[i, 0] = 1.0
+                sent_p[i].append(k)
+        command_stage._command_link_kernel(k, 1, w.log_every, thrust, torque, transmitted, rx_thrust, rx_torque, st)
+        for i in range(n):
+            arrived = [s for s in sent_p[i] if s + latency_steps <= k]
+            want_thrust = hover[i] if not arrived else 10.0 + 0.1 * arrived[-1] + i
+            assert rx_thrust[i] == pytest.approx(want_thrust, abs=1e-12), (
+                f"step {k}, agent {i}: actuator thrust {rx_thrust[i]}, the command sent at step "
+                f"{arrived[-1] if arrived else None} is {want_thrust}")
+            s = k - latency_steps
+            want_torque = np.zeros(3) if s < 0 else (i + 1) * np.array([s, -s, 2 * s]) * 1e-3
+            assert np.allclose(rx_torque[i], want_torque, rtol=0, atol=1e-15), (
+                f"step {k}, agent {i}: torque {rx_torque[i].tolist()}, sent at step {s}: {want_torque.tolist()}")
