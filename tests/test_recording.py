@@ -531,16 +531,21 @@ def assert_same_recording(one: dict, many: dict, s: dict,
             assert table(one[e]) == table(many[e]), e
             continue
         at = column(many[e], "step").ravel()
-        assert (at % spr == 0).all(), e
-        steps = at // spr  # the rows
         vals = column(many[e], "Scalars:scalars")
         i = int(e.split("/quad_")[1].split("/")[0])
+        if "/count/" in e and events is not None:
+            loop = "p" if e.endswith("position") else "att"
+            full = np.cumsum(events[f"transmit_{loop}"][:, i])
+            if spr > 1:  # the count ends at the run's last step, after the last row: the run's total
+                assert at[-1] == len(full) - 1 and vals[-1, 0] == full[-1], e
+                at, vals = at[:-1], vals[:-1]
+        assert (at % spr == 0).all(), e
+        steps = at // spr  # the rows
         if "/count/" in e:
             loop = "p" if e.endswith("position") else "att"
             if events is None:
                 truth = np.cumsum(s[f"trigger_{loop}"][:, i])
             else:  # transmissions up to each row's step
-                full = np.cumsum(events[f"transmit_{loop}"][:, i])
                 truth = full[np.minimum(np.arange(T) * spr, len(full) - 1)]
         else:
             truth = s[e.rsplit("/", 1)[1]][:, i]  # commands/<key> or controller/<key>

@@ -93,7 +93,7 @@ def test_python_loop_runs_record_after_the_loop(tmp_path):
 
 def test_network_run_records_links_and_every_loss(tmp_path):
     """[network] on: a line per neighbour link in 3D coloured by its recent delivery ratio, that
-    ratio as a series, and a marker at exactly each logged row where a link lost packets (the
+    ratio as a series, and a marker at the physics step of every packet a link lost (the
     recording's ``step`` timeline is the physics step: row r is step 10 r)."""
     res = quavmj.run("paper", overrides={"duration": 2.0, "output.record": True, "network.enabled": True,
                                          "network.neighbours.loss.kind": "bernoulli",
@@ -105,13 +105,13 @@ def test_network_run_records_links_and_every_loss(tmp_path):
     for c in RrdReader(str(rrd)).stream().to_chunks():
         if not c.is_static:
             chunks.setdefault(c.entity_path, []).append(c)
-    for e in range(E):
-        grew = np.flatnonzero(np.diff(s["link_dropped"][:, e], prepend=0) > 0)
-        assert len(grew) > 10  # p = 0.2 at 1 kHz over 2 s
-        np.testing.assert_array_equal(_sent_steps(rrd, f"/plots/network/losses/link_{e}"), grew * 10)
-    # the summary counts every step; the last logged row (step 1990) misses at most the 9 steps after it
     for e, link in enumerate(res.summary["network"]["neighbour_links"]):
-        assert 0 <= link["dropped"] - s["link_dropped"][-1, e] <= 9
+        lost = np.flatnonzero(res.events["link_lost"][:, e])  # every lost packet at its physics step
+        assert len(lost) > 10  # p = 0.2 at 1 kHz over 2 s
+        np.testing.assert_array_equal(_sent_steps(rrd, f"/plots/network/losses/link_{e}"), lost)
+        assert len(lost) == link["dropped"]
+        # the logged cumulative count (every 10th step) misses only the losses of the 9 steps after step 1990
+        assert np.count_nonzero(lost <= 1990) == s["link_dropped"][-1, e]
         assert 0 <= link["delivered"] - s["link_delivered"][-1, e] <= 9
     ratio = np.concatenate([c.to_record_batch().column("Scalars:scalars").flatten().to_numpy()
                             for c in chunks["/plots/network/delivery"]]).reshape(-1, E)
@@ -135,7 +135,8 @@ def test_radio_command_losses_are_crosses_on_the_raster(tmp_path):
     rrd = tmp_path / "c" / "recording.rrd"
     for i, agent in enumerate(res.summary["agents"]):
         for loop, grp in (("p", "position"), ("att", "attitude")):
-            lost = res.series[f"dropped_{loop}"][:, i]
+            lost = np.flatnonzero(res.events[f"lost_{loop}"][:, i])  # each lost packet at its step
             steps = _sent_steps(rrd, f"/plots/transmissions/quad_{i}/{grp}_lost")
-            np.testing.assert_array_equal(steps, 10 * np.flatnonzero(np.diff(lost, prepend=0) > 0))  # rows -> steps
-            assert 0 <= agent["events"][loop]["dropped"] - lost[-1] <= 9 and lost[-1] > 0  # 9 steps after the last row
+            np.testing.assert_array_equal(steps, lost)
+            assert len(lost) == agent["events"][loop]["dropped"] > 0
+            assert np.count_nonzero(lost <= 990) == res.series[f"dropped_{loop}"][-1, i]  # the last logged row's count

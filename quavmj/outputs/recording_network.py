@@ -9,8 +9,10 @@ last :data:`RATIO_WINDOW_S`, and a loss is a row where ``link_dropped`` grows.
 * ``world/links``: one line per link between the two agents, coloured by its recent delivery
   ratio (green 1, red 0, grey: nothing sent in the window), at the decimated rows;
 * ``plots/network/delivery``: that ratio per link;
-* ``plots/network/losses/link_e``: a marker at y = e at every logged row where link e lost a
-  packet (lost, out of range, over capacity), at exactly that row.
+* ``plots/network/losses/link_e``: a marker at y = e for every packet link e lost (lost, out of
+  range, over capacity) at its physics step, from the run's every-step ``link_lost``; without it
+  (a series alone) at every logged row where ``link_dropped`` grew (fewer markers than losses when
+  rows are several steps apart).
 
 :class:`NetworkEntities` is mixed into :class:`~quavmj.outputs.recording.Recorder`; without the
 link arrays it logs nothing.
@@ -92,11 +94,17 @@ class NetworkEntities:
             idx.add("world/links", "LineStrips3D:strips", strips, E)
             idx.add("world/links", "LineStrips3D:colors", pa.array(packed(ratio_colors(ratio.reshape(-1))), pa.uint32()), E)
         yield
-        drop = hist["link_dropped"]
-        grew = np.diff(drop[max(off - 1, 0):], axis=0) > 0 if off else np.diff(drop, axis=0, prepend=0) > 0
+        exact = self._exact("link_lost", r0, n, t)  # every lost packet at its step
+        if exact is None:  # else a marker at each logged row where the count grew
+            drop = hist["link_dropped"]
+            grew = np.diff(drop[max(off - 1, 0):], axis=0) > 0 if off else np.diff(drop, axis=0, prepend=0) > 0
         for e in range(E):
-            k = np.flatnonzero(grew[:, e])
-            self._events(f"plots/network/losses/link_{e}", self._times(t, r0, k), np.full(len(k), float(e)),
+            if exact is not None:
+                k = np.flatnonzero(exact[0][:, e])
+                where = self._rows(exact[2][k], exact[1][k])
+            else:
+                where = self._times(t, r0, np.flatnonzero(grew[:, e]))
+            self._events(f"plots/network/losses/link_{e}", where, np.full(where.n, float(e)),
                          [f"{names[e]} lost"], [PALETTE[e % len(PALETTE)]], size=2.0)
         for k in _COUNTS:
             self._links[k] = hist[k][-W:]

@@ -39,19 +39,30 @@ class PlotEntities:
         counted), else the decimated ``rows``."""
         return np.flatnonzero(changed) if np.count_nonzero(changed) <= len(rows) + 1 else rows
 
+    def _exact(self, key: str, r0: int, n: int, t: NDArray):
+        """The physics steps of rows ``[r0, r0 + n)`` (``[r0 s, (r0 + n) s)``, ``s`` steps per row)
+        in the run's every-step array ``key`` (``transmit_<loop>``, ``lost_<loop>``, ``link_lost``):
+        ``(flags (K, M) bool, steps (K,), times (K,))``, or None when the recorder has no such array."""
+        if self._transmissions is None:
+            return None
+        spr = self._spr
+        k0 = r0 * spr
+        f = self._transmissions(k0, (r0 + n) * spr).get(key)
+        if f is None:
+            return None
+        steps = k0 + np.arange(len(f))
+        h = (t[1] - t[0]) / spr if n > 1 else (self._row_dt or spr) / spr
+        return np.asarray(f, bool), steps, steps * h
+
     def _loop_flags(self, s, loop: str, r0: int, n: int, t: NDArray):
         """This window's transmissions of ``loop``: ``(flags (K, N), steps (K,), times (K,), step of
         each row (n,) as an index into flags)``, or None. From the run's every-step flags when the
         recorder has them (rows ``[r0, r0 + n)`` cover physics steps ``[r0 s, (r0 + n) s)``, ``s``
         steps per row), else from the rows' own ``trigger_<loop>``."""
-        if self._transmissions is not None:
-            spr = self._spr
-            k0 = r0 * spr
-            f = self._transmissions(k0, (r0 + n) * spr).get(f"transmit_{loop}")
-            if f is not None:
-                steps = k0 + np.arange(len(f))
-                h = (t[1] - t[0]) / spr if n > 1 else (self._row_dt or spr) / spr
-                return f.astype(bool), steps, steps * h, np.minimum(np.arange(n) * spr, len(f) - 1)
+        got = self._exact(f"transmit_{loop}", r0, n, t)
+        if got is not None:
+            f, steps, times = got
+            return f, steps, times, np.minimum(np.arange(n) * self._spr, len(f) - 1)
         if f"trigger_{loop}" not in s:
             return None
         f = s[f"trigger_{loop}"][:n].astype(bool)
@@ -75,6 +86,7 @@ class PlotEntities:
             counts[loop] = c
             self._counts[loop] = self._counts.get(loop, 0) + f.sum(axis=0, dtype=np.int64)
             sent[loop] = (f, steps, times)
+        lost_steps = {loop: got for loop, _ in LOOPS if (got := self._exact(f"lost_{loop}", r0, n, t)) is not None}
         for key in self._held + ["thrust", "torque"]:
             if key in s:
                 chg[key] = changes(s[key][:n], last)
@@ -100,18 +112,19 @@ class PlotEntities:
                                   counts[loop][rows, i].astype(float), [f"{grp} transmissions"],
                                   [c if loop == "p" else dark(c)], step=True)
                     f, steps, times = sent[loop]
+                    if last and len(steps) and steps[-1] > (r0 + n - 1) * self._spr:  # the steps after the last row
+                        self._scalars(f"{P}/triggers/count/{grp}", self._rows(times[-1:], steps[-1:]),
+                                      self._counts[loop][i:i + 1, None].astype(float), [], [])
                     k = np.flatnonzero(f[:, i])
                     y = i + (RASTER_OFFSET if loop == "p" else -RASTER_OFFSET)
                     exact = self._rows(times[k], steps[k])
                     self._events(f"plots/transmissions/quad_{i}/{grp}", exact, np.full(len(k), y),
                                  [f"agent {i} {grp}"], [c if loop == "p" else dark(c)], size=1.5)
-                    lost = a.get(f"dropped_{loop}")
-                    if lost is not None:  # the radio command link lost some: a cross at each
-                        k = np.flatnonzero(np.diff(lost, prepend=self._dropped.get(loop, {}).get(i, 0)) > 0)
-                        self._dropped.setdefault(loop, {})[i] = int(lost[-1])
+                    where = self._lost_at(a, lost_steps.get(loop), loop, i, t, r0)
+                    if where is not None:  # the radio command link lost some: a cross at each
                         y_lost = i + (LOST_OFFSET if loop == "p" else -LOST_OFFSET)
-                        self._events(f"plots/transmissions/quad_{i}/{grp}_lost", self._times(t, r0, k),
-                                     np.full(len(k), y_lost), [f"agent {i} {grp} lost"], [LOST_COLOR], size=2.5,
+                        self._events(f"plots/transmissions/quad_{i}/{grp}_lost", where,
+                                     np.full(where.n, y_lost), [f"agent {i} {grp} lost"], [LOST_COLOR], size=2.5,
                                      marker="Cross")
             for key in self._held:
                 rows = self._held_rows(ch[key], r)
@@ -126,6 +139,22 @@ class PlotEntities:
             v = s[key][r].astype(np.float64).reshape(len(r), -1)
             names = [key] if v.shape[1] == 1 else [f"{key}[{j}]" for j in range(v.shape[1])]
             self._scalars(f"plots/run/{key}", idx_dec, v, names, [agent_color(j) for j in range(len(names))])
+
+    def _lost_at(self, a, exact, loop: str, i: int, t: NDArray, r0: int):
+        """Agent i's lost command packets of ``loop`` in this window, as the rows to log them at:
+        each at its physics step from the run's every-step ``lost_<loop>`` (``exact``), else at each
+        logged row where the cumulative ``dropped_<loop>`` grew (one cross for all the packets lost
+        since the row before: fewer than lost when rows are several steps apart). None: no radio."""
+        if exact is not None:
+            f, steps, times = exact
+            k = np.flatnonzero(f[:, i])
+            return self._rows(times[k], steps[k])
+        lost = a.get(f"dropped_{loop}")
+        if lost is None:
+            return None
+        k = np.flatnonzero(np.diff(lost, prepend=self._dropped.get(loop, {}).get(i, 0)) > 0)
+        self._dropped.setdefault(loop, {})[i] = int(lost[-1])
+        return self._times(t, r0, k)
 
     def _commands(self, a, ch, P: str, c, t: NDArray, r0: int, r: NDArray) -> None:
         """Held thrust and torques (paper Figs 18-19); their transmissions are the raster's."""

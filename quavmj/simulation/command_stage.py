@@ -8,7 +8,8 @@ command at every call). The actuator holds the last command it received (``rx_th
 ``rx_torque``, which the actuation stage applies); before its first packet it holds hover thrust
 ``m g`` and zero torque. The capacity budget is per agent (all its loops), or shared.
 Logs ``rx_thrust``, ``rx_torque``, ``delivered_<loop>`` and ``dropped_<loop>`` (each agent's cumulative
-count of that loop's packets lost, out of range or over capacity: the recording's loss markers).
+count of that loop's packets lost, out of range or over capacity, at the logged rows) and, at full
+rate, ``lost_<loop>`` (:func:`events`: each lost packet at its step, the recording's loss markers).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from quavmj.network.links import CAP, SENT, dropped, refill_tokens, take_token
 from quavmj.physics.random_streams import stream_keys
 from quavmj.simulation.memory import log_zeros
 
-__all__ = ["CommandState", "make", "command_link", "series", "summary", "WRITES", "loop_names"]
+__all__ = ["CommandState", "make", "command_link", "series", "events", "summary", "WRITES", "loop_names"]
 
 TAG = 16_201  # stream tag of the command links
 WRITES = ("rx_thrust", "rx_torque")
@@ -43,6 +44,7 @@ class CommandState(NamedTuple):
     log_torque: np.ndarray  # (T,N,3)
     log_delivered: np.ndarray  # (T,N,L) bool
     log_dropped: np.ndarray  # (T,N,L) int32, cumulative
+    lost: np.ndarray  # (L,steps,N) bool, loop l's packet of that step never arrived (``lost_<loop>``)
 
 
 def loop_names(controller) -> tuple[str, ...]:
@@ -79,6 +81,7 @@ def make(run) -> CommandState:
         log_thrust=log_zeros((rows, n)), log_torque=log_zeros((rows, n, 3)),
         log_delivered=log_zeros((rows, n, len(loops)), dtype=np.bool_),
         log_dropped=log_zeros((rows, n, len(loops)), dtype=np.int32),
+        lost=np.zeros((len(loops), sc.steps, n), np.bool_),  # loop first: each loop's (steps, N) a view
     )  # fmt: skip
 
 
@@ -110,10 +113,13 @@ def _command_link_kernel(k, control_every, log_every, thrust, torque, transmitte
                     stats[e, SENT] += 1
                     if not take_token(m, L.tokens, 0 if st.shared else i):
                         stats[e, CAP] += 1
+                        st.lost[l, k, i] = True
                         continue
+                    before = dropped(stats, e)
                     delay = attempt(m, L, e, 0.0)
                     if delay >= 0:
                         enqueue(L, e, k, delay)
+                    st.lost[l, k, i] = dropped(stats, e) > before
     log = k % log_every == 0
     row = k // log_every
     for i in range(n):
@@ -142,6 +148,14 @@ def series(run, st: CommandState, r0: int, r1: int) -> dict:
         out[f"delivered_{loop}"] = st.log_delivered[r0:r1, :, l]
         out[f"dropped_{loop}"] = st.log_dropped[r0:r1, :, l]
     return out
+
+
+def events(run, st: CommandState, k_end: int) -> dict:
+    """Every lost command packet at its step: ``lost_<loop>`` ``(k_end, N)`` bool, row k = step k
+    (the logged ``dropped_<loop>`` counts only at the logged rows: several losses between two rows
+    would be one, and those after the last row none)."""
+    return {f"lost_{loop}": st.lost[l, :k_end]
+            for l, loop in enumerate(loop_names(run.controller))}
 
 
 def summary(run, st: CommandState, k_end: int) -> tuple[dict, list[dict]]:

@@ -30,7 +30,7 @@ from quavmj.physics.random_streams import stream_keys
 from quavmj.simulation.compose import build_graph
 from quavmj.simulation.memory import log_zeros
 
-__all__ = ["NeighbourState", "make", "neighbours", "series", "summary"]
+__all__ = ["NeighbourState", "make", "neighbours", "series", "events", "summary"]
 
 TAG = 16_101  # stream tag of the neighbour links
 
@@ -56,6 +56,7 @@ class NeighbourState(NamedTuple):
     log_live: np.ndarray  # (T,E) bool
     log_tree: np.ndarray  # (T,) bool
     log_counts: np.ndarray  # (T,E,3) int32: cumulative sent, delivered, dropped per link
+    lost: np.ndarray  # (steps,E) bool: the link's packet of that step never arrived (``link_lost``)
 
 
 def make(run) -> NeighbourState:
@@ -86,6 +87,7 @@ def make(run) -> NeighbourState:
         seen=np.zeros(n, np.bool_), tree=np.array([1, 0, -1, -1, 0, 0], np.int64),
         log_age=log_zeros((rows, e)), log_live=log_zeros((rows, e), dtype=np.bool_),
         log_tree=log_zeros((rows,), dtype=np.bool_), log_counts=log_zeros((rows, e, 3), dtype=np.int32),
+        lost=np.zeros((sc.steps, e), np.bool_),
     )  # fmt: skip
 
 
@@ -129,10 +131,13 @@ def _neighbours_kernel(k, h, log_every, pos, obs_pos, obs_vel, st):
             stats[e, SENT] += 1
             if not st.sending[indices[e]]:
                 stats[e, CAP] += 1
+                st.lost[k, e] = True
                 continue
+            before = dropped(stats, e)
             delay = attempt(m, L, e, dist[e])
             if delay >= 0:
                 enqueue(L, e, k, delay)
+            st.lost[k, e] = dropped(stats, e) > before
     for e in range(indices.shape[0]):
         s = deliver(L, e, k)
         if s >= 0:
@@ -171,6 +176,12 @@ def series(run, st: NeighbourState, r0: int, r1: int) -> dict:
     return {"link_age": st.log_age[r0:r1], "link_live": st.log_live[r0:r1], "tree_ok": st.log_tree[r0:r1],
             "link_sent": st.log_counts[r0:r1, :, 0], "link_delivered": st.log_counts[r0:r1, :, 1],
             "link_dropped": st.log_counts[r0:r1, :, 2], "link_to": np.repeat(np.arange(run.sc.n), np.diff(st.indptr)), "link_from": st.indices}
+
+
+def events(run, st: NeighbourState, k_end: int) -> dict:
+    """Every packet a link lost at its step: ``link_lost`` ``(k_end, E)`` bool, row k = step k (the
+    logged ``link_dropped`` counts only at the logged rows)."""
+    return {"link_lost": st.lost[:k_end]}
 
 
 def summary(run, st: NeighbourState, k_end: int) -> tuple[dict, list[dict]]:

@@ -13,6 +13,7 @@ disturbance callable); everything else stays compiled, in the declared order eit
 
 from __future__ import annotations
 
+import importlib
 import json
 import time
 from dataclasses import dataclass, field
@@ -472,6 +473,7 @@ def _run_locked(r: PreparedRun, compile_s: float, lock: RunLock | None, progress
         summary["status"], summary["message"] = status, message
     summary["units"] = units_table(summary)
     events = measure_stage.events(r, metrics.measured(r), k_end)
+    events.update(_stage_events(r, k_end))
     result = Result(sc, status, message, series, summary, out, events)
     if out is not None:
         if phase is not None:
@@ -495,6 +497,17 @@ def _insert_after(summary: dict[str, Any], key: str, **more: Any) -> dict[str, A
     return out
 
 
+def _stage_events(r: PreparedRun, k_end: int | None = None) -> dict[str, np.ndarray]:
+    """The enabled stages' full-rate arrays (a report module's ``events``: each lost packet at its
+    step), rows ``[0, k_end)``; without ``k_end`` every step's row, filled as the run steps."""
+    out: dict[str, np.ndarray] = {}
+    for stage, state in r.plan.with_states(r.states):
+        fn = getattr(importlib.import_module(stage.report), "events", None) if stage.report else None
+        if fn is not None:
+            out.update(fn(r, state, r.sc.steps if k_end is None else k_end))
+    return out
+
+
 def _recorder(r: PreparedRun, path: Path) -> BackgroundRecorder:
     """The recording, written while the run steps (see quavmj.outputs.recorder_thread)."""
     from quavmj.outputs.recorder_thread import BackgroundRecorder
@@ -505,11 +518,13 @@ def _recorder(r: PreparedRun, path: Path) -> BackgroundRecorder:
     leader = r.leader_pos[::200]  # where the formation will be: all the camera needs
     ref = leader[:, None, :] + r.idx.offsets[None]
     transmit = metrics.measured(r).transmit  # every step's flags: the rows handed over are complete
+    lost = _stage_events(r)  # views of the stages' every-step loss flags, filled as the loop steps
     loops = tuple(getattr(r.controller, "loops", ()))
     rec = Recorder(path, sc.n, decimation=sc.output.record_every, row_dt=every * sc.physics.timestep,
                    settle_s=min(sc.output.settle_s, sc.duration / 2),  # the settled views, as summary's settle_s_used
                    camera_points=np.concatenate([ref.reshape(-1, 3), leader]), steps_per_row=every,
-                   transmissions=lambda k0, k1: {f"transmit_{loop}": transmit[k0:k1, :, j] for j, loop in enumerate(loops)})
+                   transmissions=lambda k0, k1: {**{f"transmit_{loop}": transmit[k0:k1, :, j] for j, loop in enumerate(loops)},
+                                                 **{k: v[k0:k1] for k, v in lost.items()}})
     return BackgroundRecorder(rec, lambda r0, r1: metrics.series(r, r0, r1), total_rows=r.log.pos.shape[0])
 
 
