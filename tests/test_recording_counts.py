@@ -93,3 +93,25 @@ def test_a_recording_written_after_the_run_has_the_same_counts(lossy, tmp_path):
     after = write_recording(tmp_path / "after.rrd", res.series, decimation=res.scenario.output.record_every,
                             steps_per_row=res.scenario.output.log_every, events=res.events)
     _check_counts(res, after)
+
+
+def test_transmission_rate_is_the_sliding_count(lossy):
+    """plots/transmission_rate/<loop> at each logged step k: the transmissions of steps (k - 1 s, k]
+    over 1 s, counted here from the run's every-step flags; the views say the window and the
+    time-driven rate (1 kHz controller)."""
+    from test_recording import blueprint_views
+
+    res, rrd = lossy
+    ents = _entities(rrd)
+    W = 1000  # 1 s of 1 ms steps
+    for loop, grp in LOOPS:
+        b = ents[f"/plots/transmission_rate/{grp}"]
+        steps = np.concatenate([x.column("step").cast(pa.int64()).to_numpy() for x in b])
+        vals = np.concatenate([x.column("Scalars:scalars").flatten().to_numpy() for x in b]).reshape(len(steps), -1)
+        cum = np.concatenate([np.zeros((1, 4), np.int64), np.cumsum(res.events[f"transmit_{loop}"], axis=0)])
+        expect = (cum[steps + 1] - cum[np.maximum(steps + 1 - W, 0)]) / 1.0
+        np.testing.assert_allclose(vals, expect, rtol=1e-12)
+        assert len(steps) > 50 and vals[steps >= W].max() > 0
+    names = {v["name"] for v in blueprint_views(RrdReader(str(rrd)))}
+    for grp in ("position", "attitude"):
+        assert f"{grp} loop: transmissions/s (last 1 s; time-driven: 1000/s)" in names

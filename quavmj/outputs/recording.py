@@ -79,7 +79,7 @@ from quavmj.outputs.recording_geometry import GeomShape, QuadGeometry, geometry_
 from quavmj.outputs.recording_blueprint import blueprint
 from quavmj.outputs.recording_layout import AXIS_COLORS, Plot, derive, known, layout, per_agent
 from quavmj.outputs.recording_network import NetworkEntities
-from quavmj.outputs.recording_plots import PlotEntities
+from quavmj.outputs.recording_plots import LOOPS, PlotEntities
 from quavmj.outputs.recording_rows import (
     changes, check_shapes, check_time, first_bad_row, held_rows, logged_rows, with_last,
 )  # fmt: skip
@@ -126,7 +126,10 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
         transmissions: ``(k0, k1) -> {"transmit_<loop>": (k1 - k0, N) bool}``, every transmission
             of physics steps ``[k0, k1)`` (the run's measure stage): the raster and the counts
             then hold every transmission at its exact step, whatever is logged. Without it they
-            come from the rows' ``trigger_<loop>`` flags (exact when every step is a row).
+            come from the rows' ``trigger_<loop>`` flags (exact when every step is a row). Also
+            ``lost_<loop>`` and ``link_lost``: every lost command / neighbour packet at its step.
+        control_hz: controller calls per second, the time-driven transmission rate the rate
+            views name (default: not named).
     """
 
     def __init__(
@@ -141,6 +144,7 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
         settle_s: float | None = None,
         steps_per_row: int = 1,
         transmissions: Callable[[int, int], Mapping[str, NDArray]] | None = None,
+        control_hz: float | None = None,
         application_id: str = "quavmj",
         recording_id: str | None = None,
     ) -> None:
@@ -155,7 +159,7 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
         self.windows = 0  #: how many windows were written
         self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
         self._camera, self._row_dt, self._settle = camera_points, row_dt, settle_s
-        self._spr, self._transmissions = int(steps_per_row), transmissions
+        self._spr, self._transmissions, self._control_hz = int(steps_per_row), transmissions, control_hz
         self._ids = (application_id, recording_id)
         self._rec: rr.RecordingStream | None = None
         self._t_before = -np.inf  # time of the row before next_row
@@ -168,6 +172,7 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
         self._entities: list[Plot] = []
         self._links: dict[str, NDArray] = {}  # the network's per-link history (recording_network)
         self._dropped: dict[str, dict[int, int]] = {}  # loop -> agent -> command packets lost so far
+        self._rate_tail: dict[str, tuple] = {}  # loop -> the last second's (steps, counts); "window": (steps, s)
 
     # -- the public protocol ------------------------------------------------------------------
 
@@ -260,8 +265,9 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
             for sub, name, values, descriptor in shapes:
                 st.add(f"world/quad_{i}/{sub}", name, values, descriptor)
 
-    def _layout(self, s: Mapping[str, NDArray], n: int, active_tab: str | None = None) -> rrb.Blueprint:
-        """Which entities the first window's arrays make, and the blueprint that shows them."""
+    def _layout(self, s: Mapping[str, NDArray], n: int, **pages) -> rrb.Blueprint:
+        """Which entities the first window's arrays make, and the blueprint that shows them
+        (``pages``: which tabs it opens on, :func:`~quavmj.outputs.recording_blueprint.blueprint`)."""
         N = self.n
         budget = len(logged_rows(n, self.decimation))
         generic = sorted(k for k in s if not known(k) and per_agent(k, s[k], N))
@@ -276,8 +282,11 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
             camera = np.concatenate([s["pos"][:n].reshape(-1, 3)]
                                     + ([s["leader"][:n]] if "leader" in s else []))[::7]
         return blueprint(N, camera, self.geometry.extent, self._entities, self._held, self._settle,
-                         network=self._has_links(s), active_tab=active_tab,
-                         lost=any(k.startswith("dropped_") for k in s))
+                         network=self._has_links(s),
+                         lost=any(k.startswith("dropped_") for k in s), control_hz=self._control_hz,
+                         rates=tuple(grp for loop, grp in LOOPS if f"trigger_{loop}" in s or (
+                             self._transmissions is not None and f"transmit_{loop}" in self._transmissions(0, 1))),
+                         **pages)
 
     def _style(self, path: str, make: Callable[[], object]) -> None:
         """An entity's static style (an archetype), built once and sent with the next batch."""
@@ -373,6 +382,7 @@ def write_recording(
     settle_s: float | None = None,
     steps_per_row: int = 1,
     events: Mapping[str, NDArray] | None = None,
+    control_hz: float | None = None,
     application_id: str = "quavmj",
     recording_id: str | None = None,
 ) -> Path:
@@ -384,13 +394,14 @@ def write_recording(
     row, noted on the ``log`` entity. Everything is checked before a file is created (by the
     :class:`Recorder`, whose one final window this is). Headless: no viewer, no network.
     ``events`` (a run's ``transmit_<loop>`` arrays, one row per physics step) and ``steps_per_row``
-    (its ``output.log_every``) give the transmissions at their exact steps (:class:`Recorder`).
+    (its ``output.log_every``) give the transmissions at their exact steps (:class:`Recorder`);
+    ``control_hz`` the time-driven rate the rate views name.
     """
     s, T, N = check_shapes(series)
     # one window: the camera and the trails' time step come from the whole (finite) series
     tx = None if events is None else (lambda k0, k1: {k: v[k0:k1] for k, v in events.items()})
     rec = Recorder(path, N, decimation=decimation, geometry=geometry, settle_s=settle_s, steps_per_row=steps_per_row,
-                   transmissions=tx, application_id=application_id, recording_id=recording_id)
+                   transmissions=tx, control_hz=control_hz, application_id=application_id, recording_id=recording_id)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     try:
         rec.write(lambda r0, r1: {k: v[r0:r1] for k, v in s.items()}, T, final=True)

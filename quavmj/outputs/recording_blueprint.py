@@ -41,11 +41,17 @@ def _page(j: int, n: int) -> str:
 
 def blueprint(N: int, points: NDArray, airframe_extent: float, plots: list[Plot], held: list[str],
               settle_s: float | None = None, network: bool = False, active_tab: str | None = None,
-              lost: bool = False) -> rrb.Blueprint:
+              lost: bool = False, rates: tuple[str, ...] = (), control_hz: float | None = None,
+              overview_tab: int = 0, agent_index: int = 0, page: int = 0) -> rrb.Blueprint:
     """The default layout (module docstring). ``points`` (K, 3): where the formation will be;
     ``held``: the generic held arrays (``plots/quad_i/controller/<key>``); ``network``: the run
     logged its links (``recording_network``); ``active_tab``: the agent tab each agent opens on; ``lost``: the
-    raster marks the command packets a radio lost."""
+    raster marks the command packets a radio lost; ``rates``: the loops whose transmission rate
+    is logged (``plots/transmission_rate/<loop>``), shown under the raster, each titled with its
+    window and the time-driven rate ``control_hz`` (a transmission at every controller call);
+    ``overview_tab``: the tab the overview under the 3D view opens on (with the network);
+    ``agent_index``, ``page``: the agent and the Controller page shown (one blueprint a page is how
+    ``experiments/viewer_check.py`` opens every page without a click)."""
     settled, settled_axis = None, None
     if settle_s:  # the data queried (so the y-range) and the x-axis shown: the viewer takes each apart
         start, end = rrb.TimeRangeBoundary.absolute(seconds=float(settle_s)), rrb.TimeRangeBoundary.infinite()
@@ -82,7 +88,7 @@ def blueprint(N: int, points: NDArray, airframe_extent: float, plots: list[Plot]
             rrb.Vertical(*views(P, "barrier/"), name="Barrier"),
         ]
         if pages:
-            tabs.append(rrb.Tabs(*pages, name="Controller", active_tab=0))
+            tabs.append(rrb.Tabs(*pages, name="Controller", active_tab=min(page, len(pages) - 1)))
         tabs = [t for t in tabs if t.contents]
         names = [t.name for t in tabs]
         return rrb.Tabs(*tabs, name=f"agent {i} (QUAV {i + 1})", active_tab=names.index(active_tab) if active_tab in names else 0)
@@ -93,6 +99,11 @@ def blueprint(N: int, points: NDArray, airframe_extent: float, plots: list[Plot]
     else:  # three tabs' labels in half the window (the viewer showed a long first label and no third tab)
         raster = ts("plots/transmissions", "Transmissions (y = agent; position +0.2, attitude -0.2"
                     + ("; x: lost)" if lost else ")"), legend=False)
+    from quavmj.outputs.recording_plots import RATE_WINDOW_S
+
+    driven = f"; time-driven: {control_hz:.0f}/s" if control_hz else ""
+    rate_views = [ts(f"plots/transmission_rate/{grp}", f"{grp} loop: transmissions/s (last {RATE_WINDOW_S:g} s{driven})")
+                  for grp in rates]
     overview = [raster]
     if network:
         overview += [ts("plots/network/delivery", "Link delivery (last 1 s)"),
@@ -101,8 +112,10 @@ def blueprint(N: int, points: NDArray, airframe_extent: float, plots: list[Plot]
                                overrides={"world/constraints": rrb.EntityBehavior(visible=False)})
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Vertical(view3d, rrb.Tabs(*overview, active_tab=0) if network else raster, row_shares=[3, 2]),
-            rrb.Tabs(*[agent(i) for i in range(N)], active_tab=0),
+            rrb.Vertical(view3d, rrb.Tabs(*overview, active_tab=overview_tab) if network else raster,
+                         *([rrb.Horizontal(*rate_views)] if rate_views else []),
+                         row_shares=[3, 2, 2] if rate_views else [3, 2]),
+            rrb.Tabs(*[agent(i) for i in range(N)], active_tab=agent_index if 0 <= agent_index < N else 0),
             column_shares=[1, 1]),
         rrb.TimePanel(timeline=TIME, state="collapsed"),  # the time bar only: the plots get its streams' rows
         collapse_panels=True,

@@ -2,9 +2,10 @@
 
 :class:`PlotEntities` is mixed into :class:`~quavmj.outputs.recording.Recorder` (whose stream,
 styles and time columns it uses); the entities it fills are chosen by ``recording_layout`` on
-the first window. Transmissions are logged at exactly their rows: as the raster
+the first window. Transmissions are logged at exactly their steps: as the raster
 ``plots/transmissions/quad_i/<loop>`` (one marker per transmission, at y = i +- 0.2) and as the
-cumulative counts ``plots/quad_i/triggers/count/<loop>``.
+cumulative counts ``plots/quad_i/triggers/count/<loop>`` (ending at the run's last step); and as
+a rate, ``plots/transmission_rate/<loop>`` (per agent, over a sliding :data:`RATE_WINDOW_S`).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from numpy.typing import NDArray
 from quavmj.outputs.recording_layout import AGENT, AXES, AXIS_COLORS, agent_color, dark, derive, known, per_agent
 from quavmj.outputs.recording_rows import changes
 
-__all__ = ["PlotEntities", "LOOPS", "RASTER_OFFSET"]
+__all__ = ["PlotEntities", "LOOPS", "RASTER_OFFSET", "RATE_WINDOW_S"]
 
 #: The paper's controller's loops: flag array suffix and the name they are shown by.
 LOOPS = (("p", "position"), ("att", "attitude"))
@@ -28,6 +29,9 @@ RASTER_OFFSET = 0.2
 #: attitude loop loses ~50 packets a second: crosses on the transmissions' row covered them, and
 #: red ones read as agent 3's transmissions).
 LOST_COLOR, LOST_OFFSET = (0, 0, 0, 255), 0.1
+#: The transmission rate is counted over this much of the run before each logged row [s] (a raster
+#: cannot show a rate: over 40 s, 2 % and 72 % of the steps both draw as solid lines).
+RATE_WINDOW_S = 1.0
 
 
 class PlotEntities:
@@ -84,6 +88,8 @@ class PlotEntities:
             m[-1] |= last
             chg[f"count_{loop}"] = m
             counts[loop] = c
+            if len(r):
+                self._rate(loop, f, steps, np.zeros(N, np.int64) + self._counts.get(loop, 0), t, r0, r)
             self._counts[loop] = self._counts.get(loop, 0) + f.sum(axis=0, dtype=np.int64)
             sent[loop] = (f, steps, times)
         lost_steps = {loop: got for loop, _ in LOOPS if (got := self._exact(f"lost_{loop}", r0, n, t)) is not None}
@@ -139,6 +145,35 @@ class PlotEntities:
             v = s[key][r].astype(np.float64).reshape(len(r), -1)
             names = [key] if v.shape[1] == 1 else [f"{key}[{j}]" for j in range(v.shape[1])]
             self._scalars(f"plots/run/{key}", idx_dec, v, names, [agent_color(j) for j in range(len(names))])
+
+    def _rate(self, loop: str, f: NDArray, steps: NDArray, before: NDArray, t: NDArray, r0: int, r: NDArray) -> None:
+        """``plots/transmission_rate/<loop>``: each agent's transmissions of the last
+        :data:`RATE_WINDOW_S` over that window, per second, at the decimated rows ``r`` (the first
+        second counts from t = 0: a ramp, not a spike). ``f`` (K, N): this window's flags at
+        ``steps``; ``before`` (N,): the transmissions before them; the cumulative counts of the last
+        window's tail are kept for the next."""
+        spr = self._spr
+        if "window" not in self._rate_tail:  # fixed on the first window: every window divides alike
+            h = (t[1] - t[0]) / spr if len(t) > 1 else (self._row_dt or spr) / spr
+            W = max(1, int(round(RATE_WINDOW_S / h)))  # the window in physics steps
+            self._rate_tail["window"] = (W, W * h)
+        W, span = self._rate_tail["window"]
+        prev_steps, prev_cum = self._rate_tail.get(loop, (np.zeros(0, np.int64), np.zeros((0, self.n), np.int64)))
+        all_steps = np.concatenate([prev_steps, steps])
+        all_cum = np.concatenate([prev_cum, before + np.cumsum(f, axis=0, dtype=np.int64)])
+        at = (r0 + np.asarray(r, np.int64)) * spr
+
+        def upto(k: NDArray) -> NDArray:  # transmissions at steps <= k
+            j = np.searchsorted(all_steps, k, side="right") - 1
+            return np.where((j >= 0)[:, None], all_cum[np.maximum(j, 0)], 0)
+
+        rate = (upto(at) - upto(at - W)) / span
+        keep = all_steps > all_steps[-1] - W - 2 * spr if len(all_steps) else all_steps.astype(bool)
+        self._rate_tail[loop] = (all_steps[keep], all_cum[keep])
+        grp = dict(LOOPS)[loop]
+        colors = [agent_color(i) if loop == "p" else dark(agent_color(i)) for i in range(self.n)]
+        self._scalars(f"plots/transmission_rate/{grp}", self._times(t, r0, r), rate,
+                      [f"agent {i} {grp} (1/s)" for i in range(self.n)], colors, [1.5] * self.n)
 
     def _lost_at(self, a, exact, loop: str, i: int, t: NDArray, r0: int):
         """Agent i's lost command packets of ``loop`` in this window, as the rows to log them at:

@@ -523,6 +523,7 @@ def _recorder(r: PreparedRun, path: Path) -> BackgroundRecorder:
     rec = Recorder(path, sc.n, decimation=sc.output.record_every, row_dt=every * sc.physics.timestep,
                    settle_s=min(sc.output.settle_s, sc.duration / 2),  # the settled views, as summary's settle_s_used
                    camera_points=np.concatenate([ref.reshape(-1, 3), leader]), steps_per_row=every,
+                   control_hz=1.0 / (r.w.control_every * sc.physics.timestep),
                    transmissions=lambda k0, k1: {**{f"transmit_{loop}": transmit[k0:k1, :, j] for j, loop in enumerate(loops)},
                                                  **{k: v[k0:k1] for k, v in lost.items()}})
     return BackgroundRecorder(rec, lambda r0, r1: metrics.series(r, r0, r1), total_rows=r.log.pos.shape[0])
