@@ -1,19 +1,30 @@
-"""Open a recording in the real rerun web viewer (headless Chromium) and screenshot what it shows.
+"""Open a recording in the real rerun web viewer (headless Chromium) and screenshot every page.
 
-    python -m quavmj.experiments.viewer_check [RUN_DIR | FILE.rrd] --out DIR [--duration S]
+    python -m quavmj.experiments.viewer_check [RUN_DIR | FILE.rrd] --out DIR [--timeout S]
 
 Without a recording it records the paper scenario first (``--duration`` seconds, default 20).
-Then it serves the file with ``rerun --serve-web --bind 127.0.0.1``, opens the viewer in the
-system Chromium through playwright, waits until the page has drawn and stopped changing (about
-100 s with the software rasteriser), saves ``DIR/default.png``, and then opens every tab of the
-saved layout (read from the file's blueprint: each agent's tab, each of its tabs, each Controller
-page, and the overview's tabs when the network adds some) by clicking its label, and saves
-``DIR/<agent>_<tab>[_<page>].png`` and ``DIR/overview_<k>.png``; ``DIR/report.json`` holds the
-load time, what each screenshot shows and the viewer's console errors. ``--agents`` limits the
-agents visited (each screenshot takes ~10-60 s with the software rasteriser). It installs nothing: it needs the Debian package ``chromium``
-(``/usr/bin/chromium``) and the Python package ``playwright``, which is told to use that
-browser and never downloads one. Without them it says so and exits 2. Not part of the default
-test command; ``tests/test_viewer_check.py`` (slow) runs it when both are present.
+It serves the file with ``rerun --serve-web --bind 127.0.0.1``, opens the viewer in the system
+Chromium through playwright and drives it through the viewer's own control API (the
+``ViewerControlService`` the wasm viewer answers in the page; the page's ``WebHandle`` is made
+reachable by a one-line change of the served ``index.html``), never by clicks or keys:
+
+1. *loaded*: the viewer's state lists the recording, its ``sim_time`` timeline reaches the
+   recording's own end time (read from the file) and nothing is loading;
+2. *paused*: the time cursor is set to that end time without playing (a viewer that follows the
+   stream redraws every frame and never looks the same twice);
+3. *drawn*: two screenshots in a row are (almost) equal and not blank;
+4. every page: a blueprint of its own (the recording's layout with that agent, tab, Controller
+   page or overview tab active, ``quavmj.outputs.recording.page_blueprints``) is sent to the
+   server for the viewer, the viewer's state is read back until the page's views are the visible
+   ones, and the page is saved once drawn as ``DIR/<page>.png``.
+
+``DIR/report.json`` holds the load time, each page with what it shows and whether the viewer
+showed its views, the viewer's console errors, and on a timeout or failure the stage reached and
+why (written whatever happens; the check exits 1 then, 2 when it cannot run, never with a
+traceback). It installs nothing: it needs the Debian package ``chromium`` (``/usr/bin/chromium``)
+and the Python package ``playwright``, which is told to use that browser and never downloads
+one. The page blueprints need the run directory (``timeseries.npz``, ``scenario.toml``): with a
+bare ``.rrd`` only the saved layout is captured.
 """
 
 from __future__ import annotations
@@ -29,23 +40,26 @@ import tempfile
 import time
 from io import BytesIO
 from pathlib import Path
+from urllib.parse import quote, urlparse
 
 import numpy as np
 
-__all__ = ["main", "missing", "blank", "layout_tabs", "tab_labels", "CHROMIUM", "TABS"]
+__all__ = ["main", "missing", "blank", "colourful", "layout_tabs", "decode", "field", "end_time_ns", "CHROMIUM",
+           "TABS", "ARGS"]
 
 CHROMIUM = "/usr/bin/chromium"
 TABS = ("Tracking", "Constraints", "Observers", "Triggers", "Barrier", "Controller")
-#: Where the viewer draws tab bars at VIEWPORT (read off its screenshots of the saved layout): the
-#: right column's nested tab bars (agents, their tabs, the Controller pages) are centred at
-#: TOP + BAR * depth; the overview's, under the 3D view, at OVERVIEW_Y. The viewer is a canvas,
-#: with no page elements to find the labels by: :func:`tab_labels` finds them along the bar (runs
-#: of dark pixels); a click that misses leaves the page unchanged, which the report says.
-TOP, BAR, OVERVIEW_Y = 50, 28, 611
-RIGHT, LEFT = (805, 1600), (5, 800)
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic"]
 VIEWPORT = {"width": 1600, "height": 1000}
+#: The line of the served index.html that makes the viewer's handle; the check keeps a reference.
+HANDLE_LINE = "let handle = new wasm_bindgen.WebHandle(options);"
+#: ViewerControlRequest / Response fields (rerun's viewer_control.proto, rerun 0.41).
+GET_STATE, SET_TIME_CURSOR = 3, 6
+
+
+class CheckFailed(Exception):
+    """A stage of the check did not finish: the report says which and why."""
 
 
 def missing() -> str | None:
@@ -57,6 +71,9 @@ def missing() -> str | None:
     except ImportError:
         return "no Python package playwright"
     return None
+
+
+# -- pixels ----------------------------------------------------------------------------------
 
 
 def _pixels(png: bytes) -> np.ndarray:
@@ -76,32 +93,132 @@ def colourful(img: np.ndarray) -> float:
     return float(((img.max(axis=2) - img.min(axis=2)) > 0.3).mean())
 
 
-def tab_labels(img: np.ndarray, y: int, x_range: tuple[int, int], gap: int = 12) -> list[int]:
-    """x of the centre of each tab label drawn along the bar at ``y``: runs of dark text pixels (an
-    icon and its words, a few px apart) more than ``gap`` px from the next, and the selected tab's
-    filled box (saturated, white text) as one label. Columns dark over the whole band (a panel's
-    border, an icon's stroke) do not count."""
-    x0, x1 = x_range
-    band = img[y - 6:y + 7, x0:x1]
-    lum, sat = band.mean(axis=2), band.max(axis=2) - band.min(axis=2)
-    dark = ((lum < 0.75) & (sat < 0.25)).sum(axis=0)
-    text = (dark > 0) & (dark < band.shape[0] - 1)
-    box = (sat > 0.3).sum(axis=0) >= 3  # the box is taller than the band: a few rows at least, icon or text
+# -- the viewer control messages (protobuf wire format, the few fields used) ------------------
 
-    def groups(cols: np.ndarray) -> list[tuple[int, int]]:
-        xs = np.flatnonzero(cols) + x0
-        if not len(xs):
-            return []
-        return [(int(g[0]), int(g[-1])) for g in np.split(xs, np.flatnonzero(np.diff(xs) > gap) + 1)]
 
-    boxes = groups(box)
-    labels = [g for g in groups(text) if not any(a <= g[1] and g[0] <= b for a, b in boxes)] + boxes
-    return sorted((a + b) // 2 for a, b in labels)
+def _varint(v: int) -> bytes:
+    out = bytearray()
+    v &= (1 << 64) - 1  # int64 as protobuf encodes it
+    while True:
+        b = v & 0x7F
+        v >>= 7
+        out.append(b | (0x80 if v else 0))
+        if not v:
+            return bytes(out)
+
+
+def field(num: int, value: bytes | str | int) -> bytes:
+    """One protobuf field: an int as a varint, bytes/str (a message or a string) length-delimited."""
+    if isinstance(value, int):
+        return _varint(num << 3) + _varint(value)
+    raw = value.encode() if isinstance(value, str) else value
+    return _varint(num << 3 | 2) + _varint(len(raw)) + raw
+
+
+def decode(buf: bytes) -> dict[int, list]:
+    """A protobuf message as ``{field: [values]}``: varints as ints, length-delimited fields as
+    ``bytes`` (decode them again where the schema says they are messages)."""
+    out: dict[int, list] = {}
+    i = 0
+
+    def varint() -> int:
+        nonlocal i
+        v = s = 0
+        while True:
+            b = buf[i]
+            i += 1
+            v |= (b & 0x7F) << s
+            s += 7
+            if b < 0x80:
+                return v
+
+    while i < len(buf):
+        key = varint()
+        num, wire = key >> 3, key & 7
+        if wire == 0:
+            v: object = varint()
+        elif wire == 2:
+            n = varint()
+            v = bytes(buf[i:i + n])
+            i += n
+        elif wire == 1:
+            v = int.from_bytes(buf[i:i + 8], "little", signed=True)
+            i += 8
+        elif wire == 5:
+            v = int.from_bytes(buf[i:i + 4], "little")
+            i += 4
+        else:
+            raise ValueError(f"protobuf: wire type {wire} not handled")
+        out.setdefault(num, []).append(v)
+    return out
+
+
+def _signed(v: int) -> int:
+    return v - (1 << 64) if v >= 1 << 63 else v
+
+
+def viewer_state(raw: bytes) -> dict:
+    """GetViewerStateResponse -> ``{"recordings": [{"store_id", "timelines": {name: (lo, hi)},
+    "cursor": (timeline, time)}], "views": [(name, origin, visible)], "loading": [status]}``."""
+    m = decode(raw)
+    recs = []
+    for r in m.get(3, []):
+        r = decode(r)
+        tls = {}
+        for tl in r.get(2, []):
+            tl = decode(tl)
+            name = decode(tl[1][0]).get(1, [b""])[0].decode() if 1 in tl else ""
+            rng = decode(tl[3][0]) if 3 in tl else {}
+            lo = decode(rng[1][0]).get(1, [0])[0] if 1 in rng else None
+            hi = decode(rng[2][0]).get(1, [0])[0] if 2 in rng else None
+            tls[name] = (None if lo is None else _signed(lo), None if hi is None else _signed(hi))
+        cur = decode(r[3][0]) if 3 in r else {}
+        cur_tl = decode(cur[1][0]).get(1, [b""])[0].decode() if 1 in cur else None
+        cur_t = _signed(decode(cur[3][0]).get(1, [0])[0]) if 3 in cur else None
+        recs.append({"store_id": r.get(1, [b""])[0].decode(), "timelines": tls, "cursor": (cur_tl, cur_t)})
+    views = []
+    for v in m.get(5, []):
+        v = decode(v)
+        views.append((v.get(3, [b""])[0].decode(), "/" + v.get(4, [b""])[0].decode().strip("/"),
+                      bool(v.get(5, [0])[0])))
+    loading = [decode(x).get(2, [b""])[0].decode() for x in m.get(7, [])]
+    return {"recordings": recs, "views": views, "loading": loading}
+
+
+def set_time_cursor(store_id: str, timeline: str, t_ns: int) -> bytes:
+    """A ViewerControlRequest moving the cursor, paused (``play`` left out pauses)."""
+    req = field(1, store_id) + field(2, field(1, timeline)) + field(3, field(1, int(t_ns)))
+    return field(SET_TIME_CURSOR, req)
+
+
+# -- the recording -----------------------------------------------------------------------------
+
+
+def end_time_ns(rrd: Path, timeline: str = "sim_time") -> tuple[int, str]:
+    """The recording's own last time on ``timeline`` [ns] and its recording id."""
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(str(rrd))
+    end = None
+    for c in reader.stream().to_chunks():
+        if c.is_static:
+            continue
+        rb = c.to_record_batch()
+        if timeline in rb.schema.names and rb.num_rows:
+            v = rb.column(timeline).cast(pa.int64()).to_numpy()
+            end = int(v.max()) if end is None else max(end, int(v.max()))
+    if end is None:
+        raise CheckFailed(f"recording: no data on timeline {timeline!r}")
+    (rec, *_) = reader.recordings()
+    return end, str(getattr(rec, "recording_id", "") or "")
 
 
 def layout_tabs(rrd: Path) -> dict:
     """The saved layout's tabs, from the file's blueprint: ``{"agents": [(name, [(tab, [page, ...]),
     ...]), ...], "overview": [view name, ...]}`` (no overview tabs without the network)."""
+    import uuid
+
     from rerun.chunk import RrdReader
 
     reader = RrdReader(str(rrd))
@@ -119,8 +236,6 @@ def layout_tabs(rrd: Path) -> dict:
                 if vals:
                     node[key] = vals[-1] if key == "contents" else vals[-1][0]
         if "ViewportBlueprint:root_container" in rb.schema.names:
-            import uuid
-
             v = rb.column("ViewportBlueprint:root_container").to_pylist()[-1]
             while isinstance(v, list) and v and isinstance(v[0], list):  # a batch of one 16-byte id
                 v = v[0]
@@ -148,28 +263,6 @@ def layout_tabs(rrd: Path) -> dict:
     return out
 
 
-def _slug(text: str) -> str:
-    return "".join(ch if ch.isalnum() else "_" for ch in text).strip("_")
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def _wait_port(port: int, timeout: float = 60.0) -> None:
-    """Until the server accepts connections (a viewer that finds no server shows its welcome page)."""
-    t0 = time.perf_counter()
-    while time.perf_counter() - t0 < timeout:
-        try:
-            with socket.create_connection(("127.0.0.1", port), timeout=1.0):
-                return
-        except OSError:
-            time.sleep(0.5)
-    raise TimeoutError(f"rerun server: port {port} not open after {timeout:.0f} s")
-
-
 def _recording(arg: str | None, duration: float, work: Path) -> Path:
     """The .rrd to show (recorded first when none is given)."""
     if arg is None:
@@ -182,26 +275,210 @@ def _recording(arg: str | None, duration: float, work: Path) -> Path:
     return p if p.suffix == ".rrd" else p / "recording.rrd"
 
 
-def _wait_drawn(page, timeout: float, poll: float = 5.0, keep: Path | None = None) -> float:
-    """Seconds until two screenshots in a row are (almost) equal and not blank: the viewer has
-    loaded (its spinner and progressive drawing change the page until then)."""
-    from playwright.sync_api import TimeoutError as PageBusy
+def _slug(text: str) -> str:
+    return "".join(ch if ch.isalnum() else "_" for ch in text).strip("_")
 
-    t0, last = time.perf_counter(), None
-    while time.perf_counter() - t0 < timeout:
-        time.sleep(poll)
-        try:  # while the viewer compiles and loads, the page may not answer for a while
-            png = page.screenshot(timeout=120_000)
-        except PageBusy:
-            continue
-        img = _pixels(png)
-        if keep is not None:  # the last one seen, to tell why the viewer did not settle
-            keep.write_bytes(png)
-        drawn = not blank(png) and colourful(img) > 0.008  # not the welcome screen either
-        if last is not None and drawn and float(np.abs(img - last).mean()) < 1e-3:
-            return time.perf_counter() - t0 - poll
-        last = img
-    raise TimeoutError(f"viewer: still changing (or blank) after {timeout:.0f} s")
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _wait_port(port: int, deadline: float) -> None:
+    """Until the server accepts connections (a viewer that finds no server shows its welcome page)."""
+    while time.perf_counter() < deadline:
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=1.0):
+                return
+        except OSError:
+            time.sleep(0.5)
+    raise CheckFailed(f"rerun server: port {port} not open")
+
+
+# -- the check ---------------------------------------------------------------------------------
+
+
+class Viewer:
+    """The page and the viewer's control API in it."""
+
+    def __init__(self, page, deadline: float) -> None:
+        self.page, self.deadline = page, deadline
+
+    def left(self) -> float:
+        return self.deadline - time.perf_counter()
+
+    def state(self) -> dict | None:
+        raw = self.page.evaluate("window.__quavmj_viewer ? Array.from(window.__quavmj_viewer.viewer_state()) : null")
+        return None if raw is None else viewer_state(bytes(raw))
+
+    def control(self, request: bytes) -> dict[int, list]:
+        raw = self.page.evaluate(
+            "async (b) => Array.from(await window.__quavmj_viewer.viewer_control(new Uint8Array(b)))", list(request))
+        return decode(bytes(raw))
+
+    def screenshot(self) -> bytes:
+        return self.page.screenshot(timeout=max(1.0, min(300.0, self.left())) * 1000)
+
+    def until(self, what: str, test, poll: float = 3.0):
+        """Poll ``test()`` until it returns something truthy, or fail at the deadline."""
+        from playwright.sync_api import Error as PageError
+
+        last_err = None
+        while self.left() > 0:
+            try:
+                got = test()
+            except PageError as err:  # while the viewer compiles and loads the page may not answer
+                got, last_err = None, err
+            if got:
+                return got
+            time.sleep(min(poll, max(0.1, self.left())))
+        extra = f" (last page error: {str(last_err).splitlines()[0][:160]})" if last_err else ""
+        raise CheckFailed(f"{what}: not reached by the deadline{extra}")
+
+    def drawn(self, keep: Path | None = None) -> bytes:
+        """Two screenshots in a row (almost) equal and not blank (the viewer is paused)."""
+        last: list = [None]
+
+        def stable():
+            png = self.screenshot()
+            if keep is not None:
+                keep.write_bytes(png)
+            img = _pixels(png)
+            ok = (last[0] is not None and not blank(png) and colourful(img) > 0.008
+                  and float(np.abs(img - last[0]).mean()) < 1e-3)
+            last[0] = img
+            return png if ok else None
+
+        return self.until("drawn (two equal screenshots)", stable, poll=2.0)
+
+
+def _pages(run_dir: Path | None, rrd: Path) -> list[tuple[str, str, object, list[str]]]:
+    """``(key, what it shows, blueprint, the names of views it must show)`` of every page."""
+    if run_dir is None or not (run_dir / "timeseries.npz").is_file():
+        return []
+    from quavmj.outputs.recording import page_blueprints
+
+    return page_blueprints(run_dir)
+
+
+def run_check(a, out: Path, report: dict, work: Path) -> None:
+    from playwright.sync_api import sync_playwright
+
+    from quavmj.outputs.recording_viewer import _rerun_exe
+
+    t_start = time.perf_counter()
+    deadline = t_start + a.timeout
+    report["stage"] = "recording"
+    rrd = _recording(a.recording, a.duration, work)
+    run_dir = rrd.parent if (rrd.parent / "timeseries.npz").is_file() else None
+    report.update(recording=str(rrd), bytes=rrd.stat().st_size)
+    end_ns, rec_id = end_time_ns(rrd)
+    report["end_time_s"] = end_ns / 1e9
+    report["layout"] = layout_tabs(rrd)
+    pages = [p for p in _pages(run_dir, rrd)
+             if a.agents is None or not p[0].startswith("agent_") or int(p[0].split("_")[1]) < a.agents]
+    report["pages_expected"] = ["default"] + [k for k, *_ in pages]
+    web, grpc = _free_port(), _free_port()
+    exe = _rerun_exe()
+    cmd = ([exe] if exe else [sys.executable, "-m", "rerun"]) + [
+        "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web), "--port", str(grpc), str(rrd)]
+    server = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    proxy = f"rerun+http://127.0.0.1:{grpc}/proxy"
+    try:
+        report["stage"] = "server"
+        _wait_port(web, deadline)
+        _wait_port(grpc, deadline)
+        with sync_playwright() as pw:
+            ctx = pw.chromium.launch_persistent_context(str(work / "profile"), executable_path=CHROMIUM, headless=True,
+                                                        args=ARGS, viewport=VIEWPORT)
+            try:
+                page = ctx.new_page()
+                page.on("console", lambda m: m.type == "error" and report["console_errors"].append(m.text[:300]))
+
+                def expose(route):  # the served index.html with the viewer's handle kept on window
+                    resp = route.fetch()
+                    body = resp.text()
+                    if HANDLE_LINE not in body:
+                        route.fulfill(response=resp)
+                        return
+                    route.fulfill(response=resp, body=body.replace(
+                        HANDLE_LINE, HANDLE_LINE + " window.__quavmj_viewer = handle;"))
+
+                page.route(lambda u: urlparse(u).path in ("/", "/index.html"), expose)
+                v = Viewer(page, deadline)
+                page.goto(f"http://127.0.0.1:{web}/?url={quote(proxy, safe='')}", timeout=max(1.0, v.left()) * 1000)
+                _stage(report, "viewer start", t_start)
+                v.until("viewer started (its handle in the page)", v.state)
+                report["viewer_start_s"] = round(time.perf_counter() - t_start, 1)
+                _stage(report, "loading", t_start)
+
+                def loaded():
+                    st = v.state()
+                    for r in (st or {}).get("recordings", []):
+                        hi = r["timelines"].get("sim_time", (None, None))[1]
+                        if r["store_id"].startswith("Recording:") and hi is not None and hi >= end_ns \
+                                and not st["loading"]:
+                            return r
+                    return None
+
+                rec = v.until(f"loaded (sim_time reaching the recording's end, {end_ns / 1e9:.3f} s)", loaded)
+                report["load_s"] = round(time.perf_counter() - t_start, 1)
+                report["store_id"] = rec["store_id"]
+                _stage(report, "pausing", t_start)
+                v.control(set_time_cursor(rec["store_id"], "sim_time", end_ns))
+                v.until("paused at the end", lambda: next(
+                    (r for r in v.state()["recordings"] if r["store_id"] == rec["store_id"]
+                     and r["cursor"] == ("sim_time", end_ns)), None))
+                _stage(report, "default page", t_start)
+                png = v.drawn(keep=out / "loading.png")
+                _save(out, report, "default", "the saved layout as it opens", png, v.state()["views"], [])
+                print(f"viewer_check: default at {time.perf_counter() - t_start:.0f} s", file=sys.stderr, flush=True)
+                import rerun as rr
+
+                sender = rr.RecordingStream("quavmj", recording_id=rec_id or None, send_properties=False)
+                sender.connect_grpc(proxy)
+                for key, what, bp, must in pages:
+                    report["stage"] = f"page {key}"
+                    sender.send_blueprint(bp, make_active=True, make_default=False)
+                    sender.flush()
+
+                    def shows(must=must):
+                        vis = {o for _, o, on in v.state()["views"] if on}
+                        return set(must) <= vis
+
+                    v.until(f"page {key} shown (views {must} visible)", shows)
+                    v.control(set_time_cursor(rec["store_id"], "sim_time", end_ns))  # still paused at the end
+                    png = v.drawn()
+                    _save(out, report, key, what, png, v.state()["views"], must)
+                    print(f"viewer_check: {key} at {time.perf_counter() - t_start:.0f} s", file=sys.stderr, flush=True)
+                sender.disconnect()
+                report["stage"] = "done"
+            finally:
+                ctx.close()
+    finally:  # the `rerun` script runs the viewer binary as a child: end the whole session
+        try:
+            os.killpg(server.pid, signal.SIGTERM)
+            server.wait(timeout=10)
+        except (ProcessLookupError, subprocess.TimeoutExpired):
+            try:
+                os.killpg(server.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
+def _stage(report: dict, stage: str, t0: float) -> None:
+    report["stage"] = stage
+    print(f"viewer_check: {stage} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
+
+
+def _save(out: Path, report: dict, key: str, what: str, png: bytes, views: list, must: list[str]) -> None:
+    (out / f"{key}.png").write_bytes(png)
+    visible = sorted({o for _, o, on in views if on})
+    report["screenshots"].append({"name": f"{key}.png", "shows": what, "blank": blank(png),
+                                  "visible_views": visible, "expected_views": list(must),
+                                  "page_shown": set(must) <= set(visible)})
+    (out / "report.json").write_text(json.dumps(report, indent=2))  # kept if the check is stopped later
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -209,115 +486,37 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("recording", nargs="?", help="a run directory or .rrd (default: record the paper scenario)")
     ap.add_argument("--out", required=True, help="directory for the screenshots and report.json")
     ap.add_argument("--duration", type=float, default=20.0, help="seconds of the paper run to record (no RECORDING)")
-    ap.add_argument("--timeout", type=float, default=900.0, help="seconds to wait for the viewer to load")
-    ap.add_argument("--settle", type=float, default=8.0, help="seconds to wait after switching a tab")
-    ap.add_argument("--agents", type=int, default=None, help="visit the tabs of the first AGENTS agents only")
-    ap.add_argument("--tries", type=int, default=4, help="screenshots after a click until the view changed")
-    ap.add_argument("--no-pause", action="store_true", help="leave the viewer following the stream")
+    ap.add_argument("--timeout", type=float, default=1800.0, help="seconds for the whole check")
+    ap.add_argument("--agents", type=int, default=None, help="the pages of the first AGENTS agents only")
     a = ap.parse_args(argv)
     why = missing()
     if why is not None:
         print(f"viewer_check: cannot run: {why} (it installs nothing)", file=sys.stderr)
         return 2
-    from playwright.sync_api import sync_playwright
-
-    from quavmj.outputs.recording_viewer import _rerun_exe
-
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
+    report: dict = {"console_errors": [], "screenshots": [], "timeout_s": a.timeout}
+    t0 = time.perf_counter()
+    code = 0
     with tempfile.TemporaryDirectory(prefix="quavmj-viewer-") as tmp:
-        work = Path(tmp)
-        rrd = _recording(a.recording, a.duration, work)
-        web, grpc = _free_port(), _free_port()
-        server = subprocess.Popen([_rerun_exe() or "rerun", "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port",
-                                   str(web), "--port", str(grpc), str(rrd)],
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-        proxy = f"rerun+http://127.0.0.1:{grpc}/proxy"
-        report: dict = {"recording": str(rrd), "bytes": rrd.stat().st_size, "console_errors": [], "screenshots": []}
         try:
-            _wait_port(web)
-            _wait_port(grpc)
-            with sync_playwright() as pw:
-                ctx = pw.chromium.launch_persistent_context(
-                    str(work / "profile"), executable_path=CHROMIUM, headless=True, args=ARGS, viewport=VIEWPORT)
-                page = ctx.new_page()
-                page.on("console", lambda m: m.type == "error" and report["console_errors"].append(m.text[:300]))
-                t0 = time.perf_counter()
-                page.goto(f"http://127.0.0.1:{web}/?url={proxy.replace(':', '%3A').replace('/', '%2F')}")
-                report["load_s"] = round(_wait_drawn(page, a.timeout, keep=out / "loading.png"), 1)
-                if not a.no_pause:  # the viewer follows the stream, redrawing every frame: pause it at the end
-                    page.mouse.click(1250, 18)  # focus: an empty stretch of the top bar
-                    page.keyboard.press("Space")
-                    time.sleep(a.settle)
-                shots = {"default": page.screenshot(timeout=120_000)}
-                report["default_s"] = round(time.perf_counter() - t0, 1)
-                report["layout"] = tabs = layout_tabs(rrd)
-                shown = {"default": "the saved layout as it opens"}
-                last = [shots["default"]]
-                missed: list[str] = []
-
-                def click(label: str, k: int, y: int, x_range: tuple[int, int], count: int, buttons: bool = False) -> bool:
-                    xs = tab_labels(_pixels(last[0]), y, x_range)  # a bar of views ends with the view's buttons
-                    if len(xs) != count and not (buttons and len(xs) > count):
-                        missed.append(f"{label}: {len(xs)} labels at y = {y}, expected {count}")
-                        return False
-                    page.mouse.click(xs[k], y)
-                    return True
-
-                def shot(key: str, what: str, x_range: tuple[int, int] = RIGHT) -> None:
-                    """After a click: until the clicked column's content changed (a busy viewer takes
-                    a few frames of several seconds each to switch), at most ``--tries`` screenshots."""
-                    before = _pixels(last[0])[TOP + 3 * BAR:, x_range[0]:x_range[1]]
-                    for _ in range(a.tries):
-                        time.sleep(a.settle)
-                        png = page.screenshot(timeout=300_000)
-                        after = _pixels(png)[TOP + 3 * BAR:, x_range[0]:x_range[1]]
-                        if float(np.abs(after - before).mean()) > 2e-3:
-                            break
-                    last[0] = shots[key] = png
-                    shown[key] = what
-                    (out / f"{key}.png").write_bytes(shots[key])  # kept if the check is stopped later
-                    print(f"viewer_check: {key} at {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
-
-                agents = tabs["agents"][:a.agents] if a.agents is not None else tabs["agents"]
-                for i, (agent, inner) in enumerate(agents):
-                    order = list(range(1, len(inner))) + [0] if i == 0 else list(range(len(inner)))
-                    for j in order:  # agent 0 opens on its first tab: that one last, so that the click shows
-                        if i > 0 and j == order[0] and not click(agent, i, TOP, RIGHT, len(tabs["agents"])):
-                            break
-                        tab, pages = inner[j]
-                        if not (i > 0 and j == 0) and not click(f"{agent} / {tab}", j, TOP + BAR, RIGHT, len(inner)):
-                            continue
-                        for m, pg in enumerate(pages or [None]):
-                            if m and not click(f"{agent} / {tab} / {pg}", m, TOP + 2 * BAR, RIGHT, len(pages)):
-                                continue
-                            key = f"{_slug(agent.split('(')[0])}_{_slug(tab)}" + (f"_{_slug(pg)}" if pg else "")
-                            shot(key, f"{agent} / {tab}" + (f" / page {pg}" if pg else ""))
-                ov = tabs["overview"]
-                for k in list(range(1, len(ov))) + ([0] if ov else []):
-                    if click(f"overview / {ov[k]}", k, OVERVIEW_Y, LEFT, len(ov), buttons=True):
-                        shot(f"overview_{k}", f"overview / {ov[k]}", (LEFT[0], LEFT[1]))
-                report["missed_clicks"] = missed
-                ctx.close()
-            before = shots["default"]
-            for name, png in shots.items():
-                (out / f"{name}.png").write_bytes(png)
-                report["screenshots"].append({"name": f"{name}.png", "shows": shown[name], "blank": blank(png),
-                                              "unchanged": name != "default" and png == before})
-                before = png
-        finally:  # the `rerun` script runs the viewer binary as a child: end the whole session
-            os.killpg(server.pid, signal.SIGTERM)
-            try:
-                server.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                os.killpg(server.pid, signal.SIGKILL)
-        (out / "report.json").write_text(json.dumps(report, indent=2))
-    print(f"viewer_check: loaded in {report['load_s']} s; {len(report['screenshots'])} screenshots in {out}; "
-          f"{len(report['console_errors'])} console errors; {len(report['missed_clicks'])} tabs not found")
-    for m in report["missed_clicks"]:
-        print(f"viewer_check: not found: {m}", file=sys.stderr)
-    bad = any(s["blank"] or s["unchanged"] for s in report["screenshots"]) or report["missed_clicks"]
-    return 1 if bad else 0
+            run_check(a, out, report, Path(tmp))
+        except KeyboardInterrupt:
+            report["error"] = "interrupted"
+            code = 1
+        except Exception as err:  # noqa: BLE001 — the report says what failed, never a traceback
+            report["error"] = f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}"[:400]
+            code = 1
+    report["elapsed_s"] = round(time.perf_counter() - t0, 1)
+    (out / "report.json").write_text(json.dumps(report, indent=2))
+    shots = report["screenshots"]
+    bad = [s["name"] for s in shots if s["blank"] or not s["page_shown"]]
+    print(f"viewer_check: {len(shots)} of {len(report.get('pages_expected', [])) or '?'} pages in {out} "
+          f"({report['elapsed_s']} s; loaded at {report.get('load_s', '-')} s); {len(report['console_errors'])} console "
+          f"errors" + (f"; stopped at {report['stage']}: {report['error']}" if "error" in report else ""))
+    if bad:
+        print(f"viewer_check: blank or not shown: {', '.join(bad)}", file=sys.stderr)
+    return 1 if code or bad or len(shots) < len(report.get("pages_expected", [])) else 0
 
 
 if __name__ == "__main__":

@@ -22,14 +22,30 @@ PAGE = 4
 TIME = "sim_time"
 
 
-def _camera(points: NDArray, airframe_extent: float) -> rrb.EyeControls3D:
-    """An orbital eye that frames ``points`` (where the formation will be), from above and aside."""
+#: Where the eye sits relative to what it frames: from above and aside, ``radius`` away per unit.
+EYE_DIRECTION = np.array([0.75, -1.05, 0.7])
+#: A followed formation is framed this many times its half-extent away (trails and arrows fit).
+FOLLOW_MARGIN = 2.5
+
+
+def _camera(points: NDArray, airframe_extent: float, formation: NDArray | None = None) -> rrb.EyeControls3D:
+    """An orbital eye from above and aside. With ``formation`` ((N, 3) the agents' places around
+    the leader, ``points[0]`` the leader's first position) it frames the formation and follows the
+    leader (``world/leader``): a fixed eye that framed the whole planned path lost the lowest quad
+    at t ~ 20 s of the paper run. Else it frames ``points`` (where the formation will be)."""
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     pts = pts[np.isfinite(pts).all(axis=1)]
+    if formation is not None and len(pts):
+        f = np.asarray(formation, dtype=float).reshape(-1, 3)
+        f = np.concatenate([f[np.isfinite(f).all(axis=1)], np.zeros((1, 3))])  # and the leader
+        centre = pts[0] + 0.5 * (f.min(axis=0) + f.max(axis=0))
+        radius = max(FOLLOW_MARGIN * float(np.linalg.norm(f.max(axis=0) - f.min(axis=0))) / 2, 4 * airframe_extent, 0.5)
+        return rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, position=centre + radius * EYE_DIRECTION,
+                                 look_target=centre, eye_up=[0.0, 0.0, 1.0], tracking_entity="world/leader")
     lo, hi = (pts.min(axis=0), pts.max(axis=0)) if len(pts) else (np.zeros(3), np.ones(3))
     centre = 0.5 * (lo + hi)
     radius = max(float(np.linalg.norm(hi - lo)) / 2, 4 * airframe_extent, 0.5)
-    return rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, position=centre + radius * np.array([0.75, -1.05, 0.7]),
+    return rrb.EyeControls3D(kind=rrb.Eye3DKind.Orbital, position=centre + radius * EYE_DIRECTION,
                              look_target=centre, eye_up=[0.0, 0.0, 1.0])
 
 
@@ -42,7 +58,8 @@ def _page(j: int, n: int) -> str:
 def blueprint(N: int, points: NDArray, airframe_extent: float, plots: list[Plot], held: list[str],
               settle_s: float | None = None, network: bool = False, active_tab: str | None = None,
               lost: bool = False, rates: tuple[str, ...] = (), control_hz: float | None = None,
-              overview_tab: int = 0, agent_index: int = 0, page: int = 0) -> rrb.Blueprint:
+              overview_tab: int = 0, agent_index: int = 0, page: int = 0,
+              formation: NDArray | None = None) -> rrb.Blueprint:
     """The default layout (module docstring). ``points`` (K, 3): where the formation will be;
     ``held``: the generic held arrays (``plots/quad_i/controller/<key>``); ``network``: the run
     logged its links (``recording_network``); ``active_tab``: the agent tab each agent opens on; ``lost``: the
@@ -51,27 +68,28 @@ def blueprint(N: int, points: NDArray, airframe_extent: float, plots: list[Plot]
     window and the time-driven rate ``control_hz`` (a transmission at every controller call);
     ``overview_tab``: the tab the overview under the 3D view opens on (with the network);
     ``agent_index``, ``page``: the agent and the Controller page shown (one blueprint a page is how
-    ``experiments/viewer_check.py`` opens every page without a click)."""
+    ``experiments/viewer_check.py`` opens every page without a click); ``formation``: the agents'
+    places around the leader, ``points[0]`` the leader's first position: the eye follows the leader."""
     settled, settled_axis = None, None
     if settle_s:  # the data queried (so the y-range) and the x-axis shown: the viewer takes each apart
         start, end = rrb.TimeRangeBoundary.absolute(seconds=float(settle_s)), rrb.TimeRangeBoundary.infinite()
         settled = rrb.VisibleTimeRange(TIME, start=start, end=end)
         settled_axis = rrb.TimeAxis(view_range=rrb.TimeRange(start=start, end=end))
 
-    def ts(origin: str, name: str, settle: bool = False, y_range=None, legend: bool = True) -> rrb.TimeSeriesView:
+    def ts(origin: str, name: str, settle: bool = False, y_range=None, legend: bool | None = True) -> rrb.TimeSeriesView:
         return rrb.TimeSeriesView(
             origin=origin, name=name, time_ranges=settled if settle else None,
             axis_x=settled_axis if settle else None,
             axis_y=rrb.ScalarAxis(range=y_range) if y_range else None,
-            plot_legend=rrb.PlotLegend(rrb.components.Corner2D.RightTop, visible=legend))
+            plot_legend=rrb.PlotLegend(rrb.components.Corner2D.RightTop, visible=legend))  # fmt: skip
 
     def views(P: str, prefix: str) -> list[rrb.TimeSeriesView]:
-        return [ts(f"{P}/{p.path}", title, s, p.y_range) for p in plots if p.path.startswith(prefix)
+        return [ts(f"{P}/{p.path}", title, s, p.y_range, p.legend) for p in plots if p.path.startswith(prefix)
                 for title, s in p.views]
 
     def agent(i: int) -> rrb.Tabs:
         P = f"plots/quad_{i}"
-        controller = views(P, "controller/") + [ts(f"{P}/controller/{k}", f"{k} (held)") for k in held]
+        controller = views(P, "controller/") + [ts(f"{P}/controller/{k}", f"{k} (held), settled", True) for k in held]
         pages = [rrb.Grid(*controller[j:j + PAGE], grid_columns=2, name=_page(j, len(controller)))
                  for j in range(0, len(controller), PAGE)]
         tabs = [
@@ -108,7 +126,7 @@ def blueprint(N: int, points: NDArray, airframe_extent: float, plots: list[Plot]
     if network:
         overview += [ts("plots/network/delivery", "Link delivery (last 1 s)"),
                      ts("plots/network/losses", "Link losses (y = link)")]
-    view3d = rrb.Spatial3DView(origin="world", name="Formation (3D)", eye_controls=_camera(points, airframe_extent),
+    view3d = rrb.Spatial3DView(origin="world", name="Formation (3D)", eye_controls=_camera(points, airframe_extent, formation),
                                overrides={"world/constraints": rrb.EntityBehavior(visible=False)})
     return rrb.Blueprint(
         rrb.Horizontal(

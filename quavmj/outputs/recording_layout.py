@@ -78,6 +78,7 @@ class Plot(NamedTuple):
     cols: tuple[Col, ...]
     views: tuple[tuple[str, bool], ...]
     y_range: tuple[float, float] | None = None
+    legend: bool = True  #: False: the title says what the series are (a long legend hid the plot)
 
 
 def known(key: str) -> bool:
@@ -128,10 +129,10 @@ def layout(s: Mapping[str, NDArray], continuous: list[str]) -> list[Plot]:
     not held signals: one plot each."""
     out: list[Plot] = []
 
-    def plot(path, cols, views, y_range=None):
+    def plot(path, cols, views, y_range=None, legend=True):
         cols = tuple(c for c in cols if c.key in s)
         if cols:
-            out.append(Plot(path, cols, tuple(views), y_range))
+            out.append(Plot(path, cols, tuple(views), y_range, legend))
 
     plot("tracking/error", [Col("_track_err_mm", k, f"e_{x} (mm)", AXIS_COLORS[k], 2.0) for k, x in enumerate(AXES)],
          [("tracking error p - p_ref (mm), whole run", False), ("tracking error p - p_ref (mm), settled", True)])
@@ -145,7 +146,9 @@ def layout(s: Mapping[str, NDArray], continuous: list[str]) -> list[Plot]:
     for loop, D, unit, title in (("p", "D1", "m/s^2", "position"), ("att", "D2", "rad/s^2", "attitude")):
         cols = [Col(f"dist_true_{loop}", k, f"{D}_{x} true ({unit})", AXIS_FAINT[k], 4.0) for k, x in enumerate(AXES)]
         cols += [Col(f"dist_est_{loop}", k, f"{D}_{x} estimate ({unit})", AXIS_DARK[k], 1.5) for k, x in enumerate(AXES)]
-        plot(f"observers/{D}", cols, [(f"{D} true vs estimated ({title} loop)", False)])
+        # six series: their legend hid the top right quarter of the plot; the title says them instead
+        plot(f"observers/{D}", cols, [(f"{D} true (wide, faint) vs estimate (dark); x y z: red green blue", False)],
+             legend=False)
         plot(f"observers/{D}_error", [Col(f"_est_err_{loop}", k, f"{D}_{x} est - true ({unit})", AXIS_COLORS[k], 2.0)
                                       for k, x in enumerate(AXES)],
              [(f"{D} estimation error ({title} loop), settled", True)])
@@ -164,5 +167,5 @@ def layout(s: Mapping[str, NDArray], continuous: list[str]) -> list[Plot]:
         n = n_components(s[key])
         plot(f"controller/{key}", [Col(key, None if n == 1 else m, key if n == 1 else f"{key}[{m}]",
                                        AXIS_COLORS[m] if n == 3 else PALETTE[m % len(PALETTE)], 1.5) for m in range(n)],
-             [(key, False)])
+             [(f"{key}, settled", True)])  # a start-up spike (u_att: 1130 at 0.23 s, 31 after) set the range
     return out
