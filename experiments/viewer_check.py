@@ -44,18 +44,36 @@ from urllib.parse import quote, urlparse
 
 import numpy as np
 
-__all__ = ["main", "missing", "blank", "colourful", "layout_tabs", "decode", "field", "end_time_ns", "CHROMIUM",
-           "TABS", "ARGS"]
+__all__ = [
+    "ARGS",
+    "CHROMIUM",
+    "TABS",
+    "blank",
+    "colourful",
+    "decode",
+    "end_time_ns",
+    "field",
+    "layout_tabs",
+    "main",
+    "missing",
+]
 
 CHROMIUM = "/usr/bin/chromium"
 TABS = ("Tracking", "Constraints", "Observers", "Triggers", "Barrier", "Controller")
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic"]
+        "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic",
+        # the viewer fetches from another loopback port: Chromium's local network access checks
+        # blocked that ("Permission was denied for this request to access the loopback address space")
+        "--disable-features=LocalNetworkAccessChecks,BlockInsecurePrivateNetworkRequests",
+        # a headless page counts as hidden: its timers and frames are throttled, and the viewer
+        # reads what arrives only when it paints
+        "--disable-renderer-backgrounding", "--disable-background-timer-throttling",
+        "--disable-backgrounding-occluded-windows"]
 VIEWPORT = {"width": 1600, "height": 1000}
 #: The line of the served index.html that makes the viewer's handle; the check keeps a reference.
 HANDLE_LINE = "let handle = new wasm_bindgen.WebHandle(options);"
 #: ViewerControlRequest / Response fields (rerun's viewer_control.proto, rerun 0.41).
-GET_STATE, SET_TIME_CURSOR = 3, 6
+GET_STATE, OPEN_URL, SET_TIME_CURSOR = 3, 4, 6
 
 
 class CheckFailed(Exception):
@@ -332,6 +350,11 @@ class Viewer:
                 got, last_err = None, err
             if got:
                 return got
+            if os.environ.get("QUAVMJ_VIEWER_DEBUG"):
+                try:
+                    print(f"viewer_check: waiting for {what}: {self.state()}"[:600], file=sys.stderr, flush=True)
+                except PageError:
+                    pass
             time.sleep(min(poll, max(0.1, self.left())))
         extra = f" (last page error: {str(last_err).splitlines()[0][:160]})" if last_err else ""
         raise CheckFailed(f"{what}: not reached by the deadline{extra}")
@@ -373,7 +396,7 @@ def run_check(a, out: Path, report: dict, work: Path) -> None:
     rrd = _recording(a.recording, a.duration, work)
     run_dir = rrd.parent if (rrd.parent / "timeseries.npz").is_file() else None
     report.update(recording=str(rrd), bytes=rrd.stat().st_size)
-    end_ns, rec_id = end_time_ns(rrd)
+    end_ns, _ = end_time_ns(rrd)
     report["end_time_s"] = end_ns / 1e9
     report["layout"] = layout_tabs(rrd)
     pages = [p for p in _pages(run_dir, rrd)
@@ -382,9 +405,8 @@ def run_check(a, out: Path, report: dict, work: Path) -> None:
     web, grpc = _free_port(), _free_port()
     exe = _rerun_exe()
     cmd = ([exe] if exe else [sys.executable, "-m", "rerun"]) + [
-        "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web), "--port", str(grpc), str(rrd)]
+        "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web), "--port", str(grpc)]
     server = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    proxy = f"rerun+http://127.0.0.1:{grpc}/proxy"
     try:
         report["stage"] = "server"
         _wait_port(web, deadline)
@@ -392,7 +414,12 @@ def run_check(a, out: Path, report: dict, work: Path) -> None:
         with sync_playwright() as pw:
             ctx = pw.chromium.launch_persistent_context(str(work / "profile"), executable_path=CHROMIUM, headless=True,
                                                         args=ARGS, viewport=VIEWPORT)
+            files = None
             try:
+                try:  # Chromium 156 asks before a page fetches from another loopback port; headless, nobody answers
+                    ctx.grant_permissions(["local-network-access"])
+                except Exception as err:  # noqa: BLE001 — an older playwright or Chromium without it
+                    report["permission"] = str(err).splitlines()[0][:200]
                 page = ctx.new_page()
                 page.on("console", lambda m: m.type == "error" and report["console_errors"].append(m.text[:300]))
 
@@ -406,14 +433,20 @@ def run_check(a, out: Path, report: dict, work: Path) -> None:
                         HANDLE_LINE, HANDLE_LINE + " window.__quavmj_viewer = handle;"))
 
                 page.route(lambda u: urlparse(u).path in ("/", "/index.html"), expose)
+                files = _serve_files(work / "served", rrd)
                 v = Viewer(page, deadline)
-                page.goto(f"http://127.0.0.1:{web}/?url={quote(proxy, safe='')}", timeout=max(1.0, v.left()) * 1000)
+                # the file over HTTP: through the server's proxy (rerun --serve-web FILE) the 0.41 web
+                # viewer here received nothing (its state listed no recording after 10 min)
+                base = f"http://127.0.0.1:{files.server_port}/"
+                page.goto(f"http://127.0.0.1:{web}/?url={quote(base + 'recording.rrd', safe='')}",
+                          timeout=max(1.0, v.left()) * 1000)
                 _stage(report, "viewer start", t_start)
                 v.until("viewer started (its handle in the page)", v.state)
                 report["viewer_start_s"] = round(time.perf_counter() - t_start, 1)
                 _stage(report, "loading", t_start)
 
                 def loaded():
+                    (out / "loading.png").write_bytes(v.screenshot())  # a frame painted, and what it shows
                     st = v.state()
                     for r in (st or {}).get("recordings", []):
                         hi = r["timelines"].get("sim_time", (None, None))[1]
@@ -434,14 +467,10 @@ def run_check(a, out: Path, report: dict, work: Path) -> None:
                 png = v.drawn(keep=out / "loading.png")
                 _save(out, report, "default", "the saved layout as it opens", png, v.state()["views"], [])
                 print(f"viewer_check: default at {time.perf_counter() - t_start:.0f} s", file=sys.stderr, flush=True)
-                import rerun as rr
-
-                sender = rr.RecordingStream("quavmj", recording_id=rec_id or None, send_properties=False)
-                sender.connect_grpc(proxy)
-                for key, what, bp, must in pages:
+                for k, (key, what, bp, must) in enumerate(pages):
                     report["stage"] = f"page {key}"
-                    sender.send_blueprint(bp, make_active=True, make_default=False)
-                    sender.flush()
+                    bp.save("quavmj", str(work / "served" / f"page_{k}.rbl"))
+                    v.control(field(OPEN_URL, field(1, base + f"page_{k}.rbl")))
 
                     def shows(must=must):
                         vis = {o for _, o, on in v.state()["views"] if on}
@@ -452,10 +481,11 @@ def run_check(a, out: Path, report: dict, work: Path) -> None:
                     png = v.drawn()
                     _save(out, report, key, what, png, v.state()["views"], must)
                     print(f"viewer_check: {key} at {time.perf_counter() - t_start:.0f} s", file=sys.stderr, flush=True)
-                sender.disconnect()
                 report["stage"] = "done"
             finally:
                 ctx.close()
+                if files is not None:
+                    files.shutdown()
     finally:  # the `rerun` script runs the viewer binary as a child: end the whole session
         try:
             os.killpg(server.pid, signal.SIGTERM)
@@ -465,6 +495,29 @@ def run_check(a, out: Path, report: dict, work: Path) -> None:
                 os.killpg(server.pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
+
+
+def _serve_files(folder: Path, rrd: Path):
+    """A loopback HTTP server (a thread of this process) for the recording and the page blueprints:
+    the viewer opens them by URL (``recording.rrd``, ``page_<k>.rbl``)."""
+    import functools
+    import threading
+    from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
+
+    folder.mkdir(parents=True, exist_ok=True)
+    os.symlink(rrd.resolve(), folder / "recording.rrd")
+
+    class Handler(SimpleHTTPRequestHandler):
+        def end_headers(self):
+            self.send_header("Access-Control-Allow-Origin", "*")
+            super().end_headers()
+
+        def log_message(self, *args):
+            pass
+
+    server = ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(Handler, directory=str(folder)))
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    return server
 
 
 def _stage(report: dict, stage: str, t0: float) -> None:
@@ -498,6 +551,11 @@ def main(argv: list[str] | None = None) -> int:
     report: dict = {"console_errors": [], "screenshots": [], "timeout_s": a.timeout}
     t0 = time.perf_counter()
     code = 0
+
+    def stopped(signum, frame):  # a stopped check (SIGTERM, a timeout's kill) still ends the server and reports
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, stopped)
     with tempfile.TemporaryDirectory(prefix="quavmj-viewer-") as tmp:
         try:
             run_check(a, out, report, Path(tmp))
@@ -507,6 +565,8 @@ def main(argv: list[str] | None = None) -> int:
         except Exception as err:  # noqa: BLE001 — the report says what failed, never a traceback
             report["error"] = f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}"[:400]
             code = 1
+        finally:
+            signal.signal(signal.SIGTERM, previous)
     report["elapsed_s"] = round(time.perf_counter() - t0, 1)
     (out / "report.json").write_text(json.dumps(report, indent=2))
     shots = report["screenshots"]
