@@ -40,7 +40,7 @@ import tempfile
 import time
 from io import BytesIO
 from pathlib import Path
-from urllib.parse import quote, urlparse
+from urllib.parse import quote
 
 import numpy as np
 
@@ -74,6 +74,10 @@ VIEWPORT = {"width": 1600, "height": 1000}
 HANDLE_LINE = "let handle = new wasm_bindgen.WebHandle(options);"
 #: ViewerControlRequest / Response fields (rerun's viewer_control.proto, rerun 0.41).
 GET_STATE, OPEN_URL, SET_TIME_CURSOR = 3, 4, 6
+
+
+#: The rerun server of the check under way (ended by the SIGTERM handler too).
+_RUNNING: dict = {}
 
 
 class CheckFailed(Exception):
@@ -407,6 +411,7 @@ def run_check(a, out: Path, report: dict, work: Path) -> None:
     cmd = ([exe] if exe else [sys.executable, "-m", "rerun"]) + [
         "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web), "--port", str(grpc)]
     server = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    _RUNNING["server"] = server
     try:
         report["stage"] = "server"
         _wait_port(web, deadline)
@@ -423,22 +428,14 @@ def run_check(a, out: Path, report: dict, work: Path) -> None:
                 page = ctx.new_page()
                 page.on("console", lambda m: m.type == "error" and report["console_errors"].append(m.text[:300]))
 
-                def expose(route):  # the served index.html with the viewer's handle kept on window
-                    resp = route.fetch()
-                    body = resp.text()
-                    if HANDLE_LINE not in body:
-                        route.fulfill(response=resp)
-                        return
-                    route.fulfill(response=resp, body=body.replace(
-                        HANDLE_LINE, HANDLE_LINE + " window.__quavmj_viewer = handle;"))
-
-                page.route(lambda u: urlparse(u).path in ("/", "/index.html"), expose)
-                files = _serve_files(work / "served", rrd)
+                files = _serve_files(work / "served", rrd, web)
+                # (no page.route: with one, every request of the page waits on this thread's turn,
+                # and the viewer's fetch of the recording never got its data)
                 v = Viewer(page, deadline)
                 # the file over HTTP: through the server's proxy (rerun --serve-web FILE) the 0.41 web
                 # viewer here received nothing (its state listed no recording after 10 min)
                 base = f"http://127.0.0.1:{files.server_port}/"
-                page.goto(f"http://127.0.0.1:{web}/?url={quote(base + 'recording.rrd', safe='')}",
+                page.goto(f"{base}?url={quote(base + 'recording.rrd', safe='')}",
                           timeout=max(1.0, v.left()) * 1000)
                 _stage(report, "viewer start", t_start)
                 v.until("viewer started (its handle in the page)", v.state)
@@ -497,20 +494,38 @@ def run_check(a, out: Path, report: dict, work: Path) -> None:
                 pass
 
 
-def _serve_files(folder: Path, rrd: Path):
-    """A loopback HTTP server (a thread of this process) for the recording and the page blueprints:
-    the viewer opens them by URL (``recording.rrd``, ``page_<k>.rbl``)."""
+def _serve_files(folder: Path, rrd: Path, viewer_port: int):
+    """A loopback HTTP server (a thread of this process) for the recording and the page blueprints
+    (``recording.rrd``, ``page_<k>.rbl``), which relays every other path to the rerun server's web
+    viewer: page and files from one origin. (A fetch from another loopback port waited forever in
+    Chromium 156: its local network access check asks first, and headless nobody answers.)"""
     import functools
     import threading
+    import urllib.request
     from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
 
     folder.mkdir(parents=True, exist_ok=True)
     os.symlink(rrd.resolve(), folder / "recording.rrd")
 
     class Handler(SimpleHTTPRequestHandler):
-        def end_headers(self):
-            self.send_header("Access-Control-Allow-Origin", "*")
-            super().end_headers()
+        def do_GET(self):
+            if (folder / self.path.split("?")[0].lstrip("/")).is_file():
+                return super().do_GET()
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{viewer_port}{self.path}", timeout=120) as r:
+                    body = r.read()
+                    if self.path.split("?")[0] in ("/", "/index.html"):  # keep the viewer's handle on window
+                        body = body.replace(HANDLE_LINE.encode(),
+                                            HANDLE_LINE.encode() + b" window.__quavmj_viewer = handle;")
+                    self.send_response(r.status)
+                    for k, v in r.getheaders():
+                        if k.lower() not in ("content-length", "transfer-encoding", "connection", "content-encoding"):
+                            self.send_header(k, v)
+                    self.send_header("Content-Length", str(len(body)))
+                    self.end_headers()
+                    self.wfile.write(body)
+            except Exception:  # noqa: BLE001
+                self.send_error(404)
 
         def log_message(self, *args):
             pass
@@ -553,7 +568,20 @@ def main(argv: list[str] | None = None) -> int:
     code = 0
 
     def stopped(signum, frame):  # a stopped check (SIGTERM, a timeout's kill) still ends the server and reports
-        raise KeyboardInterrupt
+        # (an exception raised here is swallowed by playwright's event loop: measured, the check kept going)
+        report["error"] = f"stopped by signal {signum}"
+        report["elapsed_s"] = round(time.perf_counter() - t0, 1)
+        try:
+            (out / "report.json").write_text(json.dumps(report, indent=2))
+        finally:
+            server = _RUNNING.get("server")
+            if server is not None:
+                try:
+                    os.killpg(server.pid, signal.SIGTERM)
+                except ProcessLookupError:
+                    pass
+            print(f"viewer_check: stopped at {report.get('stage', '-')} (signal {signum}); report in {out}", flush=True)
+            os._exit(1)
 
     previous = signal.signal(signal.SIGTERM, stopped)
     with tempfile.TemporaryDirectory(prefix="quavmj-viewer-") as tmp:

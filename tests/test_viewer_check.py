@@ -116,3 +116,43 @@ def test_blank_tells_an_empty_page_from_a_drawn_one():
     drawn = flat.copy()
     drawn[10:30, 20:40] = [0.9, 0.2, 0.2]
     assert viewer_check.blank(png(flat)) and not viewer_check.blank(png(drawn))
+
+
+def test_a_terminated_check_reports_and_ends_its_server(tmp_path):
+    """SIGTERM (a timeout's kill) mid-check: the report is written, the server's session ended."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import textwrap
+    import time
+
+    script = textwrap.dedent(f"""
+        import subprocess, sys, time
+        from quavmj.experiments import viewer_check as vc
+        vc.missing = lambda: None
+        def slow(a, out, report, work):
+            report["stage"] = "loading"
+            vc._RUNNING["server"] = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"],
+                                                     start_new_session=True)
+            print(vc._RUNNING["server"].pid, flush=True)
+            time.sleep(60)
+        vc.run_check = slow
+        sys.exit(vc.main(["--out", {str(tmp_path / "o")!r}]))
+    """)
+    p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    server = int(p.stdout.readline())
+    time.sleep(0.5)
+    p.send_signal(signal.SIGTERM)
+    assert p.wait(timeout=20) == 1
+    report = json.loads((tmp_path / "o" / "report.json").read_text())
+    assert report["stage"] == "loading" and "signal" in report["error"]
+    p.stdout.close()
+    for _ in range(100):  # the session's processes end (and are reaped) soon after
+        try:
+            os.killpg(server, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        raise AssertionError("the server's session outlived the check")
