@@ -71,6 +71,7 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+from rerun.blueprint.components import ContainerKind
 from numpy.typing import NDArray
 
 from quavmj.outputs.files import OutputWriteError
@@ -79,7 +80,7 @@ from quavmj.outputs.recording_geometry import GeomShape, QuadGeometry, geometry_
 from quavmj.outputs.recording_blueprint import blueprint
 from quavmj.outputs.recording_layout import AXIS_COLORS, Plot, derive, known, layout, per_agent
 from quavmj.outputs.recording_network import NetworkEntities
-from quavmj.outputs.recording_plots import PlotEntities
+from quavmj.outputs.recording_plots import LOOPS, PlotEntities
 from quavmj.outputs.recording_rows import (
     changes, check_shapes, check_time, first_bad_row, held_rows, logged_rows, with_last,
 )  # fmt: skip
@@ -97,6 +98,8 @@ __all__ = [
     "logged_rows",
     "held_rows",
     "view",
+    "page_blueprints",
+    "visible_views",
 ]
 
 #: A window's arrays: ``source(r0, r1)`` returns rows [r0, r1) of every array of the series.
@@ -126,7 +129,10 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
         transmissions: ``(k0, k1) -> {"transmit_<loop>": (k1 - k0, N) bool}``, every transmission
             of physics steps ``[k0, k1)`` (the run's measure stage): the raster and the counts
             then hold every transmission at its exact step, whatever is logged. Without it they
-            come from the rows' ``trigger_<loop>`` flags (exact when every step is a row).
+            come from the rows' ``trigger_<loop>`` flags (exact when every step is a row). Also
+            ``lost_<loop>`` and ``link_lost``: every lost command / neighbour packet at its step.
+        control_hz: controller calls per second, the time-driven transmission rate the rate
+            views name (default: not named).
     """
 
     def __init__(
@@ -141,6 +147,7 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
         settle_s: float | None = None,
         steps_per_row: int = 1,
         transmissions: Callable[[int, int], Mapping[str, NDArray]] | None = None,
+        control_hz: float | None = None,
         application_id: str = "quavmj",
         recording_id: str | None = None,
     ) -> None:
@@ -155,7 +162,7 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
         self.windows = 0  #: how many windows were written
         self._tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}.tmp")
         self._camera, self._row_dt, self._settle = camera_points, row_dt, settle_s
-        self._spr, self._transmissions = int(steps_per_row), transmissions
+        self._spr, self._transmissions, self._control_hz = int(steps_per_row), transmissions, control_hz
         self._ids = (application_id, recording_id)
         self._rec: rr.RecordingStream | None = None
         self._t_before = -np.inf  # time of the row before next_row
@@ -168,6 +175,7 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
         self._entities: list[Plot] = []
         self._links: dict[str, NDArray] = {}  # the network's per-link history (recording_network)
         self._dropped: dict[str, dict[int, int]] = {}  # loop -> agent -> command packets lost so far
+        self._rate_tail: dict[str, tuple] = {}  # loop -> the last second's (steps, counts); "window": (steps, s)
 
     # -- the public protocol ------------------------------------------------------------------
 
@@ -260,8 +268,9 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
             for sub, name, values, descriptor in shapes:
                 st.add(f"world/quad_{i}/{sub}", name, values, descriptor)
 
-    def _layout(self, s: Mapping[str, NDArray], n: int, active_tab: str | None = None) -> rrb.Blueprint:
-        """Which entities the first window's arrays make, and the blueprint that shows them."""
+    def _layout(self, s: Mapping[str, NDArray], n: int, **pages) -> rrb.Blueprint:
+        """Which entities the first window's arrays make, and the blueprint that shows them
+        (``pages``: which tabs it opens on, :func:`~quavmj.outputs.recording_blueprint.blueprint`)."""
         N = self.n
         budget = len(logged_rows(n, self.decimation))
         generic = sorted(k for k in s if not known(k) and per_agent(k, s[k], N))
@@ -275,9 +284,16 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
         if camera is None:  # the extent is all the camera needs
             camera = np.concatenate([s["pos"][:n].reshape(-1, 3)]
                                     + ([s["leader"][:n]] if "leader" in s else []))[::7]
+        formation = None
+        if "leader" in s and "ref_pos" in s:  # the eye follows the leader, framing the formation
+            formation = np.asarray(s["ref_pos"][0] - s["leader"][0], float)
+            camera = np.concatenate([np.asarray(s["leader"][:1], float), np.asarray(camera, float).reshape(-1, 3)])
         return blueprint(N, camera, self.geometry.extent, self._entities, self._held, self._settle,
-                         network=self._has_links(s), active_tab=active_tab,
-                         lost=any(k.startswith("dropped_") for k in s))
+                         network=self._has_links(s), formation=formation,
+                         lost=any(k.startswith("dropped_") for k in s), control_hz=self._control_hz,
+                         rates=tuple(grp for loop, grp in LOOPS if f"trigger_{loop}" in s or (
+                             self._transmissions is not None and f"transmit_{loop}" in self._transmissions(0, 1))),
+                         **pages)
 
     def _style(self, path: str, make: Callable[[], object]) -> None:
         """An entity's static style (an archetype), built once and sent with the next batch."""
@@ -373,6 +389,7 @@ def write_recording(
     settle_s: float | None = None,
     steps_per_row: int = 1,
     events: Mapping[str, NDArray] | None = None,
+    control_hz: float | None = None,
     application_id: str = "quavmj",
     recording_id: str | None = None,
 ) -> Path:
@@ -384,13 +401,14 @@ def write_recording(
     row, noted on the ``log`` entity. Everything is checked before a file is created (by the
     :class:`Recorder`, whose one final window this is). Headless: no viewer, no network.
     ``events`` (a run's ``transmit_<loop>`` arrays, one row per physics step) and ``steps_per_row``
-    (its ``output.log_every``) give the transmissions at their exact steps (:class:`Recorder`).
+    (its ``output.log_every``) give the transmissions at their exact steps (:class:`Recorder`);
+    ``control_hz`` the time-driven rate the rate views name.
     """
     s, T, N = check_shapes(series)
     # one window: the camera and the trails' time step come from the whole (finite) series
     tx = None if events is None else (lambda k0, k1: {k: v[k0:k1] for k, v in events.items()})
     rec = Recorder(path, N, decimation=decimation, geometry=geometry, settle_s=settle_s, steps_per_row=steps_per_row,
-                   transmissions=tx, application_id=application_id, recording_id=recording_id)
+                   transmissions=tx, control_hz=control_hz, application_id=application_id, recording_id=recording_id)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     try:
         rec.write(lambda r0, r1: {k: v[r0:r1] for k, v in s.items()}, T, final=True)
@@ -398,3 +416,81 @@ def write_recording(
     except BaseException:
         rec.abort()
         raise
+
+
+def visible_views(bp: rrb.Blueprint) -> list[str]:
+    """The origins of the views a blueprint shows when it opens (each Tabs container shows its
+    active tab only)."""
+    out: list[str] = []
+
+    def walk(node) -> None:
+        contents = getattr(node, "contents", None)
+        if hasattr(node, "class_identifier"):  # a view
+            out.append("/" + str(node.origin).strip("/"))
+            return
+        kids = list(contents or ())
+        if getattr(node, "kind", None) == ContainerKind.Tabs and kids:
+            active = node.active_tab if isinstance(node.active_tab, int) else 0
+            kids = [kids[min(active, len(kids) - 1)]]
+        for k in kids:
+            walk(k)
+
+    walk(bp.root_container)
+    return out
+
+
+def page_blueprints(run_dir: str | os.PathLike) -> list[tuple[str, str, rrb.Blueprint, list[str]]]:
+    """One blueprint per page of a run's recording, each the saved layout with that page active:
+    ``(key, what it shows, blueprint, origins of the views it shows)`` for every agent's every tab
+    and Controller page, and each overview tab (with the network). From the run directory's
+    ``timeseries.npz`` and ``scenario.toml``: the layout is made from the arrays as the run made
+    it (its first quarter, as the runner's first window); the time-driven rate is the controller's
+    call rate, read off the steps at which anything was sent. For ``experiments/viewer_check.py``,
+    which sends each to the viewer instead of clicking a tab."""
+    from math import gcd
+
+    from quavmj.config.scenario import load_scenario
+
+    d = Path(run_dir)
+    sc = load_scenario(d / "scenario.toml")
+    with np.load(d / "timeseries.npz") as z:
+        arrays = {k: z[k] for k in z.files}
+    T = len(arrays["t"])
+    series = {k: v for k, v in arrays.items() if v.ndim and v.shape[0] == T or v.ndim == 1 and k.startswith("link_")}
+    events = {k: v for k, v in arrays.items() if k not in series and k.startswith(("transmit_", "lost_", "link_lost"))}
+    s, T, N = check_shapes(series)
+    every, h = sc.output.log_every, sc.physics.timestep
+    sent = np.flatnonzero(np.any([v.any(axis=1) for k, v in events.items() if k.startswith("transmit_")] or
+                                 [np.zeros(1, bool)], axis=0))
+    step = 0
+    for k in sent[:5000]:
+        step = gcd(step, int(k))
+    control_hz = 1.0 / (max(step, 1) * h) if len(sent) > 1 else None
+    tx = (lambda k0, k1: {k: v[k0:k1] for k, v in events.items()}) if events else None
+    rec = Recorder(d / ".page_blueprints.rrd", N, decimation=sc.output.record_every, row_dt=every * h,
+                   settle_s=min(sc.output.settle_s, sc.duration / 2), steps_per_row=every, transmissions=tx,
+                   control_hz=control_hz)
+    n = min(T, max(2, -(-T // 4)))  # the runner's first window: a quarter of the rows
+    first = {k: v[:n] if v.ndim and v.shape[0] == T else v for k, v in s.items()}
+    # the tabs, as the writer lays them out (the blueprint's own function decides what is shown)
+    probe = rec._layout(first, n)
+    agents = [c for c in probe.root_container.contents[1].contents]
+    overview = probe.root_container.contents[0].contents[1]
+    out = []
+    for i, agent in enumerate(agents):
+        for tab in agent.contents:
+            pages = list(tab.contents) if tab.kind == ContainerKind.Tabs else [None]
+            for j, pg in enumerate(pages):
+                bp = rec._layout(first, n, agent_index=i, active_tab=tab.name, page=j)
+                key = f"agent_{i}_{_slug(tab.name)}" + (f"_{_slug(pg.name)}" if pg is not None else "")
+                what = f"agent {i} / {tab.name}" + (f" / page {pg.name}" if pg is not None else "")
+                out.append((key, what, bp, visible_views(bp)))
+    if getattr(overview, "kind", None) == ContainerKind.Tabs:
+        for k, view in enumerate(overview.contents):
+            bp = rec._layout(first, n, overview_tab=k)
+            out.append((f"overview_{k}", f"overview / {view.name}", bp, visible_views(bp)))
+    return out
+
+
+def _slug(text: object) -> str:
+    return "".join(ch if ch.isalnum() else "_" for ch in str(text)).strip("_")
