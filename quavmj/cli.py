@@ -13,6 +13,7 @@ written). Help texts are plain text: ``--help`` prints them as written.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import sys
@@ -232,9 +233,12 @@ def _render(run_dir: Path, out: Path, width: int, height: int, camera: str, fps:
         bar.total = total
         bar.update(done - bar.n)
 
-    try:
-        return render_run(run_dir, out, width=width, height=height, camera=camera, fps=fps, speed=speed,
-                          overlay=overlay, progress=tick if bar is not None else None)
+    from quavmj.outputs.run_lock import locked_dir
+
+    try:  # the video's directory is locked while it is written (a run writing there refuses it, and back)
+        with locked_dir(out.parent) if out.parent.is_dir() else contextlib.nullcontext():
+            return render_run(run_dir, out, width=width, height=height, camera=camera, fps=fps, speed=speed,
+                              overlay=overlay, progress=tick if bar is not None else None)
     finally:
         if bar is not None:
             bar.close()

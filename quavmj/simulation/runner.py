@@ -418,6 +418,12 @@ def run(
     lock = open_run_dir(out_dir, force) if out_dir is not None else None
     try:
         return _run_locked(r, compile_s, lock, progress, phase)
+    except RecordingFailed:  # the npz and summary are written: a finished run
+        raise
+    except BaseException:  # stopped before its summary (a signal while writing, a full disk): no
+        if lock is not None:  # unmarked files; the lock file marks the directory as re-runnable
+            lock.abandon()
+        raise
     finally:
         if lock is not None:
             lock.release()

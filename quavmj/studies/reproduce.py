@@ -22,7 +22,8 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 from quavmj.config.schema import ConfigError
-from quavmj.outputs.files import check_out_dir, prepare_out_dir, write_atomic
+from quavmj.outputs.files import prepare_out_dir, write_atomic
+from quavmj.outputs.run_lock import check_run_dir, locked_dir
 from quavmj.studies.paper_experiments import ERRATA, MAIN, Experiment
 from quavmj.outputs.labels import agent_label
 
@@ -302,12 +303,12 @@ def reproduce(
         raise ConfigError("duration", f"must be > 0 s, got {duration}")
     experiments = _experiments(errata, duration)
     _validate(experiments)
-    check_out_dir(out_dir, force)
-    out = prepare_out_dir(out_dir, force)
-    start = time.perf_counter()
-    summaries = run_set(experiments, out / "runs", workers=workers, force=force, progress=progress)
-    result = write_outputs(out, errata=errata)
-    wall = time.perf_counter() - start
+    check_run_dir(out_dir, force)  # one held by another command: refused, naming its pid
+    with locked_dir(prepare_out_dir(out_dir, force)) as out:
+        start = time.perf_counter()
+        summaries = run_set(experiments, out / "runs", workers=workers, force=force, progress=progress)
+        result = write_outputs(out, errata=errata)
+        wall = time.perf_counter() - start
     return ReproduceResult(result.out_dir, summaries, result.files, result.claims, result.errata, result.table1,
                            wall, {n: s["wall_s"] for n, s in summaries.items()})  # fmt: skip
 

@@ -29,7 +29,8 @@ import tomli_w
 
 from quavmj.config.scenario import scenario_hash, scenario_table
 from quavmj.config.schema import ConfigError
-from quavmj.outputs.files import OutputDirError, write_atomic
+from quavmj.outputs.files import write_atomic
+from quavmj.outputs.run_lock import STUDY_DIR, claim_definition_dir, release_dir
 from quavmj.studies import breaking_point as bp
 from quavmj.studies.robustness_cells import Cell, cell_scenario
 from quavmj.studies.robustness_metrics import COLUMNS
@@ -106,24 +107,6 @@ def _cell_row(cell: Cell, key: str | None, message: str = "") -> dict:
             "message": message}  # fmt: skip
 
 
-def _prepare_dir(out_dir: Path, header: str) -> Path:
-    out_dir = Path(out_dir)
-    marker = out_dir / "study.toml"
-    if out_dir.exists():
-        if not out_dir.is_dir():
-            raise OutputDirError(f"--out {out_dir}: exists and is not a directory")
-        if any(out_dir.iterdir()) and not marker.exists():
-            raise OutputDirError(f"--out {out_dir}: not empty and not a study directory (no study.toml)")
-        if marker.exists() and marker.read_text() != header:
-            raise OutputDirError(f"--out {out_dir}: holds a different study (its study.toml differs); "
-                                 "resume with the same file and options, or use another directory")  # fmt: skip
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise OutputDirError(f"--out {out_dir}: cannot create ({err.strerror or err})") from None
-    return out_dir
-
-
 def study(
     source: str | Path | dict | StudySpec | None,
     out_dir: str | Path,
@@ -134,6 +117,7 @@ def study(
     address: str | None = None,
     progress: Callable[[int, int, int], None] | None = None,
     report: bool = True,
+    force: bool = False,
 ) -> StudyResult:
     """Run (or resume) a robustness study into ``out_dir`` and write its table and report.
 
@@ -142,6 +126,7 @@ def study(
         quick: the quick form (:meth:`StudySpec.quick`: 3 seeds, 4 values per axis, 10 s runs).
         backend, workers, address: as for sweeps (a local process pool by default, or Ray).
         progress: called after each finished run with (runs done this round, runs of the round, round).
+        force: start afresh in a directory holding another study (without it: refused).
 
     Raises:
         ConfigError: a bad study file, before anything runs.
@@ -156,8 +141,7 @@ def study(
         raise ConfigError("--workers", f"must be >= 1, got {workers}")
     header = "# quavmj robustness study, resolved (quavmj study robustness; README \"Robustness atlas\").\n"
     header += tomli_w.dumps(spec.to_table())
-    out = _prepare_dir(Path(out_dir), header)
-    write_atomic(out / "study.toml", header)
+    out = claim_definition_dir(Path(out_dir), STUDY_DIR, header, force)  # locked until release_dir below
 
     journal = Journal(out / "rows.jsonl")
     rows: list[dict] = []
@@ -227,6 +211,7 @@ def study(
         from quavmj.studies.robustness_report import write_report
 
         write_report(result)
+    release_dir(out)
     if interrupted:
         raise KeyboardInterrupt
     return result
@@ -300,7 +285,7 @@ def cmd_study(args: argparse.Namespace) -> int:
 
     try:
         res = study(args.file, args.out, quick=args.quick, backend=args.backend, workers=args.workers,
-                    address=args.address, progress=tick)  # fmt: skip
+                    address=args.address, progress=tick, force=args.force)  # fmt: skip
     finally:
         if bar is not None:
             bar.close()
@@ -323,5 +308,6 @@ def add_cli(parser: argparse.ArgumentParser) -> None:
                         help="local (a process pool, the default) or ray (pip install 'quavmj[ray]')")
     parser.add_argument("--workers", type=int, default=None, help="parallel runs (default: all cores)")
     parser.add_argument("--address", default=None, help="Ray cluster address (auto, HOST:6379, ray://HOST:10001)")
+    parser.add_argument("--force", action="store_true", help="start afresh in a directory holding another study")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     parser.set_defaults(func=cmd_study)

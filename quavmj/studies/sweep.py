@@ -28,7 +28,7 @@ from typing import Callable
 import tomli_w
 
 from quavmj.config.schema import ConfigError
-from quavmj.outputs.files import OutputDirError, write_atomic
+from quavmj.outputs.run_lock import SWEEP_DIR, claim_definition_dir, release_dir
 from quavmj.studies.sweep_spec import PlannedRun, SweepSpec, load_sweep, metric_names, plan_runs
 from quavmj.studies.sweep_results import Journal, aggregate, plot_parameter, plot_tradeoff, write_aggregate, write_parquet
 
@@ -59,20 +59,6 @@ class SweepResult:
         return sum(v for k, v in self.counts.items() if k not in ("ok", "violated"))
 
 
-def _prepare_dir(out_dir: Path) -> Path:
-    out_dir = Path(out_dir)
-    if out_dir.exists():
-        if not out_dir.is_dir():
-            raise OutputDirError(f"--out {out_dir}: exists and is not a directory")
-        if any(out_dir.iterdir()) and not (out_dir / "sweep.toml").exists():
-            raise OutputDirError(f"--out {out_dir}: not empty and not a sweep directory (no sweep.toml)")
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise OutputDirError(f"--out {out_dir}: cannot create ({err.strerror or err})") from None
-    return out_dir
-
-
 def _flat_row(run: PlannedRun, result: dict) -> dict:
     row = {"key": run.key, **run.params, "seed": run.seed, "sample": run.sample,
            "status": result["status"], "message": result["message"]}  # fmt: skip
@@ -93,6 +79,7 @@ def sweep(
     limit: int | None = None,
     duration: float | None = None,
     runtime_env: dict | None = None,
+    force: bool = False,
 ) -> SweepResult:
     """Run (or resume) a sweep and write its tables into ``out_dir``.
 
@@ -104,13 +91,15 @@ def sweep(
         progress: called after each finished run with (row, runs finished now, runs to do now).
         limit: run only the first ``limit`` runs of the plan (small versions of a study).
         duration: override every run's duration [s] (part of each run's key).
+        force: start afresh in a directory that holds another sweep (its outputs are removed);
+            without it such a directory is refused. The same sweep resumes either way.
 
     Raises:
         ConfigError / ValueError: a bad sweep file or option, before anything runs.
+        OutputDirError: ``out_dir`` is not a sweep directory, holds another sweep (without
+            ``force``), or another process is writing into it (RunDirLocked, naming its pid).
         KeyboardInterrupt: after the finished rows are written and pending runs cancelled.
     """
-    from quavmj.studies.sweep_backends import make_backend
-
     spec = source if isinstance(source, SweepSpec) else load_sweep(source)
     if duration is not None:
         if not duration > 0:
@@ -121,10 +110,21 @@ def sweep(
     if workers is not None and workers < 1:
         raise ConfigError("--workers", f"must be >= 1, got {workers}")
     plan = plan_runs(spec, limit)
-    out = _prepare_dir(Path(out_dir))
     table = spec.to_table()
     header = f"# quavmj sweep, resolved ({len(plan)} runs{'' if limit is None else f', --limit {limit}'}).\n"
-    write_atomic(out / "sweep.toml", header + tomli_w.dumps(table))
+    # held until the sweep's last file is written: a second sweep into DIR exits 2 naming this one
+    out = claim_definition_dir(Path(out_dir), SWEEP_DIR, header + tomli_w.dumps(table), force)
+    try:
+        return _sweep_locked(spec, plan, out, backend, workers, address, keep_runs, progress, runtime_env)
+    finally:
+        release_dir(out)
+
+
+def _sweep_locked(spec: SweepSpec, plan: list[PlannedRun], out: Path, backend: str, workers: int | None,
+                  address: str | None, keep_runs: bool, progress: Callable[[dict, int, int], None] | None,
+                  runtime_env: dict | None) -> SweepResult:
+    """The body of :func:`sweep`, in a directory it holds."""
+    from quavmj.studies.sweep_backends import make_backend
 
     n_agents = int(plan[0].scenario["agents"]["n"]) if plan else 4
     metrics = list(spec.metrics or metric_names(n_agents))
@@ -213,7 +213,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     try:
         res = sweep(spec, args.out, backend=args.backend, workers=args.workers, address=args.address,
-                    keep_runs=args.keep_runs, progress=tick, limit=args.limit)  # fmt: skip
+                    keep_runs=args.keep_runs, progress=tick, limit=args.limit, force=args.force)  # fmt: skip
     finally:
         close()
     if not args.quiet:
@@ -236,5 +236,7 @@ def add_cli(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--keep-runs", action="store_true", help="also write each run's directory DIR/runs/<key>/")
     parser.add_argument("--limit", type=int, default=None, help="run only the first N runs of the plan")
     parser.add_argument("--duration", type=float, default=None, help="override every run's duration [s]")
+    parser.add_argument("--force", action="store_true",
+                        help="start afresh in a directory that holds another sweep (its results are removed)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     parser.set_defaults(func=cmd_sweep)
