@@ -50,7 +50,9 @@ def test_a_full_disk_while_writing_the_npz_is_one_line_exit_1_and_leaves_no_file
     last = err.strip().splitlines()[-1]
     assert last.startswith(f"quavmj: error: cannot write {out}/timeseries.npz: No space left on device (it needs about ")
     assert "Traceback" not in err
-    assert _names(out) == ["scenario.toml"]  # no npz, no summary, no temporary file
+    # no npz, no summary, no temporary file; the lock file marks it re-runnable (issue 38: a lone
+    # scenario.toml left the same command refused with "directory exists")
+    assert _names(out) == [".quavmj-run.lock"]
 
 
 FSIZE_LIMITED = textwrap.dedent("""

@@ -208,11 +208,17 @@ def open_run_dir(path: str | Path, force: bool = False) -> RunLock:
     may have finished into the directory since.
     """
     path = check_run_dir(path, force)
+    existed = path.exists()
     try:
         path.mkdir(parents=True, exist_ok=True)
+        lock = RunLock(path)
     except OSError as err:
         raise OutputDirError(f"--out {path}: cannot create ({err.strerror or err})") from None
-    lock = RunLock(path)
+    except BaseException:  # stopped before the lock file marks it: leave no empty directory behind
+        if not existed:
+            with contextlib.suppress(OSError):
+                path.rmdir()
+        raise
     try:
         if not force and (path / "summary.json").exists() and not killed_run_only(path):
             raise OutputDirError(f"--out {path}: directory exists (use --force to write into it)")

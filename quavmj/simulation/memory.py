@@ -15,6 +15,7 @@ run that diverges early never touches the rest).
 
 from __future__ import annotations
 
+import errno
 import mmap
 import sys
 
@@ -37,5 +38,10 @@ def log_zeros(shape: tuple[int, ...], dtype: DTypeLike = np.float64) -> np.ndarr
     nbytes = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
     if nbytes < MMAP_MIN_BYTES or not sys.platform.startswith("linux"):
         return np.zeros(shape, dtype)
-    buf = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)  # zero-filled by the kernel
+    try:
+        buf = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)  # zero-filled by the kernel
+    except OSError as err:  # ENOMEM (ulimit -v, overcommit): what np.zeros raises, so one handler sees both
+        if err.errno != errno.ENOMEM:
+            raise
+        raise MemoryError(f"Unable to allocate {nbytes / 2**30:.3g} GiB for an array with shape {shape}") from None
     return np.frombuffer(buf, dtype=dtype).reshape(shape)

@@ -209,7 +209,9 @@ def prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.D
     ctrl = controller if controller is not None else build_controller(sc)
     if ctrl.n != n:
         raise ValueError(f"controller: built for {ctrl.n} agents, the scenario has {n}")
-    run_budget.check(sc, int(ctrl.signals.shape[1]), len(binding.loops(ctrl)))  # before the big arrays
+    channel = getattr(ctrl, "neighbour_channel", None)  # before the big arrays, every buffer counted
+    run_budget.check(sc, int(ctrl.signals.shape[1]), len(binding.loops(ctrl)),
+                     0 if channel is None else len(channel.indices), binding.control_every(ctrl, h, steps))
 
     t = np.arange(steps) * h
     leader_pos, leader_vel, leader_acc = leader_mod.evaluate_all(sc.leader, np.arange(steps + 1) * h)
@@ -413,13 +415,21 @@ def run(
     sc = load_scenario(scenario, overrides)
     if out_dir is not None:
         check_run_dir(out_dir, force)
-    r = prepare(sc, controller, disturbance, scene_phase(sc.n, phase))
+    try:
+        r = prepare(sc, controller, disturbance, scene_phase(sc.n, phase))
+    except MemoryError as err:  # a limit the estimate did not see: one line naming the key, not a traceback
+        raise run_budget.out_of_memory(sc, err) from None
     compile_s = _warm_up(r)  # bad input is rejected above: a compile announced is a run that starts
     lock = open_run_dir(out_dir, force) if out_dir is not None else None
     try:
         return _run_locked(r, compile_s, lock, progress, phase)
     except RecordingFailed:  # the npz and summary are written: a finished run
         raise
+    except MemoryError as err:
+        if lock is not None:
+            lock.abandon()
+        raise run_budget.out_of_memory(sc, err, int(r.controller.signals.shape[1]),
+                                       len(binding.loops(r.controller))) from None
     except BaseException:  # stopped before its summary (a signal while writing, a full disk): no
         if lock is not None:  # unmarked files; the lock file marks the directory as re-runnable
             lock.abandon()
