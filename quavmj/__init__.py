@@ -25,12 +25,16 @@ __version__ = "0.1.0"
 if sys.platform.startswith("linux"):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
-if "NUMBA_CACHE_DIR" not in os.environ:  # see quavmj.cache: keyed on the kernels' sources
-    from quavmj.cache import numba_cache_dir
+# See quavmj.cache: a folder keyed on the kernels' sources when NUMBA_CACHE_DIR is unset or empty,
+# the user's folder when it is set and private, else a private temporary one (with a warning).
+from quavmj.cache import numba_cache_env as _numba_cache_env
 
-    os.environ["NUMBA_CACHE_DIR"] = str(numba_cache_dir(__version__))
+_chosen = str(_numba_cache_env(__version__))
+if _chosen != os.environ.get("NUMBA_CACHE_DIR"):
+    os.environ["NUMBA_CACHE_DIR"] = _chosen
     if "numba" in sys.modules:  # numba read its config already: tell it too
-        sys.modules["numba"].config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+        sys.modules["numba"].config.CACHE_DIR = _chosen
+del _chosen, _numba_cache_env
 
 # LLVM -O1 for the kernels unless the user chose a level: the step loop's time is MuJoCo's and the
 # arithmetic of small per-agent stages, where -O3 bought nothing measurable here (paper run, N = 4

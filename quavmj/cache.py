@@ -23,7 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
-__all__ = ["cache_root", "numba_cache_dir", "prune", "add_cli"]
+__all__ = ["add_cli", "cache_root", "generated_code_dir", "numba_cache_dir", "numba_cache_env", "prune"]
 
 _PACKAGE = Path(__file__).resolve().parent
 #: Folders whose modules are hashed: the testbed (recursively) and the controllers.
@@ -87,6 +87,47 @@ def cache_root() -> Path:
     fallback = _private_temp_dir()
     print(f"quavmj: warning: compiled-kernel cache refused ({'; '.join(refused)}); using {fallback} for this "
           "process only", file=sys.stderr)
+    return fallback
+
+
+def _refused(what: str, why: UnsafeCacheDir, fallback: Path) -> None:
+    print(f"quavmj: warning: {what} refused ({why}); using {fallback} for this process only", file=sys.stderr)
+
+
+def numba_cache_env(version: str) -> Path:
+    """The directory for ``NUMBA_CACHE_DIR``: quavmj's own (:func:`numba_cache_dir`) when the
+    variable is unset or empty; the user's when it passes :func:`_private`; otherwise a private
+    temporary one, with a warning. Why: numba unpickles its index from there and the generated
+    pipeline modules are imported from it (:func:`generated_code_dir`): whoever can write into it
+    runs code in this process, whatever the environment names."""
+    chosen = os.environ.get("NUMBA_CACHE_DIR", "")
+    if not chosen:
+        return numba_cache_dir(version)
+    try:
+        return _private(Path(chosen))
+    except UnsafeCacheDir as why:
+        fallback = _private_temp_dir() / "numba"
+        fallback.mkdir(mode=0o700, exist_ok=True)
+        _refused("NUMBA_CACHE_DIR", why, fallback)
+        return fallback
+
+
+def generated_code_dir() -> Path:
+    """Where the generated pipeline modules are written and imported from (and Python's
+    ``__pycache__`` and numba's index of them): ``$NUMBA_CACHE_DIR/pipelines``, checked private
+    like the kernel cache; when it is not (or no cache is set), a private temporary directory."""
+    base = os.environ.get("NUMBA_CACHE_DIR", "")
+    if base:
+        try:
+            _private(Path(base))
+            return _private(Path(base) / "pipelines")
+        except UnsafeCacheDir as why:
+            fallback = _private_temp_dir() / "pipelines"
+            if not fallback.is_dir():
+                _refused("generated-code directory", why, fallback)
+    else:
+        fallback = _private_temp_dir() / "pipelines"
+    fallback.mkdir(mode=0o700, exist_ok=True)
     return fallback
 
 

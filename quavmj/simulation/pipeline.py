@@ -44,7 +44,6 @@ import importlib
 import importlib.util
 import os
 import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -253,10 +252,9 @@ def _span_source(pipeline: tuple[Stage, ...], kernel_ref, n_kargs: int, cache: b
 
 
 def _generated_dir() -> Path:
-    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(tempfile.gettempdir(), "quavmj-cache")
-    folder = Path(base) / "pipelines"
-    folder.mkdir(parents=True, exist_ok=True)
-    return folder
+    from quavmj.cache import generated_code_dir
+
+    return generated_code_dir()  # checked private: its modules and __pycache__ are code this process runs
 
 
 @functools.lru_cache(maxsize=None)
