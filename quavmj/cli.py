@@ -358,6 +358,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("RUST_LOG", "off")  # rerun's write errors are reported here, in one line
     parser = build_parser(argv)
     args = parser.parse_args(argv)
+    _one_line_warnings()
     from quavmj.outputs.files import OutputDirError
     from quavmj.config.schema import ConfigError
     from quavmj.stop_signals import stop_on_signals
@@ -380,6 +381,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"quavmj: internal error: {type(err).__name__}: {_one_line(err)}"
               f"{f' (traceback in {where})' if where else ''}; please report it", file=sys.stderr)
         return EXIT_FAILED
+
+
+def _one_line_warnings() -> None:
+    """quavmj's own warnings about the user's input (an ignored key) as ``quavmj: warning: ...``."""
+    import warnings
+
+    from quavmj.config.inert import InertKeyWarning
+
+    shown = warnings.showwarning
+    if getattr(shown, "quavmj", False):  # installed by an earlier main() of this process
+        return
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, InertKeyWarning):
+            print(f"quavmj: warning: {message}", file=sys.stderr)
+        else:
+            shown(message, category, filename, lineno, file, line)
+
+    show.quavmj = True  # type: ignore[attr-defined]
+    warnings.showwarning = show
 
 
 def _one_line(err: BaseException) -> str:

@@ -37,7 +37,8 @@ from quavmj.config.disturbance_specs import (
     ConstantWindSpec, DisturbanceSpec, DrydenWindSpec, PaperDisturbanceSpec, SinusoidsSpec, StrongDisturbanceSpec,
 )  # fmt: skip
 from quavmj.config.controller_specs import ControllerSpec, PluginControllerSpec, plugin_controller
-from quavmj.config.schema import Array, ConfigError, from_dict, key, replace_path, to_dict
+from quavmj.config.schema import Array, ConfigError, Needs, from_dict, key, replace_path, to_dict
+from quavmj.config import inert
 from quavmj.config.sensing_specs import Network, Sensors, check_rates
 from quavmj.physics.leader import Circle, Hover, LeaderSpec, Line, PaperLeader, Parametric
 
@@ -93,7 +94,8 @@ class Physics:
     fluid: bool = key(False, doc="MuJoCo's fluid forces on the bodies (the paper has none)")
     actuation: Literal["auto", "actuators", "wrench"] = key(
         "auto", doc="how commands reach MuJoCo: MJCF site actuators or the wrench callback; auto picks by N")
-    auto_wrench_above: int = key(4, doc="with actuation = auto, the wrench path above this many agents")
+    auto_wrench_above: int = key(4, doc="with actuation = auto, the wrench path above this many agents",
+                                 needs=Needs("actuation", ("auto",)))
     visual_geoms: bool = key(False, doc="keep the quads' visual geoms in the stepped model (for rendering)")
     collisions: Literal["auto", "on", "off"] = key(
         "auto", doc="quad-quad contacts; auto: on for airframe.model = rotors")
@@ -123,16 +125,18 @@ class Airframe:
 
     model: Literal["ideal", "rotors"] = key("ideal", doc="ideal: commanded thrust and torques act as they are; "
                                             "rotors: four rotors with a mixer and a thrust lag")
-    preset: str = key("paper", doc="rotor parameters (model = rotors): paper, cf2, x2 or the path of a .toml file")
+    preset: str = key("paper", doc="rotor parameters (model = rotors): paper, cf2, x2 or the path of a .toml file",
+                      needs=Needs("model", ("rotors",)))
     mass: float | None = key(None, unit="kg", shown="1.4 (rotors: the preset's)", doc="mass of every agent")
     inertia: Array | None = key(None, unit="kg m^2", shape="(3,)", shown="[0.0211, 0.0219, 0.0366] (rotors: the "
                                 "preset's)", doc="diagonal of the body inertia J")
     thrust_max: float | None = key(None, unit="N", shown="48 (rotors: from the rotors)",
-                                   doc="collective thrust limit of the ideal airframe")
+                                   doc="collective thrust limit of the ideal airframe", needs=Needs("model", ("ideal",)))
     torque_max: Array | None = key(None, unit="N m", shape="(3,)", shown="[100, 100, 100] (rotors: from the rotors)",
-                                   doc="body torque limit per axis of the ideal airframe")
+                                   doc="body torque limit per axis of the ideal airframe", needs=Needs("model", ("ideal",)))
     tau_m: float | None = key(None, unit="s", shown="the preset's",
-                              doc="both rotor time constants (spin-up and spin-down), model = rotors")
+                              doc="both rotor time constants (spin-up and spin-down), model = rotors",
+                              needs=Needs("model", ("rotors",)))
     drag_lin: Array = key((0.0, 0.0, 0.0), unit="N s/m", shape="(3,)",
                           doc="linear drag on the airspeed v - wind; wind needs drag_lin or drag_quad > 0 (the "
                               "paper's 1.4 kg quad: [0.25, 0.25, 0.1])")
@@ -202,10 +206,14 @@ class Aerodynamics:
     all off by default: rotor drag and induced inflow on the airspeed, ground effect above the
     plane ``z = ground_z`` [m] (the arena's floor), downwash between agents."""
 
-    rotor_drag: bool = key(False, doc="rotor drag and induced inflow on the airspeed (model = rotors)")
-    ground_effect: bool = key(False, doc="Cheeseman-Bennett ground effect above ground_z (model = rotors)")
-    downwash: bool = key(False, doc="the upper quad's wake on the ones below it (model = rotors)")
-    ground_z: float = key(-20.0, unit="m", doc="height of the ground plane (the arena's floor)")
+    rotor_drag: bool = key(False, doc="rotor drag and induced inflow on the airspeed (model = rotors)",
+                           needs=Needs("/airframe.model", ("rotors",)))
+    ground_effect: bool = key(False, doc="Cheeseman-Bennett ground effect above ground_z (model = rotors)",
+                              needs=Needs("/airframe.model", ("rotors",)))
+    downwash: bool = key(False, doc="the upper quad's wake on the ones below it (model = rotors)",
+                         needs=Needs("/airframe.model", ("rotors",)))
+    ground_z: float = key(-20.0, unit="m", doc="height of the ground plane (the arena's floor)",
+                          needs=Needs("ground_effect", (True,)))
 
 
 @dataclass(frozen=True)
@@ -260,9 +268,10 @@ class Graph:
     kind: Literal["paper", "chain", "tree", "custom"] = key(
         "paper", doc="paper (4 agents), chain (L -> 0 -> 1 ...), tree (binary, rooted at agent 0) or custom")
     adjacency: Array | None = key(None, shape="(N,N)", shown="from kind",
-                                  doc="a_ij > 0: agent i receives agent j's state (kind = custom)")
+                                  doc="a_ij > 0: agent i receives agent j's state (kind = custom)",
+                                  needs=Needs("kind", ("custom",)))
     pinning: Array | None = key(None, shape="(N,)", shown="from kind", doc="b_i > 0: agent i receives the leader's "
-                                "state (kind = custom)")
+                                "state (kind = custom)", needs=Needs("kind", ("custom",)))
     allow_cycles: bool = key(False, doc="accept a graph with cycles (they make the formation oscillate)")
 
 
@@ -295,7 +304,8 @@ class Output:
 
     log_every: int = key(10, doc="log every k-th physics step into timeseries.npz (metrics and transmissions: every step)")
     record: bool = key(False, doc="also write recording.rrd (rerun), as --record")
-    record_every: int = key(2, doc="the recording keeps every k-th logged row of its continuous signals (trigger instants are kept)")
+    record_every: int = key(2, doc="the recording keeps every k-th logged row of its continuous signals (trigger instants are kept)",
+                            needs=Needs("record", (True,), warn=True))
     settle_s: float = key(10.0, unit="s", doc="tracking metrics are taken after it (a shorter run: its second half)")
 
     def __post_init__(self):
@@ -421,9 +431,12 @@ def parse_scenario(data: dict, overrides: dict[str, Any] | None = None) -> Scena
     table = data.get("controller")
     if isinstance(table, dict) and table.get("kind", "formation") != "formation":
         plugin = plugin_controller(table)
-        return dataclasses.replace(from_dict(Scenario, {k: v for k, v in data.items() if k != "controller"}),
-                                   controller=plugin)
-    return from_dict(Scenario, data)
+        scenario = dataclasses.replace(from_dict(Scenario, {k: v for k, v in data.items() if k != "controller"}),
+                                       controller=plugin)
+    else:
+        scenario = from_dict(Scenario, data)
+    inert.check(scenario)  # a key the run would ignore: an error naming both keys (or a warning)
+    return scenario
 
 
 def scenario_table(scenario: Scenario) -> dict:

@@ -21,9 +21,10 @@ import dataclasses
 import math
 import types
 import typing
+from dataclasses import dataclass
 from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
 
-__all__ = ["Array", "ConfigError", "from_dict", "to_dict", "replace_path", "key"]
+__all__ = ["Array", "ConfigError", "Needs", "from_dict", "key", "replace_path", "table", "to_dict"]
 
 
 class ConfigError(ValueError):
@@ -60,16 +61,57 @@ class _ArrayMarker:
 Array = typing.Annotated[Any, _ArrayMarker]
 
 
+@dataclass(frozen=True)
+class Needs:
+    """A key that has an effect only under another key's value (``quavmj.config.inert``).
+
+    ``key`` is a sibling in the same table, or a path from the scenario's root with a leading
+    ``"/"`` (``"/airframe.model"``); the key acts when that one's value is in ``values``, or, with
+    ``values = None``, when it is set (not None, 0 or false). Set to anything but its default
+    while that does not hold, it is an error naming both keys, or a warning when ``warn`` (an
+    on/off switch whose settings are commonly left in place while it is off).
+    """
+
+    key: str
+    values: tuple[Any, ...] | None = None
+    warn: bool = False
+
+    def holds(self, value: Any) -> bool:
+        if self.values is None:
+            return value is not None and value is not False and value != 0
+        return value in self.values
+
+    def wanted(self) -> str:
+        """What the other key must be, for a message: ``'bernoulli'``, ``one of 'disk', 'pathloss'``."""
+        if self.values is None:
+            return "set (> 0)"
+        if len(self.values) == 1:
+            return _shown(self.values[0])
+        return f"one of {', '.join(_shown(v) for v in self.values)}"
+
+
+def _shown(value: Any) -> str:
+    return {True: "true", False: "false"}.get(value, repr(value)) if isinstance(value, bool) else repr(value)
+
+
+def table(factory: Any, *, needs: Needs | None = None) -> Any:
+    """A nested table field (documented by its own keys), optionally active only under ``needs``."""
+    return dataclasses.field(default_factory=factory, metadata={"needs": needs} if needs else {})
+
+
 def key(default: Any = dataclasses.MISSING, *, doc: str, unit: str = "", shape: str = "", shown: str = "",
-        factory: Any = dataclasses.MISSING) -> Any:
+        factory: Any = dataclasses.MISSING, needs: Needs | None = None) -> Any:
     """A scenario field with its entry in the key reference (``quavmj scenario keys``, README).
 
     ``doc`` is the one-line meaning, ``unit`` the SI unit ("" for none), ``shape`` what an array
     takes (``"(3,) or (N,3)"``), ``shown`` the default as a reader should read it where the value
     itself says little (``None`` meaning "the preset's"). Kept on the field so that the reference
-    cannot drift from the dataclass (quavmj.config.reference).
+    cannot drift from the dataclass (quavmj.config.reference). ``needs``: the other key under
+    whose value alone this one has an effect (:class:`Needs`).
     """
     meta = {"doc": doc, "unit": unit, "shape": shape, "shown": shown}
+    if needs is not None:  # the one place a key declares what it depends on (quavmj.config.inert)
+        meta["needs"] = needs
     if factory is not dataclasses.MISSING:
         return dataclasses.field(default_factory=factory, metadata=meta)
     return dataclasses.field(default=default, metadata=meta)

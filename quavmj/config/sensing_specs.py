@@ -23,7 +23,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
-from quavmj.config.schema import ConfigError, key
+from quavmj.config.schema import ConfigError, Needs, key, table
 
 __all__ = ["Mocap", "Imu", "Sensors", "LossSpec", "RangeSpec", "LinkSpec", "Network", "check_rates",
            "steps_of", "every_of", "JITTER_DISTRIBUTIONS"]
@@ -100,8 +100,8 @@ class Sensors:
     """``enabled = false`` (the default): the controller is given the exact state."""
 
     enabled: bool = key(False, doc="the controller is given measurements instead of the true state")
-    mocap: Mocap = field(default_factory=Mocap)
-    imu: Imu = field(default_factory=Imu)
+    mocap: Mocap = table(Mocap, needs=Needs("enabled", (True,), warn=True))
+    imu: Imu = table(Imu, needs=Needs("enabled", (True,), warn=True))
 
 
 # --------------------------------------------------------------------------------------------
@@ -120,11 +120,13 @@ class LossSpec:
     """
 
     kind: Literal["none", "bernoulli", "gilbert_elliott"] = key("none", doc="packet loss model of every link of the channel")
-    p: float = key(0.0, doc="bernoulli: probability that a packet is lost")
-    p_gb: float = key(0.0, doc="gilbert_elliott: probability per packet of going from the good to the bad state")
-    p_bg: float = key(1.0, doc="gilbert_elliott: probability per packet of going from the bad to the good state")
-    loss_good: float = key(0.0, doc="gilbert_elliott: loss probability in the good state")
-    loss_bad: float = key(1.0, doc="gilbert_elliott: loss probability in the bad state")
+    p: float = key(0.0, doc="bernoulli: probability that a packet is lost", needs=Needs("kind", ("bernoulli",)))
+    p_gb: float = key(0.0, doc="gilbert_elliott: probability per packet of going from the good to the bad state",
+                      needs=Needs("kind", ("gilbert_elliott",)))
+    p_bg: float = key(1.0, doc="gilbert_elliott: probability per packet of going from the bad to the good state",
+                      needs=Needs("kind", ("gilbert_elliott",)))
+    loss_good: float = key(0.0, doc="gilbert_elliott: loss probability in the good state", needs=Needs("kind", ("gilbert_elliott",)))
+    loss_bad: float = key(1.0, doc="gilbert_elliott: loss probability in the bad state", needs=Needs("kind", ("gilbert_elliott",)))
 
     def __post_init__(self):
         _probability(self, ("p", "p_gb", "p_bg", "loss_good", "loss_bad"))
@@ -145,13 +147,13 @@ class RangeSpec:
     """
 
     kind: Literal["none", "disk", "pathloss"] = key("none", doc="range model: none, disk (hard maximum) or pathloss (gz-sim RFComms)")
-    max_range: float = key(50.0, unit="m", doc="no packet beyond this distance")
-    exponent: float = key(2.5, doc="pathloss: path-loss exponent n")
-    l0: float = key(40.0, unit="dB", doc="pathloss: loss at 1 m")
-    sigma_db: float = key(10.0, unit="dB", doc="pathloss: log-normal shadowing")
-    tx_power: float = key(27.0, unit="dBm", doc="pathloss: transmit power")
-    noise_floor: float = key(-90.0, unit="dBm", doc="pathloss: receiver noise floor")
-    packet_bytes: int = key(64, unit="B", doc="pathloss: packet size (packet error = 1 - (1 - BER)^bits)")
+    max_range: float = key(50.0, unit="m", doc="no packet beyond this distance", needs=Needs("kind", ("disk", "pathloss")))
+    exponent: float = key(2.5, doc="pathloss: path-loss exponent n", needs=Needs("kind", ("pathloss",)))
+    l0: float = key(40.0, unit="dB", doc="pathloss: loss at 1 m", needs=Needs("kind", ("pathloss",)))
+    sigma_db: float = key(10.0, unit="dB", doc="pathloss: log-normal shadowing", needs=Needs("kind", ("pathloss",)))
+    tx_power: float = key(27.0, unit="dBm", doc="pathloss: transmit power", needs=Needs("kind", ("pathloss",)))
+    noise_floor: float = key(-90.0, unit="dBm", doc="pathloss: receiver noise floor", needs=Needs("kind", ("pathloss",)))
+    packet_bytes: int = key(64, unit="B", doc="pathloss: packet size (packet error = 1 - (1 - BER)^bits)", needs=Needs("kind", ("pathloss",)))
 
     def __post_init__(self):
         if not self.max_range > 0:
@@ -176,14 +178,17 @@ class LinkSpec:
     """
 
     latency: float = key(0.0, unit="s", doc="fixed delay of every packet (whole physics steps)")
-    jitter: float = key(0.0, unit="s", doc="scale of the extra delay J >= 0 drawn per packet")
+    jitter: float = key(0.0, unit="s", doc="scale of the extra delay J >= 0 drawn per packet",
+                        needs=Needs("jitter_dist", ("uniform", "exponential", "halfnormal")))
     jitter_dist: Literal["none", "uniform", "exponential", "halfnormal"] = key(
-        "none", doc="distribution of J: uniform U[0, jitter], exponential (mean jitter), halfnormal |N(0, jitter^2)|")
+        "none", doc="distribution of J: uniform U[0, jitter], exponential (mean jitter), halfnormal |N(0, jitter^2)|",
+        needs=Needs("jitter"))
     loss: LossSpec = field(default_factory=LossSpec)
     range: RangeSpec = field(default_factory=RangeSpec)
     capacity: float | None = key(None, unit="packets/s", shown="unlimited",
                                  doc="packets a sender (or the channel) may send per second; the excess is dropped")
-    capacity_shared: bool = key(False, doc="capacity is for the whole channel rather than per sender")
+    capacity_shared: bool = key(False, doc="capacity is for the whole channel rather than per sender",
+                                needs=Needs("capacity"))
 
     def __post_init__(self):
         _nonneg(self, ("latency", "jitter"), "s")
@@ -198,11 +203,12 @@ class Network:
     ``commands`` links; ``"onboard"`` (the default): the controller runs on the quad, ideal."""
 
     enabled: bool = key(False, doc="neighbour states travel over the network.neighbours links")
-    neighbour_rate: float = key(1000.0, unit="Hz", doc="broadcast rate of each agent's state (must divide the physics rate)")
-    neighbours: LinkSpec = field(default_factory=LinkSpec)
+    neighbour_rate: float = key(1000.0, unit="Hz", doc="broadcast rate of each agent's state (must divide the physics rate)",
+                                needs=Needs("enabled", (True,), warn=True))
+    neighbours: LinkSpec = table(LinkSpec, needs=Needs("enabled", (True,), warn=True))
     command_link: Literal["onboard", "radio"] = key(
         "onboard", doc="onboard: commands reach the actuator at once; radio: over the network.commands links")
-    commands: LinkSpec = field(default_factory=LinkSpec)
+    commands: LinkSpec = table(LinkSpec, needs=Needs("command_link", ("radio",), warn=True))
 
     def __post_init__(self):
         _rate(self, "neighbour_rate")
