@@ -351,6 +351,16 @@ def _chosen_command(argv: Sequence[str] | None) -> str | None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """The ``quavmj`` command (``argv`` default: the process's own arguments); its exit status."""
+    code = _main(argv)
+    if argv is None:  # the process ends next: spare it the final collections over numba's and scipy's
+        import gc  # objects (1.5-2 s of a study's error exit here, 0.3 s frozen)
+
+        gc.freeze()
+    return code
+
+
+def _main(argv: Sequence[str] | None) -> int:
     # Line by line even into a pipe or a file: a long command (bench, sweep) shows its rows as they come.
     reconfigure = getattr(sys.stdout, "reconfigure", None)
     if reconfigure is not None:

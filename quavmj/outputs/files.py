@@ -11,7 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["OutputDirError", "OutputWriteError", "check_out_dir", "prepare_out_dir", "write_atomic", "write_npz_atomic", "write_png_atomic"]
+__all__ = ["OutputDirError", "OutputWriteError", "check_out_dir", "finish_mp4", "prepare_out_dir", "write_atomic", "write_npz_atomic",
+           "write_png_atomic"]
 
 
 class OutputDirError(ValueError):
@@ -164,3 +165,57 @@ def write_png_atomic(fig, path: str | Path, dpi: int = 110) -> Path:
     path = Path(path)
     _replace_into(path, lambda fh: fig.savefig(fh, format="png", dpi=dpi))
     return path
+
+
+def _mp4_complete(path: Path) -> bool:
+    """Whether ``path``'s top-level ISO-BMFF boxes tile the file exactly and include ``moov`` (the
+    index ffmpeg writes last: a disk that filled up leaves a file without it, or a box cut short)."""
+    size = path.stat().st_size
+    seen, at = set(), 0
+    with path.open("rb") as fh:
+        while at < size:
+            fh.seek(at)
+            head = fh.read(16)
+            if len(head) < 8:
+                return False
+            length, kind = int.from_bytes(head[:4], "big"), head[4:8]
+            if length == 1:  # a 64-bit size follows
+                if len(head) < 16:
+                    return False
+                length = int.from_bytes(head[8:16], "big")
+            elif length == 0:  # to the end of the file
+                length = size - at
+            if length < 8 or at + length > size:
+                return False
+            seen.add(kind)
+            at += length
+    return b"ftyp" in seen and b"moov" in seen
+
+
+def finish_mp4(tmp: Path, path: Path) -> None:
+    """Rename an encoder's finished temporary ``tmp`` onto ``path`` once it is checked complete, with
+    the outputs' file mode; else remove it and raise :class:`OutputWriteError` (a full disk, said so).
+
+    Why: ffmpeg reports a full disk on its own stderr and the writer closed without an error, so
+    ``quavmj render`` onto a full disk exited 0 leaving a truncated, unplayable video.mp4 (0600).
+    """
+    tmp, path = Path(tmp), Path(path)
+    try:
+        complete = _mp4_complete(tmp)
+        if complete:
+            with tmp.open("rb+") as fh:
+                os.fchmod(fh.fileno(), FILE_MODE)
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+            return
+        st = os.statvfs(tmp.parent)
+        full = st.f_bavail * st.f_frsize < (1 << 20)
+        err = OSError(errno.ENOSPC if full else errno.EIO,
+                      os.strerror(errno.ENOSPC) if full else "the encoder left an incomplete file")
+        raise OutputWriteError(path, err)
+    except OutputWriteError:
+        tmp.unlink(missing_ok=True)
+        raise
+    except OSError as err:
+        tmp.unlink(missing_ok=True)
+        raise OutputWriteError(path, err) from err

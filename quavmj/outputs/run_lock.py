@@ -86,8 +86,10 @@ def _leftovers(path: Path) -> list[Path]:
 
 
 def _interrupted_summary(path: Path) -> bool:
+    """The summary of a run stopped between chunks, or of one whose recording could not be written."""
     try:
-        return json.loads((path / "summary.json").read_text()).get("status") == "interrupted"
+        summary = json.loads((path / "summary.json").read_text())
+        return summary.get("status") == "interrupted" or bool(summary.get("recording_failed"))
     except (OSError, ValueError, AttributeError):
         return False
 

@@ -23,6 +23,7 @@ import numpy as np
 
 from quavmj.config.scenario import Scenario
 from quavmj.config.schema import ConfigError
+from quavmj.outputs.files import finish_mp4
 from quavmj.outputs.cameras import parse_camera
 from quavmj.outputs.video_overlay import draw_overlay, overlay_lines, run_events
 
@@ -203,7 +204,7 @@ def _writer(path: Path, fps: float):
     import imageio.v2 as imageio
 
     return imageio.get_writer(path, format="FFMPEG", mode="I", fps=fps, codec="libx264", quality=7,
-                              macro_block_size=2, ffmpeg_log_level="error")
+                              macro_block_size=2, ffmpeg_log_level="fatal")  # errors: finish_mp4
 
 
 def finished_run(run_dir: Path) -> tuple[Scenario, dict[str, np.ndarray], dict]:
@@ -274,7 +275,7 @@ def render_run(run_dir: str | Path, out: str | Path | None = None, *, width: int
                     progress(i + 1, len(rows))
         finally:
             writer.close()
-        os.replace(tmp, out)
+        finish_mp4(Path(tmp), out)  # checked complete: a full disk is an error, not a truncated video
     except BaseException:
         try:
             os.unlink(tmp)

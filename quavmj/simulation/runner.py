@@ -478,6 +478,8 @@ def _run_locked(r: PreparedRun, compile_s: float, lock: RunLock | None, progress
     summary = _insert_after(summary, "real_time_factor", compile_s=compile_s)
     if recording_s is not None:
         summary["recording_finish_s"] = recording_s
+    if recording_error is not None:  # the mark that lets the same command run again (run_lock.killed_run_only)
+        summary["recording_failed"] = str(recording_error).splitlines()[0] if str(recording_error) else "failed"
     if status == "ok" and sc.safety.strict and not summary["constraints_held"]:
         first = min(
             ((a["first_violation_s"][g], a["agent"], g) for a in summary["agents"] for g in GROUP_STATE

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import errno
 import sys
 import time
 from dataclasses import dataclass, field
@@ -142,12 +143,17 @@ def _sweep_locked(spec: SweepSpec, plan: list[PlannedRun], out: Path, backend: s
         return [journal.rows[r.key] for r in plan if r.key in journal.rows]
 
     executed, interrupted, startup = 0, False, 0.0
+    stopped: str | None = None  # a full disk: what the run said
     if todo:
         engine = make_backend(backend, workers, address, runtime_env)
         startup = getattr(engine, "startup_s", 0.0)
         tasks = [(r.scenario, r.key, str(out / "runs" / r.key) if keep_runs else None) for r in todo]
+        completed = False
         try:
             for result in engine.run(tasks):
+                if result.get("environment"):  # not the run's result: not journalled, redone on resume
+                    stopped = result["environment"]
+                    break
                 run = by_key[result["key"]]
                 row = _flat_row(run, result)
                 journal.append(row)
@@ -155,15 +161,32 @@ def _sweep_locked(spec: SweepSpec, plan: list[PlannedRun], out: Path, backend: s
                 write_parquet(out / "results.parquet", current_rows(), columns)
                 if progress is not None:
                     progress(row, executed, len(todo))
+            completed = stopped is None
         except KeyboardInterrupt:
             interrupted = True
-            engine.close(cancel=True)
-        else:
-            engine.close()
         finally:
+            engine.close(cancel=not completed)
             journal.close()
-
+    if stopped is not None:
+        try:  # what is done, if the disk takes it; the message below is the one that matters
+            _write_tables(spec, out, current_rows(), columns, metrics)
+        except OSError:
+            pass
+        raise OSError(errno.ENOSPC, f"{stopped}: free some space and re-run the same command to resume "
+                                    f"({len(journal.rows)} of {len(plan)} runs are done)")
     rows = current_rows()
+    _write_tables(spec, out, rows, columns, metrics)
+    counts: dict[str, int] = {}
+    for r in rows:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    result = SweepResult(out, spec, rows, len(plan), executed, skipped, interrupted, counts, startup)
+    if interrupted:
+        raise KeyboardInterrupt
+    return result
+
+
+def _write_tables(spec: SweepSpec, out: Path, rows: list[dict], columns: list[str], metrics: list[str]) -> None:
+    """results.parquet, the aggregate and the plots of ``rows``."""
     write_parquet(out / "results.parquet", rows, columns)
     groups = {g.name: list(g.paths) for g in spec.grid}
     write_aggregate(out, aggregate(rows, metrics, groups), rows)
@@ -173,13 +196,6 @@ def _sweep_locked(spec: SweepSpec, plan: list[PlannedRun], out: Path, backend: s
     if "max_track_err.max" in metrics and "rate_att.agent1" in metrics:
         first = next(iter(groups.values()), None)
         plot_tradeoff(out, rows, "max_track_err.max", "rate_att.agent1", first)
-    counts: dict[str, int] = {}
-    for r in rows:
-        counts[r["status"]] = counts.get(r["status"], 0) + 1
-    result = SweepResult(out, spec, rows, len(plan), executed, skipped, interrupted, counts, startup)
-    if interrupted:
-        raise KeyboardInterrupt
-    return result
 
 
 # --------------------------------------------------------------------------------------------

@@ -10,6 +10,7 @@ finished row. ``close(cancel=True)`` drops what has not started (Ctrl-C).
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import multiprocessing as mp
 import os
 import signal
@@ -21,6 +22,7 @@ from pathlib import Path
 from typing import Any, Iterator, Sequence
 
 from quavmj.config.schema import ConfigError
+from quavmj.outputs.files import disk_full
 from quavmj.studies import ray_reaper
 
 __all__ = ["run_row", "LocalBackend", "RayBackend", "make_backend", "BACKENDS"]
@@ -59,8 +61,11 @@ def run_row(scenario: dict, key: str, keep_dir: str | None = None, columns: str 
         text = str(err).splitlines()[0] if str(err) else ""
         if keep_dir is not None and Path(keep_dir).is_dir() and not any(Path(keep_dir).iterdir()):
             Path(keep_dir).rmdir()  # no half-made run directory for a run that raised
-        return {"key": key, "status": "failed", "message": f"{type(err).__name__}: {text}",
-                "metrics": {}, "worker_wall_s": time.perf_counter() - start}  # fmt: skip
+        row = {"key": key, "status": "failed", "message": f"{type(err).__name__}: {text}",
+               "metrics": {}, "worker_wall_s": time.perf_counter() - start}  # fmt: skip
+        if disk_full(err):  # the machine's, not the run's: the sweep stops and a re-run redoes this run
+            row["environment"] = text
+        return row
     return {"key": key, "status": result.status, "message": result.message,
             "metrics": metrics_of(result.summary, sc.n), "worker_wall_s": time.perf_counter() - start}  # fmt: skip
 
@@ -165,6 +170,18 @@ class RayBackend:
         self._refs: list = []
         self.startup_s = 0.0
         start = time.perf_counter()
+        try:
+            self._init(workers, address, runtime_env)
+        except Exception as err:  # noqa: BLE001  (Ray's start-up failures are plain Exceptions: the machine's, not a bug)
+            self._started = True  # whatever part of Ray did start is shut down
+            with contextlib.suppress(Exception):
+                self.close()
+            raise ConfigError("--backend ray", _ray_failed(err, address)) from None
+        self.startup_s = time.perf_counter() - start
+        self._remote = ray.remote(num_cpus=1, max_retries=1)(run_row)
+
+    def _init(self, workers: int | None, address: str | None, runtime_env: dict | None) -> None:
+        ray = self.ray
         if ray.is_initialized():
             pass
         elif address:
@@ -184,8 +201,6 @@ class RayBackend:
             ray.init(num_cpus=workers or os.cpu_count(), include_dashboard=False, log_to_driver=False,
                      _node_ip_address=LOCAL_RAY_HOST, _temp_dir=self._session.name)
             self._started = True
-        self.startup_s = time.perf_counter() - start
-        self._remote = ray.remote(num_cpus=1, max_retries=1)(run_row)
 
     def run(self, tasks: Sequence[Task]) -> Iterator[dict]:
         ray = self.ray
@@ -217,6 +232,17 @@ class RayBackend:
             self._session = None
         ray_reaper.stop(getattr(self, "_reaper", None))
         self._reaper = None
+
+
+def _ray_failed(err: Exception, address: str | None) -> str:
+    """One line saying what did not start and what to do (Ray's start-up timeout and the like)."""
+    text = str(err).strip().splitlines()
+    why = f"{type(err).__name__}: {text[0]}" if text else type(err).__name__
+    if address:
+        return (f"could not connect to the Ray cluster at {address} ({why}): check the address and that the cluster "
+                "is up (ray status), or use --backend local")
+    return (f"a local Ray did not start ({why}): a loaded machine may need a retry; check that its ports are free "
+            "and /dev/shm has room, run 'ray stop' for a stale one, or use --backend local")
 
 
 def make_backend(name: str, workers: int | None = None, address: str | None = None, runtime_env: dict | None = None):

@@ -16,7 +16,7 @@ from typing import Sequence
 
 import numpy as np
 
-from quavmj.outputs.files import write_atomic, write_png_atomic
+from quavmj.outputs.files import OutputWriteError, write_atomic, write_png_atomic
 
 __all__ = ["Journal", "write_parquet", "aggregate", "write_aggregate", "plot_parameter", "UNITS"]
 
@@ -52,13 +52,19 @@ class Journal:
         self._fh = None
 
     def append(self, row: dict) -> None:
-        if self._fh is None:
-            self._fh = self.path.open("a")
-            if self._fh.tell() and not self.path.read_text().endswith("\n"):
-                self._fh.write("\n")  # after a torn line
-        self._fh.write(json.dumps(row, allow_nan=False) + "\n")
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
+        """Append ``row`` (fsynced); a full disk is an OutputWriteError naming the journal (a torn
+        last line is ignored when it is read again)."""
+        line = json.dumps(row, allow_nan=False) + "\n"
+        try:
+            if self._fh is None:
+                self._fh = self.path.open("a")
+                if self._fh.tell() and not self.path.read_text().endswith("\n"):
+                    self._fh.write("\n")  # after a torn line
+            self._fh.write(line)
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+        except OSError as err:
+            raise OutputWriteError(self.path, err, len(line)) from err
         self.rows[row["key"]] = row
 
     def close(self) -> None:
