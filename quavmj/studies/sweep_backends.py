@@ -226,10 +226,11 @@ class RayBackend:
         if self._started:
             self.ray.shutdown()
             self._started = False
-        session = getattr(self, "_session", None)
-        if session is not None:
-            session.cleanup()
-            self._session = None
+        for name in ("_session", "_tmp"):  # Ray's session folders; the wheel built for a cluster
+            folder = getattr(self, name, None)
+            if folder is not None:
+                folder.cleanup()
+                setattr(self, name, None)
         ray_reaper.stop(getattr(self, "_reaper", None))
         self._reaper = None
 
