@@ -22,7 +22,15 @@ import pytest
 import quavmj.cli
 from quavmj.outputs.files import OutputDirError
 from quavmj.outputs.run_lock import (
-    LOCK_NAME, STUDY_DIR, SWEEP_DIR, RunDirLocked, claim_definition_dir, holder, locked_dir, release_dir)
+    LOCK_NAME,
+    STUDY_DIR,
+    SWEEP_DIR,
+    RunDirLocked,
+    claim_definition_dir,
+    holder,
+    locked_dir,
+    release_dir,
+)
 
 HOLD_LOCK = textwrap.dedent("""
     import fcntl, os, sys, time

@@ -113,7 +113,7 @@ def test_the_schema_declares_the_known_pairs():
 def test_every_declared_key_is_refused_or_warned_where_it_has_no_effect(dep):
     probe = _probe(dep.path)
     off = {**_setting(dep, False), **probe}
-    sc, err, said = _load(off)
+    _, err, said = _load(off)
     control_name = dep.control.rsplit(".", 1)[-1]
     if dep.needs.warn:
         assert err is None, err
@@ -124,7 +124,7 @@ def test_every_declared_key_is_refused_or_warned_where_it_has_no_effect(dep):
         assert err.path == dep.path or str(err).startswith(dep.path), str(err)
         assert control_name in str(err), str(err)
     on = {**_setting(dep, True), **probe}
-    sc, err, said = _load(on)
+    _, err, said = _load(on)
     assert not said and (err is None or "has no effect" not in str(err)), (on, err, said)
 
 
@@ -146,7 +146,7 @@ def test_the_issues_cases_end_to_end(tmp_path, capfd):
 
 
 def test_a_key_at_its_default_is_not_flagged_and_a_resolved_file_passes():
-    sc, err, said = _load({"network.neighbours.loss.p": 0.0, "output.record_every": 2})
+    _, err, said = _load({"network.neighbours.loss.p": 0.0, "output.record_every": 2})
     assert err is None and not said
     full = load_scenario("paper", {"network.enabled": True, "network.neighbours.loss.kind": "bernoulli",
                                    "network.neighbours.loss.p": 0.2})
@@ -157,6 +157,6 @@ def test_a_key_at_its_default_is_not_flagged_and_a_resolved_file_passes():
 
 
 def test_the_outermost_inactive_table_is_named_once():
-    sc, err, said = _load({"network.neighbours.loss.kind": "bernoulli", "network.neighbours.loss.p": 0.3})
+    _, err, said = _load({"network.neighbours.loss.kind": "bernoulli", "network.neighbours.loss.p": 0.3})
     assert err is None  # network.enabled = false: the whole table is ignored, said once
     assert len(said) == 1 and said[0].startswith("network.neighbours: has no effect with network.enabled = false")

@@ -17,7 +17,13 @@ from pathlib import Path
 
 import pytest
 
-from quavmj.outputs.run_lock import LOCK_NAME, SWEEP_DIR, claim_definition_dir, holder, release_dir
+from quavmj.outputs.run_lock import (
+    LOCK_NAME,
+    SWEEP_DIR,
+    claim_definition_dir,
+    holder,
+    release_dir,
+)
 from quavmj.studies.sweep import sweep
 
 SWEEP = 'duration = 0.3\nseeds = [1, 2, 3, 4]\nmetrics = ["min_margin.att1.min", "max_track_err.max"]\n'
@@ -110,7 +116,7 @@ def test_kill_9_of_the_vector_envs_caller_ends_its_workers_within_5_s(tmp_path):
         proc.send_signal(signal.SIGKILL)
         proc.wait()
         start = time.monotonic()
-        gone, alive = psutil.wait_procs(workers, timeout=5)
+        _, alive = psutil.wait_procs(workers, timeout=5)
         assert alive == [], f"still running {time.monotonic() - start:.1f} s after kill -9: {[p.pid for p in alive]}"
     finally:
         if proc.poll() is None:

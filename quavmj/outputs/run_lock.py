@@ -30,8 +30,21 @@ from pathlib import Path
 
 from quavmj.outputs.files import OutputDirError, check_out_dir
 
-__all__ = ["LOCK_NAME", "RUN_OUTPUTS", "RunDirLocked", "RunLock", "check_run_dir", "holder", "open_run_dir",
-           "DefinitionDir", "SWEEP_DIR", "STUDY_DIR", "claim_definition_dir", "release_dir", "locked_dir"]
+__all__ = [
+    "LOCK_NAME",
+    "RUN_OUTPUTS",
+    "STUDY_DIR",
+    "SWEEP_DIR",
+    "DefinitionDir",
+    "RunDirLocked",
+    "RunLock",
+    "check_run_dir",
+    "claim_definition_dir",
+    "holder",
+    "locked_dir",
+    "open_run_dir",
+    "release_dir",
+]
 
 LOCK_NAME = ".quavmj-run.lock"
 #: Every file a run writes under its final name (README, section "Running").

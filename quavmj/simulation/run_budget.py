@@ -32,7 +32,7 @@ from pathlib import Path
 from quavmj.config.scenario import Scenario
 from quavmj.config.schema import ConfigError
 
-__all__ = ["LIMIT_ENV", "Budget", "check", "cgroup_room", "estimate", "memory_limit", "out_of_memory", "scene_build_note"]
+__all__ = ["LIMIT_ENV", "Budget", "cgroup_room", "check", "estimate", "memory_limit", "out_of_memory", "scene_build_note"]
 
 LIMIT_ENV = "QUAVMJ_MEMORY_LIMIT"
 #: float64 per agent and logged row in the log (pos 3, vel 3, quat 4, euler 3, omega 3, thrust 1,
