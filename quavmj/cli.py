@@ -1,4 +1,4 @@
-"""The quavmj command: run, view, render, reproduce, compare, sweep, study, bench, cache, scenario.
+"""The quavmj command: run, view, render, reproduce, compare, sweep, study, bench, cache, export, scenario.
 
 Each subcommand is a thin layer over a Python function that the tests call
 directly. Errors are one line on stderr (``quavmj: error: <key path>: ...``)
@@ -155,6 +155,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         overrides["output.record"] = True
     if args.strict:
         overrides["safety.strict"] = True
+    if args.mcap:
+        overrides["output.mcap"] = True
     scenario = load_scenario(args.scenario, overrides)
     out = args.out
     if out is None:  # never compute for nothing: a default directory, said before the run starts
@@ -292,6 +294,7 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, help="seed of every random draw of the run (wind turbulence); sets seed")
     p.add_argument("--record", action="store_true", help="also write recording.rrd (rerun)")
     p.add_argument("--strict", action="store_true", help="a constraint violation is fatal (exit 4)")
+    p.add_argument("--mcap", action="store_true", help="also write run.mcap (ROS 2 messages; see quavmj export)")
     p.add_argument("--set", action="append", metavar="KEY.PATH=VALUE", help="override any scenario value (repeatable)")
     p.add_argument("--video", action="store_true",
                    help="also render DIR/video.mp4 (640x480, 30 fps, real time; needs quavmj[video]); see quavmj render")
@@ -328,8 +331,9 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     what = p.add_subparsers(dest="what", required=True, metavar="WHAT")
     k = what.add_parser("keys", help="every scenario key with its type, default, unit and meaning, and the "
                                      "allowed kinds (Markdown, generated from the dataclasses)")
-    k.add_argument("--update", type=Path, metavar="README", default=None,
-                   help="rewrite the generated block of this README instead of printing")
+    k.add_argument("--update", type=Path, metavar="PAGE", nargs="?", const=Path("docs/scenario.md"), default=None,
+                   help="rewrite the generated block of this page instead of printing (default docs/scenario.md, "
+                        "from the repository root)")
     k.set_defaults(func=cmd_scenario_keys)
     return parser
 
@@ -342,6 +346,7 @@ _EXTRA_COMMANDS = {
     "compare": ("quavmj.studies.compare", "the paper's controller beside the SE(3) and PID baselines"),
     "study": ("quavmj.studies.robustness", "the robustness atlas: where each controller breaks (resumable)"),
     "cache": ("quavmj.cache", "show the compiled-kernel cache; --prune removes unused versions"),
+    "export": ("quavmj.outputs.mcap.cli", "write a finished run as MCAP (ROS 2 messages: Foxglove, PlotJuggler, rosbag)"),
 }
 
 
@@ -414,8 +419,23 @@ def _one_line_warnings() -> None:
 
 
 def _one_line(err: BaseException) -> str:
+    import subprocess
+
+    if isinstance(err, subprocess.CalledProcessError):  # the child's own last words, not "returned 1"
+        return _child_line(err)
     text = str(err)
     return text.splitlines()[0] if text else type(err).__name__
+
+
+def _child_line(err) -> str:
+    """``a subprocess (python -c …) exited 1: ModuleNotFoundError: No module named 'x'``: the last
+    non-blank line the child wrote on stderr (a traceback's last line is its error)."""
+    cmd = err.cmd if isinstance(err.cmd, (list, tuple)) else [str(err.cmd)]
+    prog = Path(str(cmd[0])).name if cmd else "?"
+    shown = " ".join([prog, *(str(c) for c in cmd[1:2])]) + (" …" if len(cmd) > 2 else "")
+    stderr = err.stderr.decode(errors="replace") if isinstance(err.stderr, bytes) else (err.stderr or "")
+    last = next((line.strip() for line in reversed(stderr.splitlines()) if line.strip()), "")
+    return f"a subprocess ({shown}) exited {err.returncode}" + (f": {last}" if last else " (no message on stderr)")
 
 
 def _os_error_line(err: OSError) -> str:

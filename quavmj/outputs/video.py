@@ -275,7 +275,7 @@ def render_run(run_dir: str | Path, out: str | Path | None = None, *, width: int
                     progress(i + 1, len(rows))
         finally:
             writer.close()
-        finish_mp4(Path(tmp), out)  # checked complete: a full disk is an error, not a truncated video
+        finish_mp4(Path(tmp), out)  # checked complete (a full disk is an error, not a truncated video), FILE_MODE
     except BaseException:
         try:
             os.unlink(tmp)

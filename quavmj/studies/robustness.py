@@ -139,7 +139,7 @@ def study(
         spec = spec.quick()
     if workers is not None and workers < 1:
         raise ConfigError("--workers", f"must be >= 1, got {workers}")
-    header = "# quavmj robustness study, resolved (quavmj study robustness; README \"Robustness atlas\").\n"
+    header = "# quavmj robustness study, resolved (quavmj study robustness; docs/studies/robustness.md).\n"
     header += tomli_w.dumps(spec.to_table())
     out = claim_definition_dir(Path(out_dir), STUDY_DIR, header, force)  # locked until release_dir below
 
