@@ -62,12 +62,16 @@ del _top
 if sys.platform.startswith("linux"):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
-if "NUMBA_CACHE_DIR" not in os.environ:  # see quavmj.cache: keyed on the kernels' sources
-    from quavmj.cache import numba_cache_dir
+# See quavmj.cache: a folder keyed on the kernels' sources when NUMBA_CACHE_DIR is unset or empty,
+# the user's folder when it is set and private, else a private temporary one (with a warning).
+from quavmj.cache import numba_cache_env as _numba_cache_env
 
-    os.environ["NUMBA_CACHE_DIR"] = str(numba_cache_dir(__version__))
+_chosen = str(_numba_cache_env(__version__))
+if _chosen != os.environ.get("NUMBA_CACHE_DIR"):
+    os.environ["NUMBA_CACHE_DIR"] = _chosen
     if "numba" in sys.modules:  # numba read its config already: tell it too
-        sys.modules["numba"].config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
+        sys.modules["numba"].config.CACHE_DIR = _chosen
+del _chosen, _numba_cache_env
 
 # LLVM -O1 for quavmj's own kernels only (quavmj.numba_opt), never through NUMBA_OPT: the level of
 # any other numba code in the process is numba's or the user's. numba itself is not imported here.

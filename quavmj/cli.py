@@ -13,6 +13,7 @@ written). Help texts are plain text: ``--help`` prints them as written.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import sys
@@ -236,9 +237,12 @@ def _render(run_dir: Path, out: Path, width: int, height: int, camera: str, fps:
         bar.total = total
         bar.update(done - bar.n)
 
-    try:
-        return render_run(run_dir, out, width=width, height=height, camera=camera, fps=fps, speed=speed,
-                          overlay=overlay, progress=tick if bar is not None else None)
+    from quavmj.outputs.run_lock import locked_dir
+
+    try:  # the video's directory is locked while it is written (a run writing there refuses it, and back)
+        with locked_dir(out.parent) if out.parent.is_dir() else contextlib.nullcontext():
+            return render_run(run_dir, out, width=width, height=height, camera=camera, fps=fps, speed=speed,
+                              overlay=overlay, progress=tick if bar is not None else None)
     finally:
         if bar is not None:
             bar.close()
@@ -354,6 +358,16 @@ def _chosen_command(argv: Sequence[str] | None) -> str | None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """The ``quavmj`` command (``argv`` default: the process's own arguments); its exit status."""
+    code = _main(argv)
+    if argv is None:  # the process ends next: spare it the final collections over numba's and scipy's
+        import gc  # objects (1.5-2 s of a study's error exit here, 0.3 s frozen)
+
+        gc.freeze()
+    return code
+
+
+def _main(argv: Sequence[str] | None) -> int:
     # Line by line even into a pipe or a file: a long command (bench, sweep) shows its rows as they come.
     reconfigure = getattr(sys.stdout, "reconfigure", None)
     if reconfigure is not None:
@@ -361,6 +375,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("RUST_LOG", "off")  # rerun's write errors are reported here, in one line
     parser = build_parser(argv)
     args = parser.parse_args(argv)
+    _one_line_warnings()
     from quavmj.outputs.files import OutputDirError
     from quavmj.config.schema import ConfigError
     from quavmj.stop_signals import stop_on_signals
@@ -383,6 +398,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"quavmj: internal error: {type(err).__name__}: {_one_line(err)}"
               f"{f' (traceback in {where})' if where else ''}; please report it", file=sys.stderr)
         return EXIT_FAILED
+
+
+def _one_line_warnings() -> None:
+    """quavmj's own warnings about the user's input (an ignored key) as ``quavmj: warning: ...``."""
+    import warnings
+
+    from quavmj.config.inert import InertKeyWarning
+
+    shown = warnings.showwarning
+    if getattr(shown, "quavmj", False):  # installed by an earlier main() of this process
+        return
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, InertKeyWarning):
+            print(f"quavmj: warning: {message}", file=sys.stderr)
+        else:
+            shown(message, category, filename, lineno, file, line)
+
+    show.quavmj = True  # type: ignore[attr-defined]
+    warnings.showwarning = show
 
 
 def _one_line(err: BaseException) -> str:

@@ -211,7 +211,9 @@ def prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.D
     ctrl = controller if controller is not None else build_controller(sc)
     if ctrl.n != n:
         raise ValueError(f"controller: built for {ctrl.n} agents, the scenario has {n}")
-    run_budget.check(sc, int(ctrl.signals.shape[1]), len(binding.loops(ctrl)))  # before the big arrays
+    channel = getattr(ctrl, "neighbour_channel", None)  # before the big arrays, every buffer counted
+    run_budget.check(sc, int(ctrl.signals.shape[1]), len(binding.loops(ctrl)),
+                     0 if channel is None else len(channel.indices), binding.control_every(ctrl, h, steps))
 
     t = np.arange(steps) * h
     leader_pos, leader_vel, leader_acc = leader_mod.evaluate_all(sc.leader, np.arange(steps + 1) * h)
@@ -422,12 +424,26 @@ def run(
     # The compile notice is up before anything compiles: a controller's reset may compile its
     # kernel while the run is prepared, long before the loop is warmed up.
     with warmup.announce() as early:
-        r = prepare(sc, controller, disturbance, scene_phase(sc.n, phase))
+        try:
+            r = prepare(sc, controller, disturbance, scene_phase(sc.n, phase))
+        except MemoryError as err:  # a limit the estimate did not see: one line naming the key, not a traceback
+            raise run_budget.out_of_memory(sc, err) from None
     # compile_s: every compile of the run, the ones while preparing and the loop's (or its cache load)
     compile_s = early.seconds + _warm_up(r, early.seconds)  # bad input is rejected above: a compile announced is a run that starts
     lock = open_run_dir(out_dir, force) if out_dir is not None else None
     try:
         return _run_locked(r, compile_s, lock, progress, phase)
+    except RecordingFailed:  # the npz and summary are written: a finished run
+        raise
+    except MemoryError as err:
+        if lock is not None:
+            lock.abandon()
+        raise run_budget.out_of_memory(sc, err, int(r.controller.signals.shape[1]),
+                                       len(binding.loops(r.controller))) from None
+    except BaseException:  # stopped before its summary (a signal while writing, a full disk): no
+        if lock is not None:  # unmarked files; the lock file marks the directory as re-runnable
+            lock.abandon()
+        raise
     finally:
         if lock is not None:
             lock.release()
@@ -472,6 +488,8 @@ def _run_locked(r: PreparedRun, compile_s: float, lock: RunLock | None, progress
     summary = _insert_after(summary, "real_time_factor", compile_s=compile_s)
     if recording_s is not None:
         summary["recording_finish_s"] = recording_s
+    if recording_error is not None:  # the mark that lets the same command run again (run_lock.killed_run_only)
+        summary["recording_failed"] = str(recording_error).splitlines()[0] if str(recording_error) else "failed"
     if status == "ok" and sc.safety.strict and not summary["constraints_held"]:
         first = min(
             ((a["first_violation_s"][g], a["agent"], g) for a in summary["agents"] for g in GROUP_STATE

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import errno
 import sys
 import time
 from dataclasses import dataclass, field
@@ -28,7 +29,7 @@ from typing import Callable
 import tomli_w
 
 from quavmj.config.schema import ConfigError
-from quavmj.outputs.files import OutputDirError, write_atomic
+from quavmj.outputs.run_lock import SWEEP_DIR, claim_definition_dir, release_dir
 from quavmj.studies.sweep_spec import PlannedRun, SweepSpec, load_sweep, metric_names, plan_runs
 from quavmj.studies.sweep_results import Journal, aggregate, plot_parameter, plot_tradeoff, write_aggregate, write_parquet
 
@@ -59,20 +60,6 @@ class SweepResult:
         return sum(v for k, v in self.counts.items() if k not in ("ok", "violated"))
 
 
-def _prepare_dir(out_dir: Path) -> Path:
-    out_dir = Path(out_dir)
-    if out_dir.exists():
-        if not out_dir.is_dir():
-            raise OutputDirError(f"--out {out_dir}: exists and is not a directory")
-        if any(out_dir.iterdir()) and not (out_dir / "sweep.toml").exists():
-            raise OutputDirError(f"--out {out_dir}: not empty and not a sweep directory (no sweep.toml)")
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise OutputDirError(f"--out {out_dir}: cannot create ({err.strerror or err})") from None
-    return out_dir
-
-
 def _flat_row(run: PlannedRun, result: dict) -> dict:
     row = {"key": run.key, **run.params, "seed": run.seed, "sample": run.sample,
            "status": result["status"], "message": result["message"]}  # fmt: skip
@@ -93,6 +80,7 @@ def sweep(
     limit: int | None = None,
     duration: float | None = None,
     runtime_env: dict | None = None,
+    force: bool = False,
 ) -> SweepResult:
     """Run (or resume) a sweep and write its tables into ``out_dir``.
 
@@ -104,13 +92,15 @@ def sweep(
         progress: called after each finished run with (row, runs finished now, runs to do now).
         limit: run only the first ``limit`` runs of the plan (small versions of a study).
         duration: override every run's duration [s] (part of each run's key).
+        force: start afresh in a directory that holds another sweep (its outputs are removed);
+            without it such a directory is refused. The same sweep resumes either way.
 
     Raises:
         ConfigError / ValueError: a bad sweep file or option, before anything runs.
+        OutputDirError: ``out_dir`` is not a sweep directory, holds another sweep (without
+            ``force``), or another process is writing into it (RunDirLocked, naming its pid).
         KeyboardInterrupt: after the finished rows are written and pending runs cancelled.
     """
-    from quavmj.studies.sweep_backends import make_backend
-
     spec = source if isinstance(source, SweepSpec) else load_sweep(source)
     if duration is not None:
         if not duration > 0:
@@ -121,10 +111,21 @@ def sweep(
     if workers is not None and workers < 1:
         raise ConfigError("--workers", f"must be >= 1, got {workers}")
     plan = plan_runs(spec, limit)
-    out = _prepare_dir(Path(out_dir))
     table = spec.to_table()
     header = f"# quavmj sweep, resolved ({len(plan)} runs{'' if limit is None else f', --limit {limit}'}).\n"
-    write_atomic(out / "sweep.toml", header + tomli_w.dumps(table))
+    # held until the sweep's last file is written: a second sweep into DIR exits 2 naming this one
+    out = claim_definition_dir(Path(out_dir), SWEEP_DIR, header + tomli_w.dumps(table), force)
+    try:
+        return _sweep_locked(spec, plan, out, backend, workers, address, keep_runs, progress, runtime_env)
+    finally:
+        release_dir(out)
+
+
+def _sweep_locked(spec: SweepSpec, plan: list[PlannedRun], out: Path, backend: str, workers: int | None,
+                  address: str | None, keep_runs: bool, progress: Callable[[dict, int, int], None] | None,
+                  runtime_env: dict | None) -> SweepResult:
+    """The body of :func:`sweep`, in a directory it holds."""
+    from quavmj.studies.sweep_backends import make_backend
 
     n_agents = int(plan[0].scenario["agents"]["n"]) if plan else 4
     metrics = list(spec.metrics or metric_names(n_agents))
@@ -142,12 +143,17 @@ def sweep(
         return [journal.rows[r.key] for r in plan if r.key in journal.rows]
 
     executed, interrupted, startup = 0, False, 0.0
+    stopped: str | None = None  # a full disk: what the run said
     if todo:
         engine = make_backend(backend, workers, address, runtime_env)
         startup = getattr(engine, "startup_s", 0.0)
         tasks = [(r.scenario, r.key, str(out / "runs" / r.key) if keep_runs else None) for r in todo]
+        completed = False
         try:
             for result in engine.run(tasks):
+                if result.get("environment"):  # not the run's result: not journalled, redone on resume
+                    stopped = result["environment"]
+                    break
                 run = by_key[result["key"]]
                 row = _flat_row(run, result)
                 journal.append(row)
@@ -155,15 +161,32 @@ def sweep(
                 write_parquet(out / "results.parquet", current_rows(), columns)
                 if progress is not None:
                     progress(row, executed, len(todo))
+            completed = stopped is None
         except KeyboardInterrupt:
             interrupted = True
-            engine.close(cancel=True)
-        else:
-            engine.close()
         finally:
+            engine.close(cancel=not completed)
             journal.close()
-
+    if stopped is not None:
+        try:  # what is done, if the disk takes it; the message below is the one that matters
+            _write_tables(spec, out, current_rows(), columns, metrics)
+        except OSError:
+            pass
+        raise OSError(errno.ENOSPC, f"{stopped}: free some space and re-run the same command to resume "
+                                    f"({len(journal.rows)} of {len(plan)} runs are done)")
     rows = current_rows()
+    _write_tables(spec, out, rows, columns, metrics)
+    counts: dict[str, int] = {}
+    for r in rows:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    result = SweepResult(out, spec, rows, len(plan), executed, skipped, interrupted, counts, startup)
+    if interrupted:
+        raise KeyboardInterrupt
+    return result
+
+
+def _write_tables(spec: SweepSpec, out: Path, rows: list[dict], columns: list[str], metrics: list[str]) -> None:
+    """results.parquet, the aggregate and the plots of ``rows``."""
     write_parquet(out / "results.parquet", rows, columns)
     groups = {g.name: list(g.paths) for g in spec.grid}
     write_aggregate(out, aggregate(rows, metrics, groups), rows)
@@ -173,13 +196,6 @@ def sweep(
     if "max_track_err.max" in metrics and "rate_att.agent1" in metrics:
         first = next(iter(groups.values()), None)
         plot_tradeoff(out, rows, "max_track_err.max", "rate_att.agent1", first)
-    counts: dict[str, int] = {}
-    for r in rows:
-        counts[r["status"]] = counts.get(r["status"], 0) + 1
-    result = SweepResult(out, spec, rows, len(plan), executed, skipped, interrupted, counts, startup)
-    if interrupted:
-        raise KeyboardInterrupt
-    return result
 
 
 # --------------------------------------------------------------------------------------------
@@ -213,7 +229,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     try:
         res = sweep(spec, args.out, backend=args.backend, workers=args.workers, address=args.address,
-                    keep_runs=args.keep_runs, progress=tick, limit=args.limit)  # fmt: skip
+                    keep_runs=args.keep_runs, progress=tick, limit=args.limit, force=args.force)  # fmt: skip
     finally:
         close()
     if not args.quiet:
@@ -236,5 +252,7 @@ def add_cli(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--keep-runs", action="store_true", help="also write each run's directory DIR/runs/<key>/")
     parser.add_argument("--limit", type=int, default=None, help="run only the first N runs of the plan")
     parser.add_argument("--duration", type=float, default=None, help="override every run's duration [s]")
+    parser.add_argument("--force", action="store_true",
+                        help="start afresh in a directory that holds another sweep (its results are removed)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     parser.set_defaults(func=cmd_sweep)
