@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from quavmj.config import reference
+from quavmj.config import inert, reference
 from quavmj.config.scenario import load_scenario
 from quavmj.config.schema import ConfigError
 
@@ -27,7 +27,26 @@ def _load(path: str, kind: str, value):
     overrides = {path: value}
     if path.startswith("controller.") and kind and kind != "formation":
         overrides = {"controller.kind": kind, **overrides}
-    return load_scenario("paper", overrides)
+    return load_scenario("paper", {**_enabling(path), **overrides})
+
+
+def _enabling(path: str) -> dict:
+    """The keys that give ``path`` an effect (quavmj.config.inert's declared dependencies, followed
+    up the chain), so that setting it is a question of its type and not of an inert key."""
+    deps = inert.dependencies()
+    types = {r.path: r.type for r in ROWS}
+    out: dict = {}
+    todo = [path]
+    while todo:
+        p = todo.pop()
+        for d in deps:
+            if (p == d.path or p.startswith(d.path + ".")) and d.control not in out:
+                if d.needs.values:
+                    out[d.control] = d.needs.values[0]
+                else:  # "set": true for a switch, a positive value for a quantity
+                    out[d.control] = {"bool": True, "integer": 1}.get(types.get(d.control), 1.0)
+                todo.append(d.control)
+    return out
 
 
 def _read(sc, path: str):
