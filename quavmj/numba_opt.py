@@ -11,7 +11,7 @@ How: numba has no per-function optimisation level, but it reads ``numba.core.con
 optimisation passes of each compile, and it announces each compile (not a cache load) with a
 ``numba:compile`` event naming the dispatcher. :func:`install` registers a listener that sets the
 level to :data:`OPT_LEVEL` for the compile of a function defined in quavmj (``quavmj.*``, which
-includes ``quavmj.controllers``) and restores the previous level when it ends; a function of anyone
+includes ``quavmj.controllers``, and the generated step loops ``quavmj_pipeline_*``) and restores the previous level when it ends; a function of anyone
 else compiled meanwhile (nested) gets the level it would have had. A ``NUMBA_OPT`` the user set wins.
 Importing quavmj does not import numba: the listener is registered when numba is imported (at once
 if it already is).
@@ -34,14 +34,16 @@ __all__ = ["OPT_LEVEL", "install", "installed", "owns"]
 
 #: The LLVM optimisation level of quavmj's kernels (unless ``NUMBA_OPT`` is set).
 OPT_LEVEL = 1
-_PREFIX = "quavmj."
+#: Module names of quavmj's functions: its packages, and the step loops quavmj.simulation.pipeline
+#: generates (``quavmj_pipeline_<hash>``, the largest compile of a run).
+_PREFIXES = ("quavmj.", "quavmj_pipeline_")
 _listener = None
 
 
 def owns(dispatcher) -> bool:
     """Whether a numba dispatcher compiles a function defined in quavmj."""
     module = getattr(getattr(dispatcher, "py_func", None), "__module__", None) or ""
-    return module.startswith(_PREFIX)
+    return module.startswith(_PREFIXES)
 
 
 def installed() -> bool:

@@ -119,9 +119,11 @@ def test_kernels_compile_at_llvm_o1_and_nothing_else_does(env_opt, numba_first):
 
 
 def test_the_level_applies_to_the_testbed_and_the_controllers_kernels():
-    """``owns`` picks quavmj's dispatchers by their function's module: the testbed's and the controllers'
-    (installed as quavmj.controllers), not a user's."""
+    """``owns`` picks quavmj's dispatchers by their function's module: the testbed's, the controllers'
+    (installed as quavmj.controllers) and the step loop the pipeline generates (its largest compile),
+    not a user's."""
     from quavmj import numba_opt
+    from quavmj.simulation import pipeline
     from quavmj.controllers import observer
     from quavmj.network.connectivity import leader_reaches_all
 
@@ -129,3 +131,7 @@ def test_the_level_applies_to_the_testbed_and_the_controllers_kernels():
     assert kernels and all(numba_opt.owns(k) for k in kernels)
     assert numba_opt.owns(leader_reaches_all) and numba_opt.installed()
     assert not numba_opt.owns(numba.njit(lambda x: x)) and not numba_opt.owns(pd_kernel)
+    from quavmj.controllers.formation import formation_step
+
+    loop = pipeline.compile_plan(formation_step, 2).run_chunk  # generated, not compiled until called
+    assert numba_opt.owns(loop), loop.py_func.__module__
