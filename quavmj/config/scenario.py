@@ -116,6 +116,9 @@ class Airframe:
     per-rotor limits and a first-order thrust lag (``tau_m`` overrides the preset's spin-up and
     spin-down time constants); mass and inertia default to the preset's, and the limits are the
     rotors' (``thrust_max`` / ``torque_max`` are then not set). See quavmj.physics.rotors.
+    ``command_lag`` [s] (ideal airframe only; 0, the default, is none): the commanded thrust and
+    torques act through one first-order lag of that time constant (quavmj.simulation.lag_stage), an
+    actuator lag apart from rotor saturation.
 
     ``drag_lin`` [N s/m] and ``drag_quad`` [N s^2/m^2] act on the airspeed ``v - wind``
     (zero in the paper, which has no drag; a wind term needs them > 0 to act).
@@ -133,6 +136,8 @@ class Airframe:
                                    doc="body torque limit per axis of the ideal airframe")
     tau_m: float | None = key(None, unit="s", shown="the preset's",
                               doc="both rotor time constants (spin-up and spin-down), model = rotors")
+    command_lag: float = key(0.0, unit="s", doc="time constant of a first-order lag on the commanded thrust and "
+                             "torques, model = ideal (0: none, the commands act at once)")
     drag_lin: Array = key((0.0, 0.0, 0.0), unit="N s/m", shape="(3,)",
                           doc="linear drag on the airspeed v - wind; wind needs drag_lin or drag_quad > 0 (the "
                               "paper's 1.4 kg quad: [0.25, 0.25, 0.1])")
@@ -140,6 +145,10 @@ class Airframe:
                            doc="quadratic drag on the airspeed (the paper's 1.4 kg quad: [0.03, 0.03, 0.06])")
 
     def __post_init__(self):
+        if not (isinstance(self.command_lag, (int, float)) and self.command_lag >= 0 and math.isfinite(self.command_lag)):
+            raise ConfigError("command_lag", f"must be a number >= 0 s, got {self.command_lag!r}")
+        if self.model == "rotors" and self.command_lag > 0:
+            raise ConfigError("command_lag", "applies to model = 'ideal' (the rotor airframe's lag is tau_m)")
         if self.model == "rotors":
             rotors = self.rotors()  # checks the preset file
             for name in ("thrust_max", "torque_max"):

@@ -6,8 +6,8 @@ that enables none of them (the paper's) pays nothing for them, not even the impo
 
 from __future__ import annotations
 
-__all__ = ["sensors_on", "neighbours_on", "command_link_on", "ideal_airframe", "rotor_airframe", "aerodynamics_on",
-           "collisions_on"]
+__all__ = ["sensors_on", "neighbours_on", "command_link_on", "ideal_airframe", "lagged_airframe", "rotor_airframe",
+           "aerodynamics_on", "collisions_on"]
 
 
 def sensors_on(sc) -> bool:
@@ -26,8 +26,13 @@ def command_link_on(sc) -> bool:
 
 
 def ideal_airframe(sc) -> bool:
-    """``airframe.model = "ideal"``: the commands act as they are (``stages.actuation``)."""
-    return sc.airframe.model == "ideal"
+    """``airframe.model = "ideal"``, no command lag: the commands act as they are (``stages.actuation``)."""
+    return sc.airframe.model == "ideal" and not sc.airframe.command_lag > 0
+
+
+def lagged_airframe(sc) -> bool:
+    """``airframe.model = "ideal"`` with ``command_lag`` > 0: the commands act through a lag (``lag_stage``)."""
+    return sc.airframe.model == "ideal" and sc.airframe.command_lag > 0
 
 
 def rotor_airframe(sc) -> bool:
