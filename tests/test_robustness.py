@@ -13,8 +13,8 @@ from quavmj.config.schema import ConfigError
 from quavmj.outputs.files import OutputDirError
 from quavmj.studies import breaking_point as bp
 from quavmj.studies.robustness import bisection_cells, grid_cells, study
-from quavmj.studies.robustness_cells import Cell, cell_overrides, cell_scenario, grid_offsets
-from quavmj.studies.robustness_spec import load_study, parse_study
+from quavmj.studies.robustness.cells import Cell, cell_overrides, cell_scenario, grid_offsets
+from quavmj.studies.robustness.spec import load_study, parse_study
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -61,9 +61,10 @@ def test_bracket_beyond_and_below_the_range():
     assert below.where == "below" and below.lo is None and below.hi.value == 1
 
 
-def test_levels_count_only_valid_runs():
-    rows = [{"x": 1.0, "status": s} for s in ("ok", "ok", "violated", "diverged", "failed", "rejected", None)]
-    assert bp.levels(rows) == [bp.Level(1.0, 4, 2)]
+def test_levels_count_only_runs_with_a_verdict():
+    rows = [{"x": 1.0, "holds_stability": v} for v in (True, True, False, False, None, None)]
+    assert bp.levels(rows, "holds_stability") == [bp.Level(1.0, 4, 2)]
+    assert bp.levels(rows, "holds_constraints") == []  # no such verdict in the rows: no valid run
 
 
 def test_bisection_takes_the_geometric_mean_on_a_log_axis_and_the_mean_on_a_linear_one():
@@ -150,14 +151,21 @@ def test_shipped_study_covers_every_axis_and_controller_of_the_issue():
     assert [c.name for c in spec.controllers] == ["AETM", "fixed", "time", "SE(3)", "PID"]
     assert spec.seeds >= 10 and len(spec.crosses) == 2
     cells = grid_cells(spec)
-    assert len(cells) == (sum(len(a.values) for a in spec.axes) + sum(len(c.values[0]) * len(c.values[1]) for c in spec.crosses)) \
-        * len(spec.controllers) * spec.seeds  # fmt: skip
+    per_axis = sum(len(a.values) * sum(a.runs(c.name) for c in spec.controllers) for a in spec.axes)
+    crossed = sum(len(c.values[0]) * len(c.values[1]) for c in spec.crosses) * len(spec.controllers)
+    assert len(cells) == (per_axis + crossed) * spec.seeds
+    names = {a.name: a for a in spec.axes}
+    assert names["command lag"].keys == ("airframe.command_lag",) and not names["command lag"].controllers
+    for loss in ("packet loss (Bernoulli, stream)", "packet loss (bursts, stream)"):  # both loss axes, both modes
+        assert names[loss].set["network.commands.mode"] == "stream" and names[loss].controllers == ("AETM", "fixed")
+    assert spec.tracking_tol == 0.1
+    assert [c.name for c in spec.controllers if c.designed_for_bounds] == ["AETM", "fixed", "time"]
 
 
 def test_bisection_rounds_add_every_seed_at_the_middle_of_each_open_bracket():
     spec = parse_study(_study(seeds=2))
-    rows = [{"part": "command latency", "controller": "time", "x": x, "status": s}
-            for x, s in ((1.0, "ok"), (1.0, "ok"), (100.0, "diverged"), (100.0, "ok"))]  # fmt: skip
+    rows = [{"part": "command latency", "controller": "time", "x": x, "holds_constraints": s, "holds_tracking": s,
+             "holds_stability": s} for x, s in ((1.0, True), (1.0, True), (100.0, False), (100.0, True))]  # fmt: skip
     cells = bisection_cells(spec, rows, 1)
     assert [(c.values, c.seed, c.round) for c in cells] == [((("command latency", 10.0),), j, 1) for j in (0, 1)]
 
@@ -253,19 +261,23 @@ def test_results_have_one_row_per_cell_with_its_run(two_cells):
 
 
 def test_report_breaking_point_agrees_with_its_rows(two_cells):
-    """The breaking-point cell of robustness.md, re-derived here from results.parquet by hand."""
+    """The constraints breaking-point cell of robustness.md, re-derived here by hand from the raw
+    metrics of results.parquet (no crossing of any group, no divergence), and the stored verdicts too."""
     out, _, res = two_cells
     table = pq.read_table(out / "results.parquet").to_pylist()
-    held = {r["x"]: r["status"] == "ok" for r in table}
+    groups = ("p1", "p2", "att1", "att2")
+    held = {r["x"]: r["status"] != "diverged" and all(r[f"first_violation_{g}"] is None for g in groups) for r in table}
+    assert {r["x"]: r["holds_constraints"] for r in table} == held
     if held[1.0] and held[100.0]:
         expected = "beyond the range (≥ 100 ms; 1/1 held there)"
     elif not held[1.0]:
-        expected = "below the range (< 1 ms; 0/1 held there)"
+        expected = "below the range (< 1 ms; 0/1 held there"
     else:
-        expected = "1 ms (1/1 held; fails at 100: 0/1)"
+        expected = "1 ms (1/1 held; fails at 100: 0/1"
     md = (out / "robustness.md").read_text()
-    row = next(line for line in md.splitlines() if line.startswith("| neighbour latency [ms] |"))
-    assert row == f"| neighbour latency [ms] | {expected} |"
+    section = md[md.index("### Holds its constraints"):]
+    row = next(line for line in section.splitlines() if line.startswith("| neighbour latency [ms] |"))
+    assert row.startswith(f"| neighbour latency [ms] | {expected}")
     assert "**2 runs**" in md and "## Communication saved by AETM" in md
     assert (out / "fig_axis_neighbour_latency.png").stat().st_size > 0
 

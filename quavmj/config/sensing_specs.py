@@ -192,6 +192,18 @@ class LinkSpec:
 
 
 @dataclass(frozen=True)
+class CommandLinkSpec(LinkSpec):
+    """The command channel's links (``command_link = "radio"``), with what travels on them:
+    ``mode = "event"`` (the default): a packet per transmission of a controller loop, so a lost one
+    is gone until that loop's next trigger; ``"stream"``: every loop's latest command is sent at every
+    control period whether or not it triggered (a Crazyflie-style setpoint stream), so a loss leaves
+    the previous command in force one period longer."""
+
+    mode: Literal["event", "stream"] = key("event", doc="event: a packet per loop transmission; stream: the "
+                                           "latest command re-sent every control period")
+
+
+@dataclass(frozen=True)
 class Network:
     """``enabled``: neighbour states go through the network (``neighbours`` links, every agent
     broadcasting at ``neighbour_rate``). ``command_link = "radio"``: commands go through the
@@ -202,7 +214,7 @@ class Network:
     neighbours: LinkSpec = field(default_factory=LinkSpec)
     command_link: Literal["onboard", "radio"] = key(
         "onboard", doc="onboard: commands reach the actuator at once; radio: over the network.commands links")
-    commands: LinkSpec = field(default_factory=LinkSpec)
+    commands: CommandLinkSpec = field(default_factory=CommandLinkSpec)
 
     def __post_init__(self):
         _rate(self, "neighbour_rate")

@@ -4,7 +4,8 @@ At a control step every loop l of agent i that transmits (``w.transmitted[i, l]`
 runner counts) sends one packet from the controller to agent i's actuator over link ``i·L + l``
 of ``network.commands``; it carries the parts of the command the controller's ``loop_outputs``
 names for that loop (left out: the whole command; a controller without loops sends the whole
-command at every call). The actuator holds the last command it received (``rx_thrust``,
+command at every call; with ``network.commands.mode = "stream"`` every loop sends its latest command
+at every call, transmitted or not). The actuator holds the last command it received (``rx_thrust``,
 ``rx_torque``, which the actuation stage applies); before its first packet it holds hover thrust
 ``m g`` and zero torque. The capacity budget is per agent (all its loops), or shared.
 Logs ``rx_thrust``, ``rx_torque``, ``delivered_<loop>`` and ``dropped_<loop>`` (each agent's cumulative
@@ -34,7 +35,7 @@ IMPLICIT = "command"  # the one loop of a controller that names none
 class CommandState(NamedTuple):
     model: LinkModel
     links: Links  # E = N·L links, e = i·L + l
-    implicit: bool  # the controller has no loops: send at every call
+    implicit: bool  # the controller has no loops, or mode = "stream": send at every call
     shared: bool
     carries: np.ndarray  # (L,2) bool: loop l carries the thrust, the torque
     hist_thrust: np.ndarray  # (H,N) what the controller commanded at the last H steps
@@ -66,7 +67,8 @@ def make(run) -> CommandState:
     n, h = sc.n, sc.physics.timestep
     model = link_model(sc.network.commands, h)
     loops = loop_names(run.controller)
-    implicit = not getattr(run.controller, "loops", ())
+    # stream mode: every loop's latest command at every call, as for a controller without loops
+    implicit = not getattr(run.controller, "loops", ()) or sc.network.commands.mode == "stream"
     e = n * len(loops)
     depth = model.max_delay + 2
     w.rx_thrust[:] = w.mass * float(sc.physics.gravity)  # hover until the first packet

@@ -3,9 +3,11 @@ to bisect at, and a confidence statement from the seed count. Pure functions of 
 
 Definitions (README "Robustness atlas"):
 
-* a run **holds** when its status is ``ok``: no constraint crossed, no divergence;
+* a run **holds** a verdict (its constraints, its tracking, its stability) when its row says so
+  (``holds_<verdict>``, computed once by :mod:`quavmj.studies.robustness.verdicts` from the run's
+  metrics); each verdict has its own breaking point;
 * a value **holds** when at least ``hold_fraction`` of its valid runs hold (a run that raised or a
-  value the scenario rejected is not a valid run: it counts neither way);
+  value the scenario rejected has no verdict: it counts neither way);
 * the **breaking point** is the largest tested value ``lo`` such that every tested value up to it
   holds; ``hi`` is the first tested value above it that does not. With every value holding it is
   *beyond the range*; with the first failing, *below the range*. A value above ``hi`` that holds
@@ -22,7 +24,7 @@ from typing import Iterable, Sequence
 
 from scipy.stats import beta
 
-__all__ = ["Level", "Bracket", "levels", "bracket", "converged", "next_value", "lower_bound", "upper_bound"]
+__all__ = ["Level", "Bracket", "levels", "bracket", "converged", "next_value", "lower_bound", "upper_bound", "interval"]
 
 #: One-sided confidence of the statements made about a hold fraction.
 CONFIDENCE = 0.95
@@ -55,15 +57,17 @@ class Bracket:
         return "below" if self.lo is None else "within"
 
 
-def levels(rows: Iterable[dict]) -> list[Level]:
-    """The tested values of ``rows`` (each with ``x`` and ``status``), sorted, with their counts."""
+def levels(rows: Iterable[dict], verdict: str = "holds_constraints") -> list[Level]:
+    """The tested values of ``rows`` (each with ``x`` and the ``verdict`` column), sorted, with how
+    many valid runs each has and how many of them hold ``verdict``."""
     counts: dict[float, list[int]] = {}
     for r in rows:
-        if r["status"] not in ("ok", "violated", "diverged"):
-            continue  # failed (raised) or rejected: not a valid run
+        held = r.get(verdict)
+        if held is None:
+            continue  # failed (raised), rejected or not run yet: no verdict
         c = counts.setdefault(float(r["x"]), [0, 0])
         c[0] += 1
-        c[1] += r["status"] == "ok"
+        c[1] += bool(held)
     return [Level(v, n, h) for v, (n, h) in sorted(counts.items())]
 
 
@@ -117,3 +121,14 @@ def upper_bound(held: int, n: int, confidence: float = CONFIDENCE) -> float:
     if n == 0 or held == n:
         return 1.0
     return float(beta.ppf(confidence, held + 1, n - held))
+
+
+def interval(held: int, n: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
+    """Two-sided Clopper-Pearson interval on the hold probability from ``held`` of ``n``
+    (``confidence`` overall: each tail ``(1 - confidence) / 2``); ``(0, 1)`` with no runs."""
+    if n == 0:
+        return 0.0, 1.0
+    a = (1 - confidence) / 2
+    lo = 0.0 if held == 0 else float(beta.ppf(a, held, n - held + 1))
+    hi = 1.0 if held == n else float(beta.ppf(1 - a, held + 1, n - held))
+    return lo, hi

@@ -44,7 +44,7 @@ def run_row(scenario: dict, key: str, keep_dir: str | None = None, columns: str 
         def metrics_of(summary: dict, n: int) -> dict:
             return flatten_summary(summary, n)
     elif columns == "robustness":
-        from quavmj.studies.robustness_metrics import run_metrics
+        from quavmj.studies.robustness.metrics import run_metrics
 
         def metrics_of(summary: dict, n: int) -> dict:
             return run_metrics(summary)
@@ -123,8 +123,15 @@ class LocalBackend:
             self._pool = None
 
     def close(self, cancel: bool = False) -> None:
+        """Shut the pool down; ``cancel``: drop what has not started and end the workers at once
+        (a worker compiling a pipeline variant would otherwise hold the caller for up to minutes)."""
         if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=cancel)
+            procs = list((getattr(self._pool, "_processes", None) or {}).values()) if cancel else []
+            self._pool.shutdown(wait=not cancel, cancel_futures=cancel)
+            for p in procs:
+                p.terminate()
+            for p in procs:
+                p.join(timeout=5.0)
             self._pool = None
 
 

@@ -1,25 +1,31 @@
 """The robustness atlas: ``quavmj study robustness --out DIR`` (``experiments/robustness.toml``).
 
 For every controller, one axis at a time from the base scenario and on crossed grids, every
-cell over the same seeds; then each breaking point bisected (:mod:`quavmj.studies.breaking_point`)
-in rounds, every (controller, axis) pair's next value of a round running in parallel. A run is
+cell over the same seeds; then the breaking point of each verdict (constraints, tracking,
+stability: :mod:`quavmj.studies.robustness.verdicts`) bisected (:mod:`quavmj.studies.breaking_point`)
+in rounds: a round tests, for every (controller, axis) pair, the next value of each verdict whose
+bracket is still wider than asked (up to three values, every seed at each; a run's three verdicts
+all come from the one run), every pair's values of a round running in parallel. A run is
 keyed by the hash of its resolved scenario and journalled in ``DIR/rows.jsonl`` (fsynced) when it
 finishes, so re-running the same command resumes: the rounds are a function of the rows, so they
 replay to the same values and only the missing runs execute. A cell the scenario rejects is a
 ``rejected`` row (listed in the report); the rest of the study goes on.
 
 Outputs in DIR: ``study.toml`` (the study as resolved), ``rows.jsonl`` (one result per run),
-``results.parquet`` (one row per cell: part, controller, axis values, seed, round, status and the
-run's metrics, :mod:`quavmj.studies.robustness_metrics`), ``sessions.jsonl`` (each invocation's
-wall time, runs and workers), ``robustness.md`` and ``fig_*.png`` (:mod:`quavmj.studies.robustness_report`).
+``results.parquet`` (one row per cell: part, controller, axis values, seed, round, status, the
+run's metrics, :mod:`quavmj.studies.robustness.metrics`, and its three verdicts ``holds_*``), ``sessions.jsonl`` (each invocation's
+wall time, runs and workers), ``robustness.md`` and ``fig_*.png`` (:mod:`quavmj.studies.robustness.report`).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,14 +37,15 @@ from quavmj.config.scenario import scenario_hash, scenario_table
 from quavmj.config.schema import ConfigError
 from quavmj.outputs.files import OutputDirError, write_atomic
 from quavmj.studies import breaking_point as bp
-from quavmj.studies.robustness_cells import Cell, cell_scenario
-from quavmj.studies.robustness_metrics import COLUMNS
-from quavmj.studies.robustness_spec import StudySpec, load_study
+from quavmj.studies.robustness.cells import Cell, cell_scenario
+from quavmj.studies.robustness.metrics import COLUMNS
+from quavmj.studies.robustness.spec import StudySpec, load_study
+from quavmj.studies.robustness.verdicts import VERDICTS, verdicts
 from quavmj.studies.sweep_results import Journal, write_parquet
 
 __all__ = ["study", "StudyResult", "grid_cells", "bisection_cells", "add_cli", "default_study_file"]
 
-CELL_COLUMNS = ("part", "controller", "axis", "x", "axis2", "y", "seed", "round", "key", "status", "message")
+CELL_COLUMNS = ("part", "controller", "axis", "x", "axis2", "y", "seed", "round", "key", "status", "message", *VERDICTS)
 
 
 def default_study_file() -> Path:
@@ -69,7 +76,7 @@ def grid_cells(spec: StudySpec) -> list[Cell]:
     cells = []
     for axis in spec.axes:
         for v in axis.values:
-            for c in spec.controllers:
+            for c in [c for c in spec.controllers if axis.runs(c.name)]:
                 cells += [Cell(axis.name, c.name, ((axis.name, v),), j) for j in range(spec.seeds)]
     for cross in spec.crosses:
         for v1 in cross.values[0]:
@@ -81,20 +88,25 @@ def grid_cells(spec: StudySpec) -> list[Cell]:
 
 
 def bisection_cells(spec: StudySpec, rows: list[dict], round_: int) -> list[Cell]:
-    """The next round: for each (controller, axis) whose bracket is wider than asked, every seed
-    at the value between its ends. Empty when every breaking point is located."""
+    """The next round: for each (controller, axis) and each verdict whose bracket is wider than
+    asked, every seed at the value between its ends (``rows`` carry their verdicts: :func:`_joined`).
+    Two verdicts that ask for the same value share its runs. Empty when every breaking point is located."""
     cells = []
     for axis in spec.axes:
-        for c in spec.controllers:
+        for c in [c for c in spec.controllers if axis.runs(c.name)]:
             mine = [r for r in rows if r["part"] == axis.name and r["controller"] == c.name]
-            br = bp.bracket(bp.levels(mine), spec.hold_fraction)
-            if br.where != "within":
-                continue
-            v = bp.next_value(br.lo.value, br.hi.value, spacing=axis.spacing, precision=spec.precision,
-                              quantum=axis.quantum, integer=axis.knob == "formation_size")  # fmt: skip
-            if v is None or any(float(r["x"]) == v for r in mine):
-                continue
-            cells += [Cell(axis.name, c.name, ((axis.name, axis.snap(v)),), j, round_) for j in range(spec.seeds)]
+            tested = {float(r["x"]) for r in mine}
+            wanted: list[float] = []
+            for verdict in VERDICTS:
+                br = bp.bracket(bp.levels(mine, verdict), spec.hold_fraction)
+                if br.where != "within":
+                    continue
+                v = bp.next_value(br.lo.value, br.hi.value, spacing=axis.spacing, precision=spec.precision,
+                                  quantum=axis.quantum, integer=axis.knob == "formation_size")  # fmt: skip
+                if v is not None and v not in tested and v not in wanted:
+                    wanted.append(v)
+            for v in sorted(wanted):
+                cells += [Cell(axis.name, c.name, ((axis.name, axis.snap(v)),), j, round_) for j in range(spec.seeds)]
     return cells
 
 
@@ -103,7 +115,7 @@ def _cell_row(cell: Cell, key: str | None, message: str = "") -> dict:
     a2, y = rest[0] if rest else (None, None)
     return {"part": cell.part, "controller": cell.controller, "axis": a, "x": x, "axis2": a2, "y": y,
             "seed": cell.seed, "round": cell.round, "key": key, "status": "rejected" if key is None else None,
-            "message": message}  # fmt: skip
+            "message": message, **dict.fromkeys(VERDICTS)}  # fmt: skip
 
 
 def _prepare_dir(out_dir: Path, header: str) -> Path:
@@ -200,22 +212,23 @@ def study(
 
     completed = False
     try:
-        execute(add(grid_cells(spec)), 0)
-        while rounds < spec.max_rounds:
-            cells = bisection_cells(spec, _joined(rows, journal), rounds + 1)
-            if not cells:
-                break
-            rounds += 1
-            execute(add(cells), rounds)
+        with _sigterm_as_interrupt():  # SIGTERM stops the study as Ctrl-C does
+            execute(add(grid_cells(spec)), 0)
+            while rounds < spec.max_rounds:
+                cells = bisection_cells(spec, _joined(rows, journal, spec.tracking_tol), rounds + 1)
+                if not cells:
+                    break
+                rounds += 1
+                execute(add(cells), rounds)
         completed = True
     except KeyboardInterrupt:
         interrupted = True
     finally:  # the finished runs are journalled: write what is done however the loop ended
         if engine is not None:
-            engine.close(cancel=not completed)  # Ctrl-C or an error: drop what has not started
+            engine.close(cancel=not completed)  # Ctrl-C or an error: end the workers, even mid-compile
         journal.close()
         wall = time.perf_counter() - start
-        table = _joined(rows, journal)
+        table = _joined(rows, journal, spec.tracking_tol)
         _write_table(out, table)
         _log_session(out, wall, executed, n_workers, backend, interrupted)
     counts: dict[str, int] = {}
@@ -224,7 +237,7 @@ def study(
     result = StudyResult(out, spec, table, len({r["key"] for r in table if r["key"]}), executed, rounds, wall,
                          n_workers, interrupted, counts)  # fmt: skip
     if report:
-        from quavmj.studies.robustness_report import write_report
+        from quavmj.studies.robustness.report import write_report
 
         write_report(result)
     if interrupted:
@@ -246,8 +259,8 @@ def _compile_spread(rows: list[dict]) -> list[str]:
     return list(dict.fromkeys([*first.values(), *(r["key"] for r in rows)]))
 
 
-def _joined(rows: list[dict], journal: Journal) -> list[dict]:
-    """Each cell with its run's result (status None: not run yet)."""
+def _joined(rows: list[dict], journal: Journal, tracking_tol: float) -> list[dict]:
+    """Each cell with its run's result and verdicts (status None: not run yet, no verdict)."""
     out = []
     for r in rows:
         res = journal.rows.get(r["key"]) if r["key"] is not None else None
@@ -255,8 +268,27 @@ def _joined(rows: list[dict], journal: Journal) -> list[dict]:
             out.append(dict(r))
             continue
         merged = {**r, **{k: v for k, v in res.items() if k != "key"}}
+        merged.update(verdicts(merged, tracking_tol))
         out.append(merged)
     return out
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """SIGTERM raises KeyboardInterrupt in the main thread while the study runs (so that a
+    ``kill`` or a scheduler's stop keeps the finished rows as Ctrl-C does); restored after."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _write_table(out: Path, table: list[dict]) -> None:

@@ -1,6 +1,6 @@
 """Robustness-study scaling benchmark: the same small study on 1 and K local workers.
 
-``python -m quavmj.studies.robustness_scaling [--workers 2] [--seeds 4] [--duration 10]``.
+``python -m quavmj.studies.robustness.scaling [--workers 2] [--seeds 4] [--duration 10]``.
 Not a test: the numbers depend on the machine and its load (``load_avg_1min`` is reported). The
 study is the shipped one cut down to the paper's three triggers and SE(3) on the command-latency
 axis, with its bisection rounds, so the measurement includes what the full study has between rows:
@@ -23,7 +23,7 @@ __all__ = ["bench_study"]
 
 def _small(seeds: int, duration: float):
     from quavmj.studies.robustness import default_study_file
-    from quavmj.studies.robustness_spec import load_study
+    from quavmj.studies.robustness.spec import load_study
 
     spec = load_study(default_study_file())
     keep = [c for c in spec.controllers if c.name in ("AETM", "fixed", "time", "SE(3)")]

@@ -9,7 +9,8 @@ scenario, and on a few crossed grids::
     settle_s = 10.0           # s, tracking metrics after this time
     seeds = 10                # Monte-Carlo seeds per cell, shared by every controller (paired)
     sample_seed = 2026        # seed of the per-seed disturbance phases
-    hold_fraction = 0.9       # a value "holds" when at least this fraction of seeds holds every constraint
+    hold_fraction = 0.9       # a value "holds" a verdict when at least this fraction of seeds holds it
+    tracking_tol = 0.1        # m, a run holds its tracking when its error after settling is at most this
     precision = 0.1           # bisect each breaking point to within this fraction of its value
     max_rounds = 8            # bisection rounds at most
     set = { "output.log_every" = 100 }      # scenario keys for every run
@@ -17,6 +18,7 @@ scenario, and on a few crossed grids::
     [[controller]]            # each at its default gains, the same in every cell
     name = "AETM"
     set = { "controller.trigger" = "aetm" }
+    designed_for_bounds = true   # designed for the scenario's constraints (the paper's TBLF); default false
 
     [[axis]]                  # a scenario key (or keys: the same value to each) ...
     name = "command latency"
@@ -39,7 +41,7 @@ scenario, and on a few crossed grids::
 Every run's disturbance is the paper's sinusoids (its amplitudes x ``disturbance_scale``) with
 phases drawn per seed from ``default_rng([sample_seed, seed])``, the scenario's ``seed`` is the
 study seed (link losses, gusts, sensor noise), so seed ``j`` is the same world for every
-controller. The cells and the knobs' expansion are :mod:`quavmj.studies.robustness_cells`.
+controller. The cells and the knobs' expansion are :mod:`quavmj.studies.robustness.cells`.
 """
 
 from __future__ import annotations
@@ -56,10 +58,10 @@ from quavmj.studies.sweep_spec import _base_table, _flatten_overrides, _number, 
 __all__ = ["StudySpec", "Controller", "Axis", "Cross", "KNOBS", "load_study", "parse_study"]
 
 STUDY_KEYS = {"name", "base", "duration", "settle_s", "seeds", "sample_seed", "hold_fraction", "precision",
-              "max_rounds", "set", "controller", "axis", "cross", "wind", "burst", "formation"}  # fmt: skip
-AXIS_KEYS = {"name", "key", "knob", "unit", "to_si", "values", "spacing", "quantum", "set"}
+              "max_rounds", "set", "tracking_tol", "controller", "axis", "cross", "wind", "burst", "formation"}  # fmt: skip
+AXIS_KEYS = {"name", "key", "knob", "unit", "to_si", "values", "spacing", "quantum", "set", "controllers"}
 
-#: Study knobs: one axis value that sets several scenario keys (robustness_cells.knob_overrides).
+#: Study knobs: one axis value that sets several scenario keys (robustness.cells._knob).
 KNOBS = {
     "disturbance_scale": "factor on the paper's disturbance amplitudes (phases still drawn per seed)",
     "wind_speed": "mean wind along x [m/s] with Dryden gusts ([wind] sigma) on the drag model ([wind] drag_lin, drag_quad)",
@@ -74,6 +76,7 @@ class Controller:
 
     name: str
     set: dict[str, Any]
+    designed_for_bounds: bool = False  # designed for the scenario's constraints (the report says which)
 
 
 @dataclass(frozen=True)
@@ -89,6 +92,11 @@ class Axis:
     spacing: str  # log | linear
     quantum: float  # 0: continuous
     set: dict[str, Any]
+    controllers: tuple[str, ...] = ()  # the controllers run on this axis (empty: every one)
+
+    def runs(self, controller: str) -> bool:
+        """Whether ``controller`` is run along this axis."""
+        return not self.controllers or controller in self.controllers
 
     def snap(self, value: float) -> float:
         """``value`` on the axis's lattice (a multiple of ``quantum``), as a plain float or int."""
@@ -128,6 +136,7 @@ class StudySpec:
     wind: dict[str, Any] = field(default_factory=dict)
     burst: dict[str, Any] = field(default_factory=dict)
     formation: dict[str, Any] = field(default_factory=dict)
+    tracking_tol: float = 0.1  # m, the tracking verdict's bound on the error after settling
 
     def axis(self, name: str) -> Axis:
         return next(a for a in self.axes if a.name == name)
@@ -143,14 +152,18 @@ class StudySpec:
         table: dict[str, Any] = {
             "name": self.name, "base": self.base_label, "duration": self.duration, "settle_s": self.settle_s,
             "seeds": self.seeds, "sample_seed": self.sample_seed, "hold_fraction": self.hold_fraction,
-            "precision": self.precision, "max_rounds": self.max_rounds, "set": dict(self.set),
+            "precision": self.precision, "max_rounds": self.max_rounds, "tracking_tol": self.tracking_tol,
+            "set": dict(self.set),
             "wind": dict(self.wind), "burst": dict(self.burst), "formation": dict(self.formation),
-            "controller": [{"name": c.name, "set": dict(c.set)} for c in self.controllers],
+            "controller": [{"name": c.name, "set": dict(c.set), "designed_for_bounds": c.designed_for_bounds}
+                           for c in self.controllers],
             "axis": [], "cross": [],
         }  # fmt: skip
         for a in self.axes:
             entry: dict[str, Any] = {"name": a.name, "unit": a.unit, "to_si": a.to_si, "values": list(a.values),
                                      "spacing": a.spacing, "quantum": a.quantum, "set": dict(a.set)}  # fmt: skip
+            if a.controllers:
+                entry["controllers"] = list(a.controllers)
             entry.update({"knob": a.knob} if a.knob else {"key": list(a.keys)})
             table["axis"].append(entry)
         for c in self.crosses:
@@ -194,11 +207,14 @@ def _controller(entry: Any, i: int) -> Controller:
     where = f"controller[{i}]"
     if not isinstance(entry, dict):
         raise ConfigError(where, f"expected a table, got {_type_name(entry)}")
-    _unknown(entry, {"name", "set"}, where)
+    _unknown(entry, {"name", "set", "designed_for_bounds"}, where)
     name = entry.get("name")
     if not isinstance(name, str) or not name:
         raise ConfigError(f"{where}.name", "missing" if name is None else "expected a non-empty string")
-    return Controller(name, _set_table(entry.get("set", {}), f"{where}.set"))
+    designed = entry.get("designed_for_bounds", False)
+    if not isinstance(designed, bool):
+        raise ConfigError(f"{where}.designed_for_bounds", f"expected true or false, got {_type_name(designed)}")
+    return Controller(name, _set_table(entry.get("set", {}), f"{where}.set"), designed)
 
 
 def _axis(entry: Any, i: int) -> Axis:
@@ -247,7 +263,11 @@ def _axis(entry: Any, i: int) -> Axis:
     unit = entry.get("unit", "")
     if not isinstance(unit, str):
         raise ConfigError(f"{where}.unit", f"expected a string, got {_type_name(unit)}")
-    return Axis(name, keys, knob, unit, to_si, vals, spacing, quantum, _set_table(entry.get("set", {}), f"{where}.set"))
+    only = entry.get("controllers", [])
+    if not isinstance(only, list) or not all(isinstance(c, str) and c for c in only):
+        raise ConfigError(f"{where}.controllers", "expected an array of controller names")
+    return Axis(name, keys, knob, unit, to_si, vals, spacing, quantum, _set_table(entry.get("set", {}), f"{where}.set"),
+                tuple(only))
 
 
 def _cross(entry: Any, i: int, axes: dict[str, Axis]) -> Cross:
@@ -303,6 +323,9 @@ def parse_study(data: dict, root: str | Path | None = None) -> StudySpec:
     precision = float(_number(data.get("precision", 0.1), "precision"))
     if not precision > 0:
         raise ConfigError("precision", f"must be > 0, got {precision}")
+    tracking_tol = float(_number(data.get("tracking_tol", 0.1), "tracking_tol"))
+    if not (math.isfinite(tracking_tol) and tracking_tol > 0):
+        raise ConfigError("tracking_tol", f"must be > 0 m, got {tracking_tol}")
     max_rounds = int(_number(data.get("max_rounds", 8), "max_rounds", integer=True))
     if max_rounds < 0:
         raise ConfigError("max_rounds", f"must be >= 0, got {max_rounds}")
@@ -319,11 +342,16 @@ def parse_study(data: dict, root: str | Path | None = None) -> StudySpec:
             raise ConfigError(kind, f"two entries are named {dup!r}")
     if "cross" in data and not isinstance(data["cross"], list):
         raise ConfigError("cross", f"expected an array of tables ([[cross]]), got {_type_name(data['cross'])}")
+    known = {c.name for c in controllers}
+    for i, a in enumerate(axes):
+        for c in a.controllers:
+            if c not in known:
+                raise ConfigError(f"axis[{i}].controllers", f"no controller named {c!r} (controllers: {', '.join(known)})")
     by_name = {a.name: a for a in axes}
     crosses = tuple(_cross(e, i, by_name) for i, e in enumerate(data.get("cross", [])))
     spec = StudySpec(name, base, label, duration, settle_s, seeds, sample_seed, hold, precision, max_rounds, common,
                      controllers, axes, crosses, _table(data, "wind", WIND_DEFAULTS), _table(data, "burst", BURST_DEFAULTS),
-                     _table(data, "formation", FORMATION_DEFAULTS))  # fmt: skip
+                     _table(data, "formation", FORMATION_DEFAULTS), tracking_tol)  # fmt: skip
     _check(spec)
     return spec
 
@@ -331,7 +359,7 @@ def parse_study(data: dict, root: str | Path | None = None) -> StudySpec:
 def _check(spec: StudySpec) -> None:
     """The base with the common keys resolves, each controller's keys resolve, and every axis
     key exists in the resolved scenario (with the axis's own ``set`` applied)."""
-    from quavmj.studies.robustness_cells import base_overrides
+    from quavmj.studies.robustness.cells import base_overrides
 
     try:
         parse_scenario(spec.base, base_overrides(spec))

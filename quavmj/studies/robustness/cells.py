@@ -17,7 +17,7 @@ import numpy as np
 
 from quavmj.config.scenario import Scenario, parse_scenario
 from quavmj.physics.disturbances import PAPER_A1, PAPER_A2, PAPER_W1, PAPER_W2
-from quavmj.studies.robustness_spec import Axis, StudySpec
+from quavmj.studies.robustness.spec import Axis, StudySpec
 
 __all__ = ["Cell", "base_overrides", "cell_overrides", "cell_scenario", "grid_offsets"]
 

@@ -9,6 +9,8 @@ from __future__ import annotations
 import re
 from typing import Any
 
+import numpy as np
+
 from quavmj.studies.sweep_metrics import GROUPS
 
 __all__ = ["run_metrics", "COLUMNS"]
@@ -45,6 +47,12 @@ def run_metrics(summary: dict) -> dict[str, Any]:
         t = sum(e["transmissions"] for e in ev)
         c = sum(e["control_calls"] for e in ev)
         out[f"tx_{loop}"] = t
+        # the trigger's inter-event times over the formation: median of the agents' medians, the
+        # lowest 5th percentile and minimum, the mean fraction at one control period (Zeno-like)
+        for col, key, pick in (("iet_median", "iet_median_s", np.median), ("iet_p5", "iet_p5_s", min),
+                               ("iet_min", "iet_min_s", min), ("iet_at_period", "iet_at_period_fraction", np.mean)):
+            vals = [e[key] for e in ev if e.get(key) is not None]
+            out[f"{col}_{loop}"] = float(pick(vals)) if vals else None
         out[f"rate_{loop}"] = t / c if c else None
         d = [e["delivered"] for e in ev if "delivered" in e]
         out[f"delivered_{loop}"] = sum(d) if d else None

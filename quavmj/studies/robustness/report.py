@@ -1,0 +1,493 @@
+"""The robustness atlas's report: ``DIR/robustness.md`` and its figures, from the study's table only.
+
+Every number here is computed from the rows of ``results.parquet`` (the :class:`StudyResult`'s
+``rows``, each with its three verdicts from :mod:`quavmj.studies.robustness.verdicts`) and
+``sessions.jsonl``: the three breaking points of every (controller, axis) with the failure mode at
+each (:mod:`quavmj.studies.breaking_point`), hold fractions with two-sided Clopper-Pearson
+intervals, medians and 10-90 % bands of the tracking error, the crossed grids per verdict, the
+event triggers' inter-event times at the nominal point, and the transmissions AETM saves.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from pathlib import Path
+from typing import TYPE_CHECKING, Sequence
+
+import numpy as np
+
+from quavmj.outputs.files import write_atomic, write_png_atomic
+from quavmj.studies import breaking_point as bp
+from quavmj.studies.robustness.spec import KNOBS
+from quavmj.studies.robustness.verdicts import GROUP_NAMES, LABELS, VALID, VERDICTS, failure_mode
+
+if TYPE_CHECKING:
+    from quavmj.studies.robustness.atlas import StudyResult
+    from quavmj.studies.robustness.spec import Axis, StudySpec
+
+__all__ = ["write_report", "breaking_points", "format_breaking_point", "breaking_point_table", "headline_figure",
+           "describe_axes", "trigger_table", "nominal_rows", "failure_text"]
+
+#: Marker and line style per controller, so that controllers with the same curve stay visible.
+STYLES = (("o", "-"), ("s", "--"), ("^", "-."), ("D", ":"), ("v", "-"), ("P", "--"), ("X", "-."))
+
+
+def _slug(text: str) -> str:
+    return "".join(c if c.isalnum() else "_" for c in text).strip("_").lower()[:60]
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.4g}"
+
+
+def _axis_rows(rows: Sequence[dict], axis: str, controller: str) -> list[dict]:
+    return [r for r in rows if r["part"] == axis and r["controller"] == controller]
+
+
+def _at(rows: Sequence[dict], x: float) -> list[dict]:
+    return [r for r in rows if float(r["x"]) == x and r["status"] in VALID]
+
+
+def breaking_points(spec: StudySpec, rows: Sequence[dict]) -> dict[tuple[str, str, str], bp.Bracket]:
+    """(axis, controller, verdict) -> its bracket, from the rows of that axis (grid and bisection)."""
+    return {(a.name, c.name, v): bp.bracket(bp.levels(_axis_rows(rows, a.name, c.name), v), spec.hold_fraction)
+            for a in spec.axes for c in spec.controllers for v in VERDICTS}  # fmt: skip
+
+
+def _span(values: list[float], unit: str = "s") -> str:
+    lo, hi = min(values), max(values)
+    return f"{lo:.2f} {unit}" if math.isclose(lo, hi, abs_tol=5e-3) else f"{lo:.2f}-{hi:.2f} {unit}"
+
+
+def failure_text(runs: Sequence[dict], verdict: str) -> str:
+    """How the runs of one value that do not hold ``verdict`` broke: the constraint group crossed
+    first (how many, when), the tracking error, or the divergence time."""
+    bad = [r for r in runs if r.get(verdict) is False]
+    if not bad:
+        return ""
+    modes = [failure_mode(r) for r in bad]
+    diverged = [m["diverged_t"] for m in modes if m["diverged"] and m["diverged_t"] is not None]
+    n_div = sum(m["diverged"] for m in modes)
+    parts = []
+    if verdict == "holds_constraints":
+        first = Counter(m["crossed"][0] for m in modes if m["crossed"])
+        for g, k in first.most_common():
+            ts = [m["crossed"][1] for m in modes if m["crossed"] and m["crossed"][0] == g]
+            parts.append(f"{GROUP_NAMES.get(g, g)} crossed first in {k}/{len(bad)} at t = {_span(ts)}")
+    elif verdict == "holds_tracking":
+        errs = [m["max_err"] for m in modes if not m["diverged"] and m["max_err"] is not None]
+        if errs:
+            parts.append(f"error after settling {1e3 * float(np.median(errs)):.0f} mm (median of {len(errs)})")
+    if n_div:
+        parts.append(f"diverged {n_div}/{len(bad)}" + (f" at t = {_span(diverged)}" if diverged else ""))
+    return "; ".join(parts)
+
+
+def format_breaking_point(axis: Axis, br: bp.Bracket, rows: Sequence[dict] = (), verdict: str = "") -> str:
+    """One table cell: the breaking point with its bracket, how many seeds held there, and the
+    failure mode at the first failing value (from ``rows``, the axis's rows of this controller)."""
+    u = f" {axis.unit}" if axis.unit else ""
+    if br.lo is None and br.hi is None:
+        return "no valid runs"
+    if br.where == "beyond":
+        return f"beyond the range (≥ {_fmt(br.lo.value)}{u}; {br.lo.held}/{br.lo.n} held there)"
+    why = failure_text(_at(rows, br.hi.value), verdict) if verdict else ""
+    why = f" — {why}" if why else ""
+    if br.where == "below":
+        return f"below the range (< {_fmt(br.hi.value)}{u}; {br.hi.held}/{br.hi.n} held there{why})"
+    flag = "; holds again above" if br.non_monotone else ""
+    return (f"{_fmt(br.lo.value)}{u} ({br.lo.held}/{br.lo.n} held; fails at {_fmt(br.hi.value)}: "
+            f"{br.hi.held}/{br.hi.n}{why}){flag}")  # fmt: skip
+
+
+def breaking_point_table(spec: StudySpec, rows: Sequence[dict], verdict: str) -> list[str]:
+    """The markdown table of one verdict's breaking points: an axis per row, a controller per column."""
+    brackets = breaking_points(spec, rows)
+    md = ["| axis | " + " | ".join(c.name for c in spec.controllers) + " |", "|---|" + "---|" * len(spec.controllers)]
+    for a in spec.axes:
+        cells = [format_breaking_point(a, brackets[(a.name, c.name, verdict)], _axis_rows(rows, a.name, c.name), verdict)
+                 if a.runs(c.name) else "(not run on this axis)" for c in spec.controllers]  # fmt: skip
+        md.append(f"| {a.name} [{a.unit}] | " + " | ".join(cells) + " |")
+    return md
+
+
+def _stats(values: list[float]) -> tuple[float, float, float]:
+    if not values:
+        return math.nan, math.nan, math.nan
+    p10, p50, p90 = np.percentile(values, [10, 50, 90])
+    return float(p10), float(p50), float(p90)
+
+
+def _hold_curve(ax, lv: list[bp.Level], i: int, label: str, ms: float) -> None:
+    """One controller's hold fractions with their two-sided 95 % Clopper-Pearson intervals."""
+    xs = [level.value for level in lv]
+    ys = [level.held / level.n for level in lv]
+    ci = [bp.interval(level.held, level.n) for level in lv]
+    marker, line = STYLES[i % len(STYLES)]
+    ax.errorbar(xs, ys, yerr=[[y - c[0] for y, c in zip(ys, ci)], [c[1] - y for y, c in zip(ys, ci)]],
+                color=f"C{i}", marker=marker, ls=line, ms=ms, mfc="none", capsize=2, elinewidth=0.7, label=label)  # fmt: skip
+
+
+def _style_axis(ax, axis: Axis, fontsize: int = 8) -> None:
+    ax.set_xlabel(f"{axis.name} [{axis.unit}]" if axis.unit else axis.name, fontsize=fontsize)
+    if axis.spacing == "log":
+        ax.set_xscale("log")
+    ax.grid(alpha=0.3)
+
+
+def _plot_axis(out: Path, spec: StudySpec, axis: Axis, rows: Sequence[dict]) -> str | None:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(14.0, 3.4))
+    panels = fig.subplots(1, len(VERDICTS) + 1)
+    drawn = False
+    for i, c in enumerate(spec.controllers):
+        mine = _axis_rows(rows, axis.name, c.name)
+        for ax, verdict in zip(panels, VERDICTS):
+            lv = bp.levels(mine, verdict)
+            if lv:
+                drawn = True
+                _hold_curve(ax, lv, i, c.name, 5 - 0.6 * (i % 4))
+        xs = [level.value for level in bp.levels(mine, "holds_stability")]
+        if xs:
+            bands = [_stats([float(r["max_err"]) for r in _at(mine, x) if r.get("max_err") is not None
+                             and r["status"] != "diverged"]) for x in xs]  # fmt: skip
+            marker, line = STYLES[i % len(STYLES)]
+            panels[-1].plot(xs, [b[1] for b in bands], color=f"C{i}", marker=marker, ls=line, ms=5 - 0.6 * (i % 4),
+                            mfc="none", label=c.name)  # fmt: skip
+            panels[-1].fill_between(xs, [b[0] for b in bands], [b[2] for b in bands], color=f"C{i}", alpha=0.15, lw=0)
+    if not drawn:
+        return None
+    for ax, verdict in zip(panels, VERDICTS):
+        ax.axhline(spec.hold_fraction, color="0.4", ls=":", lw=1)
+        ax.set_ylim(-0.05, 1.05)
+        ax.set_title(f"holds its {LABELS[verdict]}", fontsize=9)
+        _style_axis(ax, axis)
+    panels[0].set_ylabel("fraction of seeds holding\n(95 % Clopper-Pearson)", fontsize=8)
+    panels[-1].axhline(spec.tracking_tol, color="0.4", ls=":", lw=1)
+    panels[-1].set_ylabel("max tracking error after settling [m]\n(median, 10-90 %; diverged left out)", fontsize=8)
+    panels[-1].set_yscale("log")
+    _style_axis(panels[-1], axis)
+    panels[0].legend(fontsize=7)
+    fig.suptitle(f"{axis.name}: {spec.seeds} seeds per value, {spec.duration:g} s runs", fontsize=9)
+    fig.tight_layout()
+    name = f"fig_axis_{_slug(axis.name)}.png"
+    write_png_atomic(fig, out / name)
+    return name
+
+
+def headline_figure(spec: StudySpec, rows: Sequence[dict], axes: Sequence[str], path: Path) -> Path:
+    """A row of panels per verdict, a column per axis in ``axes``: the fraction of seeds holding
+    that verdict against the value, per controller, with 95 % Clopper-Pearson intervals (the same
+    numbers as the report's curves)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(3.3 * len(axes), 2.6 * len(VERDICTS)))
+    grid = fig.subplots(len(VERDICTS), len(axes), squeeze=False)
+    for row_i, verdict in enumerate(VERDICTS):
+        for col, name in enumerate(axes):
+            ax, axis = grid[row_i, col], spec.axis(name)
+            for i, c in enumerate(spec.controllers):
+                lv = bp.levels(_axis_rows(rows, name, c.name), verdict)
+                if lv:
+                    _hold_curve(ax, lv, i, c.name, 4.5 - 0.6 * (i % 4))
+            ax.axhline(spec.hold_fraction, color="0.4", ls=":", lw=1)
+            ax.set_ylim(-0.05, 1.05)
+            _style_axis(ax, axis, 7)
+            ax.tick_params(labelsize=7)
+            if col == 0:
+                ax.set_ylabel(f"holds its {LABELS[verdict]}", fontsize=8)
+    grid[0, 0].legend(fontsize=6)
+    fig.suptitle(f"{spec.name}: fraction of {spec.seeds} seeds holding each verdict, {spec.duration:g} s runs",
+                 fontsize=9)  # fmt: skip
+    fig.tight_layout()
+    return write_png_atomic(fig, path)
+
+
+def _cross_grid(rows: Sequence[dict], part: str, controller: str, xs, ys, verdict: str):
+    grid = np.full((len(ys), len(xs)), np.nan)
+    counts = [["" for _ in xs] for _ in ys]
+    for iy, y in enumerate(ys):
+        for ix, x in enumerate(xs):
+            sel = [r for r in rows if r["part"] == part and r["controller"] == controller and float(r["x"]) == x
+                   and float(r["y"]) == y and r.get(verdict) is not None]  # fmt: skip
+            if sel:
+                held = sum(bool(r[verdict]) for r in sel)
+                grid[iy, ix] = held / len(sel)
+                counts[iy][ix] = f"{held}/{len(sel)}"
+    return grid, counts
+
+
+def _plot_cross(out: Path, spec: StudySpec, cross, rows: Sequence[dict]) -> str | None:
+    from matplotlib.figure import Figure
+
+    xs, ys = cross.values
+    ax_x, ax_y = spec.axis(cross.axes[0]), spec.axis(cross.axes[1])
+    k = len(spec.controllers)
+    fig = Figure(figsize=(3.0 * k + 1.0, 3.0 * len(VERDICTS)))
+    panels = fig.subplots(len(VERDICTS), k, squeeze=False)
+    image = None
+    for row_i, verdict in enumerate(VERDICTS):
+        for ax, c in zip(panels[row_i], spec.controllers):
+            grid, counts = _cross_grid(rows, cross.name, c.name, xs, ys, verdict)
+            image = ax.imshow(grid, origin="lower", vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
+            for iy in range(len(ys)):
+                for ix in range(len(xs)):
+                    ax.text(ix, iy, counts[iy][ix], ha="center", va="center", fontsize=6)
+            ax.set_xticks(range(len(xs)), [_fmt(x) for x in xs], fontsize=7)
+            ax.set_yticks(range(len(ys)), [_fmt(y) for y in ys], fontsize=7)
+            ax.set_xlabel(f"{ax_x.name} [{ax_x.unit}]", fontsize=7)
+            ax.set_title(f"{c.name}: {LABELS[verdict]}", fontsize=8)
+        panels[row_i, 0].set_ylabel(f"{ax_y.name} [{ax_y.unit}]", fontsize=7)
+    if image is not None:
+        fig.colorbar(image, ax=list(panels.ravel()), label="fraction of seeds holding", shrink=0.6)
+    fig.suptitle(f"{cross.name}: seeds holding each verdict", fontsize=9)
+    name = f"fig_cross_{_slug(cross.name)}.png"
+    write_png_atomic(fig, out / name)
+    return name
+
+
+def _rate(rows: Sequence[dict], **where) -> tuple[float | None, int, int]:
+    """Mean transmission rate (per control call) and constraint-holding/valid counts of the matching rows."""
+    sel = [r for r in rows if r["status"] in VALID and all(r.get(k) == v for k, v in where.items())]
+    rates = [float(r["rate"]) for r in sel if r.get("rate") is not None]
+    return (float(np.mean(rates)) if rates else None), sum(bool(r.get("holds_constraints")) for r in sel), len(sel)
+
+
+def _saved_table(spec: StudySpec, rows: Sequence[dict]) -> list[str]:
+    """AETM's transmissions against time-driven's at each level of the communication axes and cross."""
+    names = {c.name for c in spec.controllers}
+    if not {"AETM", "time"} <= names:
+        return ["(the study has no AETM and time-driven controllers to compare)"]
+    md = ["| where | value | AETM rate | time-driven rate | saved | AETM holds constraints | time-driven holds constraints |",
+          "|---|---|---|---|---|---|---|"]  # fmt: skip
+    comm = [a for a in spec.axes if any(k.startswith("network.") for k in a.keys) or a.knob == "burst_loss"]
+    for axis in comm:
+        for x in sorted({float(r["x"]) for r in rows if r["part"] == axis.name}):
+            ra, ha, na = _rate(rows, part=axis.name, controller="AETM", x=x)
+            rt, ht, nt = _rate(rows, part=axis.name, controller="time", x=x)
+            if not (na and nt):  # a bisection value of one of them only
+                continue
+            md.append(_saved_row(axis.name, f"{_fmt(x)} {axis.unit}", ra, rt, ha, na, ht, nt))
+    for cross in spec.crosses:
+        ua, ub = spec.axis(cross.axes[0]).unit, spec.axis(cross.axes[1]).unit
+        if not any(spec.axis(n) in comm for n in cross.axes):
+            continue
+        for x in cross.values[0]:
+            for y in cross.values[1]:
+                ra, ha, na = _rate(rows, part=cross.name, controller="AETM", x=x, y=y)
+                rt, ht, nt = _rate(rows, part=cross.name, controller="time", x=x, y=y)
+                md.append(_saved_row(cross.name, f"{_fmt(x)} {ua}, {_fmt(y)} {ub}", ra, rt, ha, na, ht, nt))
+    return md
+
+
+def _saved_row(where: str, value: str, ra, rt, ha, na, ht, nt) -> str:
+    saved = f"{1 - ra / rt:.0%}" if ra is not None and rt else "-"
+    fa = f"{ra:.3f}" if ra is not None else "-"
+    ft = f"{rt:.3f}" if rt is not None else "-"
+    return f"| {where} | {value} | {fa} | {ft} | {saved} | {ha}/{na} | {ht}/{nt} |"
+
+
+def describe_axes(spec: StudySpec) -> list[str]:
+    """What each axis changes, from the study file: its keys (or knob), its values and its ``set``."""
+    md = ["| axis | values | what changes (from the study file) |", "|---|---|---|"]
+    for a in spec.axes:
+        what = KNOBS[a.knob] if a.knob else ", ".join(f"`{k}`" for k in a.keys) + (
+            f" = value × {a.to_si:g}" if a.to_si != 1 else " = value")
+        if a.set:
+            what += "; with " + ", ".join(f"`{k} = {_val(v)}`" for k, v in a.set.items())
+        if a.controllers:
+            what += f" (only {', '.join(a.controllers)})"
+        vals = ", ".join(_fmt(v) for v in a.values)
+        md.append(f"| {a.name} | {vals} {a.unit}{' (log)' if a.spacing == 'log' else ''} | {what} |")
+    return md
+
+
+def _val(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return f'"{v}"' if isinstance(v, str) else str(v)
+
+
+def nominal_rows(spec: StudySpec, rows: Sequence[dict]) -> tuple[str, list[dict]]:
+    """The runs at the nominal point (the base scenario with the paper's disturbances at ×1: the
+    ``disturbance_scale`` axis at 1), with a label saying where they come from."""
+    axis = next((a for a in spec.axes if a.knob == "disturbance_scale" and 1.0 in a.values), None)
+    if axis is None:
+        return "", []
+    return f"{axis.name} = 1", [r for r in rows if r["part"] == axis.name and float(r["x"]) == 1.0 and r["status"] in VALID]
+
+
+def _loops(rows: Sequence[dict]) -> list[str]:
+    return sorted({k[len("iet_median_"):] for r in rows for k, v in r.items() if k.startswith("iet_median_") and v is not None})
+
+
+def _med(values) -> float | None:
+    vals = [float(v) for v in values if v is not None and not (isinstance(v, float) and math.isnan(v))]
+    return float(np.median(vals)) if vals else None
+
+
+def _min(values) -> float | None:
+    vals = [float(v) for v in values if v is not None and not (isinstance(v, float) and math.isnan(v))]
+    return min(vals) if vals else None
+
+
+def trigger_table(spec: StudySpec, rows: Sequence[dict]) -> list[str]:
+    """Per controller and loop at the nominal point: the inter-event times (median of the runs'
+    medians, lowest 5th percentile and minimum over the runs), the fraction of events one control
+    period after the previous (the shortest a trigger can give) and whether that makes it Zeno-like."""
+    label, nominal = nominal_rows(spec, rows)
+    if not nominal:
+        return ["(no nominal runs: the study has no disturbance-scale axis at ×1)"]
+    md = [f"At the nominal point ({label}: the base scenario, the paper's disturbances), over {spec.seeds} seeds. "
+          "The fraction at one period counts inter-event times equal to one control period, the shortest a trigger "
+          "can give: a loop whose events mostly come on consecutive calls fires at the step resolution (Zeno-like "
+          "there); a time-driven loop does so by design.", "",
+          "| controller | loop | transmissions per call | IET median [ms] | IET 5th pct [ms] | IET min [ms] | at one period | Zeno-like |",
+          "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for c in spec.controllers:
+        mine = [r for r in nominal if r["controller"] == c.name]
+        for loop in _loops(mine):
+            med = _med(r.get(f"iet_median_{loop}") for r in mine)
+            p5 = _min(r.get(f"iet_p5_{loop}") for r in mine)
+            mn = _min(r.get(f"iet_min_{loop}") for r in mine)
+            at = _med(r.get(f"iet_at_period_{loop}") for r in mine)
+            rate = _med(r.get(f"rate_{loop}") for r in mine)
+            every = rate is not None and rate > 1 - 1e-9
+            zeno = "time-driven (every call)" if every else ("yes" if at is not None and at >= 0.5 else
+                                                            ("partly" if at is not None and at > 0 else "no"))  # fmt: skip
+            md.append(f"| {c.name} | {loop} | {_f3(rate)} | {_ms(med)} | {_ms(p5)} | {_ms(mn)} | "
+                      f"{'-' if at is None else f'{at:.0%}'} | {zeno} |")  # fmt: skip
+    return md
+
+
+def _ms(v: float | None) -> str:
+    return "-" if v is None else f"{1e3 * v:.3g}"
+
+
+def _f3(v: float | None) -> str:
+    return "-" if v is None else f"{v:.3f}"
+
+
+def _designed(spec: StudySpec) -> str:
+    yes = [c.name for c in spec.controllers if c.designed_for_bounds]
+    no = [c.name for c in spec.controllers if not c.designed_for_bounds]
+    text = (f"Every controller is judged against the same constraints, the base scenario's (the paper's bounds on "
+            f"position, velocity, attitude and body rate).")  # fmt: skip
+    if yes:
+        text += f" Designed for them (barrier-Lyapunov backstepping): {', '.join(yes)}."
+    if no:
+        text += f" Not designed for them (they neither know nor enforce the bounds): {', '.join(no)}."
+    return text
+
+
+def _value_cell(sel: list[dict]) -> str:
+    if not sel:
+        return "-"
+    parts = []
+    for v in VERDICTS:
+        held = sum(bool(r.get(v)) for r in sel)
+        lo, hi = bp.interval(held, len(sel))
+        parts.append(f"{LABELS[v][0].upper()} {held}/{len(sel)} [{lo:.2f}, {hi:.2f}]")
+    errs = [float(r["max_err"]) * 1e3 for r in sel if r.get("max_err") is not None and r["status"] != "diverged"]
+    p10, p50, p90 = _stats(errs)
+    err = f"{p50:.1f} [{p10:.1f}-{p90:.1f}] mm" if errs else "-"
+    return "; ".join(parts) + f"; err {err}"
+
+
+def write_report(result: StudyResult) -> Path:
+    """Write ``robustness.md`` and its figures into the study's directory; its path."""
+    from quavmj.studies.robustness.atlas import sessions
+
+    spec, rows, out = result.spec, result.rows, result.out_dir
+    runs = {r["key"]: r for r in rows if r["key"] is not None and r["status"] is not None}
+    valid = [r for r in runs.values() if r["status"] in VALID]
+    compute = sum(float(r.get("worker_wall_s") or 0.0) for r in runs.values())
+    sess = sessions(out)
+    wall = sum(s["wall_s"] for s in sess)
+    n_grid = sum(r["round"] == 0 for r in rows)
+    rejected = [r for r in rows if r["status"] == "rejected"]
+    failed = [r for r in runs.values() if r["status"] == "failed"]
+    pending = [r for r in rows if r["status"] is None]
+    workers = sorted({s["workers"] for s in sess})
+    backends = sorted({s["backend"] for s in sess})
+    md = [f"# Robustness atlas: {spec.name}", ""]
+    if result.interrupted or pending:
+        md += [f"**Incomplete: {len(pending)} cells not run yet** (interrupted; re-run the same command to resume).", ""]
+    md += [
+        f"- **{len(runs)} runs** ({len(valid)} valid, {len(failed)} failed to run) for {len(rows)} cells: {n_grid} grid and "
+        f"crossed cells, {len(rows) - n_grid} in {result.rounds} bisection rounds; {len(rejected)} cells rejected by the scenario.",
+        f"- Seeds 0-{spec.seeds - 1} in every cell, shared by every controller (paired): seed *j* draws the disturbance "
+        f"phases from `default_rng([{spec.sample_seed}, j])` and is the scenario seed (links, gusts, noise). "
+        f"{spec.duration:g} s runs, tracking error after {spec.settle_s:g} s; base scenario `{spec.base_label}`.",
+        f"- Compute: {compute:.0f} s of runs; wall time {wall:.0f} s over {len(sess)} invocation(s) on "
+        f"{', '.join(map(str, workers))} worker(s) ({', '.join(backends)}).",
+        "- Three verdicts per run, from its own metrics (`quavmj/studies/robustness/verdicts.py`): it **holds its "
+        "constraints** when no agent crossed any bound at any step and it did not diverge; it **holds its tracking** "
+        f"when it did not diverge and its largest tracking error after settling is ≤ {spec.tracking_tol:g} m "
+        "(`tracking_tol`); it **holds its stability** when it did not diverge. A run that failed to run has no verdict. "
+        "The runs are not stopped at a crossing (`safety.strict` is off), so every run has all three.",
+        f"- A value holds a verdict when ≥ {spec.hold_fraction:.0%} of its seeds hold it. Each verdict's breaking point "
+        f"is the largest tested value up to which every tested value holds; each is bisected on its own, to within "
+        f"{spec.precision:.0%} (or one quantum), in at most {spec.max_rounds} rounds (a round tests the next value of "
+        "every verdict whose bracket is open, every seed; the three verdicts of a run come from the one run).",
+        f"- {_designed(spec)}",
+        "",
+        "## The axes",
+        "",
+        *describe_axes(spec),
+        "",
+        "## Breaking points",
+        "",
+        "At each breaking point: the last value that holds, the first that fails and its failure mode (over its "
+        "failing runs: the constraint group crossed first and when, the tracking error, the divergence time). "
+        "*Below the range*: the first tested value already fails; *beyond the range*: every tested value holds.",
+        "",
+    ]  # fmt: skip
+    for verdict in VERDICTS:
+        md += [f"### Holds its {LABELS[verdict]}", "", *breaking_point_table(spec, rows, verdict), ""]
+    n = spec.seeds
+    k_min = math.ceil(spec.hold_fraction * n - 1e-9)
+    also = f"; from {k_min}/{n}, ≥ {bp.lower_bound(k_min, n):.2f}" if k_min < n else ""
+    md += [f"*Confidence.* With {n} seeds a value holds when at least {k_min} hold. From {n}/{n} holding, the "
+           f"probability that a run holds is ≥ {bp.lower_bound(n, n):.2f} (95 %, one-sided Clopper-Pearson){also}. "
+           f"A failing value with {k_min - 1}/{n} holding has a hold probability ≤ {bp.upper_bound(k_min - 1, n):.2f}. "
+           "Every curve point below carries its two-sided 95 % Clopper-Pearson interval. The breaking points are "
+           "statements about these seeds' worlds, located to the bisection's precision, not exact thresholds.", ""]  # fmt: skip
+    md += ["## Event triggers", "", *trigger_table(spec, rows), ""]
+    for a in spec.axes:
+        md += [f"## {a.name}", ""]
+        fig = _plot_axis(out, spec, a, rows)
+        if fig:
+            md += [f"![{a.name}]({fig})", ""]
+        md += ["Per value: seeds holding their constraints (C), tracking (T) and stability (S) with the 95 % "
+               "Clopper-Pearson interval of each, and the tracking error after settling (median [10-90 %], diverged "
+               "runs left out).", "",
+               "| value | " + " | ".join(c.name for c in spec.controllers) + " |",
+               "|---|" + "---|" * len(spec.controllers)]  # fmt: skip
+        for x in sorted({float(r["x"]) for r in rows if r["part"] == a.name}):
+            cells = [_value_cell(_at(_axis_rows(rows, a.name, c.name), x)) for c in spec.controllers]
+            md.append(f"| {_fmt(x)} {a.unit} | " + " | ".join(cells) + " |")
+        md.append("")
+    if spec.crosses:
+        md += ["## Crossed grids", ""]
+        for cross in spec.crosses:
+            fig = _plot_cross(out, spec, cross, rows)
+            md += [f"### {cross.name}", "", f"![{cross.name}]({fig})" if fig else "", ""]
+    md += ["## Communication saved by AETM", "",
+           "Transmissions per control call (both loops, all agents), AETM against time-driven triggering (1 per call), "
+           "with the seeds holding their constraints at each level: does AETM still save, and does it still hold?", ""]  # fmt: skip
+    md += _saved_table(spec, rows) + [""]
+    if rejected:
+        md += ["## Rejected cells", "", "| part | controller | values | seed | why |", "|---|---|---|---|---|"]
+        for r in rejected:
+            vals = f"{r['axis']} = {_fmt(r['x'])}" + (f", {r['axis2']} = {_fmt(r['y'])}" if r["axis2"] else "")
+            md.append(f"| {r['part']} | {r['controller']} | {vals} | {r['seed']} | {r['message']} |")
+        md.append("")
+    if failed:
+        md += ["## Runs that raised", "", "| key | message |", "|---|---|"]
+        md += [f"| {r['key']} | {r['message']} |" for r in failed] + [""]
+    path = out / "robustness.md"
+    write_atomic(path, "\n".join(md))
+    return path
