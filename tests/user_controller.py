@@ -124,3 +124,15 @@ class DiesOnce(PythonPD):
             open(marker, "w").close()
             os._exit(3)
         super().reset(t, obs, airframe, h)
+
+
+class SleepsAtReset(PythonPD):
+    """PythonPD whose reset waits ``QUAVMJ_SLEEP_S`` seconds (default 0): a worker busy for a long
+    time, as one compiling a pipeline variant is, for the tests that stop a study meanwhile."""
+
+    def reset(self, t, obs, airframe, h):
+        import os
+        import time
+
+        time.sleep(float(os.environ.get("QUAVMJ_SLEEP_S", "0")))
+        super().reset(t, obs, airframe, h)

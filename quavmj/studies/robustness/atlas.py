@@ -157,7 +157,8 @@ def study(
 
     Raises:
         ConfigError: a bad study file, before anything runs.
-        KeyboardInterrupt: after the finished runs are journalled and the table written.
+        KeyboardInterrupt: (Ctrl-C or SIGTERM) after the finished runs are journalled and the table written;
+            the report is left to the run that resumes.
     """
     from quavmj.studies.sweep_backends import make_backend
 
@@ -172,6 +173,7 @@ def study(
     write_atomic(out / "study.toml", header)
 
     journal = Journal(out / "rows.jsonl")
+    import pyarrow.parquet  # noqa: F401  - now, so that a stop (Ctrl-C, SIGTERM) does not wait for the import
     rows: list[dict] = []
     tables: dict[str, dict] = {}
     engine = None
@@ -236,7 +238,7 @@ def study(
         counts[str(r["status"])] = counts.get(str(r["status"]), 0) + 1
     result = StudyResult(out, spec, table, len({r["key"] for r in table if r["key"]}), executed, rounds, wall,
                          n_workers, interrupted, counts)  # fmt: skip
-    if report:
+    if report and not interrupted:  # stopped: out quickly (the report's figures take seconds); a re-run writes it
         from quavmj.studies.robustness.report import write_report
 
         write_report(result)
@@ -282,7 +284,7 @@ def _sigterm_as_interrupt():
         return
 
     def handler(signum, frame):
-        raise KeyboardInterrupt
+        raise KeyboardInterrupt("SIGTERM")
 
     previous = signal.signal(signal.SIGTERM, handler)
     try:
@@ -333,6 +335,17 @@ def cmd_study(args: argparse.Namespace) -> int:
     try:
         res = study(args.file, args.out, quick=args.quick, backend=args.backend, workers=args.workers,
                     address=args.address, progress=tick)  # fmt: skip
+    except KeyboardInterrupt as err:
+        if bar is not None:
+            bar.close()
+        why = f" by {err}" if str(err).startswith("SIG") else ""
+        print(f"quavmj: interrupted{why}; the finished runs are kept (re-run the same command to resume)",
+              file=sys.stderr)  # fmt: skip
+        sys.stdout.flush()
+        sys.stderr.flush()
+        # Everything is written and fsynced: skip the interpreter's teardown, which with numba, LLVM and
+        # MuJoCo loaded took 7-9 s here under load (the 5 s stop of issue 33).
+        os._exit(130)
     finally:
         if bar is not None:
             bar.close()

@@ -33,7 +33,7 @@ from quavmj.studies.robustness.verdicts import (
     first_crossing,
 )
 
-__all__ = ["START", "END", "HEADLINE_AXES", "load_results", "findings", "update_page", "main"]
+__all__ = ["START", "END", "HEADLINE_AXES", "load_results", "findings", "update_page", "write_report_from", "main"]
 
 START, END = "<!-- findings:start -->", "<!-- findings:end -->"
 #: The headline figure's columns (those of the study that exist, in this order).
@@ -112,6 +112,17 @@ def findings(spec: StudySpec, rows: Sequence[dict], sessions: Sequence[dict], so
     return md
 
 
+def write_report_from(out: Path, spec: StudySpec, rows: list[dict]) -> Path:
+    """``DIR/robustness.md`` and its figures from the directory's results, e.g. of a stopped study."""
+    from quavmj.studies.robustness.atlas import StudyResult
+    from quavmj.studies.robustness.report import write_report
+
+    keys = {r["key"] for r in rows if r.get("key")}
+    pending = any(r.get("status") is None for r in rows)
+    rounds = max((int(r["round"]) for r in rows), default=0)
+    return write_report(StudyResult(Path(out), spec, rows, len(keys), 0, rounds, 0.0, 0, pending))
+
+
 def update_page(page: Path, block: Sequence[str]) -> None:
     """Replace the text between the page's markers with ``block`` (the page must have both)."""
     text = page.read_text()
@@ -126,9 +137,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, required=True, help="a finished study directory")
     ap.add_argument("--page", type=Path, default=None, help="the page whose findings block to replace (else: stdout)")
     ap.add_argument("--figure", type=Path, default=None, help="write the headline figure here")
+    ap.add_argument("--report", action="store_true",
+                    help="also (re)write DIR/robustness.md and its figures from DIR's results (nothing is run)")
     args = ap.parse_args(argv)
     try:
         spec, rows, sessions = load_results(args.out)
+        if args.report:
+            write_report_from(args.out, spec, rows)
         block = findings(spec, rows, sessions, str(args.out))
         if args.page is None:
             print("\n".join(block))
