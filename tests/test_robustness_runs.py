@@ -83,8 +83,8 @@ def test_the_regimes_hold_on_three_seeds_of_ten_second_runs(tmp_path):
 # --------------------------------------------------------------------------------------------
 # Stopping a study
 
-STOPPED = {"name": "stopped", "base": "hover", "duration": 0.3, "settle_s": 0.1, "seeds": 1, "max_rounds": 0,
-           "controller": [{"name": "PD", "set": {"controller.kind": "user_controller:PythonPD"}},
+STOPPED = {"name": "stopped", "base": "paper", "duration": 0.3, "settle_s": 0.1, "seeds": 1, "max_rounds": 0,
+           "controller": [{"name": "AETM", "set": {"controller.trigger": "aetm"}},  # the paper loop: in the cache
                           {"name": "busy", "set": {"controller.kind": "user_controller:SleepsAtReset"}}],
            "axis": [{"name": "mass", "key": "airframe.mass", "unit": "kg", "values": [1.4]}]}  # fmt: skip
 
@@ -125,5 +125,5 @@ def test_a_signal_stops_a_study_within_five_seconds_while_a_worker_is_busy(tmp_p
     assert took < 30.0, f"stopped {took:.1f} s after the signal: it waited for the busy worker"
     table = pq.read_table(out / "results.parquet").to_pylist()
     done = [r for r in table if r["status"] is not None]
-    assert [r["controller"] for r in done] == ["PD"] and done[0]["holds_stability"] is True
+    assert [r["controller"] for r in done] == ["AETM"] and done[0]["holds_stability"] is True
     assert [s["interrupted"] for s in map(json.loads, (out / "sessions.jsonl").read_text().splitlines())] == [True]
