@@ -23,7 +23,7 @@ BY_PATH = {"min_margin.p1": "m", "min_margin.p2": "m/s", "min_margin.att1": "rad
 BY_KEY = {
     "rms_track_err": "m", "max_track_err": "m", "meas_rms_pos_err": "m", "meas_rms_omega_err": "rad/s",
     "min_distance_t": "s", "settle_s_used": "s", "relative_speed": "m/s", "t": "s",
-    "real_time_factor": "1", "rate_vs_time_driven": "1", "seed": "1",
+    "real_time_factor": "1", "rate_vs_time_driven": "1", "iet_at_period_fraction": "1", "seed": "1",
     "agent": "index", "quav": "index", "agents": "index", "n_agents": "count", "links": "count", "count": "count",
     "transmissions": "count", "delivered": "count", "dropped": "count", "dropped_capacity": "count",
     "lost": "count", "out_of_range": "count", "stale": "count", "sent": "count", "control_calls": "count",
