@@ -29,6 +29,8 @@ from quavmj.controllers.kinematics import CPHI, CPSI, CTH, SPHI, SPSI, STH, thru
 from quavmj.controllers.observer import observe_attitude, observe_position
 from quavmj.controllers.params import FormationParams
 from quavmj.controllers.position import position_law
+from quavmj.controllers.realizable.records import RealizableState, fill_plant, pack_realizable
+from quavmj.controllers.realizable.step import realizable_step
 from quavmj.controllers.records import FormationRecord, FormationState
 from quavmj.controllers.rows import EXT, Z
 from quavmj.controllers.signals import (
@@ -118,8 +120,16 @@ class FormationController:
         self.signals = np.zeros((kp.n, N_SIGNALS))
         self.transmitted = np.zeros((kp.n, 2))
         self.signal_layout = dict(SIGNAL_LAYOUT)
+        if self.params.variant not in ("paper", "realizable"):
+            raise ValueError(f"variant: {self.params.variant!r} is not one of ['paper', 'realizable']")
         self.kernel = formation_step
         self.kernel_args = (kp, self._state)
+        self._real = None
+        if self.params.variant == "realizable":  # README §16: the same stages plus its own, one kernel
+            rr = pack_realizable(self.params.realizable, kp.n, kp.h, self.params.command_delay)
+            self._real = (rr, RealizableState.zeros(kp.n, rr.delay))
+            self.kernel = realizable_step
+            self.kernel_args = (kp, self._state, *self._real)
 
     # ---- interface -----------------------------------------------------------------------
     def reset(self, t: float, obs: Observation, airframe: Airframe | None = None, h: float | None = None) -> None:
@@ -132,6 +142,12 @@ class FormationController:
             raise ValueError(f"controller.dt: {self.dt} s, but the physics step is {h} s")
         if airframe is not None:
             self._check_airframe(airframe)
+        if self._real is not None:
+            if airframe is None or h is None:
+                raise ValueError("controller.variant = 'realizable' needs the airframe and the physics step at reset")
+            fill_plant(self._real[0], airframe, float(h))
+            for a in self._real[1]:
+                a[...] = 0
         obs = self._check_obs(obs)
         t = float(t)
         bounds = self.params.constraints.evaluate(np.array([t]), obs.leader_pos[None, :], self.n)
@@ -146,8 +162,9 @@ class FormationController:
         sig = np.zeros_like(self.signals)
         F, tau = np.zeros(self.n), np.zeros((self.n, 3))
         quat, R, acc = self._unused(obs)
-        formation_step(0, t, obs.pos, obs.vel, quat, R, obs.euler, obs.omega, obs.leader_pos,
-                       obs.leader_vel, acc, F, tau, sig, np.zeros_like(self.transmitted), self.kernel_args[0], S)
+        extra = () if self._real is None else (self._real[0], type(self._real[1])(*(a.copy() for a in self._real[1])))
+        self.kernel(0, t, obs.pos, obs.vel, quat, R, obs.euler, obs.omega, obs.leader_pos,
+                    obs.leader_vel, acc, F, tau, sig, np.zeros_like(self.transmitted), self.kernel_args[0], S, *extra)
         lo, hi = bounds["att1"][0][0], bounds["att1"][1][0]
         self._inside(sig[:, SIGNAL_LAYOUT["sigma_d"]], lo, hi,
                      "desired attitude Σ_d(0) outside constraint group att1", "att1")
@@ -163,8 +180,8 @@ class FormationController:
     def step(self, k: int, t: float, obs: Observation, thrust: np.ndarray, torque: np.ndarray) -> None:
         """README §11 steps 3–11 via the compiled kernel; writes ``thrust`` (N,), ``torque`` (N,3)."""
         quat, R, acc = self._unused(obs)
-        formation_step(k, t, obs.pos, obs.vel, quat, R, obs.euler, obs.omega, obs.leader_pos,
-                       obs.leader_vel, acc, thrust, torque, self.signals, self.transmitted, *self.kernel_args)
+        self.kernel(k, t, obs.pos, obs.vel, quat, R, obs.euler, obs.omega, obs.leader_pos,
+                    obs.leader_vel, acc, thrust, torque, self.signals, self.transmitted, *self.kernel_args)
 
     def counts(self) -> dict[str, np.ndarray]:
         """Transmissions so far per agent: ``{"p": (N,), "att": (N,)}`` (README §9)."""

@@ -73,6 +73,11 @@ class Airframe(NamedTuple):
     thrust_max: np.ndarray  # (N,) N, collective thrust limit (the minimum is 0)
     torque_max: np.ndarray  # (N,3) N m, |τ| limit per body axis
     gravity: float  # m/s², g > 0 (gravity is −g e₃ in the z-up world)
+    # A rotor airframe's mixer as plain numbers (None on the ideal airframe): [F, τ] = A f for rotor
+    # thrusts f in [0, rotor_f_max] (quavmj.physics.rotors), and the rotors' first-order lag.
+    allocation: np.ndarray | None = None  # (N,4,4)
+    rotor_f_max: np.ndarray | None = None  # (N,) N per rotor
+    tau_m: np.ndarray | None = None  # (N,) s, time constant of the actuator's first-order lag
 
 
 class Formation(NamedTuple):

@@ -17,6 +17,7 @@ import numpy as np
 
 from quavmj.controllers.constraints import StateConstraints
 from quavmj.controllers.graph import LeaderGraph
+from quavmj.controllers.realizable.params import RealizableParams
 
 __all__ = [
     "PAPER_OFFSETS", "ObserverParams", "PositionGains", "AttitudeGains", "TriggerParams",
@@ -127,8 +128,12 @@ def _default_constraints() -> StateConstraints:
 class ControllerGains:
     """Everything a user tunes (README §12 defaults): the part of the parameters that does not
     describe the plant, the formation or the constraints. psi_d ψ_d [rad] (N,); literal_signs:
-    the paper's + signs in (44)/(65) (diverges, correction #5 in README §13)."""
+    the paper's + signs in (44)/(65) (diverges, correction #5 in README §13). variant: "paper" (the
+    published design, bit for bit) or "realizable" (README §16: feasible commands with anti-windup,
+    the actuator lag inverted, the command delay predicted); realizable: that variant's settings."""
 
+    variant: str = "paper"
+    realizable: RealizableParams = field(default_factory=RealizableParams)
     psi_d: Num = 0.5
     literal_signs: bool = False
     observer_p: ObserverParams = field(default_factory=ObserverParams)
@@ -147,6 +152,7 @@ class FormationParams(ControllerGains):
 
     dt: control/observer step h [s]. mass [kg] (N,); inertia diag(J) [kg m²] (3,) or (N,3);
     g [m/s²]; offsets χ_i (N,3) [m] (sets N). graph, constraints: README §4, §3.
+    command_delay [s]: the command link's known fixed delay (the realizable variant predicts over it).
     """
 
     dt: float = 0.001
@@ -156,6 +162,7 @@ class FormationParams(ControllerGains):
     offsets: Num = PAPER_OFFSETS
     graph: LeaderGraph = field(default_factory=LeaderGraph.paper)
     constraints: StateConstraints = field(default_factory=_default_constraints)
+    command_delay: float = 0.0
 
     @property
     def n(self) -> int:

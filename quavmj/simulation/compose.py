@@ -136,6 +136,12 @@ def build_constraints(sc: Scenario) -> StateConstraints:
 _GROUP_KEYS = {"p1": "position", "p2": "velocity", "att1": "attitude", "att2": "rate"}
 
 
+def _command_delay(sc: Scenario) -> float:
+    """The command link's fixed delay [s] (0 on board): what the realizable variant predicts over."""
+    net = sc.network
+    return float(net.commands.latency) if net.command_link == "radio" else 0.0
+
+
 def build_controller(sc: Scenario) -> Controller:
     """The scenario's controller: the paper's with the scenario's parameters (all validated here),
     or the class its ``kind`` names, built as ``Class(params, formation)``."""
@@ -166,6 +172,7 @@ def build_controller(sc: Scenario) -> Controller:
             **{f.name: getattr(ctl, f.name) for f in dataclasses.fields(ControllerGains)},
             graph=build_graph(sc),
             constraints=build_constraints(sc),
+            command_delay=_command_delay(sc),
         )
         return FormationController(params)
     except ConfigError:

@@ -36,8 +36,16 @@ def observation(w: StepData, k: int) -> Observation:
 
 
 def airframe(w: StepData, sc: Scenario) -> Airframe:
-    return Airframe(w.mass.copy(), w.inertia.copy(), w.thrust_max.copy(), w.torque_max.copy(),
+    """The plant as the controller may know it; a rotor airframe adds its mixer and lag as numbers
+    (the lag: the mean of the spin-up and spin-down time constants, equal in the shipped presets)."""
+    base = Airframe(w.mass.copy(), w.inertia.copy(), w.thrust_max.copy(), w.torque_max.copy(),
                     float(sc.physics.gravity))
+    if sc.airframe.model != "rotors":
+        return base
+    rotors, n = sc.airframe.rotors(), w.mass.shape[0]
+    return base._replace(allocation=np.ascontiguousarray(np.broadcast_to(rotors.A, (n, 4, 4))),
+                         rotor_f_max=np.full(n, rotors.f_max),
+                         tau_m=np.full(n, 0.5 * (rotors.tau_up + rotors.tau_down)))
 
 
 def control_every(ctrl: Controller, h: float, steps: int) -> int:

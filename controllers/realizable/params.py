@@ -1,0 +1,31 @@
+"""What a user sets for the realizable variant (``controller.realizable.*``), README §16.6."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["RealizableParams"]
+
+
+@dataclass(frozen=True)
+class RealizableParams:
+    """eta_cmd: time constant [s] of the command filter on the torque (README §16.3), ≥ dt.
+    lag_gain: λτ_m, the rate of the actuator-error dynamics ė_τ = −λ e_τ in units of 1/τ_m (1: the
+    exact inverse of the lag). aw_rate: c [1/s] of the anti-windup auxiliary systems (README §16.2).
+    aw_gain: how much of the auxiliary state the laws take back (1: the full k₂ζ_p, k₄ζ_Θ).
+    predictor: predict the state over the command-link delay (README §16.4)."""
+
+    eta_cmd: float = 0.01
+    lag_gain: float = 1.0
+    aw_rate: float = 20.0
+    aw_gain: float = 1.0
+    predictor: bool = True
+
+    def check(self, dt: float) -> None:
+        """ValueError naming the field for a value outside its range."""
+        for name, ok in (("eta_cmd", self.eta_cmd >= dt), ("lag_gain", self.lag_gain > 0),
+                         ("aw_rate", self.aw_rate > 0), ("aw_gain", self.aw_gain >= 0)):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value == value and ok):
+                want = {"eta_cmd": f">= dt = {dt} s", "lag_gain": "> 0", "aw_rate": "> 0 1/s", "aw_gain": ">= 0"}[name]
+                raise ValueError(f"realizable.{name}: {value!r} must be {want}")
