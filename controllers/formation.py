@@ -29,6 +29,7 @@ from quavmj.controllers.kinematics import CPHI, CPSI, CTH, SPHI, SPSI, STH, thru
 from quavmj.controllers.observer import observe_attitude, observe_position
 from quavmj.controllers.params import FormationParams
 from quavmj.controllers.position import position_law
+from quavmj.controllers.realizable.gains import with_realizable_defaults
 from quavmj.controllers.realizable.records import RealizableState, fill_plant, pack_realizable
 from quavmj.controllers.realizable.step import realizable_step
 from quavmj.controllers.records import FormationRecord, FormationState
@@ -107,6 +108,8 @@ class FormationController:
 
     def __init__(self, params: FormationParams | None = None) -> None:
         self.params = params if params is not None else FormationParams()
+        if self.params.variant == "realizable":
+            self.params = with_realizable_defaults(self.params)
         kp: FormationRecord = self.params.pack()
         self.n = kp.n
         self.dt = kp.h

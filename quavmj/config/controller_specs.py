@@ -52,6 +52,14 @@ class ControllerSpec(ControllerGains):
             object.__setattr__(self, name, value)
         for name in ("observer", "init", "trigger"):
             object.__setattr__(self, name, None)
+        if self.variant not in ("paper", "realizable"):
+            raise ConfigError("variant", f"{self.variant!r} is not one of 'paper', 'realizable'")
+        if self.variant == "realizable":  # the variant's gains where the paper's defaults stand (resolved: stated)
+            from quavmj.controllers.realizable.gains import with_realizable_defaults
+
+            real = with_realizable_defaults(self)
+            for f in dataclasses.fields(ControllerGains):
+                object.__setattr__(self, f.name, getattr(real, f.name))
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,46 @@
+"""The realizable variant's default gains (README §16.6): where a gain is left at the paper's
+default, the variant uses its own, chosen for an airframe whose torque is bounded and lags.
+
+All gains are per unit mass and inertia already (the laws command accelerations: u_p [m/s²] and
+u_Θ [rad/s²]; F = m·|u|, τ = J u_Θ), so one set serves the 1.4 kg paper quad and the 27 g Crazyflie.
+What changes is the loop separation: the paper's rate loop (k₄ = 15) is 1.5× its attitude loop
+(k₃ = 10), and its DSC filters (η = 20 ms, 10 ms) differentiate the triggered, piecewise-constant
+Σ_d into angular-acceleration spikes the rotors cannot give. The variant keeps each loop ≥ 2× slower
+than the one inside it: position (k₁, k₂) = (1, 2), attitude k₃ = 4, rate k₄ = 20 [1/s], filters
+η = 50 ms and 30 ms, and a tilt guard of 0.75·π/6 (a 25 % reserve on the π/6 attitude bound for the
+overshoot a torque-limited attitude loop has).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+__all__ = ["REALIZABLE_DEFAULTS", "with_realizable_defaults"]
+
+#: (group, field) -> the variant's value, used where the field holds the paper's default.
+REALIZABLE_DEFAULTS = {
+    ("position", "k1"): 1.0,
+    ("position", "k2"): 2.0,
+    ("attitude", "k3"): 4.0,
+    ("attitude", "k4"): 20.0,
+    ("filters", "eta_att1"): 0.05,
+    ("filters", "eta_att2"): 0.03,
+    ("guards", "tilt_max"): 0.75 * math.pi / 6.0,
+}
+
+
+def with_realizable_defaults(gains):
+    """``gains`` (a ControllerGains dataclass) with the variant's defaults where a field is the paper's.
+
+    A field the user set to another value is kept; so is one set to exactly the paper's default
+    (it cannot be told from unset: README §16.6 says so)."""
+    from quavmj.controllers.params import ControllerGains
+
+    paper = ControllerGains()
+    groups = {}
+    for (group, name), value in REALIZABLE_DEFAULTS.items():
+        current = groups.get(group, getattr(gains, group))
+        if getattr(current, name) == getattr(getattr(paper, group), name):
+            groups[group] = dataclasses.replace(current, **{name: value})
+    return dataclasses.replace(gains, **groups) if groups else gains
