@@ -54,6 +54,11 @@ class ControllerSpec(ControllerGains):
             object.__setattr__(self, name, None)
         if self.variant not in ("paper", "realizable"):
             raise ConfigError("variant", f"{self.variant!r} is not one of 'paper', 'realizable'")
+        try:
+            self.realizable.check(0.0)
+        except ValueError as err:
+            name, _, rest = str(err).partition(": ")
+            raise ConfigError(name, rest) from None
         if self.variant == "realizable":  # the variant's gains where the paper's defaults stand (resolved: stated)
             from quavmj.controllers.realizable.gains import with_realizable_defaults
 

@@ -13,6 +13,7 @@ from quavmj.controllers.constraints import Bound, ConstraintGroup
 from quavmj.controllers.params import (
     AttitudeGains, ControllerGains, FilterParams, GuardParams, ObserverParams, PositionGains, TriggerParams,
 )  # fmt: skip
+from quavmj.controllers.realizable.params import RealizableParams
 
 __all__ = ["DOCS"]
 
@@ -40,6 +41,15 @@ DOCS: dict[type, dict[str, tuple[str, str, str]]] = {
     ControllerGains: {
         "psi_d": ("rad", "scalar or (N,)", "desired yaw psi_d"),
         "literal_signs": ("", "", "the paper's + signs in (44)/(65) (diverges; correction #5)"),
+        "variant": ("", "", "paper (the published design) or realizable (feasible commands, anti-windup, lag "
+                    "inversion, delay predictor: controllers/README.md §16)"),
+    },
+    RealizableParams: {
+        "eta_cmd": ("s", "scalar", "time constant of the command filter on the torque (§16.3), >= dt"),
+        "lag_gain": ("", "scalar", "rate of the actuator error in units of 1/tau_m (1: exact lag inverse)"),
+        "aw_rate": ("1/s", "scalar", "decay rate c of the anti-windup auxiliary systems (§16.2)"),
+        "aw_gain": ("", "scalar", "share of the auxiliary state the laws take back (1: k zeta)"),
+        "predictor": ("", "", "predict the state over the command link's fixed delay (§16.4)"),
     },
     ObserverParams: {
         "gamma": ("", "(3,) or (N,3)", "ESO gains (g1, g2, g3), L_j = g_j eps^j (must be Hurwitz)"),
