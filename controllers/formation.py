@@ -29,11 +29,11 @@ from quavmj.controllers.kinematics import CPHI, CPSI, CTH, SPHI, SPSI, STH, thru
 from quavmj.controllers.observer import observe_attitude, observe_position
 from quavmj.controllers.params import FormationParams
 from quavmj.controllers.position import position_law
-from quavmj.controllers.realizable.gains import with_realizable_defaults
-from quavmj.controllers.realizable.records import RealizableState, fill_plant, pack_realizable
+from quavmj.controllers.realizable.gains import scale_to_lag, with_realizable_defaults
+from quavmj.controllers.realizable.records import PL, RealizableState, fill_plant, pack_realizable
 from quavmj.controllers.realizable.step import realizable_step
 from quavmj.controllers.records import FormationRecord, FormationState
-from quavmj.controllers.rows import EXT, Z
+from quavmj.controllers.rows import ATT, EXT, Z
 from quavmj.controllers.signals import (
     C_E1, C_EA, C_EA1, C_EP, C_HA, C_HP, C_NA, C_NP, C_TA, C_TP, C_UA, C_UP, C_WA, C_WP, N_SIGNALS,
     SIGNAL_LAYOUT)
@@ -132,6 +132,7 @@ class FormationController:
             rr = pack_realizable(self.params.realizable, kp.n, kp.h, self.params.command_delay)
             self._real = (rr, RealizableState.zeros(kp.n, rr.delay))
             self.kernel = realizable_step
+            self._k34 = kp.attitude.gains[[ATT.k3, ATT.k4]].copy()
             self.kernel_args = (kp, self._state, *self._real)
 
     # ---- interface -----------------------------------------------------------------------
@@ -149,6 +150,9 @@ class FormationController:
             if airframe is None or h is None:
                 raise ValueError("controller.variant = 'realizable' needs the airframe and the physics step at reset")
             fill_plant(self._real[0], airframe, float(h))
+            q = self.kernel_args[0].attitude.gains  # README §16.6: the rate loop against the lag, from the params
+            q[ATT.k3], q[ATT.k4] = self._k34
+            scale_to_lag(q, ATT.k3, ATT.k4, self._real[0].plant[PL.tau])
             for a in self._real[1]:
                 a[...] = 0
         obs = self._check_obs(obs)

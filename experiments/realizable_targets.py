@@ -95,9 +95,14 @@ def cell(vs: list[dict]) -> str:
         bad = next(v for v in vs if not v["stable"])
         return f"diverged ({bad['message'][:60]})"
     held = sum(v["constraints"] for v in vs)
+    if held == len(vs):
+        cons = "held"
+    else:
+        first = min(v["first_violation_s"] if v["first_violation_s"] is not None else 1e9 for v in vs)
+        cons = f"crossed ({len(vs) - held}/{len(vs)}, first at {first:.2f} s)"
     tr = max(v["tracking_m"] for v in vs)
     sat = max(v["saturated_frac"] for v in vs)
-    out = f"stable; constraints {'held' if held == len(vs) else f'crossed ({len(vs) - held}/{len(vs)}, first at {min(v['first_violation_s'] or 1e9 for v in vs):.2f} s)'}"
+    out = f"stable; constraints {cons}"
     out += f"; max err {tr * 1000:.1f} mm; sat {sat * 100:.2f} %"
     saved = [v["saved"] for v in vs if v["saved"]]
     if saved:
@@ -113,13 +118,20 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=40.0)
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--out", default="results/realizable")
-    ap.add_argument("--only", default=None, help="run only the rows whose name contains this")
+    ap.add_argument("--only", default=None, help="run only the rows whose name contains one of these (comma-separated)")
+    ap.add_argument("--merge", nargs="+", default=None, help="no runs: merge these output directories into --out")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     results = {}
+    if a.merge:
+        for d in a.merge:
+            part = json.loads((Path(d) / "targets.json").read_text())
+            results.update(part["results"])
+            a.duration, a.seeds = part["duration_s"], part["seeds"]
+        results = {row: results[row] for row in CASES if row in results}
     for row, cols in CASES.items():
-        if a.only and a.only not in row:
+        if a.merge or (a.only and not any(o in row for o in a.only.split(","))):
             continue
         results[row] = {}
         for label, over, seeded in cols:
@@ -129,7 +141,7 @@ def main(argv=None) -> int:
             for s in seeds:
                 try:
                     vs.append(run_case(scenario, over, s, a.duration))
-                except Exception as err:  # a rejected start is a result too
+                except Exception as err:  # noqa: BLE001 - a rejected start is a result too
                     vs.append({"status": "rejected", "message": f"{type(err).__name__}: {err}"[:120], "stable": False})
                 print(json.dumps({"row": row, "controller": label, "seed": s, **vs[-1]}), file=sys.stderr, flush=True)
             results[row][label] = vs

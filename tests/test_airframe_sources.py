@@ -38,7 +38,7 @@ ARM_CF2 = 0.046  # m, Förster 2015 (Crazyswarm CRAZYFLIE_ARM_LENGTH); drone-mod
 
 
 def _line(text: str, key: str) -> str:
-    m = re.search(rf"^{key}\s*=.*$", text, re.M)
+    m = re.search(rf"^{key}\s*=.*$", text, re.MULTILINE)
     assert m, key
     return m.group(0)
 
@@ -51,7 +51,7 @@ def test_cf2_values_are_their_sources(key):
     want, _, tag = CF2[key]
     np.testing.assert_allclose(value, want, rtol=1e-4)
     assert tag in _line(text, key), f"{key}: the line does not cite {tag}"
-    assert re.search(rf"^#\s+{re.escape(tag)} ", text, re.M), f"{tag} is not defined in the file's header"
+    assert re.search(rf"^#\s+{re.escape(tag)} ", text, re.MULTILINE), f"{tag} is not defined in the file's header"
 
 
 def test_cf2_geometry_is_the_measured_arm():

@@ -14,7 +14,7 @@ import math
 
 from numba import njit
 
-__all__ = ["project_rotors", "project_box", "largest_step"]
+__all__ = ["largest_step", "project_box", "project_rotors"]
 
 
 @njit(cache=True, inline="always")

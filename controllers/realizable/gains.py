@@ -16,7 +16,10 @@ from __future__ import annotations
 import dataclasses
 import math
 
-__all__ = ["REALIZABLE_DEFAULTS", "with_realizable_defaults"]
+__all__ = ["LAG_BANDWIDTH", "REALIZABLE_DEFAULTS", "scale_to_lag", "with_realizable_defaults"]
+
+#: k₄τ_m at most: the rate loop's bandwidth against the inverted lag (README §16.6).
+LAG_BANDWIDTH = 1.45
 
 #: (group, field) -> the variant's value, used where the field holds the paper's default.
 REALIZABLE_DEFAULTS = {
@@ -44,3 +47,18 @@ def with_realizable_defaults(gains):
         if getattr(current, name) == getattr(getattr(paper, group), name):
             groups[group] = dataclasses.replace(current, **{name: value})
     return dataclasses.replace(gains, **groups) if groups else gains
+
+
+def scale_to_lag(gains, k3, k4, tau):
+    """The attitude gains of the record ``gains`` (rows ``k3``, ``k4``, each (N,3)) for the lag ``tau``
+    (N,) [s], in place: where k₄τ_m > LAG_BANDWIDTH, k₄ ← LAG_BANDWIDTH/τ_m and k₃ scaled with it
+    (the loop ratio kept). Why: the inversion's lead τ_m ṫ_f is k₄τ_m times the command at the rate
+    loop's bandwidth; above ~1.5 it leaves the feasible set on every transient (README §16.6)."""
+    import numpy as np
+
+    tau = np.asarray(tau, dtype=float).reshape(-1, 1)
+    with np.errstate(divide="ignore"):
+        cap = np.where(tau > 0, LAG_BANDWIDTH / np.where(tau > 0, tau, 1.0), np.inf)
+    ratio = np.minimum(1.0, cap / gains[k4])
+    gains[k4] *= ratio
+    gains[k3] *= ratio

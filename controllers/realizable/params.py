@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 __all__ = ["RealizableParams"]
@@ -26,6 +27,6 @@ class RealizableParams:
         for name, ok in (("eta_cmd", self.eta_cmd >= dt and self.eta_cmd > 0), ("lag_gain", self.lag_gain > 0),
                          ("aw_rate", self.aw_rate > 0), ("aw_gain", self.aw_gain >= 0)):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and value == value and ok):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
                 want = {"eta_cmd": f">= dt = {dt} s" if dt > 0 else "> 0 s", "lag_gain": "> 0", "aw_rate": "> 0 1/s", "aw_gain": ">= 0"}[name]
                 raise ValueError(f"realizable.{name}: {value!r} must be {want}")

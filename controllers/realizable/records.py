@@ -12,11 +12,18 @@ from collections import namedtuple
 from typing import NamedTuple
 
 import numpy as np
-
 from quavmj.controllers.realizable.params import RealizableParams
 
-__all__ = ["PL", "RG", "RealizableRecord", "RealizableState", "pack_realizable", "fill_plant", "MODE_BOX",
-           "MODE_ROTORS"]
+__all__ = [
+    "MODE_BOX",
+    "MODE_ROTORS",
+    "PL",
+    "RG",
+    "RealizableRecord",
+    "RealizableState",
+    "fill_plant",
+    "pack_realizable",
+]
 
 #: rows of ``RealizableRecord.plant`` (each (N,)): the box limits (ideal airframe), the lag time
 #: constant τ_m [s], the exact per-step decay e^{−h/τ} and mean factor of the lag, the hover thrust.
@@ -51,7 +58,7 @@ class RealizableState(NamedTuple):
     sat: np.ndarray  # (N,) int64 steps on which the projection changed the command
 
     @classmethod
-    def zeros(cls, n: int, delay: int) -> "RealizableState":
+    def zeros(cls, n: int, delay: int) -> RealizableState:
         return cls(np.zeros((n, 4)), np.zeros((delay + 1, n, 4)), np.zeros(1, np.int64), np.zeros((n, 3)),
                    np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((4, n, 3)), np.zeros((n, 4)),
                    np.zeros((3, 3)), np.zeros((3, 4)), np.zeros(n, np.int64))
@@ -62,7 +69,7 @@ def pack_realizable(p: RealizableParams, n: int, dt: float, delay_s: float) -> R
     p.check(dt)
     if not (isinstance(delay_s, (int, float)) and math.isfinite(delay_s) and delay_s >= 0):
         raise ValueError(f"command_delay: {delay_s!r} must be a finite number >= 0 s")
-    delay = int(math.floor(delay_s / dt + 0.5))
+    delay = math.floor(delay_s / dt + 0.5)
     gains = np.array([p.eta_cmd, p.lag_gain, p.aw_rate, p.aw_gain], dtype=float)
     return RealizableRecord(gains, np.zeros((len(PL), n)), np.zeros((n, 4, 4)), np.zeros(n),
                             np.zeros(1, np.int64), delay, int(bool(p.predictor)))

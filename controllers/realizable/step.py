@@ -19,12 +19,20 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
-
 from quavmj.controllers.attitude import attitude_law, gyro_term3
 from quavmj.controllers.constraints import evaluate_bounds
 from quavmj.controllers.extraction import extraction_stage
 from quavmj.controllers.filters import filters_stage
-from quavmj.controllers.kinematics import CPHI, CPSI, CTH, SPHI, SPSI, STH, TTH, thrust_axis3
+from quavmj.controllers.kinematics import (
+    CPHI,
+    CPSI,
+    CTH,
+    SPHI,
+    SPSI,
+    STH,
+    TTH,
+    thrust_axis3,
+)
 from quavmj.controllers.observer import observe_attitude, observe_position
 from quavmj.controllers.position import position_law
 from quavmj.controllers.realizable.allocation import project_box, project_rotors
@@ -34,10 +42,25 @@ from quavmj.controllers.realizable.predictor import lag_advance1, predict_agent
 from quavmj.controllers.realizable.records import MODE_ROTORS, PL, RG
 from quavmj.controllers.rows import ATT, EXT, POS, Z
 from quavmj.controllers.signals import (
-    C_E1, C_EA, C_EA1, C_EP, C_F, C_HA, C_HP, C_NA, C_NP, C_TA, C_TP, C_UA, C_UP, C_WA, C_WP)
+    C_E1,
+    C_EA,
+    C_EA1,
+    C_EP,
+    C_F,
+    C_HA,
+    C_HP,
+    C_NA,
+    C_NP,
+    C_TA,
+    C_TP,
+    C_UA,
+    C_UP,
+    C_WA,
+    C_WP,
+)
 from quavmj.controllers.trigger import trigger_stage
 
-__all__ = ["realizable_step", "realize_stage", "realizable_store", "predict_stage"]
+__all__ = ["predict_stage", "realizable_step", "realizable_store", "realize_stage"]
 
 
 @njit(cache=True, inline="always")
@@ -135,7 +158,7 @@ def command_filter_advance(Q, h):
 @njit(cache=True, inline="always")
 def realizable_store(first, k, t, pos, euler, omega, thrust, torque, P, S, R, Q, signals, transmitted):
     """Step 9 (module docstring): outputs, delay buffer, lag model, the observers' samples and drives."""
-    z, tr, tr_prev, J, g = S.z, S.trig, S.trig_prev, P.inertia, P.g
+    z, tr_prev, J, g = S.z, S.trig_prev, P.inertia, P.g
     pl, D = R.plant, R.delay
     slot, arrive = k % (D + 1), (k - D) % (D + 1)
     for i in range(pos.shape[0]):
