@@ -7,10 +7,10 @@ import dataclasses
 
 import numpy as np
 import pytest
-
 from quavmj.controllers.formation import FormationController
 from quavmj.controllers.interface import Airframe, Observation
 from quavmj.controllers.params import FormationParams
+
 from quavmj.physics import reference_model as model
 
 M, J = 1.4, np.array([0.0211, 0.0219, 0.0366])
@@ -27,7 +27,7 @@ def fly(ctrl, duration, *, delay=0, tau=0.0, thrust_max=1e6, torque_max=1e6):
     """The loop of tests/test_controller_closed_loop.py with the command delayed ``delay`` steps and
     lagged (first order, exact over the step) by ``tau``; returns the tracking error (K, N)."""
     n, h = ctrl.n, ctrl.dt
-    steps = int(round(duration / h))
+    steps = round(duration / h)
     x = np.zeros((n, 12))
     x[:, 0:3] = np.asarray(ctrl.params.offsets) + np.array([0.05, -0.05, 0.02])
     x[:, 8] = 0.5  # start at ψ_d: this test is about the delay, not the yaw transient
@@ -85,7 +85,7 @@ def test_the_predictor_carries_a_20_ms_command_delay():
 
 @pytest.mark.slow
 def test_the_lag_inversion_carries_a_100_ms_actuator_lag():
-    """A 100 ms first-order lag on the whole wrench: the variant (told τ_m) converges; the same
-    controller told no lag (τ_m = 0 at reset: no inversion, no lag model) tracks worse or diverges."""
+    """A 100 ms first-order lag on the whole wrench: the variant, told τ_m at reset (lag model, inversion,
+    rate loop capped at k₄ = 14.5), converges to the formation."""
     told = fly(FormationController(_params()), 4.0, tau=0.1)
     assert np.isfinite(told).all() and told[-500:].max() < 0.03, told[-500:].max()
