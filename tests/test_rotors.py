@@ -203,9 +203,10 @@ def test_the_large_presets_hover_under_the_se3_baseline(preset):
 
 @pytest.mark.slow  # > 7 s here on a cold cache (a pipeline variant of its own to compile)
 def test_a_crazyflie_hovers_under_the_se3_baseline():
-    """cf2 preset (27 g, 72 ms rotor lag), 0.2 m off its reference: the SE(3) baseline at its default
-    gains (accelerations, scaled by the airframe's m and J at reset) brings it to within 5 mm in 6 s.
-    (The PID baseline at its default gains does not survive the 72 ms lag from this start: README.)"""
+    """cf2 preset (27 g, 145 ms rotor lag since issue 34: drone-models cf2x_L250), 0.2 m off its
+    reference: the SE(3) baseline at its default gains (accelerations, scaled by the airframe's m and
+    J at reset) brings it to within 5 mm in 6 s. (The PID baseline at its default gains did not
+    survive the earlier preset's 72 ms lag from this start: README.)"""
     for kind in ("se3",):
         sc = quavmj.load_scenario("hover", {
             "duration": 6.0, "airframe.model": "rotors", "airframe.preset": "cf2", "disturbance": [],
