@@ -73,14 +73,19 @@ def test_without_lag_delay_or_limits_the_variant_is_the_paper_law():
 
 @pytest.mark.slow  # several seconds of Python loop
 def test_the_predictor_carries_a_20_ms_command_delay():
-    """20 ms between command and actuator: with the predictor the formation converges as without a
-    delay; with it off (the law on the measured state) the tracking error is larger."""
-    on = fly(FormationController(_params(command_delay=0.02)), 4.0, delay=20)
+    """20 ms between command and actuator. With an exact prediction the delayed loop is the undelayed
+    one shifted by D h (README §16.4): the predictor's run stays closer to the undelayed run shifted
+    by 20 steps than the same controller with the predictor off (the law on the measured state)."""
+    D = 20
+    ref = fly(FormationController(_params()), 3.0)
+    on = fly(FormationController(_params(command_delay=0.02)), 3.0, delay=D)
     off_params = _params(command_delay=0.02)
     off = fly(FormationController(dataclasses.replace(
-        off_params, realizable=dataclasses.replace(off_params.realizable, predictor=False))), 4.0, delay=20)
-    assert np.isfinite(on).all() and on[-500:].max() < 0.02, on[-500:].max()
-    assert not np.isfinite(off).all() or off[-500:].max() > 1.5 * on[-500:].max()
+        off_params, realizable=dataclasses.replace(off_params.realizable, predictor=False))), 3.0, delay=D)
+    assert np.isfinite(on).all()
+    d_on = np.abs(on[D:] - ref[:-D]).max()
+    d_off = np.abs(off[D:] - ref[:-D]).max() if np.isfinite(off).all() else np.inf
+    assert d_on < 0.5 * d_off, (d_on, d_off)
 
 
 @pytest.mark.slow
