@@ -144,3 +144,17 @@ def test_realizable_defaults_replace_only_paper_defaults():
     assert g.attitude.k4 == REALIZABLE_DEFAULTS[("attitude", "k4")]
     assert g.position.k1 == REALIZABLE_DEFAULTS[("position", "k1")]
     assert with_realizable_defaults(g) == g  # idempotent
+
+
+def test_the_rate_loop_is_capped_against_the_lag():
+    """k₄ ← min(k₄, LAG_BANDWIDTH/τ_m) per agent, k₃ scaled by the same factor, no lag: unchanged."""
+    from quavmj.controllers.realizable.gains import LAG_BANDWIDTH, scale_to_lag
+
+    g = np.ones((11, 3, 3))
+    g[0], g[1] = 4.0, 20.0
+    scale_to_lag(g, 0, 1, np.array([0.145, 0.02, 0.0]))
+    np.testing.assert_allclose(g[1, 0], LAG_BANDWIDTH / 0.145)
+    np.testing.assert_allclose(g[0, 0], 4.0 * (LAG_BANDWIDTH / 0.145) / 20.0)
+    np.testing.assert_allclose(g[1, 1:], 20.0)  # 0.725 / 0.02 = 36 > 20: not capped; τ = 0: never
+    np.testing.assert_allclose(g[0, 1:], 4.0)
+    assert (g[2:] == 1.0).all()  # no other row touched

@@ -19,7 +19,7 @@ import math
 __all__ = ["LAG_BANDWIDTH", "REALIZABLE_DEFAULTS", "scale_to_lag", "with_realizable_defaults"]
 
 #: k₄τ_m at most: the rate loop's bandwidth against the inverted lag (README §16.6).
-LAG_BANDWIDTH = 1.45
+LAG_BANDWIDTH = 0.725
 
 #: (group, field) -> the variant's value, used where the field holds the paper's default.
 REALIZABLE_DEFAULTS = {
@@ -53,7 +53,7 @@ def scale_to_lag(gains, k3, k4, tau):
     """The attitude gains of the record ``gains`` (rows ``k3``, ``k4``, each (N,3)) for the lag ``tau``
     (N,) [s], in place: where k₄τ_m > LAG_BANDWIDTH, k₄ ← LAG_BANDWIDTH/τ_m and k₃ scaled with it
     (the loop ratio kept). Why: the inversion's lead τ_m ṫ_f is k₄τ_m times the command at the rate
-    loop's bandwidth; above ~1.5 it leaves the feasible set on every transient (README §16.6)."""
+    loop's bandwidth; above ~0.7 the torque-limited attitude loop overshoots its π/6 bound on the paper's initial transient (measured: k₄ = 20 at τ_m = 50 ms crossed att1 at 0.50 s; k₄ = 14.5 held it) (README §16.6)."""
     import numpy as np
 
     tau = np.asarray(tau, dtype=float).reshape(-1, 1)
