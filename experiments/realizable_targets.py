@@ -31,7 +31,7 @@ ROT = {"airframe.model": "rotors"}
 CF2 = {"airframe.model": "rotors", "airframe.preset": "cf2"}
 # drone-models cf2x_L250 drag_matrix: linear body drag 0.0147, 0.0147, 0.0128 N/(m/s) (needed for wind)
 CF2_DRAG = {"airframe.drag_lin": [0.0147, 0.0147, 0.0128]}
-DRYDEN = {"disturbance": [{"kind": "dryden", "sigma": 0.5}]}
+DRYDEN = {"disturbance": [{"kind": "dryden", "sigma": [0.5, 0.5, 0.5]}]}
 RADIO = {"network.command_link": "radio"}
 SE3 = {"controller": {"kind": "se3"}}
 
