@@ -130,10 +130,18 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     results = {}
     if a.merge:
-        for d in a.merge:
-            part = json.loads((Path(d) / "targets.json").read_text())
-            results.update(part["results"])
-            a.duration, a.seeds = part["duration_s"], part["seeds"]
+        for d in a.merge:  # a finished run's directory, or the JSON lines a run printed (a partial run)
+            if Path(d).is_dir():
+                part = json.loads((Path(d) / "targets.json").read_text())
+                results.update(part["results"])
+                continue
+            rows: dict = {}
+            for line in Path(d).read_text().splitlines():
+                if line.startswith("{"):
+                    v = json.loads(line)
+                    rows.setdefault(v.pop("row"), {}).setdefault(v.pop("controller"), []).append(v)
+            for row, cols in rows.items():
+                results.setdefault(row, {}).update(cols)
         results = {row: results[row] for row in CASES if row in results}
     for row, cols in CASES.items():
         if a.merge or (a.only and not any(o in row for o in a.only.split(","))):
