@@ -197,7 +197,7 @@ CASES = [
      "airframe.thrust_max: is set by the rotors with model = 'rotors' (4 f_max and the torques of the preset's "
      "geometry); leave it out"),
     ("airframe-thrust-below-hover", sets("airframe.model='rotors'", "airframe.preset='cf2'", "airframe.mass=0.1"),
-     "airframe.preset: agent 0: 4 x f_max = 0.575 N cannot lift 0.1 kg (weight 0.98 N): thrust-to-weight < 1"),
+     "airframe.preset: agent 0: 4 x f_max = 0.48 N cannot lift 0.1 kg (weight 0.98 N): thrust-to-weight < 1"),
     ("aerodynamics-on-ideal", sets("aerodynamics.downwash=true"),
      "aerodynamics.downwash: needs airframe.model = 'rotors' (it acts on the rotors)"),
     ("drag-negative", sets("airframe.drag_lin=[0.1, -0.1, 0.1]"),
