@@ -92,5 +92,5 @@ def test_the_predictor_carries_a_20_ms_command_delay():
 def test_the_lag_inversion_carries_a_100_ms_actuator_lag():
     """A 100 ms first-order lag on the whole wrench: the variant, told τ_m at reset (lag model, inversion,
     rate loop capped at k₄ = 7.25), converges to the formation."""
-    told = fly(FormationController(_params()), 4.0, tau=0.1)
-    assert np.isfinite(told).all() and told[-500:].max() < 0.03, told[-500:].max()
+    told = fly(FormationController(_params()), 6.0, tau=0.1)
+    assert np.isfinite(told).all() and told[-500:].max() < 0.02, told[-500:].max()
