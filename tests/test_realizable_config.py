@@ -8,6 +8,7 @@ import math
 import pytest
 
 import quavmj
+from quavmj.config.inert import InertKeyWarning
 from quavmj.config.schema import ConfigError
 from quavmj.simulation.compose import build_controller
 
@@ -37,8 +38,9 @@ def test_the_controller_is_told_the_command_links_delay():
     ctrl = build_controller(radio)
     assert ctrl.params.command_delay == 0.012 and ctrl.kernel_args[2].delay == 12
     assert ctrl.kernel_args[3].buf.shape[0] == 13  # D + 1 slots
-    onboard = build_controller(quavmj.load_scenario("paper", {"controller.variant": "realizable",
-                                                              "network.commands.latency": 0.012}))
+    with pytest.warns(InertKeyWarning, match="network.commands"):  # said, and ignored: no radio
+        onboard = build_controller(quavmj.load_scenario("paper", {"controller.variant": "realizable",
+                                                                  "network.commands.latency": 0.012}))
     assert onboard.params.command_delay == 0.0 and onboard.kernel_args[2].delay == 0
     paper = build_controller(quavmj.load_scenario("paper"))
     assert len(paper.kernel_args) == 2  # the published design's kernel and records, as before

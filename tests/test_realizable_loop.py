@@ -74,7 +74,7 @@ def test_without_lag_delay_or_limits_the_variant_is_the_paper_law():
 @pytest.mark.slow  # several seconds of Python loop
 def test_the_predictor_carries_a_20_ms_command_delay():
     """20 ms between command and actuator. With an exact prediction the delayed loop is the undelayed
-    one shifted by D h (README §16.4): the predictor's run stays closer to the undelayed run shifted
+    one shifted by D h (controllers/README.md §16.4): the predictor's run stays closer to the undelayed run shifted
     by 20 steps than the same controller with the predictor off (the law on the measured state)."""
     D = 20
     ref = fly(FormationController(_params()), 3.0)

@@ -148,7 +148,7 @@ def test_quick_form_has_three_seeds_four_values_per_axis_and_ten_second_runs():
 
 def test_shipped_study_covers_every_axis_and_controller_of_the_issue():
     spec = load_study(REPO / "experiments" / "robustness.toml")
-    assert [c.name for c in spec.controllers] == ["AETM", "fixed", "time", "SE(3)", "PID"]
+    assert [c.name for c in spec.controllers] == ["AETM", "fixed", "time", "realizable", "SE(3)", "PID"]
     assert spec.seeds >= 10 and len(spec.crosses) == 2
     cells = grid_cells(spec)
     per_axis = sum(len(a.values) * sum(a.runs(c.name) for c in spec.controllers) for a in spec.axes)
