@@ -21,7 +21,9 @@ __all__ = ["FormationEnv", "FormationVectorEnv", "FormationParallelEnv", "EnvCon
            "register", "parallel_env"]
 
 #: The registered ids and their default keyword arguments.
-ENV_IDS = {"quavmj/Formation-v0": {"scenario": "paper"}, "quavmj/Hover-v0": {"scenario": "hover"}}
+#: Both draw their initial errors and disturbance phases from the reset's seed (``reset_ranges=True``).
+ENV_IDS = {"quavmj/Formation-v0": {"scenario": "paper", "reset_ranges": True},
+           "quavmj/Hover-v0": {"scenario": "hover", "reset_ranges": True}}
 
 
 def register() -> None:

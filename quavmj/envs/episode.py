@@ -18,10 +18,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from quavmj.config.scenario import Scenario, load_scenario
+from quavmj.config.scenario import Scenario, load_scenario, scenario_table
 from quavmj.config.schema import ConfigError
 from quavmj.controllers.constraints import GROUPS
 from quavmj.envs.action_controller import ActionController
+from quavmj.envs.action_types import Limits, check_action_type, typed_map
+from quavmj.envs.inner_loops import TrackingController
+from quavmj.envs.randomize import ResetRanges, check_randomize, draw
 from quavmj.envs.reward import RewardWeights, reward
 from quavmj.envs.spaces import ActionMap, Observer, check_action, observation_bounds, others_index, received_view
 from quavmj.physics import wrench_callback
@@ -50,6 +53,11 @@ class EnvConfig:
             twice the airframe preset's collision radius.
         action_units: ``"normalised"`` ([−1, 1] onto the airframe's limits) or ``"physical"`` (N, N·m):
             :class:`~quavmj.envs.spaces.ActionMap`.
+        action_type: ``None`` (today's map), ``"wrench"``, ``"rotors"``, ``"attitude"`` or ``"velocity"``:
+            :mod:`quavmj.envs.action_types`.
+        reset_ranges: the initial errors and disturbance phases ``reset`` draws from its seed
+            (:class:`~quavmj.envs.randomize.ResetRanges`); ``None``: the scenario's own initial state.
+        randomize: ``{name: (low, high)}`` drawn per episode (:mod:`quavmj.envs.randomize`).
     """
 
     control_period: float = 0.01
@@ -57,6 +65,9 @@ class EnvConfig:
     terminate_on_violation: bool = True
     collision_distance: float | None = None
     action_units: str = "normalised"
+    action_type: str | None = None
+    reset_ranges: ResetRanges | None = None
+    randomize: dict | None = None
 
 
 def _serveable(sc: Scenario, cfg: EnvConfig) -> int:
@@ -78,6 +89,9 @@ def _serveable(sc: Scenario, cfg: EnvConfig) -> int:
         raise ConfigError("action_units", f"must be 'normalised' or 'physical', got {cfg.action_units!r}")
     if cfg.collision_distance is not None and not (np.isfinite(cfg.collision_distance) and cfg.collision_distance >= 0):
         raise ConfigError("collision_distance", f"must be a number >= 0 m, got {cfg.collision_distance!r}")
+    check_action_type(cfg.action_type, sc.airframe.model)
+    if cfg.reset_ranges is not None and not isinstance(cfg.reset_ranges, ResetRanges):
+        raise ConfigError("reset_ranges", f"must be a ResetRanges or None, got {cfg.reset_ranges!r}")
     return k
 
 
@@ -106,13 +120,32 @@ class Episode:
         self.base = load_scenario(load_scenario(scenario, overrides), {"output.log_every": 1})
         self.K = _serveable(self.base, self.config)
         self.n = self.base.n
-        self.commands = "rotors" if self.base.airframe.model == "rotors" else "wrench"
+        self.randomize = check_randomize(self.config.randomize, self.base.airframe.model)
+        self.action_type = self.config.action_type
+        if self.action_type is None:  # today's: the airframe's own commands
+            self.commands = "rotors" if self.base.airframe.model == "rotors" else "wrench"
+        else:
+            self.commands = "rotors" if self.action_type == "rotors" else "wrench"
         self.run = None
+        self.tilt_max = None
         self._build(self.base)  # spaces need a run's limits and leader; reset() builds the episode's own
         w = self.run.w
         thrust_max, torque_max = w.thrust_max.copy(), w.torque_max.copy()
-        f_max = self.base.airframe.rotors().f_max if self.commands == "rotors" else None
-        self.actions = ActionMap.for_airframe(self.commands, self.config.action_units, thrust_max, torque_max, f_max)
+        f_max = self.base.airframe.rotors().f_max if self.base.airframe.model == "rotors" else None
+        nominal = binding_view.airframe(w, self.base)
+        self.nominal = {"mass": np.array(nominal.mass, float), "inertia": np.array(nominal.inertia, float)}
+        self.init_state = {"pos": w.pos.copy(), "vel": w.vel.copy(), "euler": w.euler.copy()}
+        self.disturbance_table = list(scenario_table(self.base).get("disturbance", []))
+        if self.action_type is None:
+            self.actions = ActionMap.for_airframe(self.commands, self.config.action_units, thrust_max, torque_max,
+                                                  f_max)
+        else:
+            limits = Limits(self.lo, self.hi, self.base.safety, self.nominal["mass"], float(nominal.gravity),
+                            thrust_max)
+            self.limits = limits
+            self.tilt_max = float(limits.tilt_max.min())
+            self.actions = typed_map(self.action_type, self.config.action_units, self.nominal["mass"],
+                                     float(nominal.gravity), thrust_max, torque_max, f_max, limits)
         self.low_action, self.high_action = self.actions.low, self.actions.high
         self.others = others_index(self.n)
         self.high = observation_bounds(self.n, self.base.safety, w.offsets, w.leader_vel, w.leader_acc)
@@ -128,7 +161,10 @@ class Episode:
         self.sc = sc
         # with the network on, the policy hears its graph in-neighbours over it (as a controller would)
         in_edges = build_graph(sc).csr()[:2] if sc.network.enabled else None
-        ctrl = ActionController(sc.n, self.config.control_period, self.commands, in_edges)
+        if self.action_type in ("attitude", "velocity"):  # tracked at the physics rate (the first build: no limits yet)
+            ctrl = TrackingController(sc.n, self.action_type, self.tilt_max or 0.5, in_edges)
+        else:
+            ctrl = ActionController(sc.n, self.config.control_period, self.commands, in_edges)
         r = runner_mod.prepare(sc, ctrl, None)
         if r.per_step_disturbance:  # a Python-evaluated disturbance has no place in the compiled span
             raise ConfigError("disturbance", "a per-step Python disturbance cannot drive an environment")
@@ -145,8 +181,15 @@ class Episode:
         self.hi = np.stack([bounds[g][1] for g in GROUPS], axis=2)
 
     def reset(self, seed: int | None) -> tuple[np.ndarray, dict]:
-        """A new episode of the scenario with ``seed`` (every random draw of the run) or its own seed."""
+        """A new episode of the scenario with ``seed`` (every random draw of the run, and the reset's and
+        domain randomisation's draws: :mod:`quavmj.envs.randomize`) or its own seed."""
         sc = self.base if seed is None else dataclasses.replace(self.base, seed=int(seed))
+        drawn = None
+        if self.config.reset_ranges is not None or self.randomize:
+            base = self.base
+            drawn = draw(sc.seed, self.config.reset_ranges, self.randomize, self.init_state, self.nominal,
+                         self.disturbance_table, np.r_[base.airframe.drag_lin, base.airframe.drag_quad])
+            sc = load_scenario(sc, drawn.overrides)
         self._build(sc)
         r = self.run
         self.observer = Observer(r.w.offsets, self.high, self.others, self.received)
@@ -161,6 +204,8 @@ class Episode:
         self.done = False
         obs, parts = self._observe(0)
         info = self._info(0, parts, code, "")
+        if drawn is not None:
+            info["randomized"] = drawn.values
         if code:
             self.done = True
         return obs, info
@@ -201,7 +246,9 @@ class Episode:
         outside = int((clipped != a).any(axis=1).sum())
         self.clipped_actions += outside
         x = self.actions.physical(clipped)
-        if self.commands == "rotors":
+        if self.action_type in ("attitude", "velocity"):
+            self.ctrl.setpoint[...] = x
+        elif self.commands == "rotors":
             self.ctrl.command[...] = x
         else:
             self.ctrl.command[...] = x[:, 0]

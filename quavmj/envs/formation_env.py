@@ -9,6 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from quavmj.envs.episode import EnvConfig, Episode
+from quavmj.envs.randomize import ResetRanges
 from quavmj.envs.reward import RewardWeights
 
 __all__ = ["FormationEnv"]
@@ -29,6 +30,12 @@ class FormationEnv(gymnasium.Env):
         control_period: seconds per ``step`` (the action is held over its physics steps).
         reward_weights: :class:`~quavmj.envs.reward.RewardWeights` (or a dict of its fields).
         terminate_on_violation, collision_distance, action_units: see :class:`~quavmj.envs.episode.EnvConfig`.
+        action_type: ``None`` (today's), ``"wrench"``, ``"rotors"``, ``"attitude"``, ``"velocity"``
+            (:mod:`quavmj.envs.action_types`).
+        reset_ranges: what ``reset(seed=s)`` draws: ``True`` (the defaults of
+            :class:`~quavmj.envs.randomize.ResetRanges`, as the registered ids have it), a dict of its
+            fields, a ResetRanges, or ``None``/``False`` (the scenario's own initial state).
+        randomize: ``{name: (low, high)}``, the domain randomisation of :mod:`quavmj.envs.randomize`.
         render_mode: ``None`` or ``"rgb_array"`` (frames of ``quavmj.outputs.video``).
         width, height, camera: the frames' size and camera (``"formation"``, ``"top"``, ``"agent:<i>"``).
     """
@@ -38,11 +45,14 @@ class FormationEnv(gymnasium.Env):
     def __init__(self, scenario: Any = "paper", overrides: dict | None = None, control_period: float = 0.01,
                  reward_weights: RewardWeights | dict | None = None, terminate_on_violation: bool = True,
                  collision_distance: float | None = None, action_units: str = "normalised",
-                 render_mode: str | None = None, width: int = 640, height: int = 480, camera: str = "formation") -> None:
+                 render_mode: str | None = None, width: int = 640, height: int = 480, camera: str = "formation",
+                 action_type: str | None = None, reset_ranges: bool | dict | ResetRanges | None = None,
+                 randomize: dict | None = None) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: must be None or 'rgb_array', got {render_mode!r}")
         weights = RewardWeights(**reward_weights) if isinstance(reward_weights, dict) else (reward_weights or RewardWeights())
-        config = EnvConfig(control_period, weights, terminate_on_violation, collision_distance, action_units)
+        config = EnvConfig(control_period, weights, terminate_on_violation, collision_distance, action_units,
+                           action_type, reset_ranges_of(reset_ranges), randomize)
         self.episode = Episode(scenario, overrides, config)
         ep = self.episode
         self.observation_space = spaces.Box(-ep.high, ep.high, dtype=np.float64)
@@ -98,3 +108,22 @@ class FormationEnv(gymnasium.Env):
     def airframe(self):
         """The controller protocol's Airframe of this episode."""
         return self.episode.airframe()
+
+
+def reset_ranges_of(value) -> ResetRanges | None:
+    """``reset_ranges=`` as a ResetRanges or None (see :class:`FormationEnv`)."""
+    if value is None or value is False:
+        return None
+    if value is True:
+        return ResetRanges()
+    if isinstance(value, dict):
+        from dataclasses import fields
+
+        from quavmj.config.schema import ConfigError
+
+        known = {f.name for f in fields(ResetRanges)}
+        unknown = [k for k in value if k not in known]
+        if unknown:
+            raise ConfigError(f"reset_ranges.{unknown[0]}", f"unknown (known: {', '.join(sorted(known))})")
+        return ResetRanges(**value)
+    return value

@@ -27,11 +27,13 @@ class FormationParallelEnv(ParallelEnv):
     def __init__(self, scenario: Any = "paper", overrides: dict | None = None, control_period: float = 0.01,
                  reward_weights: RewardWeights | dict | None = None, terminate_on_violation: bool = True,
                  collision_distance: float | None = None, action_units: str = "normalised",
-                 render_mode: str | None = None, width: int = 640, height: int = 480, camera: str = "formation") -> None:
+                 render_mode: str | None = None, width: int = 640, height: int = 480, camera: str = "formation",
+                 action_type: str | None = None, reset_ranges=None, randomize: dict | None = None) -> None:
         from quavmj.envs.formation_env import FormationEnv
 
         self._env = FormationEnv(scenario, overrides, control_period, reward_weights, terminate_on_violation,
-                                 collision_distance, action_units, render_mode, width, height, camera)
+                                 collision_distance, action_units, render_mode, width, height, camera,
+                                 action_type, reset_ranges, randomize)
         ep = self._env.episode
         self.render_mode = render_mode
         self.possible_agents = [f"quad_{i}" for i in range(ep.n)]
