@@ -190,7 +190,16 @@ class Episode:
             drawn = draw(sc.seed, self.config.reset_ranges, self.randomize, self.init_state, self.nominal,
                          self.disturbance_table, np.r_[base.airframe.drag_lin, base.airframe.drag_quad])
             sc = load_scenario(sc, drawn.overrides)
-        self._build(sc)
+            # the scene is composed for the scenario's own initial state (a composed scene is cached by
+            # its configuration, and composing one costs ~0.2 s); the drawn state is set in it below
+            ag = self.base.agents
+            self._build(dataclasses.replace(sc, agents=dataclasses.replace(
+                sc.agents, init_pos=ag.init_pos, init_vel=ag.init_vel, init_euler=ag.init_euler)))
+            self.sc = sc
+            if self.config.reset_ranges is not None:
+                self._set_initial_state(drawn.overrides)
+        else:
+            self._build(sc)
         r = self.run
         self.observer = Observer(r.w.offsets, self.high, self.others, self.received)
         if r.scene.wrench_mode:
@@ -209,6 +218,27 @@ class Episode:
         if code:
             self.done = True
         return obs, info
+
+    def _set_initial_state(self, over: dict) -> None:
+        """The drawn initial state in the built run: what a scene composed for it starts from (its qpos0
+        and qvel0, ``quavmj.physics.scene.build_scene``), then the state read as ``prepare`` reads it."""
+        import mujoco
+
+        from quavmj.physics.scene import euler_to_quat
+        from quavmj.simulation.stages import read_state
+
+        r = self.run
+        scene, w = r.scene, r.w
+        qp = scene.qpos_adr[:, None] + np.arange(7)
+        qv = scene.qvel_adr[:, None] + np.arange(6)
+        d = scene.data
+        d.qpos[qp[:, :3]] = np.asarray(over["agents.init_pos"], float)
+        d.qpos[qp[:, 3:]] = euler_to_quat(np.asarray(over["agents.init_euler"], float))
+        d.qvel[qv[:, :3]] = np.asarray(over["agents.init_vel"], float)
+        mujoco.mj_forward(scene.model, d)
+        read_state(0, w)
+        for alias in {f for st in r.plan.pipeline for f in st.writes}:  # as prepare: observed = exact at t = 0
+            getattr(w, alias)[...] = getattr(w, alias.split("_", 1)[1])
 
     def _refill(self, k0: int) -> None:
         r = self.run
