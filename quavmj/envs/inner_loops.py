@@ -9,6 +9,9 @@ geometric law with gains ``k_R = J ω_R²``, ``k_Ω = 2 ζ_R J ω_R``) fed with 
 * ``attitude`` (roll φ, pitch θ, yaw rate r, collective thrust T): b₃d = R_d(ψ_d, θ, φ) e₃ with ZYX
   angles, ψ_d integrated from r at the physics rate (starting at the measured yaw); the thrust
   commanded is T itself (a Crazyflie's collective thrust setpoint), not projected on the body axis.
+  R_d's b₁d is Lee's projection of the heading (ψ_d) onto the plane normal to b₃d: a roll or a pitch
+  alone is tracked exactly as ZYX angles; both at once differ from ZYX at second order (2 mrad at
+  (0.21, −0.1) rad).
 * ``velocity`` (world-frame v_x, v_y, v_z, yaw rate r): the SE(3) position loop's velocity term,
   A/m = (k_v/m)(v_c − v) + g e₃ with k_v = 2 ζ_x m ω_x, its horizontal part clamped to the tilt
   limit (``|A_xy| ≤ tan(tilt_max) A_z``, the PID baseline's G1 guard), then F = A·(R e₃) as SE(3) has it.
