@@ -120,7 +120,9 @@ class Episode:
         self.base = load_scenario(load_scenario(scenario, overrides), {"output.log_every": 1})
         self.K = _serveable(self.base, self.config)
         self.n = self.base.n
-        self.randomize = check_randomize(self.config.randomize, self.base.airframe.model)
+        af = self.base.airframe
+        has_drag = bool((np.asarray(af.drag_lin) > 0).any() or (np.asarray(af.drag_quad) > 0).any())
+        self.randomize = check_randomize(self.config.randomize, af.model, has_drag)
         self.action_type = self.config.action_type
         if self.action_type is None:  # today's: the airframe's own commands
             self.commands = "rotors" if self.base.airframe.model == "rotors" else "wrench"
@@ -186,9 +188,8 @@ class Episode:
         sc = self.base if seed is None else dataclasses.replace(self.base, seed=int(seed))
         drawn = None
         if self.config.reset_ranges is not None or self.randomize:
-            base = self.base
             drawn = draw(sc.seed, self.config.reset_ranges, self.randomize, self.init_state, self.nominal,
-                         self.disturbance_table, np.r_[base.airframe.drag_lin, base.airframe.drag_quad])
+                         self.disturbance_table)
             sc = load_scenario(sc, drawn.overrides)
             # the scene is composed for the scenario's own initial state (a composed scene is cached by
             # its configuration, and composing one costs ~0.2 s); the drawn state is set in it below

@@ -70,8 +70,9 @@ class ResetRanges:
             raise ConfigError("reset_ranges.tilt", f"must be < 1 rad, got {self.tilt!r}")
 
 
-def check_randomize(randomize, airframe_model: str) -> dict[str, tuple[float, float]]:
-    """``{name: (low, high)}`` checked; a one-line ConfigError naming the entry otherwise."""
+def check_randomize(randomize, airframe_model: str, has_drag: bool = True) -> dict[str, tuple[float, float]]:
+    """``{name: (low, high)}`` checked; a one-line ConfigError naming the entry otherwise.
+    ``has_drag``: the scenario's airframe has a drag coefficient > 0 (wind acts through drag)."""
     if randomize is None:
         return {}
     if not isinstance(randomize, dict):
@@ -98,6 +99,9 @@ def check_randomize(randomize, airframe_model: str) -> dict[str, tuple[float, fl
         if name == "rotor_lag" and airframe_model != "rotors":
             raise ConfigError(where, "needs airframe.model = 'rotors' (the ideal airframe has no rotor lag)")
         out[name] = (float(lo), float(hi))
+    if "wind" in out and not has_drag and not ("drag" in out and out["drag"][0] > 0):
+        raise ConfigError("randomize.wind", "wind acts through drag: set airframe.drag_lin / drag_quad > 0 "
+                          "or randomize drag with low > 0")
     return out
 
 
@@ -122,12 +126,11 @@ def _paper_sinusoids(term: dict, n: int, rng: np.random.Generator) -> tuple[dict
 
 
 def draw(seed: int, ranges: ResetRanges | None, randomize: dict[str, tuple[float, float]], init: dict,
-         nominal: dict, disturbance: list[dict], drag: np.ndarray) -> Draw:
+         nominal: dict, disturbance: list[dict]) -> Draw:
     """The draws of the episode with ``seed`` (module docstring).
 
     ``init``: the scenario's initial ``pos``, ``vel``, ``euler`` ``(N, 3)``; ``nominal``: ``mass (N,)``
-    and ``inertia (N, 3)``; ``disturbance``: the scenario's terms as tables; ``drag``: its
-    ``drag_lin`` and ``drag_quad`` stacked (wind needs one of them, or ``drag`` drawn).
+    and ``inertia (N, 3)``; ``disturbance``: the scenario's terms as tables.
     """
     rng = np.random.default_rng([_STREAM, int(seed)])
     n = init["pos"].shape[0]
@@ -166,9 +169,6 @@ def draw(seed: int, ranges: ResetRanges | None, randomize: dict[str, tuple[float
         over["airframe.drag_lin"] = [d, d, d]
     if "wind" in r:
         speed, heading = float(rng.uniform(*r["wind"])), float(rng.uniform(0.0, 2 * math.pi))
-        if "drag" not in r and not (np.asarray(drag) > 0).any():
-            raise ConfigError("randomize.wind", "wind acts through drag: set airframe.drag_lin / drag_quad > 0 "
-                              "or randomize drag")
         v = [speed * math.cos(heading), speed * math.sin(heading), 0.0]
         terms.append({"kind": "constant_wind", "velocity": v})
         values["wind"] = np.array(v)
