@@ -40,9 +40,10 @@ from quavmj.outputs.files import write_atomic, write_png_atomic
 
 #: The environment trained on: Hover-v0 (its disturbances, its reset draws), attitude actions at 50 Hz,
 #: 3 s episodes; the reward keeps the documented terms with an alive bonus (without one, ending an
-#: episode early is cheaper than flying it) and a larger tracking weight.
+#: episode early is cheaper than flying it: here a step is worth flying up to 0.63 m off) and a larger
+#: tracking weight.
 ENV_KWARGS = {"action_type": "attitude", "control_period": 0.02, "overrides": {"duration": 3.0},
-              "reward_weights": {"tracking": 5.0, "velocity": 0.5, "margin": 10.0, "effort": 0.01, "alive": 1.0,
+              "reward_weights": {"tracking": 5.0, "velocity": 0.5, "margin": 10.0, "effort": 0.01, "alive": 2.0,
                                  "termination": 10.0}}
 SETTLE = 2.0  # s: the hover error is measured after this
 EVAL_SEED = 10_000
@@ -147,22 +148,37 @@ def evaluate(policy, norm: VecNormalize | None, episodes: int, env_kwargs: dict)
             "hover_error_max_m": float(np.max(errors)) if errors else None}
 
 
-def random_baseline(episodes: int, env_kwargs: dict) -> dict:
-    """The mean return per agent and survival of uniformly random actions (the slow test's reference)."""
+def mean_return(act, episodes: int, env_kwargs: dict) -> dict:
+    """The mean episode return per agent and length of the policy ``act(obs) -> action`` over the
+    evaluation seeds."""
     env = gymnasium.make("quavmj/Hover-v0", **env_kwargs).unwrapped
-    rng = np.random.default_rng(0)
     returns, lengths = [], []
     for j in range(episodes):
-        env.reset(seed=EVAL_SEED + j)
+        obs, _ = env.reset(seed=EVAL_SEED + j)
         total = 0.0
         while True:
-            out = env.episode.step(rng.uniform(-1, 1, (env.episode.n, 4)))
+            out = env.episode.step(act(obs))
+            obs = out.obs
             total += float(out.rewards.mean())
             if out.terminated or out.truncated:
                 break
         returns.append(total)
         lengths.append(out.info["t"])
     return {"mean_return": float(np.mean(returns)), "mean_length_s": float(np.mean(lengths))}
+
+
+def random_baseline(episodes: int, env_kwargs: dict) -> dict:
+    """:func:`mean_return` of uniformly random actions (the slow test's reference)."""
+    rng = np.random.default_rng(0)
+    return mean_return(lambda obs: rng.uniform(-1, 1, (obs.shape[0], 4)), episodes, env_kwargs)
+
+
+def policy_act(model, norm: VecNormalize | None):
+    """The trained policy as ``act(obs) -> action`` (deterministic, on normalised observations)."""
+    def act(obs):
+        x = obs.astype(np.float32)
+        return model.predict(norm.normalize_obs(x) if norm is not None else x, deterministic=True)[0]
+    return act
 
 
 class Budget(BaseCallback):
@@ -188,9 +204,9 @@ class Budget(BaseCallback):
 
 
 def train(minutes: float, seed: int = 0, copies: int = 2, eval_every: int = 100_000, eval_episodes: int = 5,
-          env_kwargs: dict | None = None, verbose: int = 0):
-    """PPO on the agents of ``copies`` environments for ``minutes`` of wall clock; returns
-    ``(model, vec_normalize, vec_env, budget callback)``."""
+          env_kwargs: dict | None = None, verbose: int = 0, samples: int = 10**9):
+    """PPO on the agents of ``copies`` environments for ``minutes`` of wall clock or ``samples``,
+    whichever comes first; returns ``(model, vec_normalize, vec_env, budget callback)``."""
     import torch
 
     torch.set_num_threads(1)  # the environment and the update share the machine's cores
@@ -199,9 +215,9 @@ def train(minutes: float, seed: int = 0, copies: int = 2, eval_every: int = 100_
     norm = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=0.99)
     model = PPO("MlpPolicy", norm, n_steps=256, batch_size=512, n_epochs=10, learning_rate=3e-4, gamma=0.99,
                 gae_lambda=0.95, clip_range=0.2, ent_coef=0.0, seed=seed, verbose=verbose, device="cpu",
-                policy_kwargs={"net_arch": [64, 64], "log_std_init": -0.5})
+                policy_kwargs={"net_arch": [64, 64], "log_std_init": -1.0})
     budget = Budget(minutes * 60.0, eval_every, eval_episodes, kwargs)
-    model.learn(total_timesteps=10**9, callback=budget)
+    model.learn(total_timesteps=samples, callback=budget)
     return model, norm, venv, budget
 
 
@@ -229,8 +245,9 @@ def _figure(result: dict, path: Path) -> None:
     b.set_ylabel("hover error after 2 s [cm]")
     b.set_yscale("log")
     b.legend(fontsize=8)
-    fig.suptitle(f"PPO on quavmj/Hover-v0, attitude actions: {result['minutes_used']:.1f} min wall clock, "
-                 f"load {result['load_before'][0]:.1f}", fontsize=10)
+    fig.suptitle(f"PPO on quavmj/Hover-v0, attitude actions: {result['minutes_used']:.1f} min wall clock "
+                 f"({result['cpu_s'] / 60:.1f} CPU min), load average {result['load_before'][0]:.1f} on "
+                 f"{result['cpus']} cores", fontsize=10)
     fig.tight_layout()
     write_png_atomic(fig, path)
     plt.close(fig)
@@ -249,13 +266,13 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     load = os.getloadavg()
-    t0 = time.time()
+    t0, cpu0 = time.time(), time.process_time()
     model, norm, venv, budget = train(args.minutes, args.seed, args.copies, args.eval_every, args.eval_episodes)
     minutes_used = (time.time() - t0) / 60.0
+    cpu_s = time.process_time() - cpu0  # this process's CPU time (torch on one thread): what the budget bought
     final = evaluate(model, norm, args.eval_episodes, ENV_KWARGS)
     final.update(samples=int(model.num_timesteps), wall_s=time.time() - t0)
     budget.evals.append(final)
-    samples_per_episode = None
     returns = []
     total = 0.0
     for wall, ret, length in venv.returns:  # samples at each episode's end, from its length
@@ -267,17 +284,18 @@ def main(argv: list[str] | None = None) -> int:
         "command": "python experiments/train_hover.py " + " ".join(sys.argv[1:] if argv is None else argv),
         "date_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()), "cpus": os.cpu_count(),
         "load_before": load, "load_after": os.getloadavg(), "minutes_budget": args.minutes,
-        "minutes_used": minutes_used, "samples": int(model.num_timesteps), "env_kwargs": ENV_KWARGS,
+        "minutes_used": minutes_used, "cpu_s": cpu_s, "cpu_share": cpu_s / (minutes_used * 60.0),
+        "samples": int(model.num_timesteps), "env_kwargs": ENV_KWARGS,
         "target_m": args.target, "final": final, "evals": budget.evals,
         "reached_target": reached, "random": random_baseline(args.eval_episodes, ENV_KWARGS),
-        "returns": returns, "samples_per_episode": samples_per_episode,
+        "returns": returns,
     }
     write_atomic(out / "train_hover.json", json.dumps(result, indent=1))
     _figure(result, out / "train_hover.png")
     state = "reached" if reached else "did not reach"
     print(f"{state} the target {args.target} m: final hover error {final['hover_error_m']} m "
           f"({final['survived']}/{final['episodes']} episodes survived) after {model.num_timesteps} samples, "
-          f"{minutes_used:.1f} min; load average {load[0]:.1f} on {os.cpu_count()} cores")
+          f"{minutes_used:.1f} min ({cpu_s / 60:.1f} CPU min); load average {load[0]:.1f} on {os.cpu_count()} cores")
     return 0
 
 

@@ -296,13 +296,17 @@ def test_parallel_env_is_the_formation_env_per_agent():
         par.step({**{f"quad_{i}": a[i] for i in range(4)}, "quad_1": np.array([0.0, np.inf, 0.0, 0.0])})
 
 
-def test_the_readme_example_runs():
+def test_the_docs_examples_run():
     import re
     from pathlib import Path
 
-    text = (Path(__file__).resolve().parents[1] / "README.md").read_text().split("## Environments and video", 1)[1]
-    code = re.search(r"```python\n(.*?)```", text, flags=re.S).group(1)
+    text = (Path(__file__).resolve().parents[1] / "docs" / "environments.md").read_text()
+    first, second = re.findall(r"```python\n(.*?)```", text, flags=re.S)[:2]
     scope: dict = {}
-    exec(compile(code.replace('"duration": 10.0', '"duration": 0.5'), "README", "exec"), scope)  # noqa: S102
+    exec(compile(first.replace('"duration": 10.0', '"duration": 0.5'), "docs", "exec"), scope)  # noqa: S102
     assert isinstance(scope["reward"], float) and scope["env"].unwrapped.episode.k == 10
     assert set(scope["obs"]) == set(scope["par"].agents) == {f"quad_{i}" for i in range(4)}
+    exec(compile(second, "docs", "exec"), scope)  # noqa: S102
+    drawn = scope["info"]["randomized"]
+    assert scope["hover"].unwrapped.episode.action_type == "attitude"
+    assert {"mass", "drag", "wind", "init_pos_err"} <= set(drawn)
