@@ -12,9 +12,9 @@ import pytest
 gymnasium = pytest.importorskip("gymnasium", reason="the environments need the rl extra: pip install -e '.[rl]'")
 pytest.importorskip("pettingzoo", reason="the environments need the rl extra: pip install -e '.[rl]'")
 
-import quavmj.envs  # noqa: E402,F401
-from quavmj.config.schema import ConfigError  # noqa: E402
-from quavmj.envs import FormationEnv, FormationParallelEnv  # noqa: E402
+import quavmj.envs  # noqa: F401
+from quavmj.config.schema import ConfigError
+from quavmj.envs import FormationEnv, FormationParallelEnv
 
 CALM = {"duration": 2.0, "disturbance": []}  # hover with nothing pushing: what the loops do is all there is
 ROTORS = {"airframe.model": "rotors", "airframe.preset": "paper"}
@@ -25,7 +25,7 @@ def held(env: FormationEnv, action: np.ndarray, seconds: float) -> list[dict]:
     env.reset(seed=0)
     infos = []
     for _ in range(round(seconds / env.episode.config.control_period)):
-        _, _, term, trunc, info = env.step(action)
+        _, _, term, _, info = env.step(action)
         assert not term, info.get("message")
         infos.append(info)
     return infos

@@ -12,12 +12,12 @@ import pytest
 gymnasium = pytest.importorskip("gymnasium", reason="the environments need the rl extra: pip install -e '.[rl]'")
 pytest.importorskip("pettingzoo", reason="the environments need the rl extra: pip install -e '.[rl]'")
 
-import quavmj.envs  # noqa: E402,F401
-from quavmj.config.scenario import scenario_table  # noqa: E402
-from quavmj.config.schema import ConfigError  # noqa: E402
-from quavmj.envs import FormationEnv, FormationParallelEnv, FormationVectorEnv  # noqa: E402
-from quavmj.envs.randomize import ResetRanges  # noqa: E402
-from quavmj.physics.disturbances import PAPER_A1, PAPER_W1  # noqa: E402
+import quavmj.envs  # noqa: F401
+from quavmj.config.scenario import scenario_table
+from quavmj.config.schema import ConfigError
+from quavmj.envs import FormationEnv, FormationParallelEnv, FormationVectorEnv
+from quavmj.envs.randomize import ResetRanges
+from quavmj.physics.disturbances import PAPER_A1, PAPER_W1
 
 SHORT = {"duration": 0.3}
 
@@ -99,6 +99,10 @@ def test_same_seed_same_episode_other_seed_other_episode_gymnasium_and_pettingzo
     np.testing.assert_array_equal(np.stack([p1[f"quad_{i}"] for i in range(4)]), a[0])
     p2 = par.reset(seed=12)[0]
     assert np.abs(p2["quad_0"] - p1["quad_0"]).max() > 1e-2
+    from pettingzoo.test import parallel_seed_test
+
+    parallel_seed_test(lambda: FormationParallelEnv("hover", SHORT, action_type="attitude", reset_ranges=True),
+                       num_cycles=20)
 
 
 def test_same_seed_same_episode_other_seed_other_episode_vector():

@@ -31,7 +31,7 @@ def test_ppo_beats_random_actions_by_a_margin():
     exceeds random actions' by >= 50 % of |random| (measured at 120 k samples: the random policy's episodes
     end after ~1.6 s at a return ~ -540 (run of 2026-12-25), the policy's fly the 3 s)."""
     tr = _script()
-    model, norm, venv, _ = tr.train(minutes=30.0, seed=1, eval_every=10**9, samples=SAMPLES)
+    model, norm, _, _ = tr.train(minutes=30.0, seed=1, eval_every=10**9, samples=SAMPLES)
     trained = tr.mean_return(tr.policy_act(model, norm), EPISODES, tr.ENV_KWARGS)
     random = tr.random_baseline(EPISODES, tr.ENV_KWARGS)
     assert trained["mean_return"] >= random["mean_return"] + 0.5 * abs(random["mean_return"]), (trained, random)

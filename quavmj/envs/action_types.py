@@ -34,7 +34,7 @@ import numpy as np
 from quavmj.config.schema import ConfigError
 from quavmj.envs.spaces import ActionMap
 
-__all__ = ["ACTION_TYPES", "check_action_type", "typed_map", "Limits"]
+__all__ = ["ACTION_TYPES", "Limits", "check_action_type", "typed_map"]
 
 ACTION_TYPES = ("wrench", "rotors", "attitude", "velocity")
 

@@ -27,12 +27,18 @@ import math
 import numba
 import numpy as np
 
-from quavmj.controllers.baselines.se3_kernel import A_MIN_REL, C_WA, N_SIGNALS, SE3Record, se3_attitude_law
+from quavmj.controllers.baselines.se3_kernel import (
+    A_MIN_REL,
+    C_WA,
+    N_SIGNALS,
+    SE3Record,
+    se3_attitude_law,
+)
 from quavmj.controllers.interface import Airframe, NeighbourChannel, Observation
 from quavmj.controllers.records import TriggerRecord
 from quavmj.controllers.trigger import MODE_TIME
 
-__all__ = ["TrackingController", "attitude_kernel", "velocity_kernel", "OMEGA_R", "ZETA_R", "OMEGA_X", "ZETA_X"]
+__all__ = ["OMEGA_R", "OMEGA_X", "ZETA_R", "ZETA_X", "TrackingController", "attitude_kernel", "velocity_kernel"]
 
 #: The attitude loop's natural frequency [rad/s] and damping (the SE(3) baseline's defaults).
 OMEGA_R, ZETA_R = 20.0, 1.0

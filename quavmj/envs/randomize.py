@@ -40,7 +40,7 @@ import numpy as np
 from quavmj.config.schema import ConfigError
 from quavmj.physics.disturbances import PAPER_A1, PAPER_A2, PAPER_W1, PAPER_W2
 
-__all__ = ["ResetRanges", "QUANTITIES", "check_randomize", "Draw", "draw"]
+__all__ = ["QUANTITIES", "Draw", "ResetRanges", "check_randomize", "draw"]
 
 #: The domain-randomisation quantities, with their lower limit (inclusive unless said) and unit.
 QUANTITIES = {"mass": (0.0, "factor"), "inertia": (0.0, "factor"), "rotor_lag": (0.0, "s"), "drag": (0.0, "N s/m"),
