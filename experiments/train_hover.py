@@ -40,10 +40,10 @@ from quavmj.outputs.files import write_atomic, write_png_atomic
 
 #: The environment trained on: Hover-v0 (its disturbances, its reset draws), attitude actions at 50 Hz,
 #: 3 s episodes; the reward keeps the documented terms with an alive bonus (without one, ending an
-#: episode early is cheaper than flying it: here a step is worth flying up to 0.63 m off) and a larger
+#: episode early is cheaper than flying it: here a step is worth flying up to 0.45 m off) and a larger
 #: tracking weight.
 ENV_KWARGS = {"action_type": "attitude", "control_period": 0.02, "overrides": {"duration": 3.0},
-              "reward_weights": {"tracking": 5.0, "velocity": 0.5, "margin": 10.0, "effort": 0.01, "alive": 2.0,
+              "reward_weights": {"tracking": 5.0, "velocity": 0.5, "margin": 10.0, "effort": 0.01, "alive": 1.0,
                                  "termination": 10.0}}
 SETTLE = 2.0  # s: the hover error is measured after this
 EVAL_SEED = 10_000
@@ -215,7 +215,7 @@ def train(minutes: float, seed: int = 0, copies: int = 2, eval_every: int = 100_
     norm = VecNormalize(venv, norm_obs=True, norm_reward=True, clip_obs=10.0, gamma=0.99)
     model = PPO("MlpPolicy", norm, n_steps=256, batch_size=512, n_epochs=10, learning_rate=3e-4, gamma=0.99,
                 gae_lambda=0.95, clip_range=0.2, ent_coef=0.0, seed=seed, verbose=verbose, device="cpu",
-                policy_kwargs={"net_arch": [64, 64], "log_std_init": -1.0})
+                policy_kwargs={"net_arch": [64, 64], "log_std_init": -0.5})
     budget = Budget(minutes * 60.0, eval_every, eval_episodes, kwargs)
     model.learn(total_timesteps=samples, callback=budget)
     return model, norm, venv, budget
