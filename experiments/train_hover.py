@@ -60,7 +60,8 @@ class AgentsVecEnv(VecEnv):
         self.envs = [gymnasium.make("quavmj/Hover-v0", **env_kwargs).unwrapped for _ in range(copies)]
         e = self.envs[0]
         self.n = e.episode.n
-        obs_space = gymnasium.spaces.Box(e.observation_space.low[0], e.observation_space.high[0], dtype=np.float32)
+        high = e.observation_space.high[0].astype(np.float32)  # float32 for torch, cast here (no precision warning)
+        obs_space = gymnasium.spaces.Box(-high, high, dtype=np.float32)
         act_space = gymnasium.spaces.Box(-1.0, 1.0, (4,), dtype=np.float32)
         super().__init__(copies * self.n, obs_space, act_space)
         self._seed = seed
