@@ -51,6 +51,8 @@ __all__ = [
 ]
 
 PAPER_OFFSETS = ((1.0, -1.0, 0.0), (-1.0, 1.0, 0.0), (2.0, -2.0, 0.0), (-2.0, 2.0, 0.0))
+#: The paper's desired yaw ψ_d [rad] (controllers/README.md §3), the formation controller's default.
+PAPER_YAW_D = 0.5
 
 
 def _agent_array(value: Any, n: int, tail: tuple[int, ...], name: str, broadcast: bool = True) -> np.ndarray:
@@ -156,6 +158,13 @@ class Airframe:
             if self.tau_m is not None:
                 raise ConfigError("tau_m", "applies to model = 'rotors' (the ideal airframe has no rotors)")
             defaults = {"mass": PAPER_MASS, "inertia": PAPER_INERTIA}
+            # A limit written as its default is the default: the resolved scenario.toml writes the
+            # limits out (dump_scenario), and reading it back must give the same scenario and hash.
+            if self.thrust_max is not None and self.thrust_max == THRUST_MAX:
+                object.__setattr__(self, "thrust_max", None)
+            if self.torque_max is not None and np.shape(self.torque_max) == (3,) and \
+                    tuple(float(x) for x in self.torque_max) == tuple(float(x) for x in TORQUE_MAX):
+                object.__setattr__(self, "torque_max", None)
         for name, value in defaults.items():
             if getattr(self, name) is None:
                 object.__setattr__(self, name, value)
@@ -225,6 +234,9 @@ class Agents:
     mass: Array | None = key(None, unit="kg", shape="(N,) or ()", shown="airframe.mass", doc="per-agent masses")
     inertia: Array | None = key(None, unit="kg m^2", shape="(N,3) or (3,)", shown="airframe.inertia",
                                 doc="per-agent inertia diagonals")
+    yaw_d: Array | None = key(None, unit="rad", shape="(N,) or ()", shown="0.5 (the paper's psi_d)",
+                              doc="desired yaw of each agent, given to a plug-in controller (Formation.yaw_d); "
+                                  "the built-in controllers take controller.psi_d")
 
     def __post_init__(self):
         if self.n < 1:
@@ -239,6 +251,10 @@ class Agents:
             if not (mass > 0).all():
                 i = int(np.argmax(~(mass > 0)))
                 raise ConfigError(f"mass[{i}]", f"must be > 0 kg, got {mass[i]}")
+        if self.yaw_d is not None:
+            yaw = _agent_array(self.yaw_d, self.n, (), "yaw_d")
+            if (yaw == PAPER_YAW_D).all():  # written out at its default (dump_scenario): the default
+                object.__setattr__(self, "yaw_d", None)
         if self.inertia is not None:
             inertia = _agent_array(self.inertia, self.n, (3,), "inertia")
             if not (inertia > 0).all():
@@ -297,6 +313,8 @@ class Output:
     record: bool = key(False, doc="also write recording.rrd (rerun), as --record")
     record_every: int = key(2, doc="the recording keeps every k-th logged row of its continuous signals (trigger instants are kept)")
     settle_s: float = key(10.0, unit="s", doc="tracking metrics are taken after it (a shorter run: its second half)")
+    mcap: bool = key(False, doc="also write run.mcap (ROS 2 messages for Foxglove, PlotJuggler, rosbag tools), as --mcap")
+    mcap_profile: str = key("crazyswarm2", doc="the MCAP topic names: crazyswarm2 (/cf1 ...) or px4 (/px4_1 ...)")
 
     def __post_init__(self):
         for name in ("log_every", "record_every"):
@@ -304,6 +322,8 @@ class Output:
                 raise ConfigError(name, f"must be >= 1, got {getattr(self, name)}")
         if self.settle_s < 0:
             raise ConfigError("settle_s", f"must be >= 0 s, got {self.settle_s}")
+        if self.mcap_profile not in ("crazyswarm2", "px4"):  # quavmj.outputs.mcap.topics.PROFILES
+            raise ConfigError("mcap_profile", f"unknown topic profile {self.mcap_profile!r} (known: crazyswarm2, px4)")
 
 
 @dataclass(frozen=True)
@@ -476,7 +496,22 @@ def dump_scenario(scenario: Scenario) -> str:
         "# quavmj scenario, fully resolved: `quavmj run` on this file repeats the run exactly.\n"
         "# Schema: quavmj/config/scenario.py (TOML key path = dataclass field path).\n"
     )
-    return header + tomli_w.dumps(scenario_table(scenario))
+    table = scenario_table(scenario)
+    if scenario.airframe.model == "ideal":  # the limits the run clipped to, also where left at their defaults
+        thrust, torque = scenario.airframe.limits()
+        limits = {"thrust_max": float(thrust), "torque_max": [float(x) for x in torque]}
+        order = [f.name for f in dataclasses.fields(Airframe)]  # the file lists them in field order
+        merged = {**table["airframe"], **limits}
+        table["airframe"] = {k: merged[k] for k in order if k in merged}
+    if isinstance(scenario.controller, PluginControllerSpec) and scenario.agents.yaw_d is None:
+        table["agents"] = {**table["agents"], "yaw_d": PAPER_YAW_D}  # what Formation.yaw_d was
+    return header + tomli_w.dumps(table)
+
+
+def yaw_d(sc: Scenario) -> np.ndarray:
+    """Each agent's desired yaw ψ_d [rad] ``(N,)``: ``agents.yaw_d``, or the paper's 0.5 rad."""
+    value = PAPER_YAW_D if sc.agents.yaw_d is None else sc.agents.yaw_d
+    return np.broadcast_to(np.asarray(value, float), (sc.n,)).copy()
 
 
 def scenario_hash(scenario: Scenario) -> str:
@@ -489,6 +524,27 @@ def paper_file() -> Path:
     return Path(str(files("quavmj.experiments") / "paper.toml"))
 
 
-__all__ += ["read_toml", "paper_file", "Physics", "Airframe", "Aerodynamics", "Agents", "Graph", "Constraints", "ControllerSpec",
-            "Output", "Safety", "PaperDisturbanceSpec", "SinusoidsSpec", "StrongDisturbanceSpec", "ConstantWindSpec",
-            "DrydenWindSpec", "Circle", "Hover", "Line", "PaperLeader", "Parametric", "LeaderGraph"]
+__all__ += [
+    "Aerodynamics",
+    "Agents",
+    "Airframe",
+    "Circle",
+    "ConstantWindSpec",
+    "Constraints",
+    "ControllerSpec",
+    "DrydenWindSpec",
+    "Graph",
+    "Hover",
+    "LeaderGraph",
+    "Line",
+    "Output",
+    "PaperDisturbanceSpec",
+    "PaperLeader",
+    "Parametric",
+    "Physics",
+    "Safety",
+    "SinusoidsSpec",
+    "StrongDisturbanceSpec",
+    "paper_file",
+    "read_toml",
+]

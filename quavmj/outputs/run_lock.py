@@ -27,8 +27,8 @@ from quavmj.outputs.files import OutputDirError, check_out_dir
 __all__ = ["LOCK_NAME", "RUN_OUTPUTS", "RunDirLocked", "RunLock", "check_run_dir", "holder", "open_run_dir"]
 
 LOCK_NAME = ".quavmj-run.lock"
-#: Every file a run writes under its final name (README, section "Running").
-RUN_OUTPUTS = ("scenario.toml", "timeseries.npz", "summary.json", "recording.rrd")
+#: Every file a run writes under its final name (docs/run-directory.md).
+RUN_OUTPUTS = ("scenario.toml", "timeseries.npz", "summary.json", "recording.rrd", "run.mcap")
 #: The temporary files of those outputs (quavmj.outputs.files, quavmj.outputs.recording).
 _TEMP = re.compile(r"^\.(" + "|".join(re.escape(n) for n in RUN_OUTPUTS) + r")\..+\.tmp$")
 #: How long a run waits for a lock another process may be probing (check_run_dir) at that instant.
