@@ -72,11 +72,10 @@ def _error_line(err: str) -> str:
     return errors[0]
 
 
-@pytest.mark.parametrize("size", ["1m", pytest.param("600k", marks=pytest.mark.xfail(
-    strict=True, reason="found here: when the disk fills while rerun writes the recording's header (its saved "
-    "blueprint), rerun's RecordingStream.save() never returns and the run waits for its writer thread forever "
-    "(quavmj.outputs.recorder_thread.finish joins it); the subprocess is ended after 120 s"))])
+@pytest.mark.parametrize("size", ["1m", "600k"])
 def test_a_full_disk_during_record(size, tmpfs):
+    """At 600 kB the disk fills while rerun writes the file's header (its saved blueprint), where rerun's
+    save() never returns: the writer is given up after STALL_S without growth (recorder_thread)."""
     disk = tmpfs(size)
     out = disk.path / "run"
     argv = [sys.executable, "-m", "quavmj.cli", "run", "--record", "--quiet", "--duration", "2", "--out", str(out)]

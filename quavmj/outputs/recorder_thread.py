@@ -37,6 +37,10 @@ __all__ = ["BackgroundRecorder"]
 BUDGET, END_BUDGET = 0.4, 0.9
 #: A run of known length is written in this many windows, all but the last while the loop steps.
 WINDOWS = 4
+#: A writer whose file has not grown for this long while its filesystem is full is given up: rerun's
+#: ``save()`` and ``disconnect()`` never return when a write fails for a full disk (found with a
+#: small tmpfs), so joining it would hang the run for ever.
+STALL_S = 5.0
 
 
 class BackgroundRecorder:
@@ -91,7 +95,7 @@ class BackgroundRecorder:
                 self._source = source
             self._ready, self._final = rows, True
             self._cv.notify()
-        self._thread.join()
+        self._join()
         if self._error is not None:
             raise self._error
         return self.recorder.path
@@ -101,7 +105,23 @@ class BackgroundRecorder:
         with self._cv:
             self._stop = True
             self._cv.notify()
-        self._thread.join()
+        try:
+            self._join()
+        except OSError:  # a writer hung on a full disk: its partial file is dropped, nothing to report
+            pass
+
+    def _join(self) -> None:
+        """Wait for the writer; a writer stalled on a full disk (:data:`STALL_S`) raises
+        :class:`~quavmj.outputs.files.OutputWriteError` (ENOSPC). The thread is a daemon: left
+        blocked in rerun, it does not keep the process alive."""
+        size, since = -1, time.monotonic()
+        while self._thread.is_alive():
+            self._thread.join(0.25)
+            now, grown = time.monotonic(), self.recorder.written_bytes()
+            if grown != size:
+                size, since = grown, now
+            elif now - since > STALL_S and self.recorder.disk_full():
+                raise self.recorder.stalled_on_full_disk()
 
     def _window_ready(self) -> bool:
         """At least ``min_rows`` are ready. (A window costs about as much whatever its length,

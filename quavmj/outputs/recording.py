@@ -243,6 +243,31 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
             self._rec.disconnect()
         self._tmp.unlink(missing_ok=True)
 
+    def written_bytes(self) -> int:
+        """The size of the partial file so far (0 before it exists): the writer's progress."""
+        try:
+            return self._tmp.stat().st_size
+        except OSError:
+            return 0
+
+    def stalled_on_full_disk(self) -> OutputWriteError:
+        """Give up a writer that rerun left hanging on a full filesystem: drop the partial file
+        without calling into rerun (which would wait too), take back rerun's exit hook (which waits
+        for every sink), and say what happened."""
+        needed = self.written_bytes()
+        self._tmp.unlink(missing_ok=True)
+        rr.unregister_shutdown()  # rerun's exit hook would wait for the hung writer: the process would never end
+        return OutputWriteError(self.path, OSError(errno.ENOSPC, os.strerror(errno.ENOSPC)), needed or None,
+                                at_least=True)
+
+    def disk_full(self) -> bool:
+        """Whether the partial file's filesystem has (almost) no room left: < 1 MiB available."""
+        try:
+            st = os.statvfs(self._tmp.parent)
+        except OSError:
+            return False
+        return st.f_bavail * st.f_frsize < (1 << 20)
+
     # -- the first window: layout, blueprint, static entities ---------------------------------
 
     def _open(self, s: Mapping[str, NDArray], t: NDArray, n: int) -> Iterator[None]:
