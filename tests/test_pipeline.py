@@ -18,7 +18,8 @@ from conftest import HoverPD
 def test_the_pipeline_is_the_documented_order():
     assert [s.name for s in PIPELINE] == [
         "read_state", "check_envelope", "sensors", "neighbours", "control", "check_commands", "transmissions",
-        "command_link", "disturbances", "aerodynamics", "separation", "actuation", "actuation", "log", "measure", "mj_step"]
+        "command_link", "disturbances", "aerodynamics", "separation", "actuation", "actuation", "actuation", "log", "measure",
+        "mj_step"]
     text = pipeline.describe()
     assert text.splitlines()[4].startswith("5. control: ")
     assert text.splitlines()[2].startswith("3. sensors (when enabled): ")
@@ -36,6 +37,9 @@ def test_a_scenario_enables_its_stages_and_only_those():
     rotors = pipeline.select(quavmj.load_scenario("paper", {"airframe.model": "rotors"}))
     assert [s.name for s in rotors if s not in paper] == ["separation", "actuation"]
     assert [s.kernel for s in rotors if s.name == "actuation"] == ["quavmj.simulation.rotor_stage:actuation"]
+    lagged = pipeline.select(quavmj.load_scenario("paper", {"airframe.command_lag": 0.02}))
+    assert [s.kernel for s in lagged if s.name == "actuation"] == ["quavmj.simulation.lag_stage:actuation"]
+    assert [s.name for s in lagged if s not in paper] == ["actuation"]
     aero = pipeline.select(quavmj.load_scenario("paper", {"airframe.model": "rotors", "physics.collisions": "off",
                                                           "aerodynamics.ground_effect": True}))
     assert [s.name for s in aero if s not in paper] == ["aerodynamics", "actuation"]

@@ -104,12 +104,14 @@ def estimate(sc: Scenario, n_signals: int, n_loops: int, neighbour_links: int | 
         e = n * (n - 1) if neighbour_links is None else neighbour_links
         delay, queues = _link_queues(net.neighbours, h, e, every_of(net.neighbour_rate, h))
         logged = rows * (e * (8 + 1 + 12) + 1)  # age, live, counts; the tree flag
-        parts.append(("network.neighbours.latency", (delay + 2) * n * 6 * 8 + queues + 2 * logged))
+        lost = steps * e  # each link's loss flag at every step (link_lost: the recording's markers)
+        parts.append(("network.neighbours.latency", (delay + 2) * n * 6 * 8 + queues + 2 * logged + lost))
     if net.command_link == "radio":
         e = n * max(1, n_loops)
         delay, queues = _link_queues(net.commands, h, e, control_every)
         logged = rows * n * (8 + 24 + max(1, n_loops) * (1 + 4))
-        parts.append(("network.commands.latency", (delay + 2) * n * 4 * 8 + queues + 2 * logged))
+        lost = steps * n * max(1, n_loops)  # each loop's loss flag at every step (lost_<loop>)
+        parts.append(("network.commands.latency", (delay + 2) * n * 4 * 8 + queues + 2 * logged + lost))
     if sc.sensors.enabled:
         ring = (steps_of(sc.sensors.mocap.latency, h) + 1) * n * SENSOR_RING_FLOATS * 8
         parts.append(("sensors.mocap.latency", ring + 2 * rows * n * 12 * 8))
