@@ -13,7 +13,18 @@ from numba import njit
 from quavmj.controllers.barrier import barrier_scalar
 from quavmj.controllers.filters import filter_rate
 from quavmj.controllers.kinematics import (
-    CPHI, CPSI, CTH, SPHI, SPSI, STH, TTH, h_apply3, h_inv_apply3, h_t_apply3, wrap_angle)
+    CPHI,
+    CPSI,
+    CTH,
+    SPHI,
+    SPSI,
+    STH,
+    TTH,
+    h_apply3,
+    h_inv_apply3,
+    h_t_apply3,
+    wrap_angle,
+)
 from quavmj.controllers.rows import ATT, Z
 from quavmj.controllers.signals import C_AA1, C_AA2, C_EA1, C_EA2, C_M3, C_M4, C_SD, C_WA
 

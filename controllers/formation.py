@@ -35,8 +35,23 @@ from quavmj.controllers.realizable.step import realizable_step
 from quavmj.controllers.records import FormationRecord, FormationState
 from quavmj.controllers.rows import ATT, EXT, Z
 from quavmj.controllers.signals import (
-    C_E1, C_EA, C_EA1, C_EP, C_HA, C_HP, C_NA, C_NP, C_TA, C_TP, C_UA, C_UP, C_WA, C_WP, N_SIGNALS,
-    SIGNAL_LAYOUT)
+    C_E1,
+    C_EA,
+    C_EA1,
+    C_EP,
+    C_HA,
+    C_HP,
+    C_NA,
+    C_NP,
+    C_TA,
+    C_TP,
+    C_UA,
+    C_UP,
+    C_WA,
+    C_WP,
+    N_SIGNALS,
+    SIGNAL_LAYOUT,
+)
 from quavmj.controllers.trigger import trigger_stage
 
 __all__ = ["FormationController", "formation_step", "store_stage", "SIGNAL_LAYOUT", "N_SIGNALS"]

@@ -144,8 +144,8 @@ def default_out_dir(name: str, root: Path = Path("runs")) -> Path:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from quavmj.simulation.runner import RecordingFailed, run
     from quavmj.config.scenario import load_scenario
+    from quavmj.simulation.runner import RecordingFailed, run
 
     overrides = parse_set(args.set or [])
     for flag, key in (("trigger", "controller.trigger"), ("observer", "controller.observer"),
@@ -376,8 +376,8 @@ def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     _one_line_warnings()
-    from quavmj.outputs.files import OutputDirError
     from quavmj.config.schema import ConfigError
+    from quavmj.outputs.files import OutputDirError
     from quavmj.stop_signals import stop_on_signals
 
     try:

@@ -6,9 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 
+from quavmj.physics import reference_model as ref
 from quavmj.physics import wrench_callback as stage_forces
 from quavmj.physics.actuation import apply, apply_kernel
-from quavmj.physics import reference_model as ref
 from quavmj.physics.scene import SceneConfig, build_scene
 from quavmj.physics.state import PlantState, read_state
 

@@ -11,7 +11,6 @@ import ast
 from pathlib import Path
 
 import pytest
-
 from conftest import COMPILE_GROUPS, pytest_collection_modifyitems
 
 HERE = Path(__file__).parent

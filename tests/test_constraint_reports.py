@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import HoverPD
 
 import quavmj
-
-from conftest import HoverPD
 
 H = 1e-3
 #: The upper velocity bound on vx alone: 10 e^{−10t} − 5 crosses zero at t = ln 2 / 10 = 69.3 ms,

@@ -8,10 +8,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from quavmj.physics import reference_model as model
 from quavmj.controllers.formation import FormationController
 from quavmj.controllers.interface import Observation
 from quavmj.controllers.params import FormationParams, TriggerParams
+from quavmj.physics import reference_model as model
 
 # controllers/README.md §3 nominal disturbance table (agents 0..3).
 A1 = np.array([[0.3, 1.2, 1.3], [1.2, 1.3, 1.1], [1.2, 1.1, 1.2], [1.1, 1.3, 1.2]])

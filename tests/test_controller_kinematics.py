@@ -4,8 +4,8 @@ hand values; the yaw wrap."""
 
 import numpy as np
 
-from quavmj.physics import reference_model as model
 from quavmj.controllers import kinematics as kin
+from quavmj.physics import reference_model as model
 
 RNG = np.random.default_rng(3)
 EULER = np.column_stack([RNG.uniform(-1.2, 1.2, 8), RNG.uniform(-1.2, 1.2, 8), RNG.uniform(-3, 3, 8)])

@@ -5,8 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from quavmj.controllers.observer import (
-    check_hurwitz, epsilon1, is_hurwitz, simulate_observer, switch_time)
+from quavmj.controllers.observer import check_hurwitz, epsilon1, is_hurwitz, simulate_observer, switch_time
 from quavmj.controllers.params import FormationParams, ObserverParams
 
 H = 1e-3

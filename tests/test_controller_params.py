@@ -8,8 +8,15 @@ import pytest
 from quavmj.controllers.formation import FormationController
 from quavmj.controllers.interface import Controller, Observation
 from quavmj.controllers.params import (
-    PAPER_OFFSETS, AttitudeGains, FilterParams, FormationParams, GuardParams, ObserverParams,
-    PositionGains, TriggerParams)
+    PAPER_OFFSETS,
+    AttitudeGains,
+    FilterParams,
+    FormationParams,
+    GuardParams,
+    ObserverParams,
+    PositionGains,
+    TriggerParams,
+)
 
 
 def _obs(pos=None, **kw):

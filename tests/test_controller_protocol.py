@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import HoverPD
 
 import quavmj
 from quavmj.config.schema import ConfigError
 from quavmj.physics import reference_model as model
-
-from conftest import HoverPD
 
 
 class Probe(HoverPD):

@@ -4,10 +4,9 @@ then: just inside a limit the run goes on (``safety.*``, quavmj/simulation/envel
 from __future__ import annotations
 
 import pytest
+from conftest import HoverPD
 
 import quavmj
-
-from conftest import HoverPD
 
 
 def _run(overrides: dict):

@@ -15,11 +15,11 @@ import sys
 import numba
 import numpy as np
 import pytest
+from user_controller import CompiledPD, GainParams, pd_kernel
 
 import quavmj
 from quavmj.controllers.interface import Formation
 from quavmj.simulation import warmup
-from user_controller import CompiledPD, GainParams, pd_kernel
 
 PAPER_OFFSETS = np.array([[1.0, -1.0, 0.0], [-1.0, 1.0, 0.0], [2.0, -2.0, 0.0], [-2.0, 2.0, 0.0]])
 
@@ -123,9 +123,9 @@ def test_the_level_applies_to_the_testbed_and_the_controllers_kernels():
     (installed as quavmj.controllers) and the step loop the pipeline generates (its largest compile),
     not a user's."""
     from quavmj import numba_opt
-    from quavmj.simulation import pipeline
     from quavmj.controllers import observer
     from quavmj.network.connectivity import leader_reaches_all
+    from quavmj.simulation import pipeline
 
     kernels = [v for v in vars(observer).values() if isinstance(v, numba.core.dispatcher.Dispatcher)]
     assert kernels and all(numba_opt.owns(k) for k in kernels)

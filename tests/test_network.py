@@ -14,7 +14,16 @@ import pytest
 import quavmj
 from quavmj.config.sensing_specs import LinkSpec, LossSpec, RangeSpec
 from quavmj.network.links import (
-    LOST, OUT_OF_RANGE, STAT_FIELDS, attempt, deliver, enqueue, link_model, make_links, packet_error_rate)
+    LOST,
+    OUT_OF_RANGE,
+    STAT_FIELDS,
+    attempt,
+    deliver,
+    enqueue,
+    link_model,
+    make_links,
+    packet_error_rate,
+)
 from quavmj.physics.random_streams import stream_keys
 
 H = 1e-3
@@ -266,6 +275,7 @@ def test_a_controller_without_loops_or_neighbour_channel_flies_over_the_network(
     (it sends the whole command at every call); with a 3-step command latency the airframe applies
     the command of 3 steps before, and the sensors' measurements are what it was given."""
     from conftest import HoverPD
+
     from quavmj.config.scenario import PAPER_OFFSETS
 
     ov = {"duration": 0.3, "network.enabled": True, "network.command_link": "radio", "network.commands.latency": 3 * H,

@@ -12,9 +12,9 @@ agent's own offset for its neighbour's) breaks the relation on the paper's asymm
 from __future__ import annotations
 
 import numpy as np
-from quavmj.controllers.interface import Observation
 
 from quavmj.config.scenario import load_scenario
+from quavmj.controllers.interface import Observation
 from quavmj.simulation import controller_binding as binding
 from quavmj.simulation.compose import build_controller, build_graph
 from quavmj.simulation.runner import prepare

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from quavmj.controllers.graph import LeaderGraph
 from scipy import signal
 
+from quavmj.controllers.graph import LeaderGraph
 from quavmj.physics import rotors as R
 from quavmj.physics.aerodynamics import AIR_DENSITY, downwash, ground_effect, rotor_drag
 from quavmj.physics.wind import DrydenWind

@@ -4,15 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import dummy_stage
 import numpy as np
 import pytest
+from conftest import HoverPD
 
 import quavmj
 from quavmj.simulation import pipeline
 from quavmj.simulation.pipeline import PIPELINE, Stage
-
-import dummy_stage
-from conftest import HoverPD
 
 
 def test_the_pipeline_is_the_documented_order():

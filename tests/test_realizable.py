@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+
 from quavmj.controllers.realizable.allocation import project_box, project_rotors
 from quavmj.controllers.realizable.antiwindup import aux_advance
 from quavmj.controllers.realizable.command_filter import filter_rate1, lag_inverse1
@@ -15,7 +16,6 @@ from quavmj.controllers.realizable.gains import (
     with_realizable_defaults,
 )
 from quavmj.controllers.realizable.predictor import lag_advance1, predict_agent
-
 from quavmj.physics import reference_model as ref
 from quavmj.physics.airframes import PRESETS, load_airframe
 from quavmj.physics.rotors import lag_coefficients, mix, rotor_wrench

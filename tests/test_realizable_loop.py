@@ -7,10 +7,10 @@ import dataclasses
 
 import numpy as np
 import pytest
+
 from quavmj.controllers.formation import FormationController
 from quavmj.controllers.interface import Airframe, Observation
 from quavmj.controllers.params import FormationParams
-
 from quavmj.physics import reference_model as model
 
 M, J = 1.4, np.array([0.0211, 0.0219, 0.0366])

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 import pyarrow as pa
 import pyarrow.compute as pc
+import pytest
 from rerun.chunk import RrdReader
 
 import quavmj

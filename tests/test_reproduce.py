@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from quavmj.outputs.figures import FIGURES
+from quavmj.outputs.run_data import RunData
 from quavmj.studies.paper_experiments import ERRATA, MAIN
 from quavmj.studies.reproduce import reproduce, run_set, write_outputs
-from quavmj.outputs.run_data import RunData
 
 DURATION = 1.5  # > t_s would be nicer, but the files and their provenance are what is tested here
 # What each run does in DURATION s: the paper's set flies (strong D1 + D2 too: it has not diverged yet),

@@ -12,9 +12,9 @@ import mujoco
 import numba
 import numpy as np
 import pytest
+from conftest import HoverPD
 
 import quavmj
-from conftest import HoverPD
 from quavmj.config.schema import ConfigError
 from quavmj.physics import rotors as R
 from quavmj.physics.airframes import PRESETS, load_airframe

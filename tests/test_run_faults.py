@@ -249,7 +249,7 @@ def test_a_large_formation_is_announced_before_its_scene_builds(tmp_path, monkey
 def test_a_large_scene_shows_its_progress_while_it_builds(monkeypatch):
     """The progress display says how far the scene is while it builds (LARGE_N lowered to 4 here)."""
     from quavmj.physics import scene
-    from quavmj.simulation import run_budget, runner
+    from quavmj.simulation import run_budget
 
     monkeypatch.setattr(run_budget, "LARGE_N", 4)
     monkeypatch.setattr(scene, "_COMPILED", {})  # composed here, not taken from an earlier test's build

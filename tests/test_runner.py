@@ -6,12 +6,11 @@ import json
 
 import numpy as np
 import pytest
+from conftest import HoverPD
+from conftest import NoKernel as _NoKernel
 
 import quavmj
 from quavmj.physics.disturbances import CustomDisturbance
-
-from conftest import HoverPD
-from conftest import NoKernel as _NoKernel
 
 SHORT = {"duration": 0.3, "output.log_every": 1}  # every step logged: these tests read per-step arrays
 
@@ -58,8 +57,8 @@ def test_compiled_and_python_loops_agree():
     a stage, or hands a stage another step's data, breaks that). Physics and the controller
     themselves are checked against independent values elsewhere (test_physics_vs_model, the
     reference runs, the kernels' hand-computed cases)."""
-    from quavmj.simulation.compose import build_controller
     from quavmj.config.scenario import load_scenario
+    from quavmj.simulation.compose import build_controller
 
     sc = load_scenario("paper", SHORT)
     fast = quavmj.run(sc)
@@ -173,8 +172,8 @@ def test_dropping_visual_geoms_changes_no_trajectory():
 
 
 def test_controller_signals_never_replace_the_runs_arrays():
-    from quavmj.simulation.compose import build_controller
     from quavmj.config.scenario import load_scenario
+    from quavmj.simulation.compose import build_controller
 
     class Clash(_NoKernel):
         """Names a signal after a state array; its values (zeros) must not overwrite `pos`."""

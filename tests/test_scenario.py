@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import math
+import tomllib
 
 import pytest
 
 from quavmj.config.scenario import dump_scenario, load_scenario, parse_scenario, read_toml, scenario_hash
 from quavmj.config.schema import ConfigError
-import tomllib
 
 
 def test_paper_defaults_follow_the_spec():

@@ -13,9 +13,9 @@ import pyarrow.parquet as pq
 import pytest
 
 import quavmj
-from quavmj.physics.disturbances import PAPER_A1
 from quavmj.config.scenario import PAPER_OFFSETS
 from quavmj.config.schema import ConfigError
+from quavmj.physics.disturbances import PAPER_A1
 from quavmj.studies.sweep import sweep
 from quavmj.studies.sweep_spec import flatten_summary, load_sweep, parse_sweep, plan_runs
 

@@ -14,7 +14,8 @@ import pytest
 
 import quavmj
 from quavmj.config.scenario import load_scenario
-from quavmj.outputs.video import FrameRenderer, check_view, VideoError
+from quavmj.outputs.video import FrameRenderer, VideoError, check_view
+
 
 def _encoder_installed() -> bool:
     try:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 
 import pytest
+
 from quavmj.experiments import viewer_check
 
 

@@ -74,14 +74,18 @@ from numbers import Real
 
 import numpy as np
 
-from quavmj.controllers.interface import Airframe, Formation, Observation
-from quavmj.controllers.records import TriggerRecord
 from quavmj.controllers.baselines.formation_input import formation_arrays
 from quavmj.controllers.baselines.kernel_step import KernelStep
-from quavmj.controllers.baselines.pid_params import _AGENT_FIELDS, _AXIS_FIELDS, _TRIGGERS, PIDParams
-
 from quavmj.controllers.baselines.pid_kernel import (  # the compiled part (re-exported)
-    N_SIGNALS, SIGNAL_LAYOUT, PIDGains, PIDState, pid_step)
+    N_SIGNALS,
+    SIGNAL_LAYOUT,
+    PIDGains,
+    PIDState,
+    pid_step,
+)
+from quavmj.controllers.baselines.pid_params import _AGENT_FIELDS, _AXIS_FIELDS, _TRIGGERS, PIDParams
+from quavmj.controllers.interface import Airframe, Formation, Observation
+from quavmj.controllers.records import TriggerRecord
 
 __all__ = ["PIDParams", "PIDController", "PIDGains", "PIDState", "pid_step", "SIGNAL_LAYOUT",
            "N_SIGNALS"]

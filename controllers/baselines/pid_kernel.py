@@ -15,8 +15,6 @@ from quavmj.controllers.records import TriggerRecord
 from quavmj.controllers.signals import layout
 from quavmj.controllers.trigger import trigger_stage
 
-
-
 _SIGNALS = (
     ("e_p", 3), ("e_v", 3), ("int_p", 3), ("acc_des", 3), ("acc_cmd", 3), ("euler_des", 3),
     ("e_att", 3), ("rate_des", 3), ("e_rate", 3), ("int_rate", 3), ("alpha_des", 3),

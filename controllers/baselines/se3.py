@@ -58,14 +58,19 @@ from numbers import Real
 
 import numpy as np
 
-from quavmj.controllers.interface import Airframe, Formation, Observation
-from quavmj.controllers.records import TriggerRecord
 from quavmj.controllers.baselines.formation_input import formation_arrays
 from quavmj.controllers.baselines.kernel_step import KernelStep, rotation_into
-from quavmj.controllers.baselines.se3_params import _TRIGGERS, SE3Params
-
 from quavmj.controllers.baselines.se3_kernel import (  # the compiled part (re-exported)
-    A_MIN_REL, N_SIGNALS, SIGNAL_LAYOUT, SE3Record, SE3State, se3_step)
+    A_MIN_REL,
+    N_SIGNALS,
+    SIGNAL_LAYOUT,
+    SE3Record,
+    SE3State,
+    se3_step,
+)
+from quavmj.controllers.baselines.se3_params import _TRIGGERS, SE3Params
+from quavmj.controllers.interface import Airframe, Formation, Observation
+from quavmj.controllers.records import TriggerRecord
 
 __all__ = ["SE3Params", "SE3Controller", "SE3Record", "SE3State", "se3_step", "SIGNAL_LAYOUT",
            "N_SIGNALS", "A_MIN_REL"]

@@ -14,8 +14,6 @@ from quavmj.controllers.records import TriggerRecord
 from quavmj.controllers.signals import layout
 from quavmj.controllers.trigger import trigger_stage
 
-
-
 #: Guard: ‖A/m‖ below A_MIN_REL·g has no usable direction (b₃d falls back to R e₃).
 A_MIN_REL = 1e-6
 #: Guard: ‖b₃d × b₁c‖ below this and b₁c is replaced by the body x (then y) axis.

@@ -11,7 +11,6 @@ import numpy as np
 
 from quavmj.controllers.trigger import MODE_FIXED, MODE_TIME
 
-
 _TRIGGERS = {"time": MODE_TIME, "fixed": MODE_FIXED}
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
 from quavmj.controllers.attitude import gyro_term3
 from quavmj.controllers.kinematics import h_apply3, thrust_axis3
 

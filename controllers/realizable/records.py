@@ -12,6 +12,7 @@ from collections import namedtuple
 from typing import NamedTuple
 
 import numpy as np
+
 from quavmj.controllers.realizable.params import RealizableParams
 
 __all__ = [

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
 from quavmj.controllers.attitude import attitude_law, gyro_term3
 from quavmj.controllers.constraints import evaluate_bounds
 from quavmj.controllers.extraction import extraction_stage

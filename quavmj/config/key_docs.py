@@ -11,7 +11,13 @@ from __future__ import annotations
 
 from quavmj.controllers.constraints import Bound, ConstraintGroup
 from quavmj.controllers.params import (
-    AttitudeGains, ControllerGains, FilterParams, GuardParams, ObserverParams, PositionGains, TriggerParams,
+    AttitudeGains,
+    ControllerGains,
+    FilterParams,
+    GuardParams,
+    ObserverParams,
+    PositionGains,
+    TriggerParams,
 )  # fmt: skip
 from quavmj.controllers.realizable.params import RealizableParams
 

@@ -29,18 +29,23 @@ from typing import Any, Literal
 import numpy as np
 import tomli_w
 
+from quavmj.config import inert
+from quavmj.config.controller_specs import ControllerSpec, PluginControllerSpec, plugin_controller
+from quavmj.config.disturbance_specs import (
+    ConstantWindSpec,
+    DisturbanceSpec,
+    DrydenWindSpec,
+    PaperDisturbanceSpec,
+    SinusoidsSpec,
+    StrongDisturbanceSpec,
+)  # fmt: skip
+from quavmj.config.schema import Array, ConfigError, Needs, from_dict, key, replace_path, to_dict
+from quavmj.config.sensing_specs import Network, Sensors, check_rates
 from quavmj.controllers.constraints import PAPER_HALF_WIDTH, Bound, ConstraintGroup
 from quavmj.controllers.graph import LeaderGraph
 from quavmj.physics.airframes import RotorAirframe, load_airframe
-from quavmj.physics.scene import PAPER_INERTIA, PAPER_MASS, THRUST_MAX, TORQUE_MAX
-from quavmj.config.disturbance_specs import (
-    ConstantWindSpec, DisturbanceSpec, DrydenWindSpec, PaperDisturbanceSpec, SinusoidsSpec, StrongDisturbanceSpec,
-)  # fmt: skip
-from quavmj.config.controller_specs import ControllerSpec, PluginControllerSpec, plugin_controller
-from quavmj.config.schema import Array, ConfigError, Needs, from_dict, key, replace_path, to_dict
-from quavmj.config import inert
-from quavmj.config.sensing_specs import Network, Sensors, check_rates
 from quavmj.physics.leader import Circle, Hover, LeaderSpec, Line, PaperLeader, Parametric
+from quavmj.physics.scene import PAPER_INERTIA, PAPER_MASS, THRUST_MAX, TORQUE_MAX
 
 __all__ = [
     "Scenario",

@@ -233,10 +233,10 @@ def check_rates(sensors: Sensors, network: Network, timestep: float) -> None:
     """Every sample rate must divide the physics rate 1/timestep (ConfigError naming the key)."""
     checks = (("sensors.mocap.rate", sensors.mocap.rate), ("sensors.imu.rate", sensors.imu.rate),
               ("network.neighbour_rate", network.neighbour_rate))
-    for key, rate in checks:  # checked whether or not the section is enabled: the file is wrong either way
+    for path, rate in checks:  # checked whether or not the section is enabled: the file is wrong either way
         ratio = 1.0 / (rate * timestep)
         if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio):
-            raise ConfigError(key, f"{rate} Hz does not divide the physics rate {1.0 / timestep:g} Hz")
+            raise ConfigError(path, f"{rate} Hz does not divide the physics rate {1.0 / timestep:g} Hz")
 
 
 def steps_of(seconds: float, timestep: float) -> int:

@@ -9,7 +9,6 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from quavmj.envs.episode import EnvConfig, Episode
 from quavmj.envs.reward import RewardWeights
 
 __all__ = ["FormationParallelEnv"]

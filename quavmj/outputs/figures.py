@@ -13,10 +13,10 @@ from typing import Mapping
 import numpy as np
 from matplotlib.figure import Figure
 
-from quavmj.studies.claims import RAMP_LAG_BOUND, inter_event_times
 from quavmj.outputs.files import write_png_atomic
-from quavmj.outputs.run_data import RunData
 from quavmj.outputs.labels import agent_label
+from quavmj.outputs.run_data import RunData
+from quavmj.studies.claims import RAMP_LAG_BOUND, inter_event_times
 
 __all__ = ["write_all", "FIGURES"]
 

@@ -71,22 +71,30 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
-from rerun.blueprint.components import ContainerKind
 from numpy.typing import NDArray
+from rerun.blueprint.components import ContainerKind
 
 from quavmj.outputs.files import OutputWriteError
 from quavmj.outputs.recording_batch import Rows, Statics, send
-from quavmj.outputs.recording_geometry import GeomShape, QuadGeometry, geometry_statics
 from quavmj.outputs.recording_blueprint import blueprint
+from quavmj.outputs.recording_geometry import GeomShape, QuadGeometry, geometry_statics
 from quavmj.outputs.recording_layout import AXIS_COLORS, Plot, derive, known, layout, per_agent
 from quavmj.outputs.recording_network import NetworkEntities
 from quavmj.outputs.recording_plots import LOOPS, PlotEntities
 from quavmj.outputs.recording_rows import (
-    changes, check_shapes, check_time, first_bad_row, held_rows, logged_rows, with_last,
+    changes,
+    check_shapes,
+    check_time,
+    first_bad_row,
+    held_rows,
+    logged_rows,
+    with_last,
 )  # fmt: skip
 from quavmj.outputs.recording_viewer import RERUN_VERSION, view
 from quavmj.outputs.recording_world import (  # the arrow scales are re-exported for callers
-    DIST_ARROW_M_PER_N, THRUST_ARROW_M, TRAIL_DT_S, TRAIL_UPDATE_S, WorldEntities,
+    TRAIL_DT_S,
+    TRAIL_UPDATE_S,
+    WorldEntities,
 )  # fmt: skip
 
 __all__ = [
@@ -511,9 +519,9 @@ def page_blueprints(run_dir: str | os.PathLike) -> list[tuple[str, str, rrb.Blue
                 what = f"agent {i} / {tab.name}" + (f" / page {pg.name}" if pg is not None else "")
                 out.append((key, what, bp, visible_views(bp)))
     if getattr(overview, "kind", None) == ContainerKind.Tabs:
-        for k, view in enumerate(overview.contents):
+        for k, tab in enumerate(overview.contents):
             bp = rec._layout(first, n, overview_tab=k)
-            out.append((f"overview_{k}", f"overview / {view.name}", bp, visible_views(bp)))
+            out.append((f"overview_{k}", f"overview / {tab.name}", bp, visible_views(bp)))
     return out
 
 

@@ -23,8 +23,8 @@ import numpy as np
 
 from quavmj.config.scenario import Scenario
 from quavmj.config.schema import ConfigError
-from quavmj.outputs.files import finish_mp4
 from quavmj.outputs.cameras import parse_camera
+from quavmj.outputs.files import finish_mp4
 from quavmj.outputs.video_overlay import draw_overlay, overlay_lines, run_events
 
 __all__ = ["MAX_SIZE", "VideoError", "check_view", "check_encoder", "FrameRenderer", "finished_run", "render_run",

@@ -16,13 +16,12 @@ from dataclasses import dataclass, field
 from importlib.resources import files
 from typing import Callable
 
-import numpy as np
-from numpy.typing import ArrayLike, NDArray
-
 # MUJOCO_GL is set to "egl" by quavmj/__init__.py before mujoco or dm_control are imported: with
 # GLFW and no display they warn (an error under the test suite's filterwarnings = error).
 import mujoco
+import numpy as np
 from dm_control import mjcf
+from numpy.typing import ArrayLike, NDArray
 
 from quavmj.physics import wrench_callback as stage_forces
 

@@ -21,8 +21,21 @@ import numba
 import numpy as np
 
 from quavmj.config.schema import ConfigError
-from quavmj.network.links import LinkModel, Links, attempt, deliver, enqueue, link_model, link_stats, make_links
-from quavmj.network.links import CAP, SENT, dropped, refill_tokens, take_token
+from quavmj.network.links import (
+    CAP,
+    SENT,
+    LinkModel,
+    Links,
+    attempt,
+    deliver,
+    dropped,
+    enqueue,
+    link_model,
+    link_stats,
+    make_links,
+    refill_tokens,
+    take_token,
+)
 from quavmj.physics.random_streams import stream_keys
 from quavmj.simulation.memory import log_zeros
 

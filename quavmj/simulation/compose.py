@@ -12,25 +12,25 @@ import dataclasses
 
 import numpy as np
 
-from quavmj.physics import disturbances as D
-from quavmj.physics import wind as W
-from quavmj.controllers.constraints import Bound, ConstraintGroup, StateConstraints
-from quavmj.controllers.formation import FormationController
-from quavmj.controllers.interface import Controller, Formation
-from quavmj.controllers.params import ControllerGains, FormationParams
-from quavmj.controllers.graph import LeaderGraph
 from quavmj.config.scenario import (
     PAPER_OFFSETS,
     ConstantWindSpec,
     DrydenWindSpec,
     PaperDisturbanceSpec,
-    yaw_d,
     PluginControllerSpec,
     Scenario,
     SinusoidsSpec,
     StrongDisturbanceSpec,
+    yaw_d,
 )
 from quavmj.config.schema import ConfigError
+from quavmj.controllers.constraints import Bound, ConstraintGroup, StateConstraints
+from quavmj.controllers.formation import FormationController
+from quavmj.controllers.graph import LeaderGraph
+from quavmj.controllers.interface import Controller, Formation
+from quavmj.controllers.params import ControllerGains, FormationParams
+from quavmj.physics import disturbances as D
+from quavmj.physics import wind as W
 
 __all__ = ["build_disturbance", "build_graph", "build_constraints", "build_controller", "agent_masses"]
 

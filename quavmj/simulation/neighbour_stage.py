@@ -24,8 +24,22 @@ import numpy as np
 from quavmj.config.sensing_specs import every_of
 from quavmj.controllers.interface import NeighbourChannel
 from quavmj.network.connectivity import leader_reaches_all
-from quavmj.network.links import LinkModel, Links, attempt, deliver, enqueue, link_model, link_stats, make_links
-from quavmj.network.links import CAP, DELIVERED, SENT, dropped, refill_tokens, take_token
+from quavmj.network.links import (
+    CAP,
+    DELIVERED,
+    SENT,
+    LinkModel,
+    Links,
+    attempt,
+    deliver,
+    dropped,
+    enqueue,
+    link_model,
+    link_stats,
+    make_links,
+    refill_tokens,
+    take_token,
+)
 from quavmj.physics.random_streams import stream_keys
 from quavmj.simulation.compose import build_graph
 from quavmj.simulation.memory import log_zeros

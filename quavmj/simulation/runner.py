@@ -38,11 +38,10 @@ from quavmj.physics.mjlib import mj_step_c, pointers
 from quavmj.physics.scene import Scene, SceneConfig, build_scene
 from quavmj.simulation import controller_binding as binding
 from quavmj.simulation import envelope, measure_stage, metrics, pipeline, run_budget, stages, warmup
+from quavmj.simulation.buffers import ChunkInputs, Envelope, MjArrays, PlantIndex, StepData, make_buffers, make_log
+from quavmj.simulation.compose import build_controller, build_disturbance
 from quavmj.simulation.loop_types import writable
 from quavmj.simulation.stage_switches import collisions_on
-from quavmj.simulation.buffers import (
-    ChunkInputs, Envelope, MjArrays, PlantIndex, StepData, make_buffers, make_log)
-from quavmj.simulation.compose import build_controller, build_disturbance
 
 if TYPE_CHECKING:  # rerun is imported only by a run that records (start-up time)
     from quavmj.outputs.recorder_thread import BackgroundRecorder

@@ -184,8 +184,8 @@ def _controller_loop(steps, h, pos, vel, euler, omega, leader_pos, leader_vel, t
 
 def bench_controller(n: int, steps: int = 2000, repeats: int = 5) -> dict:
     """Row (c): the controller alone, compiled loop and per Python call, fixed plausible inputs."""
-    from quavmj.controllers.interface import Observation
     from quavmj.config.scenario import load_scenario
+    from quavmj.controllers.interface import Observation
     from quavmj.physics.leader import evaluate
     from quavmj.simulation.runner import prepare
 

@@ -13,8 +13,8 @@ from typing import Mapping
 
 import numpy as np
 
-from quavmj.outputs.run_data import GROUP_LABEL, GROUPS, RunData, window
 from quavmj.outputs.labels import agent_label
+from quavmj.outputs.run_data import GROUP_LABEL, GROUPS, RunData, window
 
 __all__ = [
     "Claim", "PAPER_TABLE1", "METHODS", "RAMP_LAG_BOUND", "table1_rows", "paper_claims",

@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 
 from quavmj.outputs.files import check_out_dir, prepare_out_dir, write_atomic
+from quavmj.outputs.labels import agent_label
 from quavmj.outputs.run_data import RunData
 from quavmj.studies.paper_experiments import Experiment
-from quavmj.outputs.labels import agent_label
 
 __all__ = ["CONTROLLERS", "compare", "metrics_of", "add_cli"]
 

@@ -23,9 +23,9 @@ from typing import Any, Callable, Mapping, Sequence
 
 from quavmj.config.schema import ConfigError
 from quavmj.outputs.files import prepare_out_dir, write_atomic
+from quavmj.outputs.labels import agent_label
 from quavmj.outputs.run_lock import check_run_dir, locked_dir
 from quavmj.studies.paper_experiments import ERRATA, MAIN, Experiment
-from quavmj.outputs.labels import agent_label
 
 __all__ = ["ReproduceResult", "reproduce", "write_outputs", "add_cli"]
 
@@ -235,9 +235,9 @@ def write_outputs(out_dir: str | Path, *, errata: bool | None = None, figures: b
     Separate from running so that the report can be regenerated from (or checked against) the
     files alone. ``errata=None`` includes the errata section when its runs exist.
     """
-    from quavmj.studies import claims as cl
     from quavmj.outputs.figures import write_all
     from quavmj.outputs.run_data import RunData
+    from quavmj.studies import claims as cl
 
     out = Path(out_dir)
     runs_dir = out / "runs"

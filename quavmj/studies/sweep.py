@@ -30,8 +30,15 @@ import tomli_w
 
 from quavmj.config.schema import ConfigError
 from quavmj.outputs.run_lock import SWEEP_DIR, claim_definition_dir, release_dir
+from quavmj.studies.sweep_results import (
+    Journal,
+    aggregate,
+    plot_parameter,
+    plot_tradeoff,
+    write_aggregate,
+    write_parquet,
+)
 from quavmj.studies.sweep_spec import PlannedRun, SweepSpec, load_sweep, metric_names, plan_runs
-from quavmj.studies.sweep_results import Journal, aggregate, plot_parameter, plot_tradeoff, write_aggregate, write_parquet
 
 __all__ = ["sweep", "SweepResult", "add_cli", "HEADLINE"]
 

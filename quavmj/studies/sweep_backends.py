@@ -37,8 +37,8 @@ def run_row(scenario: dict, key: str, keep_dir: str | None = None, columns: str 
     ``failed`` with the exception's one-line message when the run raised. ``columns``: the
     sweep's per-agent metrics (``"sweep"``) or the robustness atlas's run-level ones.
     """
-    from quavmj.simulation.runner import run
     from quavmj.config.scenario import parse_scenario
+    from quavmj.simulation.runner import run
 
     if columns == "sweep":
         from quavmj.studies.sweep_spec import flatten_summary

@@ -373,8 +373,8 @@ def _f3(v: float | None) -> str:
 def _designed(spec: StudySpec) -> str:
     yes = [c.name for c in spec.controllers if c.designed_for_bounds]
     no = [c.name for c in spec.controllers if not c.designed_for_bounds]
-    text = (f"Every controller is judged against the same constraints, the base scenario's (the paper's bounds on "
-            f"position, velocity, attitude and body rate).")  # fmt: skip
+    text = ("Every controller is judged against the same constraints, the base scenario's (the paper's bounds on "
+            "position, velocity, attitude and body rate).")  # fmt: skip
     if yes:
         text += f" Designed for them (barrier-Lyapunov backstepping): {', '.join(yes)}."
     if no:
