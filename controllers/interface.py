@@ -105,6 +105,13 @@ class NeighbourChannel(NamedTuple):
     live: np.ndarray  # (E,) 1.0 while the link is in range, 0.0 while it is gone from the graph
     on: np.ndarray  # (1,) int64, set to 1 by the network stage
 
+    @classmethod
+    def for_edges(cls, indptr: np.ndarray, indices: np.ndarray) -> NeighbourChannel:
+        """A channel of its own for the in-edges ``(indptr, indices)``: nothing received yet, every link live."""
+        indptr, indices = (np.ascontiguousarray(x, np.int64) for x in (indptr, indices))
+        e = indices.size
+        return cls(indptr, indices, np.zeros((e, 3)), np.zeros((e, 3)), np.zeros(e), np.ones(e), np.zeros(1, np.int64))
+
 
 @runtime_checkable
 class Controller(Protocol):

@@ -13,7 +13,7 @@ import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
 
-from quavmj.outputs import recording, recording_viewer
+from quavmj.outputs import recording, recording_viewer, recording_world
 from quavmj.outputs.recording import QuadGeometry, held_rows, logged_rows, write_recording
 
 STAND_IN_XML = """
@@ -222,11 +222,11 @@ def test_values_round_trip(written):
     v = column(chunks["/world/quad_1/disturbance"], "Arrows3D:vectors").reshape(-1, 3)
     w, u = s["quat"][rows, 1, :1], s["quat"][rows, 1, 1:]
     world = v + 2 * np.cross(u, np.cross(u, v) + w * v)
-    np.testing.assert_allclose(world, s["dist_force"][rows, 1] * recording.DIST_ARROW_M_PER_N,
+    np.testing.assert_allclose(world, s["dist_force"][rows, 1] * recording_world.DIST_ARROW_M_PER_N,
                                atol=1e-5)
     f = column(chunks["/world/quad_1/thrust"], "Arrows3D:vectors").reshape(-1, 3)
     hover = 2.5 * 9.81  # the stand-in's subtree mass times |g|
-    np.testing.assert_allclose(f[:, 2], s["thrust"][rows, 1] * recording.THRUST_ARROW_M / hover,
+    np.testing.assert_allclose(f[:, 2], s["thrust"][rows, 1] * recording_world.THRUST_ARROW_M / hover,
                                rtol=1e-6)
     assert not f[:, :2].any()
 

@@ -19,7 +19,7 @@ import warnings
 from dataclasses import dataclass
 from typing import Any, get_args, get_origin, get_type_hints
 
-from quavmj.config.schema import ConfigError, Needs
+from quavmj.config.schema import ConfigError, Needs, field_default
 
 __all__ = ["Dependency", "InertKeyWarning", "check", "dependencies"]
 
@@ -83,14 +83,6 @@ def _lookup(root: Any, path: str) -> Any:
     return node
 
 
-def _default(f: dataclasses.Field) -> Any:
-    if f.default is not dataclasses.MISSING:
-        return f.default
-    if f.default_factory is not dataclasses.MISSING:
-        return f.default_factory()
-    return dataclasses.MISSING
-
-
 def _differs(value: Any, default: Any) -> bool:
     if default is dataclasses.MISSING:
         return False
@@ -113,7 +105,7 @@ def _walk(obj: Any, path: str, root: Any, found: list[tuple[str, str, Needs, Any
             control = _control_path(path, needs)
             state = _lookup(root, control) if needs.key.startswith("/") else getattr(obj, needs.key)
             if not needs.holds(state):
-                if _differs(value, _default(f)):
+                if _differs(value, field_default(f, dataclasses.MISSING)):
                     found.append((here, control, needs, state))
                 continue  # an inactive table: its own keys are not looked at
         if dataclasses.is_dataclass(value):

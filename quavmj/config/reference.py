@@ -104,14 +104,6 @@ def _toml(value: Any) -> str:
     return str(value)
 
 
-def _default(f: dataclasses.Field) -> Any:
-    if f.default is not dataclasses.MISSING:
-        return f.default
-    if f.default_factory is not dataclasses.MISSING:
-        return f.default_factory()
-    return dataclasses.MISSING
-
-
 def _entry(cls: type, f: dataclasses.Field) -> tuple[str, str, str, str]:
     """``(unit, shape, doc, shown default)`` of a field: its metadata, else the controllers' table."""
     meta = f.metadata
@@ -184,7 +176,7 @@ def rows(cls: type | None = None, prefix: str = "", kind: str = "", unit: str = 
             continue
         path = f"{prefix}.{f.name}" if prefix else f.name
         tp = hints[f.name]
-        value = getattr(default, f.name) if default is not dataclasses.MISSING else _default(f)
+        value = getattr(default, f.name) if default is not dataclasses.MISSING else schema.field_default(f, dataclasses.MISSING)
         own_unit, shape, doc, shown = _entry(cls, f)
         own_unit = unit if own_unit == "@" else own_unit
         out += _field_rows(path, tp, value, kind, own_unit, shape, doc, shown)

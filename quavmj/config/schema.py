@@ -26,7 +26,7 @@ from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
 
 from quavmj.errors import QuavmjError
 
-__all__ = ["Array", "ConfigError", "Needs", "from_dict", "key", "replace_path", "table", "to_dict"]
+__all__ = ["Array", "ConfigError", "Needs", "field_default", "from_dict", "key", "replace_path", "table", "to_dict"]
 
 
 class ConfigError(QuavmjError, ValueError):
@@ -247,7 +247,7 @@ def from_dict(cls: type, data: Any, path: str = "") -> Any:
         value = data[name]
         if isinstance(value, dict) and "kind" not in value:
             # A tagged table without "kind" keeps the kind of the field's default.
-            default = _default_of(fields[name])
+            default = field_default(fields[name])
             kind = getattr(default, "kind", None) if dataclasses.is_dataclass(default) else None
             if kind is not None and _union_members(hints[name]) is not None:
                 value = {"kind": kind, **value}
@@ -263,12 +263,13 @@ def from_dict(cls: type, data: Any, path: str = "") -> Any:
         raise ConfigError(path, str(err)) from None
 
 
-def _default_of(f: dataclasses.Field) -> Any:
+def field_default(f: dataclasses.Field, missing: Any = None) -> Any:
+    """A dataclass field's default value (its factory called), or ``missing`` for a required field."""
     if f.default is not dataclasses.MISSING:
         return f.default
     if f.default_factory is not dataclasses.MISSING:
         return f.default_factory()
-    return None
+    return missing
 
 
 def to_dict(obj: Any) -> Any:

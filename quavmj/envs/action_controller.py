@@ -52,10 +52,7 @@ class ActionController:
         self.kernel_args = (self.command, self.torque_command)
         self.airframe: Airframe | None = None
         if in_edges is not None:
-            indptr, indices = (np.ascontiguousarray(x, np.int64) for x in in_edges)
-            e = indices.size
-            self.neighbour_channel = NeighbourChannel(indptr, indices, np.zeros((e, 3)), np.zeros((e, 3)), np.zeros(e),
-                                                      np.ones(e), np.zeros(1, np.int64))  # fmt: skip
+            self.neighbour_channel = NeighbourChannel.for_edges(*in_edges)
 
     def reset(self, t: float, obs: Observation, airframe: Airframe, h: float) -> None:
         self.airframe = airframe

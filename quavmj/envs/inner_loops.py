@@ -130,10 +130,7 @@ class TrackingController:
         self._u_p, self._work = np.zeros((n, 3)), np.zeros((n, N_SIGNALS))
         self.kernel_args: tuple = ()
         if in_edges is not None:
-            indptr, indices = (np.ascontiguousarray(x, np.int64) for x in in_edges)
-            e = indices.size
-            self.neighbour_channel = NeighbourChannel(indptr, indices, np.zeros((e, 3)), np.zeros((e, 3)), np.zeros(e),
-                                                      np.ones(e), np.zeros(1, np.int64))  # fmt: skip
+            self.neighbour_channel = NeighbourChannel.for_edges(*in_edges)
 
     def reset(self, t: float, obs: Observation, airframe: Airframe, h: float) -> None:
         """The gains from this episode's mass and inertia (the SE(3) baseline's scaling)."""

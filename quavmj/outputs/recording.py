@@ -91,7 +91,7 @@ from quavmj.outputs.recording_rows import (
     with_last,
 )  # fmt: skip
 from quavmj.outputs.recording_viewer import RERUN_VERSION, view
-from quavmj.outputs.recording_world import (  # the arrow scales are re-exported for callers
+from quavmj.outputs.recording_world import (
     TRAIL_DT_S,
     TRAIL_UPDATE_S,
     WorldEntities,
