@@ -32,6 +32,18 @@ def _python(code: str, cwd: Path = ROOT, exe: str = sys.executable, timeout: flo
                           check=False)
 
 
+def test_the_wheel_lists_every_package_folder():
+    """A package folder missing from pyproject's ``packages`` is left out of a plain install (the
+    realizable controllers were, and `import quavmj.controllers.formation` failed from the wheel)."""
+    import tomllib
+
+    tool = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    dirs = {name: ROOT / path for name, path in tool["package-dir"].items()}
+    folders = {".".join((name, *init.parent.relative_to(top).parts))
+               for name, top in dirs.items() for init in top.rglob("__init__.py")}
+    assert folders <= set(tool["packages"]), f"not in pyproject's packages: {sorted(folders - set(tool['packages']))}"
+
+
 def test_the_mapped_packages_come_from_the_checkout_in_its_root():
     proc = _python(NO_EDITABLE + (
         "import importlib.resources as r, quavmj, quavmj.controllers, quavmj.experiments\n"
