@@ -6,12 +6,18 @@ disturbance API, so that they stay valid whatever the code behind them becomes.
 
 from __future__ import annotations
 
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 # First, before any test module imports mujoco: quavmj sets MUJOCO_GL=egl unless it is set, and MuJoCo
 # fixes its GL backend at its first import (imported first, it takes GLFW, which needs a display).
 import quavmj  # noqa: F401
+from quavmj.outputs.run_lock import LOCK_NAME
 
 
 class NoKernel:
@@ -157,3 +163,31 @@ def wobble(sc):
 def no_kernel():
     """``no_kernel(controller)``: the same controller without its compiled kernel."""
     return NoKernel
+
+
+_HOLD_LOCK = textwrap.dedent("""
+    import fcntl, os, sys, time
+    fd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT)
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    os.write(fd, f"{os.getpid()}\\n".encode())
+    print("held", flush=True)
+    time.sleep(600)
+""")
+
+
+class LockHolder:
+    """Another process holding ``folder``'s run lock (``run_lock.LOCK_NAME``), as a running command does;
+    ``with LockHolder(d) as pid:`` until the block ends."""
+
+    def __init__(self, folder: Path):
+        folder.mkdir(parents=True, exist_ok=True)
+        self.proc = subprocess.Popen([sys.executable, "-c", _HOLD_LOCK, str(folder / LOCK_NAME)],
+                                     stdout=subprocess.PIPE, text=True)
+        assert self.proc.stdout.readline().strip() == "held"
+
+    def __enter__(self) -> int:
+        return self.proc.pid
+
+    def __exit__(self, *exc) -> None:
+        self.proc.kill()
+        self.proc.communicate()

@@ -13,11 +13,11 @@ import json
 import os
 import subprocess
 import sys
-import textwrap
 import time
 from pathlib import Path
 
 import pytest
+from conftest import LockHolder
 
 import quavmj.cli
 from quavmj.outputs.files import OutputDirError
@@ -32,38 +32,12 @@ from quavmj.outputs.run_lock import (
     release_dir,
 )
 
-HOLD_LOCK = textwrap.dedent("""
-    import fcntl, os, sys, time
-    fd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT)
-    fcntl.flock(fd, fcntl.LOCK_EX)
-    os.write(fd, f"{os.getpid()}\\n".encode())
-    print("held", flush=True)
-    time.sleep(600)
-""")
-
 SWEEP = 'duration = 0.1\nseeds = [3, 4]\nmetrics = ["min_margin.att1.min"]\n'
 OTHER_SWEEP = 'duration = 0.1\nseeds = [5, 6]\nmetrics = ["min_margin.att1.min"]\n'
 
 
 def _names(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.iterdir())
-
-
-class _Holder:
-    """Another process holding DIR's lock, as a running command does."""
-
-    def __init__(self, folder: Path):
-        folder.mkdir(parents=True, exist_ok=True)
-        self.proc = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(folder / LOCK_NAME)], stdout=subprocess.PIPE,
-                                     text=True)
-        assert self.proc.stdout.readline().strip() == "held"
-
-    def __enter__(self) -> int:
-        return self.proc.pid
-
-    def __exit__(self, *exc) -> None:
-        self.proc.kill()
-        self.proc.communicate()
 
 
 def _cli(argv: list[str], capfd) -> tuple[int, str]:
@@ -82,7 +56,7 @@ def _locked_line(out: Path, pid: int) -> str:
 def test_a_sweep_into_a_held_directory_exits_2_naming_the_holder(tmp_path, capfd):
     (tmp_path / "s.toml").write_text(SWEEP)
     out = tmp_path / "out"
-    with _Holder(out) as pid:
+    with LockHolder(out) as pid:
         code, err = _cli(["sweep", str(tmp_path / "s.toml"), "--out", str(out), "--quiet"], capfd)
     assert (code, err) == (2, _locked_line(out, pid))
     assert _names(out) == [LOCK_NAME]  # nothing written: no sweep.toml, no rows
@@ -90,7 +64,7 @@ def test_a_sweep_into_a_held_directory_exits_2_naming_the_holder(tmp_path, capfd
 
 def test_a_study_into_a_held_directory_exits_2_naming_the_holder(tmp_path, capfd):
     out = tmp_path / "out"
-    with _Holder(out) as pid:
+    with LockHolder(out) as pid:
         code, err = _cli(["study", "robustness", "--quick", "--out", str(out), "--quiet"], capfd)
     assert (code, err) == (2, _locked_line(out, pid))
     assert _names(out) == [LOCK_NAME]
@@ -98,7 +72,7 @@ def test_a_study_into_a_held_directory_exits_2_naming_the_holder(tmp_path, capfd
 
 def test_reproduce_into_a_held_directory_exits_2_naming_the_holder(tmp_path, capfd):
     out = tmp_path / "out"
-    with _Holder(out) as pid:
+    with LockHolder(out) as pid:
         code, err = _cli(["reproduce", "--out", str(out), "--force", "--duration", "0.1"], capfd)
     assert (code, err) == (2, _locked_line(out, pid))
     assert _names(out) == [LOCK_NAME]
@@ -106,7 +80,7 @@ def test_reproduce_into_a_held_directory_exits_2_naming_the_holder(tmp_path, cap
 
 def test_render_into_a_directory_a_run_holds_exits_2_naming_it(tmp_path, capfd):
     run_dir = tmp_path / "run"
-    with _Holder(run_dir) as pid:
+    with LockHolder(run_dir) as pid:
         code, err = _cli(["render", str(run_dir), "--quiet"], capfd)
     assert (code, err) == (2, _locked_line(run_dir, pid))
 

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import LockHolder
 
 import quavmj.cli
 
@@ -90,29 +91,15 @@ def test_a_recording_cut_by_a_full_disk_is_removed_and_said_in_one_line(tmp_path
 
 # -- one run per directory --------------------------------------------------------------------
 
-HOLD_LOCK = textwrap.dedent("""
-    import fcntl, os, sys, time
-    fd = os.open(sys.argv[1], os.O_RDWR | os.O_CREAT)
-    fcntl.flock(fd, fcntl.LOCK_EX)
-    os.write(fd, f"{os.getpid()}\\n".encode())
-    print("held", flush=True)
-    time.sleep(600)
-""")
 
 
 def test_a_second_run_into_a_locked_directory_exits_2_naming_the_holder(tmp_path, capfd):
     out = tmp_path / "run"
     out.mkdir()
-    holder = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(out / ".quavmj-run.lock")], stdout=subprocess.PIPE,
-                              text=True)
-    try:
-        assert holder.stdout.readline().strip() == "held"
+    with LockHolder(out) as pid:
         code, err = _cli(["run", "--out", str(out), "--force", *SHORT], capfd)
-    finally:
-        holder.kill()
-        holder.communicate()
     assert code == 2
-    assert err == (f"quavmj: error: --out {out}: in use by another quavmj run (pid {holder.pid}); "
+    assert err == (f"quavmj: error: --out {out}: in use by another quavmj run (pid {pid}); "
                    "wait for it or choose another --out\n")
     assert _names(out) == [".quavmj-run.lock"]
 
