@@ -29,12 +29,15 @@ def main() -> None:
                     help="run the scenario of RUN_DIR again before each export (the same load for both: on a shared "
                          "machine the run's recorded wall time may be from a quieter moment)")
     args = ap.parse_args()
+    from quavmj.config.scenario import load_scenario
     from quavmj.outputs.mcap.export import export_run_dir
+    from quavmj.simulation.controller_binding import scenario_control_every
 
     summary = json.loads((args.run_dir / "summary.json").read_text())
+    every = scenario_control_every(load_scenario(args.run_dir / "scenario.toml"))
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "run.mcap"
-        export_run_dir(args.run_dir, out)  # warm: imports, the controller's construction
+        export_run_dir(args.run_dir, out, control_every=every)  # warm: imports, the controller's construction
         times, walls, cpus = [], [], []
         for _ in range(args.repeat):
             if args.rerun:
@@ -43,13 +46,13 @@ def main() -> None:
                 res = quavmj.run(args.run_dir / "scenario.toml")
                 walls.append(res.summary["wall_s"])
             t0, c0 = time.perf_counter(), time.process_time()
-            counts = export_run_dir(args.run_dir, out)
+            counts = export_run_dir(args.run_dir, out, control_every=every)
             times.append(time.perf_counter() - t0)
             cpus.append(time.process_time() - c0)
         size = out.stat().st_size
         if args.profile:
             prof = cProfile.Profile()
-            prof.runcall(export_run_dir, args.run_dir, out)
+            prof.runcall(export_run_dir, args.run_dir, out, control_every=every)
             pstats.Stats(prof).sort_stats("cumulative").print_stats(18)
     best = min(times)
     wall = min(walls) if walls else summary["wall_s"]

@@ -7,7 +7,7 @@ Each sample is a fresh process with an empty ``NUMBA_CACHE_DIR`` (a cold compile
 wall time of its first ``bench_controller(n)`` (the run's preparation, the compile and the timed
 repeats), ``us/step`` the benchmark's median. The two settings are
 interleaved so that both see the same load. The kernel is the benchmark's row (c), the controller's
-compiled loop (quavmj.studies.benchmark). The only difference between the two settings is the level
+compiled loop (quavmj.bench.rows). The only difference between the two settings is the level
 of numba's LLVM target machine (the machine-code generator, created once per process): the
 optimisation passes of quavmj's compiles are at -O1 in both.
 """

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 import quavmj
-from quavmj.outputs.files import write_atomic
+from quavmj.outputs.rundir.files import write_atomic
 
 REAL = {"controller.variant": "realizable"}
 ROT = {"airframe.model": "rotors"}

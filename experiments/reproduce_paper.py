@@ -1,6 +1,6 @@
 """Regenerate the paper's section-4 evidence: ``python experiments/reproduce_paper.py OUT [--errata]``.
 
-A thin wrapper over :func:`quavmj.studies.reproduce.reproduce` (the same as ``quavmj reproduce --out OUT``).
+A thin wrapper over :func:`quavmj.studies.paper.reproduce.reproduce` (the same as ``quavmj reproduce --out OUT``).
 """
 
 from __future__ import annotations

@@ -36,7 +36,7 @@ except ImportError as err:  # pragma: no cover - exercised without the extra
     raise SystemExit(f"train_hover needs the rl-train extra: pip install -e '.[rl,rl-train]' ({err})") from None
 
 import quavmj.envs  # noqa: F401  (registers quavmj/Hover-v0)
-from quavmj.outputs.files import write_atomic, write_png_atomic
+from quavmj.outputs.rundir.files import write_atomic, write_png_atomic
 
 #: The environment trained on: Hover-v0 (its disturbances, its reset draws), attitude actions at 50 Hz,
 #: 3 s episodes; the reward keeps the documented terms with an alive bonus (without one, ending an

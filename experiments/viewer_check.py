@@ -14,7 +14,7 @@ reachable by a one-line change of the served ``index.html``), never by clicks or
    stream redraws every frame and never looks the same twice);
 3. *drawn*: two screenshots in a row are (almost) equal and not blank;
 4. every page: a blueprint of its own (the recording's layout with that agent, tab, Controller
-   page or overview tab active, ``quavmj.outputs.recording.page_blueprints``) is sent to the
+   page or overview tab active, ``quavmj.outputs.rerun.recorder.page_blueprints``) is sent to the
    server for the viewer, the viewer's state is read back until the page's views are the visible
    ones, and the page is saved once drawn as ``DIR/<page>.png``.
 
@@ -384,7 +384,7 @@ def _pages(run_dir: Path | None, rrd: Path) -> list[tuple[str, str, object, list
     """``(key, what it shows, blueprint, the names of views it must show)`` of every page."""
     if run_dir is None or not (run_dir / "timeseries.npz").is_file():
         return []
-    from quavmj.outputs.recording import page_blueprints
+    from quavmj.outputs.rerun.recorder import page_blueprints
 
     return page_blueprints(run_dir)
 
@@ -392,7 +392,7 @@ def _pages(run_dir: Path | None, rrd: Path) -> list[tuple[str, str, object, list
 def run_check(a, out: Path, report: dict, work: Path) -> None:
     from playwright.sync_api import sync_playwright
 
-    from quavmj.outputs.recording_viewer import _rerun_exe
+    from quavmj.outputs.rerun.viewer import _rerun_exe
 
     t_start = time.perf_counter()
     deadline = t_start + a.timeout

@@ -89,7 +89,7 @@ _LAZY = {
     "load_scenario": "quavmj.config.scenario",
     "run": "quavmj.simulation.runner",
     "Result": "quavmj.simulation.runner",
-    "sweep": "quavmj.studies.sweep",
+    "sweep": "quavmj.studies.sweep.runner",
     "study": "quavmj.studies.robustness",
     "Controller": "quavmj.controllers.interface",
 }

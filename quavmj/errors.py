@@ -12,7 +12,7 @@ mujoco); a name of :data:`__all__` is imported from its defining module on first
 
 Deliberately not beneath :class:`QuavmjError`:
 
-* :class:`~quavmj.stop_signals.SignalInterrupt` is a ``KeyboardInterrupt`` (a stop signal is not an
+* :class:`~quavmj.processes.stop_signals.SignalInterrupt` is a ``KeyboardInterrupt`` (a stop signal is not an
   error, and ``except Exception`` must not swallow it); it is re-exported here all the same.
 * ``GraphCycleWarning`` (``quavmj.controllers.graph``) is a ``UserWarning``, issued, never raised.
 """
@@ -44,16 +44,16 @@ class QuavmjError(Exception):
 #: Where each re-exported class is defined (imported from there on first access).
 _DEFINED_IN = {
     "ConfigError": "quavmj.config.schema",
-    "OutputDirError": "quavmj.outputs.files",
-    "OutputWriteError": "quavmj.outputs.files",
-    "RunDirLocked": "quavmj.outputs.run_lock",
-    "VideoError": "quavmj.outputs.video",
+    "OutputDirError": "quavmj.outputs.rundir.files",
+    "OutputWriteError": "quavmj.outputs.rundir.files",
+    "RunDirLocked": "quavmj.outputs.rundir.lock",
+    "VideoError": "quavmj.outputs.video.render",
     "ExportError": "quavmj.outputs.mcap.export",
     "UnknownProfile": "quavmj.outputs.mcap.topics",
     "UnsafeCacheDir": "quavmj.cache",
     "RecordingFailed": "quavmj.simulation.runner",
     "CliError": "quavmj.cli",
-    "SignalInterrupt": "quavmj.stop_signals",
+    "SignalInterrupt": "quavmj.processes.stop_signals",
 }
 
 

@@ -17,7 +17,7 @@ import pytest
 # First, before any test module imports mujoco: quavmj sets MUJOCO_GL=egl unless it is set, and MuJoCo
 # fixes its GL backend at its first import (imported first, it takes GLFW, which needs a display).
 import quavmj  # noqa: F401
-from quavmj.outputs.run_lock import LOCK_NAME
+from quavmj.outputs.rundir.lock import LOCK_NAME
 
 
 class NoKernel:

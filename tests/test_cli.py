@@ -74,7 +74,7 @@ def test_unwritable_output_directory(tmp_path):
     assert "not a directory" in one_error_line(proc)
 
 
-#: The subcommands of quavmj/cli.py, in the order ``quavmj --help`` lists them.
+#: The subcommands of quavmj.cli.entry.COMMANDS, in the order ``quavmj --help`` lists them.
 SUBCOMMANDS = ("run", "render", "view", "reproduce", "sweep", "bench", "compare", "study", "cache", "export",
                "scenario")
 #: The options of ``quavmj run`` that docs/run-directory.md documents.
@@ -108,7 +108,7 @@ def test_each_subcommand_help_exits_0(name):
 
 def _parser(name: str) -> argparse.ArgumentParser:
     """The parser of ``quavmj`` (name "quavmj") or of ``quavmj NAME``, as the command builds it."""
-    from quavmj.cli import build_parser
+    from quavmj.cli.entry import build_parser
 
     top = build_parser([] if name == "quavmj" else [name])
     if name == "quavmj":
@@ -166,7 +166,7 @@ def test_bench_prints_each_line_into_a_pipe_as_it_is_measured(tmp_path):
     script = tmp_path / "slow_bench.py"
     script.write_text(
         "import sys, time\n"
-        "import quavmj.studies.benchmark as b\n"
+        "import quavmj.bench.rows as b\n"
         "def measuring(sizes, repeats, quick, log):\n"
         "    log('first row')\n"
         "    time.sleep(60)\n"

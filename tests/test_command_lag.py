@@ -82,5 +82,5 @@ def test_the_lag_stage_is_in_the_loop_only_when_asked():
 
     off = [s.kernel for s in select(quavmj.load_scenario("paper"))]
     on = [s.kernel for s in select(quavmj.load_scenario("paper", {"airframe.command_lag": 0.01}))]
-    assert "quavmj.simulation.stages:actuation" in off and not any("lag_stage" in k for k in off)
-    assert "quavmj.simulation.lag_stage:actuation" in on and "quavmj.simulation.stages:actuation" not in on
+    assert "quavmj.simulation.stages.core:actuation" in off and not any("stages.lag:" in k for k in off)
+    assert "quavmj.simulation.stages.lag:actuation" in on and "quavmj.simulation.stages.core:actuation" not in on

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from quavmj.config import inert, reference
-from quavmj.config.scenario import load_scenario
+from quavmj.config.scenario import Scenario, load_scenario
 from quavmj.config.schema import ConfigError
 
 ROWS = reference.rows()
@@ -33,7 +33,7 @@ def _load(path: str, kind: str, value):
 def _enabling(path: str) -> dict:
     """The keys that give ``path`` an effect (quavmj.config.inert's declared dependencies, followed
     up the chain), so that setting it is a question of its type and not of an inert key."""
-    deps = inert.dependencies()
+    deps = inert.dependencies(Scenario)
     types = {r.path: r.type for r in ROWS}
     out: dict = {}
     todo = [path]

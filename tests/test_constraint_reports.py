@@ -47,7 +47,7 @@ def test_a_violation_on_one_axis_is_reported_with_its_time(one_axis):
 
 def test_the_run_directory_reads_back_the_same_one_axis_violation(one_axis):
     """RunData (figures, claims, compare) computes margins from the files: the same first exit."""
-    from quavmj.outputs.run_data import RunData
+    from quavmj.outputs.rundir.data import RunData
 
     _, out, t, margin = one_axis
     run = RunData(out)

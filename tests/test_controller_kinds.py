@@ -13,7 +13,7 @@ import pytest
 
 import quavmj
 from quavmj.cli import main
-from quavmj.studies.sweep import sweep
+from quavmj.studies.sweep.runner import sweep
 
 HERE = Path(__file__).resolve().parent
 COMPILED = "user_controller:CompiledPD"

@@ -2,7 +2,7 @@
 
 Before: two identical sweeps into one directory both did all the work (rows.jsonl: 8 lines for 4
 runs), two different sweeps mixed their rows, and a study, ``reproduce`` and ``render`` took no
-lock at all. Now each holds ``DIR/.quavmj-run.lock`` (quavmj.outputs.run_lock) for as long as it
+lock at all. Now each holds ``DIR/.quavmj-run.lock`` (quavmj.outputs.rundir.lock) for as long as it
 writes; the second writer exits 2 naming the first's pid, and a directory holding another sweep's
 or study's definition is refused unless ``--force``, which starts it afresh.
 """
@@ -20,8 +20,8 @@ import pytest
 from conftest import LockHolder
 
 import quavmj.cli
-from quavmj.outputs.files import OutputDirError
-from quavmj.outputs.run_lock import (
+from quavmj.outputs.rundir.files import OutputDirError
+from quavmj.outputs.rundir.lock import (
     LOCK_NAME,
     STUDY_DIR,
     SWEEP_DIR,
@@ -89,7 +89,7 @@ def test_a_run_is_refused_while_a_sweep_holds_its_directory(tmp_path):
     claim_definition_dir(tmp_path / "d", SWEEP_DIR, "a = 1\n")
     try:
         assert holder(tmp_path / "d") == str(os.getpid())
-        from quavmj.outputs.run_lock import check_run_dir
+        from quavmj.outputs.rundir.lock import check_run_dir
 
         with pytest.raises(RunDirLocked, match=f"pid {os.getpid()}"):
             check_run_dir(tmp_path / "d", force=True)
@@ -158,7 +158,7 @@ def test_locked_dir_holds_and_releases(tmp_path):
     with locked_dir(tmp_path / "d") as d:
         assert holder(d) == str(os.getpid())
         with pytest.raises(RunDirLocked):  # a run into it (its own lock, another open file)
-            from quavmj.outputs.run_lock import RunLock
+            from quavmj.outputs.rundir.lock import RunLock
 
             RunLock(d)
     assert holder(tmp_path / "d") is None and _names(tmp_path / "d") == []

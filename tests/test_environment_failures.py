@@ -46,6 +46,6 @@ def test_a_ray_that_does_not_start_is_one_line_saying_what_to_do(address, ray_th
     assert err.startswith("quavmj: error: --backend ray: ")
     assert f"Exception: {RAY_TIMEOUT.splitlines()[0]}" in err and err.rstrip().endswith("or use --backend local")
     assert ray_that_does_not_start[-1] == "shutdown"  # whatever part of Ray started is stopped
-    from quavmj.outputs.run_lock import holder
+    from quavmj.outputs.rundir.lock import holder
 
     assert holder(tmp_path / "out") is None  # and the sweep's directory is not left locked

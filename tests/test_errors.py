@@ -52,8 +52,8 @@ def defined() -> dict[str, type[BaseException]]:
 def test_the_walk_finds_the_known_classes(defined):
     # the walk itself must see into every subpackage (outputs.mcap, controllers, the CLI)
     for where in ("quavmj.config.schema.ConfigError", "quavmj.outputs.mcap.export.ExportError",
-                  "quavmj.cli.CliError", "quavmj.simulation.runner.RecordingFailed",
-                  "quavmj.controllers.graph.GraphCycleWarning", "quavmj.stop_signals.SignalInterrupt"):
+                  "quavmj.cli.errors.CliError", "quavmj.simulation.runner.RecordingFailed",
+                  "quavmj.controllers.graph.GraphCycleWarning", "quavmj.processes.stop_signals.SignalInterrupt"):
         assert where in defined
 
 
@@ -76,12 +76,12 @@ def test_every_exception_is_re_exported_from_quavmj_errors(defined):
 
 
 def test_the_builtin_bases_callers_catch_are_kept():
-    from quavmj.cli import CliError
+    from quavmj.cli.errors import CliError
     from quavmj.config.schema import ConfigError
-    from quavmj.outputs.files import OutputDirError, OutputWriteError
     from quavmj.outputs.mcap.topics import UnknownProfile
-    from quavmj.outputs.run_lock import RunDirLocked
-    from quavmj.outputs.video import VideoError
+    from quavmj.outputs.rundir.files import OutputDirError, OutputWriteError
+    from quavmj.outputs.rundir.lock import RunDirLocked
+    from quavmj.outputs.video.render import VideoError
     from quavmj.simulation.runner import RecordingFailed
 
     assert isinstance(ConfigError("a.b", "bad"), ValueError)

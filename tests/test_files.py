@@ -6,7 +6,7 @@ import zipfile
 
 import numpy as np
 
-from quavmj.outputs.files import write_npz_atomic
+from quavmj.outputs.rundir.files import write_npz_atomic
 
 
 def test_npz_members_read_back_exactly_and_only_compressible_ones_are_deflated(tmp_path):
@@ -56,7 +56,7 @@ def test_a_rewrite_that_fails_mid_write_leaves_the_previous_file_intact(tmp_path
     half-way must leave the previous file whole under its name, not truncated or gone."""
     import pytest
 
-    from quavmj.outputs.files import OutputWriteError
+    from quavmj.outputs.rundir.files import OutputWriteError
 
     path = tmp_path / "t.npz"
     before = {"a": np.arange(2.0)}
@@ -72,7 +72,7 @@ def test_a_rewrite_that_fails_mid_write_leaves_the_previous_file_intact(tmp_path
 def test_a_failed_write_leaves_no_temporary_file(tmp_path, monkeypatch):
     import pytest
 
-    from quavmj.outputs.files import OutputWriteError
+    from quavmj.outputs.rundir.files import OutputWriteError
 
     _fail_mid_write(monkeypatch)
     with pytest.raises(OutputWriteError):

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import quavmj.cli
-from quavmj.outputs.files import _mp4_complete
+from quavmj.outputs.rundir.files import _mp4_complete
 
 
 class Tmpfs:
@@ -75,7 +75,7 @@ def _error_line(err: str) -> str:
 @pytest.mark.parametrize("size", ["1m", "600k"])
 def test_a_full_disk_during_record(size, tmpfs):
     """At 600 kB the disk fills while rerun writes the file's header (its saved blueprint), where rerun's
-    save() never returns: the writer is given up after STALL_S without growth (recorder_thread)."""
+    save() never returns: the writer is given up after STALL_S without growth (rerun.writer_thread)."""
     disk = tmpfs(size)
     out = disk.path / "run"
     argv = [sys.executable, "-m", "quavmj.cli", "run", "--record", "--quiet", "--duration", "2", "--out", str(out)]

@@ -23,7 +23,7 @@ from quavmj.config import inert
 from quavmj.config.scenario import Scenario, dump_scenario, load_scenario
 from quavmj.config.schema import ConfigError
 
-DEPENDENCIES = [d for d in inert.dependencies() if "[]" not in d.path]
+DEPENDENCIES = [d for d in inert.dependencies(Scenario) if "[]" not in d.path]
 
 
 def _field(path: str) -> tuple[dataclasses.Field, Any]:

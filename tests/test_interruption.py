@@ -21,8 +21,8 @@ import pytest
 
 import quavmj.cli
 import quavmj.simulation.runner as runner
-from quavmj.outputs.run_lock import LOCK_NAME
-from quavmj.stop_signals import SignalInterrupt
+from quavmj.outputs.rundir.lock import LOCK_NAME
+from quavmj.processes.stop_signals import SignalInterrupt
 
 SHORT = ["--quiet", "--duration", "0.3"]
 

@@ -20,8 +20,8 @@ from quavmj.network.connectivity import leader_reaches_all
 from quavmj.physics.leader import evaluate_all
 from quavmj.physics.sensors import gyro_sample, turn_quaternion
 from quavmj.physics.state import read_state_kernel
-from quavmj.simulation import sensing_stage
 from quavmj.simulation.runner import prepare
+from quavmj.simulation.stages import sensing as sensing_stage
 
 H = 1e-3
 

@@ -17,14 +17,14 @@ from pathlib import Path
 
 import pytest
 
-from quavmj.outputs.run_lock import (
+from quavmj.outputs.rundir.lock import (
     LOCK_NAME,
     SWEEP_DIR,
     claim_definition_dir,
     holder,
     release_dir,
 )
-from quavmj.studies.sweep import sweep
+from quavmj.studies.sweep.runner import sweep
 
 SWEEP = 'duration = 0.3\nseeds = [1, 2, 3, 4]\nmetrics = ["min_margin.att1.min", "max_track_err.max"]\n'
 TIMING = {"wall_s"}

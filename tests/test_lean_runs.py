@@ -1,7 +1,7 @@
 """Lean run directories: what is logged never changes what is measured.
 
 The summary's metrics and every transmission come from the measure stage, at every physics step;
-``output.log_every`` only thins the npz (quavmj/simulation/measure_stage.py).
+``output.log_every`` only thins the npz (quavmj/simulation/stages/measure.py).
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ import pytest
 
 def test_view_starts_the_viewer_bound_to_loopback(tmp_path, monkeypatch):
     """The viewer's gRPC server is unauthenticated and listens on 0.0.0.0 unless told otherwise."""
-    from quavmj.outputs import recording_viewer
+    from quavmj.outputs.rerun import viewer as recording_viewer
 
     (tmp_path / "recording.rrd").write_bytes(b"")
     started = []
@@ -35,7 +35,7 @@ def test_view_starts_the_viewer_bound_to_loopback(tmp_path, monkeypatch):
 def test_a_local_ray_listens_on_loopback_only():
     ray = pytest.importorskip("ray", reason="ray is not installed (pip install 'quavmj[ray]')")
     psutil = pytest.importorskip("psutil")
-    from quavmj.studies.sweep_backends import RayBackend
+    from quavmj.processes.backends import RayBackend
 
     backend = RayBackend(workers=1)
     try:

@@ -197,15 +197,18 @@ def _flat(msg) -> list:
 
 def test_export_of_the_run_directory_is_the_file_the_run_wrote(run_dir, tmp_path):
     """Streamed from timeseries.npz or written from the run's arrays in memory: the same bytes."""
+    from quavmj.config.scenario import load_scenario
+    from quavmj.simulation.controller_binding import scenario_control_every
+
     out = tmp_path / "again.mcap"
-    counts = export_run_dir(run_dir, out)
+    counts = export_run_dir(run_dir, out, control_every=scenario_control_every(load_scenario(run_dir / "scenario.toml")))
     assert out.read_bytes() == (run_dir / MCAP_NAME).read_bytes()
     assert counts["/cf1/pose"] == 100
 
 
 def test_px4_profile_renames_namespaces_and_frames(run_dir, tmp_path):
     out = tmp_path / "px4.mcap"
-    export_run_dir(run_dir, out, "px4")
+    export_run_dir(run_dir, out, "px4", control_every=1)
     msgs = _read(out)
     cs = _read(run_dir / MCAP_NAME)
     assert sorted(msgs) == sorted(t.replace("/cf", "/px4_") for t in cs)
@@ -409,7 +412,7 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
 def test_a_directory_without_a_log_is_one_line(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(ExportError, match="has no timeseries.npz"):
-        export_run_dir(tmp_path / "empty", tmp_path / "x.mcap")
+        export_run_dir(tmp_path / "empty", tmp_path / "x.mcap", control_every=1)
     p = _cli("export", str(tmp_path / "empty"), "--mcap", str(tmp_path / "x.mcap"))
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "has no timeseries.npz" in p.stderr
     assert not (tmp_path / "x.mcap").exists()
@@ -451,7 +454,7 @@ def test_a_failed_export_leaves_nothing(run_dir, tmp_path, monkeypatch):
 
     monkeypatch.setattr(McapFile, "write_chunk", broken)
     with pytest.raises(OSError, match="cannot write"):
-        export_run_dir(run_dir, tmp_path / "x.mcap")
+        export_run_dir(run_dir, tmp_path / "x.mcap", control_every=1)
     assert list(tmp_path.iterdir()) == []
 
 

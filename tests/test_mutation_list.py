@@ -27,7 +27,7 @@ def test_every_mutant_applies_exactly_once_and_names_existing_tests():
     areas = {m.file.split("/")[0] if m.file.startswith("controllers") else "/".join(m.file.split("/")[:2])
              for m in mutants}
     assert {"controllers", "quavmj/physics", "quavmj/simulation", "quavmj/config"} <= areas
-    assert any(m.file == "quavmj/outputs/files.py" for m in mutants)
+    assert any(m.file == "quavmj/outputs/rundir/files.py" for m in mutants)
 
 
 def test_a_snippet_that_no_longer_matches_is_reported(tmp_path):

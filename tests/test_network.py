@@ -239,7 +239,8 @@ def test_a_cut_link_leaves_the_receiving_controller_on_the_stale_value():
 def test_the_same_seed_gives_the_same_packets_on_the_local_pool_and_on_ray(tmp_path):
     ray = pytest.importorskip("ray", reason="ray is not installed (pip install 'quavmj[ray]')")
     from quavmj.config.scenario import load_scenario, scenario_table
-    from quavmj.studies.sweep_backends import LocalBackend, RayBackend
+    from quavmj.processes.backends import LocalBackend, RayBackend
+    from quavmj.studies.sweep.metrics import flatten_summary
 
     sc = load_scenario("paper", {"duration": 0.5, "seed": 7, "network.enabled": True, "network.command_link": "radio",
                                  "network.neighbours.loss.kind": "bernoulli", "network.neighbours.loss.p": 0.2,
@@ -253,7 +254,7 @@ def test_the_same_seed_gives_the_same_packets_on_the_local_pool_and_on_ray(tmp_p
             ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
             backend = RayBackend(1)
         try:
-            (row,) = list(backend.run([(table, name, str(tmp_path / name))]))
+            (row,) = list(backend.run([(table, name, str(tmp_path / name), flatten_summary)]))
         finally:
             backend.close()
             if name == "ray":

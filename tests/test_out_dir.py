@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import time
 
-from quavmj.cli import default_out_dir
+from quavmj.cli.run import default_out_dir
 
 
 def test_taken_names_get_minus_2_then_minus_3(tmp_path, monkeypatch):

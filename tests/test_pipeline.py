@@ -31,13 +31,13 @@ def test_a_scenario_enables_its_stages_and_only_those():
     paper = pipeline.select(quavmj.load_scenario("paper"))
     assert [s.name for s in paper] == ["read_state", "check_envelope", "control", "check_commands", "transmissions",
                                        "disturbances", "actuation", "log", "measure", "mj_step"]
-    assert [s.kernel for s in paper if s.name == "actuation"] == ["quavmj.simulation.stages:actuation"]
+    assert [s.kernel for s in paper if s.name == "actuation"] == ["quavmj.simulation.stages.core:actuation"]
     assert pipeline.select(None) == paper
     rotors = pipeline.select(quavmj.load_scenario("paper", {"airframe.model": "rotors"}))
     assert [s.name for s in rotors if s not in paper] == ["separation", "actuation"]
-    assert [s.kernel for s in rotors if s.name == "actuation"] == ["quavmj.simulation.rotor_stage:actuation"]
+    assert [s.kernel for s in rotors if s.name == "actuation"] == ["quavmj.simulation.stages.rotor:actuation"]
     lagged = pipeline.select(quavmj.load_scenario("paper", {"airframe.command_lag": 0.02}))
-    assert [s.kernel for s in lagged if s.name == "actuation"] == ["quavmj.simulation.lag_stage:actuation"]
+    assert [s.kernel for s in lagged if s.name == "actuation"] == ["quavmj.simulation.stages.lag:actuation"]
     assert [s.name for s in lagged if s not in paper] == ["actuation"]
     aero = pipeline.select(quavmj.load_scenario("paper", {"airframe.model": "rotors", "physics.collisions": "off",
                                                           "aerodynamics.ground_effect": True}))
@@ -45,7 +45,7 @@ def test_a_scenario_enables_its_stages_and_only_those():
 
 
 def test_two_enabled_variants_of_one_stage_are_refused():
-    both = (*PIPELINE, Stage("actuation", "quavmj.simulation.stages:actuation"))
+    both = (*PIPELINE, Stage("actuation", "quavmj.simulation.stages.core:actuation"))
     with pytest.raises(ValueError, match=r"more than one variant of stage \['actuation'\]"):
         pipeline.select(quavmj.load_scenario("paper"), both)
 

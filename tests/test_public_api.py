@@ -19,7 +19,7 @@ def test_every_public_name_resolves_to_the_object_its_module_defines():
     from quavmj.controllers.interface import Controller
     from quavmj.simulation.runner import Result, run
     from quavmj.studies.robustness import study
-    from quavmj.studies.sweep import sweep
+    from quavmj.studies.sweep.runner import sweep
 
     expected = {"Scenario": Scenario, "load_scenario": load_scenario, "run": run, "Result": Result,
                 "sweep": sweep, "study": study, "Controller": Controller, "errors": errors,

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from quavmj.studies import ray_reaper
+from quavmj.processes import ray_reaper
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the reaper reads /proc (Linux only)")
 

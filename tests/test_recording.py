@@ -1,4 +1,4 @@
-"""Tests of quavmj.outputs.recording: the .rrd read back with rerun's own reader."""
+"""Tests of quavmj.outputs.rerun.recorder: the .rrd read back with rerun's own reader."""
 
 from __future__ import annotations
 
@@ -13,8 +13,10 @@ import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
 
-from quavmj.outputs import recording, recording_viewer, recording_world
-from quavmj.outputs.recording import QuadGeometry, held_rows, logged_rows, write_recording
+from quavmj.outputs.rerun import recorder as recording
+from quavmj.outputs.rerun import viewer as recording_viewer
+from quavmj.outputs.rerun import world as recording_world
+from quavmj.outputs.rerun.recorder import QuadGeometry, held_rows, logged_rows, write_recording
 
 STAND_IN_XML = """
 <mujoco model="stand_in">
@@ -596,7 +598,7 @@ def test_recorder_refuses_out_of_order_use(tmp_path, geometry):
 
 
 def test_background_recorder_writes_while_fed(tmp_path, geometry, written):
-    from quavmj.outputs.recorder_thread import BackgroundRecorder
+    from quavmj.outputs.rerun.writer_thread import BackgroundRecorder
 
     s, _, _, one = written
     T = len(s["t"])
@@ -614,7 +616,7 @@ def test_background_recorder_writes_while_fed(tmp_path, geometry, written):
 
 
 def test_background_recorder_failures_leave_no_file(tmp_path, geometry):
-    from quavmj.outputs.recorder_thread import BackgroundRecorder
+    from quavmj.outputs.rerun.writer_thread import BackgroundRecorder
 
     s = synthetic_series(T=400, N=2)
 

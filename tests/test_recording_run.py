@@ -50,7 +50,7 @@ def test_recording_of_a_diverged_run_is_valid(tmp_path):
 def test_recording_written_while_stepping_equals_the_one_written_after(tmp_path):
     from test_recording import assert_same_recording, read_rows
 
-    from quavmj.outputs.recording import write_recording
+    from quavmj.outputs.rerun.recorder import write_recording
 
     res = quavmj.run("paper", overrides={"duration": 9.0, "output.record": True}, out_dir=tmp_path / "r")
     assert res.summary["recording_finish_s"] >= 0.0
@@ -64,7 +64,7 @@ def test_recording_written_while_stepping_equals_the_one_written_after(tmp_path)
 
 
 def test_a_failed_recording_keeps_the_run_files(tmp_path, monkeypatch):
-    from quavmj.outputs import recording
+    from quavmj.outputs.rerun import recorder as recording
 
     def full_disk(self, source, end, final=False):
         raise OSError("No space left on device")

@@ -11,10 +11,10 @@ import sys
 import numpy as np
 import pytest
 
-from quavmj.outputs.figures import FIGURES
-from quavmj.outputs.run_data import RunData
-from quavmj.studies.paper_experiments import ERRATA, MAIN
-from quavmj.studies.reproduce import reproduce, run_set, write_outputs
+from quavmj.outputs.rundir.data import RunData
+from quavmj.studies.paper.experiments import ERRATA, MAIN
+from quavmj.studies.paper.figures import FIGURES
+from quavmj.studies.paper.reproduce import reproduce, run_set, write_outputs
 
 DURATION = 1.5  # > t_s would be nicer, but the files and their provenance are what is tested here
 # What each run does in DURATION s: the paper's set flies (strong D1 + D2 too: it has not diverged yet),
@@ -137,7 +137,7 @@ def test_existing_directory_needs_force(tmp_path):
 
 @pytest.mark.slow
 def test_full_duration_table1_ordering_quav2(tmp_path):
-    from quavmj.studies.claims import table1_rows
+    from quavmj.studies.paper.claims import table1_rows
 
     trig = [e for e in MAIN if e.name in ("nominal_aetm", "nominal_fixed", "nominal_time")]
     run_set(trig, tmp_path / "runs", workers=2, force=False)

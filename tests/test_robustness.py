@@ -10,9 +10,9 @@ import pyarrow.parquet as pq
 import pytest
 
 from quavmj.config.schema import ConfigError
-from quavmj.outputs.files import OutputDirError
-from quavmj.studies import breaking_point as bp
+from quavmj.outputs.rundir.files import OutputDirError
 from quavmj.studies.robustness import bisection_cells, grid_cells, study
+from quavmj.studies.robustness import breaking_point as bp
 from quavmj.studies.robustness.cells import Cell, cell_overrides, cell_scenario, grid_offsets
 from quavmj.studies.robustness.spec import load_study, parse_study
 

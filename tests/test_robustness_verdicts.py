@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import pytest
 
-from quavmj.studies import breaking_point as bp
 from quavmj.studies.robustness import bisection_cells
+from quavmj.studies.robustness import breaking_point as bp
 from quavmj.studies.robustness.report import (
     breaking_point_table,
     failure_text,

@@ -218,8 +218,8 @@ def test_a_run_larger_than_the_machine_is_refused_not_a_memory_error(tmp_path, c
 def test_a_large_formation_is_announced_before_its_scene_builds(tmp_path, monkeypatch, capfd):
     """N = 100000 used to sit silent for minutes building the scene."""
     import quavmj.simulation.runner
+    from quavmj.bench.rows import scenario_for
     from quavmj.config.scenario import dump_scenario, load_scenario
-    from quavmj.studies.benchmark import scenario_for
 
     (tmp_path / "big.toml").write_text(dump_scenario(load_scenario(scenario_for(600, 0.01))))
 

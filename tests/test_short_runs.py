@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from quavmj.cli import main
-from quavmj.studies.sweep_metrics import flatten_summary
+from quavmj.studies.sweep.metrics import flatten_summary
 
 
 def test_a_2_s_run_has_every_tracking_metric_and_says_which_window(tmp_path, capfd):

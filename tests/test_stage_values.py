@@ -17,9 +17,11 @@ import pytest
 
 from quavmj.config.scenario import load_scenario, scenario_table
 from quavmj.physics.sensors import gyro_sample, mocap_sample
-from quavmj.simulation import neighbour_stage, rotor_stage, sensing_stage
 from quavmj.simulation.compose import build_disturbance, build_graph
 from quavmj.simulation.runner import prepare
+from quavmj.simulation.stages import neighbour as neighbour_stage
+from quavmj.simulation.stages import rotor as rotor_stage
+from quavmj.simulation.stages import sensing as sensing_stage
 
 H = 1e-3
 
@@ -206,7 +208,7 @@ def _rot(axis, angle):
 
 def test_the_aerodynamics_stage_adds_each_effect_in_its_frame():
     from quavmj.physics.aerodynamics import downwash, ground_effect
-    from quavmj.simulation import aero_stage
+    from quavmj.simulation.stages import aero as aero_stage
 
     run = _prepared(**{"airframe.model": "rotors", "aerodynamics.rotor_drag": True,
                        "aerodynamics.ground_effect": True, "aerodynamics.downwash": True})
@@ -250,7 +252,7 @@ def test_the_aerodynamics_stage_adds_each_effect_in_its_frame():
 
 @pytest.mark.parametrize("latency_steps", [0, 4])
 def test_the_actuator_holds_the_last_delivered_command_of_each_loop(latency_steps):
-    from quavmj.simulation import command_stage
+    from quavmj.simulation.stages import command as command_stage
 
     run = _prepared(**{"network.enabled": True, "network.command_link": "radio",
                        "network.commands.latency": latency_steps * H})

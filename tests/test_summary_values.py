@@ -11,7 +11,7 @@ import pytest
 from quavmj.simulation.buffers import Envelope
 from quavmj.simulation.envelope import NONFINITE, OK, OUTSIDE, check_envelope
 from quavmj.simulation.trigger_metrics import _loop_events
-from quavmj.studies.sweep_metrics import flatten_summary
+from quavmj.studies.sweep.metrics import flatten_summary
 
 
 def test_inter_event_times_and_the_longest_gap_by_hand():

@@ -16,8 +16,8 @@ import quavmj
 from quavmj.config.scenario import PAPER_OFFSETS
 from quavmj.config.schema import ConfigError
 from quavmj.physics.disturbances import PAPER_A1
-from quavmj.studies.sweep import sweep
-from quavmj.studies.sweep_spec import flatten_summary, load_sweep, parse_sweep, plan_runs
+from quavmj.studies.sweep.runner import sweep
+from quavmj.studies.sweep.spec import flatten_summary, load_sweep, parse_sweep, plan_runs
 
 REPO = Path(__file__).resolve().parent.parent
 

@@ -1,6 +1,6 @@
 """A sweep's plan and aggregates against independent expectations (issue 39), without running it.
 
-Sample j of a sweep draws from ``default_rng([sample_seed, j])`` (quavmj.studies.sweep_plan): the
+Sample j of a sweep draws from ``default_rng([sample_seed, j])`` (quavmj.studies.sweep.plan): the
 planned values are those draws, different samples differ, and the first k of a larger count are the
 same runs. The aggregate's std is numpy's with ddof = 1 (the sample std), its percentiles numpy's.
 """
@@ -15,8 +15,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from quavmj.config.scenario import load_scenario
-from quavmj.studies.sweep_results import aggregate
-from quavmj.studies.sweep_spec import parse_sweep, plan_runs
+from quavmj.studies.sweep.results import aggregate
+from quavmj.studies.sweep.spec import parse_sweep, plan_runs
 
 PATH = "controller.filters.eta_p"
 

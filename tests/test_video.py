@@ -14,7 +14,7 @@ import pytest
 
 import quavmj
 from quavmj.config.scenario import load_scenario
-from quavmj.outputs.video import FrameRenderer, VideoError, check_view
+from quavmj.outputs.video.render import FrameRenderer, VideoError, check_view
 
 
 def _encoder_installed() -> bool:
@@ -117,7 +117,7 @@ def test_render_a_finished_run_to_mp4_frames_not_blank(run_dir, tmp_path):
     corner = (slice(0, 30), slice(0, 160))  # the overlay's first two lines: time, tracking error
     assert np.abs(drawn[corner].astype(int) - frames[-1][corner].astype(int)).mean() > 6
     assert not list(tmp_path.glob(".video*"))  # written atomically: no temporary left
-    from quavmj.outputs.files import FILE_MODE
+    from quavmj.outputs.rundir.files import FILE_MODE
 
     # the mode of every other run file (mkstemp alone gives 0600)
     assert out.stat().st_mode & 0o777 == FILE_MODE == (run_dir / "summary.json").stat().st_mode & 0o777
@@ -190,7 +190,7 @@ def test_mujoco_imported_before_quavmj_is_named_as_the_cause():
                                                              "PYOPENGL_PLATFORM")}
     code = ("import mujoco, quavmj\n"
             "from quavmj.config.scenario import load_scenario\n"
-            "from quavmj.outputs.video import FrameRenderer, VideoError\n"
+            "from quavmj.outputs.video.render import FrameRenderer, VideoError\n"
             "try:\n    FrameRenderer(load_scenario('paper'), 64, 48)\nexcept VideoError as e:\n    print(e)\n"
             "else:\n    print('rendered')\n")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
@@ -209,7 +209,7 @@ def test_check_view_in_process():
 
 def test_overlay_writes_time_error_and_events_in_the_top_left_only():
     pytest.importorskip("PIL", reason="the overlay needs Pillow (a dependency of the video extra)")
-    from quavmj.outputs.video_overlay import draw_overlay, overlay_lines, run_events
+    from quavmj.outputs.video.overlay import draw_overlay, overlay_lines, run_events
 
     sc = load_scenario("paper")
     fr = FrameRenderer(sc, 320, 240)

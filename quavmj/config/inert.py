@@ -52,13 +52,9 @@ def _dataclasses_in(tp: Any) -> list[type]:
     return []
 
 
-def dependencies(cls: type | None = None, prefix: str = "") -> list[Dependency]:
-    """Every declared dependency under ``cls`` (default: the scenario), depth first; a table in an
-    array of tables (``[[disturbance]]``) is named with ``[]``."""
-    if cls is None:
-        from quavmj.config.scenario import Scenario
-
-        cls = Scenario
+def dependencies(cls: type, prefix: str = "") -> list[Dependency]:
+    """Every declared dependency under the dataclass ``cls`` (e.g. the ``Scenario``), depth first; a
+    table in an array of tables (``[[disturbance]]``) is named with ``[]``."""
     hints = get_type_hints(cls, include_extras=True)
     out: list[Dependency] = []
     for f in dataclasses.fields(cls):

@@ -126,7 +126,7 @@ class Airframe:
     spin-down time constants); mass and inertia default to the preset's, and the limits are the
     rotors' (``thrust_max`` / ``torque_max`` are then not set). See quavmj.physics.rotors.
     ``command_lag`` [s] (ideal airframe only; 0, the default, is none): the commanded thrust and
-    torques act through one first-order lag of that time constant (quavmj.simulation.lag_stage), an
+    torques act through one first-order lag of that time constant (quavmj.simulation.stages.lag), an
     actuator lag apart from rotor saturation.
 
     ``drag_lin`` [N s/m] and ``drag_quad`` [N s^2/m^2] act on the airspeed ``v - wind``
@@ -329,7 +329,7 @@ class Constraints:
 class Output:
     """What is logged and written. ``log_every`` decimates the npz log (1 = every physics step);
     the summary's metrics and every transmission are taken at every step whatever it is
-    (quavmj.simulation.measure_stage). ``record_every`` decimates the rerun recording's continuous
+    (quavmj.simulation.stages.measure). ``record_every`` decimates the rerun recording's continuous
     signals further, in logged rows (trigger instants are always kept)."""
 
     log_every: int = key(10, doc="log every k-th physics step into timeseries.npz (metrics and transmissions: every step)")
@@ -435,7 +435,8 @@ class Scenario:
 BUILTINS = ("paper", "hover")
 
 
-def _builtin(name: str) -> dict:
+def builtin_table(name: str) -> dict:
+    """The table of a built-in scenario (``paper``: every default; ``hover``), before validation."""
     if name == "paper":
         return {}
     if name == "hover":
@@ -510,7 +511,7 @@ def load_scenario(source: str | Path | dict | Scenario = "paper", overrides: dic
         return parse_scenario(source, overrides)
     text = str(source)
     if text in BUILTINS and not Path(text).exists():
-        return parse_scenario(_builtin(text), overrides)
+        return parse_scenario(builtin_table(text), overrides)
     path = Path(text)
     if not path.exists() and not path.suffix and len(path.parts) == 1:  # a name, not a path: a mistyped built-in?
         raise ConfigError("scenario", _unknown_source(text))

@@ -231,7 +231,7 @@ class Episode:
         import mujoco
 
         from quavmj.physics.scene import euler_to_quat
-        from quavmj.simulation.stages import read_state
+        from quavmj.simulation.stages.core import read_state
 
         r = self.run
         scene, w = r.scene, r.w
@@ -300,7 +300,7 @@ class Episode:
             k = kb
         k_end = self.k_stop if code else k1
         if code == 0 and k1 == steps:  # the state after the last step (no step k1 to sense it for)
-            from quavmj.simulation.stages import read_state
+            from quavmj.simulation.stages.core import read_state
 
             read_state(k1, self.run.w)
         self.k = k_end

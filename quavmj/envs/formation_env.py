@@ -36,7 +36,7 @@ class FormationEnv(gymnasium.Env):
             :class:`~quavmj.envs.randomize.ResetRanges`, as the registered ids have it), a dict of its
             fields, a ResetRanges, or ``None``/``False`` (the scenario's own initial state).
         randomize: ``{name: (low, high)}``, the domain randomisation of :mod:`quavmj.envs.randomize`.
-        render_mode: ``None`` or ``"rgb_array"`` (frames of ``quavmj.outputs.video``).
+        render_mode: ``None`` or ``"rgb_array"`` (frames of ``quavmj.outputs.video.render``).
         width, height, camera: the frames' size and camera (``"formation"``, ``"top"``, ``"agent:<i>"``).
     """
 
@@ -61,7 +61,7 @@ class FormationEnv(gymnasium.Env):
         self._frames = None
         self._video = (width, height, camera)
         if render_mode is not None:  # fail now, not at the first frame: size and camera are checked here
-            from quavmj.outputs.video import check_view
+            from quavmj.outputs.video.render import check_view
 
             check_view(ep.base, width, height, camera)
         self._seeded = False
@@ -83,11 +83,11 @@ class FormationEnv(gymnasium.Env):
             gymnasium.logger.warn("render() without render_mode: make the env with render_mode='rgb_array'")
             return None
         if self._frames is None:
-            from quavmj.outputs.video import FrameRenderer
+            from quavmj.outputs.video.render import FrameRenderer
 
             width, height, camera = self._video
             self._frames = FrameRenderer(self.episode.base, width, height, camera)
-        from quavmj.outputs.video_overlay import draw_overlay, overlay_lines
+        from quavmj.outputs.video.overlay import draw_overlay, overlay_lines
 
         ep = self.episode
         w, k = ep.run.w, ep.k

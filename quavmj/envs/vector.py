@@ -15,7 +15,7 @@ Semantics are gymnasium 1.x's: batched Box spaces, ``reset(seed=s)`` seeds copy 
 autoreset ``NEXT_STEP`` (the step after an episode ends resets that copy and returns its first
 observation with reward 0), infos batched with their ``_key`` masks as ``VectorEnv._add_info``
 batches them (``tests/test_vector_env.py`` compares with ``SyncVectorEnv``). Workers end with the
-calling process however it ends (``quavmj.studies.worker_lifetime``).
+calling process however it ends (``quavmj.processes.lifetime``).
 """
 
 from __future__ import annotations
@@ -200,7 +200,7 @@ def _serve(conn, env_kwargs: dict, m: int, shared, actions, first: int, cpu: int
     """A worker process: build its group on rows ``first:first + m`` of the shared buffers, then answer
     messages until ``close``: ``_STEP`` (its actions are in the shared action rows) or a pickled
     ``(command, payload)``; a step's answer is ``_SAME`` when the infos' other entries did not change."""
-    from quavmj.studies.worker_lifetime import end_with_parent
+    from quavmj.processes.lifetime import end_with_parent
 
     end_with_parent()
     if cpu is not None:  # its own core: woken by a message, it must not preempt the caller on the caller's core

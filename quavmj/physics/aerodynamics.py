@@ -1,7 +1,7 @@
 """Rotor aerodynamics beyond ideal thrust: rotor drag, ground effect, downwash between agents.
 
 Pure kernels on one agent (or one pair), units SI. Each returns a force and a moment that the
-aerodynamics stage (quavmj.simulation.aero_stage) adds to the agent's disturbance, so the
+aerodynamics stage (quavmj.simulation.stages.aero) adds to the agent's disturbance, so the
 observers see them as the lumped disturbance they are. All three are off by default.
 
 * **Rotor drag and induced inflow** (Förster 2015; rotorpy ``multirotor.py``): at each rotor hub,

@@ -81,7 +81,8 @@ def agent_array(
     return arr
 
 
-def _times(owner: str, t: ArrayLike) -> NDArray[np.float64]:
+def sample_times(owner: str, t: ArrayLike) -> NDArray[np.float64]:
+    """``t`` as a 1-D float array of sample times, or a ValueError naming the disturbance ``owner``."""
     t = np.asarray(t, dtype=float)
     if t.ndim != 1:
         raise ValueError(f"{owner}.time_series: t must have shape (K,), got {t.shape}")
@@ -107,12 +108,12 @@ class Disturbance:
 
     # -- the protocol ---------------------------------------------------------------------------
     def time_series(self, t: ArrayLike) -> Pair:
-        t = _times(self.name, t)
+        t = sample_times(self.name, t)
         shape = (t.shape[0], self._n_or_fail(), 3)
         return np.zeros(shape), np.zeros(shape)
 
     def wind_velocity(self, t: ArrayLike) -> NDArray[np.float64]:
-        t = _times(self.name, t)
+        t = sample_times(self.name, t)
         return np.zeros((t.shape[0], self._n_or_fail(), 3))
 
     def per_step(self, t: float, state) -> Pair | None:
@@ -191,7 +192,7 @@ class _Sinusoids(Disturbance):
         super().__init__(n)
 
     def time_series(self, t: ArrayLike) -> Pair:
-        t = _times(self.name, t)[:, None, None]
+        t = sample_times(self.name, t)[:, None, None]
         f1 = np.cos if self._cos1 else np.sin
         f2 = np.cos if self._cos2 else np.sin
         return self.a1 * f1(self.w1 * t + self.ph1), self.a2 * f2(self.w2 * t + self.ph2)
@@ -320,7 +321,7 @@ class DisturbanceSum(Disturbance):
         self.python_only = any(term.python_only for term in flat)
 
     def time_series(self, t: ArrayLike) -> Pair:
-        t = _times(self.name, t)
+        t = sample_times(self.name, t)
         n = self._n_or_fail()
         D1 = np.zeros((t.shape[0], n, 3))
         D2 = np.zeros_like(D1)
@@ -331,7 +332,7 @@ class DisturbanceSum(Disturbance):
         return D1, D2
 
     def wind_velocity(self, t: ArrayLike) -> NDArray[np.float64]:
-        t = _times(self.name, t)
+        t = sample_times(self.name, t)
         n = self._n_or_fail()
         w = np.zeros((t.shape[0], n, 3))
         for term in self.terms:

@@ -18,7 +18,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from quavmj.physics.disturbances import Disturbance, _times, agent_array
+from quavmj.physics.disturbances import Disturbance, agent_array, sample_times
 
 __all__ = ["DragModel", "ConstantWind", "DrydenWind", "drag_kernel"]
 
@@ -130,7 +130,7 @@ class ConstantWind(Disturbance):
         self.drag = drag
 
     def wind_velocity(self, t: ArrayLike) -> NDArray[np.float64]:
-        t = _times(self.name, t)
+        t = sample_times(self.name, t)
         return np.broadcast_to(self.velocity, (t.shape[0], self.n, 3)).copy()
 
 
@@ -230,7 +230,7 @@ class DrydenWind(Disturbance):
 
     def gusts(self, t: ArrayLike) -> NDArray[np.float64]:
         """Gust velocity ``(K,N,3)`` at times ``t >= 0`` (the mean is not included)."""
-        t = _times(self.name, t)
+        t = sample_times(self.name, t)
         if t.size and t.min() < 0:
             raise ValueError(f"DrydenWind: time must be >= 0, got {t.min()}")
         if t.size == 0:

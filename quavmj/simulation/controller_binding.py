@@ -15,6 +15,7 @@ from quavmj.config.scenario import Scenario
 from quavmj.config.schema import ConfigError
 from quavmj.controllers.interface import Airframe, Controller, Observation
 from quavmj.simulation.buffers import StepData
+from quavmj.simulation.compose import build_controller
 
 __all__ = ["kernel_of", "observation", "airframe", "control_every", "loops", "transmitted", "commands"]
 
@@ -60,6 +61,11 @@ def control_every(ctrl: Controller, h: float, steps: int) -> int:
     if every < 1 or abs(ratio - every) > 1e-9 * max(1.0, ratio):
         raise ConfigError("controller.period", f"{period} s is not a multiple of the physics step {h} s")
     return every
+
+
+def scenario_control_every(sc) -> int:
+    """Physics steps per call of the controller scenario ``sc`` builds (a finished run's, read back)."""
+    return control_every(build_controller(sc), sc.physics.timestep, sc.steps)
 
 
 def loops(ctrl: Controller) -> tuple[str, ...]:

@@ -14,8 +14,9 @@ from typing import Any
 import numpy as np
 
 from quavmj import __version__
-from quavmj.simulation import measure_stage, trigger_metrics
+from quavmj.simulation import trigger_metrics
 from quavmj.simulation.compose import build_constraints
+from quavmj.simulation.stages import measure as measure_stage
 
 __all__ = ["GROUP_STATE", "series", "first_violation", "settle_used", "measured", "summary"]
 
@@ -88,7 +89,7 @@ def settle_used(t: np.ndarray, settle_s: float) -> float:
 
 
 def measured(r):
-    """The measure stage's state (quavmj.simulation.measure_stage): the metrics at full rate."""
+    """The measure stage's state (quavmj.simulation.stages.measure): the metrics at full rate."""
     return next(state for stage, state in r.plan.with_states(r.states) if stage.name == "measure")
 
 

@@ -4,7 +4,7 @@ run that would not fit.
 Why: ``duration = 1e9`` ended in a ``MemoryError`` traceback and ``duration = 3000`` grew to 3 GB
 and was killed; the log is allocated up front (faulted in lazily, so the kernel only notices
 late). What a run holds, per agent (``quavmj.simulation.buffers.make_log``,
-``quavmj.simulation.measure_stage``): every logged row (``output.log_every``) 26 float64 of
+``quavmj.simulation.stages.measure``): every logged row (``output.log_every``) 26 float64 of
 state, commands and disturbances, one flag, the controller's signals and one float64 per loop;
 the series assembled from the log when the files are written (about as large again, plus ~40
 float64 of bounds, references and estimates); at every physics step the measure stage's tracking
@@ -13,7 +13,7 @@ delay lines (a ring of ``max delay + 2`` steps of every agent's state or command
 ``(links, slots)`` int64 queues per channel: ``network.neighbours.latency = 1e6`` asked for
 179 GiB), the sensors' latency ring (22 float64 per agent per step of ``sensors.mocap.latency``),
 their logs (and the series copied from them), and with ``output.record`` the window of series the
-recording writer holds (a quarter of the run, ``quavmj.outputs.recorder_thread.WINDOWS``).
+recording writer holds (a quarter of the run, ``quavmj.outputs.rerun.writer_thread.WINDOWS``).
 
 The run is refused (exit 2, before anything is written) when the estimate exceeds the least of
 the memory available now (``MemAvailable``), the room left under the address-space limit
@@ -116,7 +116,7 @@ def estimate(sc: Scenario, n_signals: int, n_loops: int, neighbour_links: int | 
         ring = (steps_of(sc.sensors.mocap.latency, h) + 1) * n * SENSOR_RING_FLOATS * 8
         parts.append(("sensors.mocap.latency", ring + 2 * rows * n * 12 * 8))
     if sc.output.record:
-        from quavmj.outputs.recorder_thread import WINDOWS
+        from quavmj.outputs.rerun.writer_thread import WINDOWS
 
         parts.append(("output.record", series // WINDOWS))
     return Budget(rows * row, series, per_step, tuple(parts))

@@ -28,23 +28,25 @@ from quavmj.config.scenario import Scenario, dump_scenario, load_scenario
 from quavmj.config.schema import ConfigError
 from quavmj.controllers.interface import Controller
 from quavmj.errors import QuavmjError
-from quavmj.outputs.files import write_atomic, write_npz_atomic
-from quavmj.outputs.run_lock import RunLock, check_run_dir, open_run_dir
+from quavmj.outputs.rundir.files import write_atomic, write_npz_atomic
+from quavmj.outputs.rundir.lock import RunLock, check_run_dir, open_run_dir
 from quavmj.outputs.units import units_table
 from quavmj.physics import disturbances as dist_mod
 from quavmj.physics import leader as leader_mod
 from quavmj.physics import wrench_callback
 from quavmj.physics.mjlib import mj_step_c, pointers
-from quavmj.physics.scene import Scene, SceneConfig, build_scene
+from quavmj.physics.scene import Scene, build_scene
 from quavmj.simulation import controller_binding as binding
-from quavmj.simulation import envelope, measure_stage, metrics, pipeline, run_budget, stages, warmup
+from quavmj.simulation import envelope, metrics, pipeline, run_budget, warmup
 from quavmj.simulation.buffers import ChunkInputs, Envelope, MjArrays, PlantIndex, StepData, make_buffers, make_log
 from quavmj.simulation.compose import build_controller, build_disturbance
 from quavmj.simulation.loop_types import writable
-from quavmj.simulation.stage_switches import collisions_on
+from quavmj.simulation.scene_config import scene_config
+from quavmj.simulation.stages import core as stages
+from quavmj.simulation.stages import measure as measure_stage
 
 if TYPE_CHECKING:  # rerun is imported only by a run that records (start-up time)
-    from quavmj.outputs.recorder_thread import BackgroundRecorder
+    from quavmj.outputs.rerun.writer_thread import BackgroundRecorder
 
 __all__ = ["Result", "RecordingFailed", "run", "write_outputs", "CHUNK", "PreparedRun", "prepare", "chunk_inputs", "loop_args"]
 
@@ -98,39 +100,6 @@ class Result:
 
 
 # --------------------------------------------------------------------------------------------
-
-
-def _scene_config(sc: Scenario) -> SceneConfig:
-    n = sc.n
-    ag, af = sc.agents, sc.airframe
-    actuation = sc.actuation
-    offsets = np.asarray(ag.offsets, dtype=float)
-    thrust_max, torque_max = af.limits()
-    return SceneConfig(
-        n_agents=n,
-        init_pos=offsets if ag.init_pos is None else np.broadcast_to(np.asarray(ag.init_pos, float), (n, 3)),
-        init_euler=None if ag.init_euler is None else np.broadcast_to(np.asarray(ag.init_euler, float), (n, 3)),
-        init_vel=None if ag.init_vel is None else np.broadcast_to(np.asarray(ag.init_vel, float), (n, 3)),
-        init_omega=None if ag.init_omega is None else np.broadcast_to(np.asarray(ag.init_omega, float), (n, 3)),
-        mass=np.full(n, af.mass) if ag.mass is None else np.broadcast_to(np.asarray(ag.mass, float), (n,)),
-        inertia=np.broadcast_to(np.asarray(af.inertia if ag.inertia is None else ag.inertia, float), (n, 3)),
-        thrust_max=np.full(n, thrust_max),
-        torque_max=np.broadcast_to(np.asarray(torque_max, float), (n, 3)),
-        integrator=sc.physics.integrator,
-        timestep=sc.physics.timestep,
-        gravity=sc.physics.gravity,
-        fluid=sc.physics.fluid,
-        actuation=actuation,
-        visuals=sc.physics.visual_geoms,
-        collision=_collision(sc),
-    )
-
-
-def _collision(sc: Scenario) -> tuple[float, float] | None:
-    if not collisions_on(sc):
-        return None
-    r = sc.airframe.rotors()  # the preset's collision size (an ideal airframe's preset is "paper")
-    return r.collision_radius, r.collision_half_height
 
 
 @dataclass
@@ -201,7 +170,7 @@ def prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.D
     chunk's precomputed inputs and ``loop_args`` the compiled loop's arguments after the indices.
     """
     n, steps, h = sc.n, sc.steps, sc.physics.timestep
-    scene = build_scene(_scene_config(sc), scene_progress)
+    scene = build_scene(scene_config(sc), scene_progress)
     # Let non-finite accelerations reach our envelope check instead of MuJoCo's silent reset.
     scene.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
     dist = disturbance if disturbance is not None else build_disturbance(sc)
@@ -397,7 +366,7 @@ def run(
         overrides: ``{"key.path": value}`` applied before validation (the CLI's ``--set``).
         out_dir: write ``scenario.toml``, ``timeseries.npz``, ``summary.json`` (and
             ``recording.rrd`` when ``output.record``, written while the loop steps) there, each
-            atomically, under the directory's run lock (``quavmj.outputs.run_lock``). An existing
+            atomically, under the directory's run lock (``quavmj.outputs.rundir.lock``). An existing
             directory is refused unless ``force`` (which first removes the earlier run's outputs)
             or it holds only a killed run's leftovers; one another run holds is refused.
         progress: called with the number of steps done after each chunk.
@@ -504,7 +473,7 @@ def _run_locked(r: PreparedRun, compile_s: float, lock: RunLock | None, progress
     if out is not None:
         if phase is not None:
             phase("writing timeseries.npz …")
-        write_outputs(result, recording=recorder is None)
+        write_outputs(result, recording=recorder is None, control_every=r.w.control_every)
     if recording_error is not None:
         (out / "recording.rrd").unlink(missing_ok=True)  # never a partial file under the final name
         raise RecordingFailed(f"recording.rrd not written ({recording_error}); the run's other files are in {out}",
@@ -535,9 +504,9 @@ def _stage_events(r: PreparedRun, k_end: int | None = None) -> dict[str, np.ndar
 
 
 def _recorder(r: PreparedRun, path: Path) -> BackgroundRecorder:
-    """The recording, written while the run steps (see quavmj.outputs.recorder_thread)."""
-    from quavmj.outputs.recorder_thread import BackgroundRecorder
-    from quavmj.outputs.recording import Recorder
+    """The recording, written while the run steps (see quavmj.outputs.rerun.writer_thread)."""
+    from quavmj.outputs.rerun.recorder import Recorder
+    from quavmj.outputs.rerun.writer_thread import BackgroundRecorder
 
     sc = r.sc
     every = sc.output.log_every
@@ -555,7 +524,7 @@ def _recorder(r: PreparedRun, path: Path) -> BackgroundRecorder:
     return BackgroundRecorder(rec, lambda r0, r1: metrics.series(r, r0, r1), total_rows=r.log.pos.shape[0])
 
 
-def write_outputs(result: Result, *, recording: bool = True) -> None:
+def write_outputs(result: Result, *, recording: bool = True, control_every: int = 1) -> None:
     """Write a Result's files into ``result.out_dir``, each atomically.
 
     With ``recording`` (and ``output.record``) the recording is written from the series, beside
@@ -570,7 +539,7 @@ def write_outputs(result: Result, *, recording: bool = True) -> None:
     with ThreadPoolExecutor(max_workers=2) as pool:
         jobs = [pool.submit(write_npz_atomic, out / "timeseries.npz", {**result.series, **result.events})]
         if sc.output.record and recording:
-            from quavmj.outputs.recording import write_recording
+            from quavmj.outputs.rerun.recorder import write_recording
 
             jobs.append(pool.submit(write_recording, out / "recording.rrd", result.series, decimation=sc.output.record_every,
                                     settle_s=min(sc.output.settle_s, sc.duration / 2),
@@ -578,7 +547,7 @@ def write_outputs(result: Result, *, recording: bool = True) -> None:
         if sc.output.mcap:  # quavmj.outputs.mcap: the run as ROS 2 messages, from the same arrays
             from quavmj.outputs.mcap.export import MCAP_NAME, write_result
 
-            jobs.append(pool.submit(write_result, result, out / MCAP_NAME))
+            jobs.append(pool.submit(write_result, result, out / MCAP_NAME, control_every))
         for job in jobs:
             job.result()
     write_atomic(out / "summary.json", json.dumps(result.summary, indent=2, allow_nan=False) + "\n")

@@ -13,7 +13,7 @@ step (``transmit_<loop>``: a loop transmits at a control step where its flag is 
   once (``dropped`` 0, latency 0) and ``longest_gap_s`` is the longest time without a
   transmission (from t = 0 and to the end included); with ``network.command_link = "radio"`` the
   command-link stage replaces these with what its links delivered
-  (``quavmj.simulation.command_stage.summary``).
+  (``quavmj.simulation.stages.command.summary``).
 """
 
 from __future__ import annotations

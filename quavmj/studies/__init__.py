@@ -1,1 +1,2 @@
-"""Many runs: the paper's reproduction and its claims, sweeps and their backends, benchmarks."""
+"""Many runs: the paper's reproduction (``paper``), sweeps (``sweep``) and the robustness atlas
+(``robustness``)."""

@@ -2,7 +2,7 @@
 
 ``export_run_dir`` is ``quavmj export DIR --mcap FILE``; ``write_result`` is ``output.mcap = true``
 (``quavmj run --mcap``), which writes ``DIR/run.mcap`` beside ``timeseries.npz``. Both write
-through a temporary file renamed into place (quavmj.outputs.files), so a failure leaves nothing.
+through a temporary file renamed into place (quavmj.outputs.rundir.files), so a failure leaves nothing.
 """
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from quavmj.outputs.files import OutputDirError, write_stream_atomic
 from quavmj.outputs.mcap.source import ArraySource, NpzSource
 from quavmj.outputs.mcap.topics import RunInfo, profile
 from quavmj.outputs.mcap.writer import write_mcap
+from quavmj.outputs.rundir.files import OutputDirError, write_stream_atomic
 
 __all__ = ["MCAP_NAME", "ExportError", "check_target", "export_run_dir", "run_info", "write_result"]
 
@@ -41,13 +41,12 @@ def check_target(path: Path) -> Path:
     return path
 
 
-def run_info(sc, steps: int, keys: set[str], whole: Callable[[str], np.ndarray]) -> RunInfo:
-    """The RunInfo of scenario ``sc`` run for ``steps`` steps with arrays ``keys``."""
-    from quavmj.simulation.compose import build_controller
-    from quavmj.simulation.controller_binding import control_every
-
+def run_info(sc, steps: int, keys: set[str], whole: Callable[[str], np.ndarray], control_every: int) -> RunInfo:
+    """The RunInfo of scenario ``sc`` run for ``steps`` steps with arrays ``keys``, its controller
+    called every ``control_every`` physics steps (the runner knows it; for a run directory,
+    :func:`quavmj.simulation.controller_binding.scenario_control_every`)."""
     h = float(sc.physics.timestep)
-    every = control_every(build_controller(sc), h, sc.steps)  # the scenario's controller: its period
+    every = control_every
     loops = tuple(sorted(k[len("transmit_"):] for k in keys if k.startswith("transmit_")))
     links = {"link_from", "link_to"} <= keys
     return RunInfo(n=int(sc.n), h=h, log_every=int(sc.output.log_every), control_every=int(every), steps=int(steps),
@@ -57,8 +56,10 @@ def run_info(sc, steps: int, keys: set[str], whole: Callable[[str], np.ndarray])
 
 
 def export_run_dir(run_dir: str | Path, target: str | Path, topic_profile: str = "crazyswarm2",
-                   progress: Callable[[int, int], None] | None = None) -> dict[str, int]:
-    """``run_dir``'s logged run (scenario.toml, summary.json, timeseries.npz) as MCAP at ``target``."""
+                   progress: Callable[[int, int], None] | None = None, *, control_every: int) -> dict[str, int]:
+    """``run_dir``'s logged run (scenario.toml, summary.json, timeseries.npz) as MCAP at ``target``; its
+    controller was called every ``control_every`` physics steps (``scenario_control_every`` of the
+    directory's scenario)."""
     from quavmj.config.scenario import load_scenario
 
     run_dir, target = Path(run_dir), Path(target)
@@ -73,7 +74,7 @@ def export_run_dir(run_dir: str | Path, target: str | Path, topic_profile: str =
     sc = load_scenario(run_dir / "scenario.toml")
     source = NpzSource(run_dir / "timeseries.npz")
     try:
-        info = run_info(sc, int(summary["steps"]), source.keys(), source.whole)
+        info = run_info(sc, int(summary["steps"]), source.keys(), source.whole, control_every)
         rows = source.shape("t")[0]
         if rows != info.rows:
             raise ExportError(f"export: {run_dir}: timeseries.npz has {rows} rows, summary.json's {info.steps} "
@@ -87,12 +88,13 @@ def export_run_dir(run_dir: str | Path, target: str | Path, topic_profile: str =
     return counts
 
 
-def write_result(result, path: str | Path) -> dict[str, int]:
-    """A Result's run (its series and full-rate events, in memory) as MCAP at ``path``."""
+def write_result(result, path: str | Path, control_every: int) -> dict[str, int]:
+    """A Result's run (its series and full-rate events, in memory) as MCAP at ``path``; its controller
+    was called every ``control_every`` physics steps."""
     sc = result.scenario
     arrays = {**result.series, **result.events}
     source = ArraySource(arrays)
-    info = run_info(sc, int(result.summary["steps"]), source.keys(), source.whole)
+    info = run_info(sc, int(result.summary["steps"]), source.keys(), source.whole, control_every)
     prof = profile(sc.output.mcap_profile)
     meta = {"scenario": sc.name, "status": result.status}
     counts: dict[str, int] = {}

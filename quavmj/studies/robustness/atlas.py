@@ -2,7 +2,7 @@
 
 For every controller, one axis at a time from the base scenario and on crossed grids, every
 cell over the same seeds; then the breaking point of each verdict (constraints, tracking,
-stability: :mod:`quavmj.studies.robustness.verdicts`) bisected (:mod:`quavmj.studies.breaking_point`)
+stability: :mod:`quavmj.studies.robustness.verdicts`) bisected (:mod:`quavmj.studies.robustness.breaking_point`)
 in rounds: a round tests, for every (controller, axis) pair, the next value of each verdict whose
 bracket is still wider than asked (up to three values, every seed at each; a run's three verdicts
 all come from the one run), every pair's values of a round running in parallel. A run is
@@ -19,15 +19,11 @@ wall time, runs and workers), ``robustness.md`` and ``fig_*.png`` (:mod:`quavmj.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
-import json
 import os
 import signal
-import sys
 import threading
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -35,16 +31,16 @@ import tomli_w
 
 from quavmj.config.scenario import scenario_hash, scenario_table
 from quavmj.config.schema import ConfigError
-from quavmj.outputs.files import write_atomic
-from quavmj.outputs.run_lock import STUDY_DIR, claim_definition_dir, release_dir
-from quavmj.studies import breaking_point as bp
+from quavmj.outputs.rundir.lock import STUDY_DIR, claim_definition_dir, release_dir
+from quavmj.studies.robustness import breaking_point as bp
 from quavmj.studies.robustness.cells import Cell, cell_scenario
-from quavmj.studies.robustness.metrics import COLUMNS
+from quavmj.studies.robustness.metrics import COLUMNS, row_metrics
+from quavmj.studies.robustness.outcome import StudyResult, log_session, sessions  # noqa: F401 (re-exported)
 from quavmj.studies.robustness.spec import StudySpec, load_study
 from quavmj.studies.robustness.verdicts import VERDICTS, verdicts
-from quavmj.studies.sweep_results import Journal, write_parquet
+from quavmj.studies.sweep.results import Journal, write_parquet
 
-__all__ = ["study", "StudyResult", "grid_cells", "bisection_cells", "add_cli", "default_study_file"]
+__all__ = ["study", "StudyResult", "grid_cells", "bisection_cells", "default_study_file"]
 
 CELL_COLUMNS = ("part", "controller", "axis", "x", "axis2", "y", "seed", "round", "key", "status", "message", *VERDICTS)
 
@@ -54,22 +50,6 @@ def default_study_file() -> Path:
     from importlib.resources import files
 
     return Path(str(files("quavmj.experiments") / "robustness.toml"))
-
-
-@dataclass
-class StudyResult:
-    """What a study call did: the table (one row per cell), the run counts and the rounds."""
-
-    out_dir: Path
-    spec: StudySpec
-    rows: list[dict]
-    runs: int  # distinct scenarios of the study
-    executed: int  # run by this call
-    rounds: int  # bisection rounds done
-    wall_s: float
-    workers: int
-    interrupted: bool = False
-    counts: dict[str, int] = field(default_factory=dict)
 
 
 def grid_cells(spec: StudySpec) -> list[Cell]:
@@ -145,7 +125,7 @@ def study(
         KeyboardInterrupt: (Ctrl-C or SIGTERM) after the finished runs are journalled and the table written;
             the report is left to the run that resumes.
     """
-    from quavmj.studies.sweep_backends import make_backend
+    from quavmj.processes.backends import make_backend
 
     spec = source if isinstance(source, StudySpec) else load_study(default_study_file() if source is None else source)
     if quick:
@@ -188,7 +168,7 @@ def study(
         if engine is None:
             engine = make_backend(backend, workers, address)
         done = 0
-        for result in engine.run([(tables[k], k, None, "robustness") for k in todo]):
+        for result in engine.run([(tables[k], k, None, row_metrics) for k in todo]):
             journal.append({"key": result["key"], "status": result["status"], "message": result["message"],
                             "worker_wall_s": result.get("worker_wall_s"), **(result.get("metrics") or {})})  # fmt: skip
             executed += 1
@@ -216,7 +196,7 @@ def study(
         wall = time.perf_counter() - start
         table = _joined(rows, journal, spec.tracking_tol)
         _write_table(out, table)
-        _log_session(out, wall, executed, n_workers, backend, interrupted)
+        log_session(out, wall, executed, n_workers, backend, interrupted)
     counts: dict[str, int] = {}
     for r in table:
         counts[str(r["status"])] = counts.get(str(r["status"]), 0) + 1
@@ -283,76 +263,7 @@ def _write_table(out: Path, table: list[dict]) -> None:
     write_parquet(out / "results.parquet", table, [*CELL_COLUMNS, *COLUMNS, *extra, "worker_wall_s"])
 
 
-def _log_session(out: Path, wall: float, executed: int, workers: int, backend: str, interrupted: bool) -> None:
-    line = {"finished": time.strftime("%Y-%m-%dT%H:%M:%S"), "wall_s": round(wall, 3), "runs_executed": executed,
-            "workers": workers, "backend": backend, "interrupted": interrupted}  # fmt: skip
-    path = out / "sessions.jsonl"
-    previous = path.read_text() if path.exists() else ""
-    write_atomic(path, previous + json.dumps(line) + "\n")
-
-
-def sessions(out: Path) -> list[dict]:
-    """Every invocation of the study in ``out`` (``sessions.jsonl``)."""
-    path = Path(out) / "sessions.jsonl"
-    if not path.exists():
-        return []
-    return [json.loads(x) for x in path.read_text().splitlines() if x.strip()]
-
-
 # --------------------------------------------------------------------------------------------
 # CLI
 
 
-def cmd_study(args: argparse.Namespace) -> int:
-    bar = None
-    tick = None
-    if not args.quiet and sys.stderr.isatty():
-        from tqdm import tqdm
-
-        bar = tqdm(desc="round 0", unit="run", leave=False, dynamic_ncols=True)
-
-        def tick(done: int, todo: int, round_: int) -> None:
-            if bar.total != todo or bar.desc != f"round {round_}":
-                bar.reset(total=todo)
-                bar.set_description_str(f"round {round_}")
-            bar.update(1)
-
-    try:
-        res = study(args.file, args.out, quick=args.quick, backend=args.backend, workers=args.workers,
-                    address=args.address, progress=tick, force=args.force)  # fmt: skip
-    except KeyboardInterrupt as err:
-        if bar is not None:
-            bar.close()
-        why = f" by {err}" if str(err).startswith("SIG") else ""
-        print(f"quavmj: interrupted{why}; the finished runs are kept (re-run the same command to resume)",
-              file=sys.stderr)  # fmt: skip
-        sys.stdout.flush()
-        sys.stderr.flush()
-        # Everything is written and fsynced: skip the interpreter's teardown, which with numba, LLVM and
-        # MuJoCo loaded took 7-9 s here under load (the 5 s stop of issue 33).
-        os._exit(130)
-    finally:
-        if bar is not None:
-            bar.close()
-    if not args.quiet:
-        status = ", ".join(f"{k} {v}" for k, v in sorted(res.counts.items()))
-        print(f"{res.spec.name}: {len(res.rows)} cells, {res.runs} runs ({res.executed} run now), "
-              f"{res.rounds} bisection rounds, {res.wall_s:.0f} s on {res.workers} {args.backend} workers: {status}")  # fmt: skip
-        print(f"wrote {res.out_dir}/robustness.md (and results.parquet, figures)")
-    return 0
-
-
-def add_cli(parser: argparse.ArgumentParser) -> None:
-    """Register ``quavmj study`` (found by quavmj.cli)."""
-    parser.add_argument("name", choices=["robustness"], help="which study: robustness (the atlas of breaking points)")
-    parser.add_argument("--out", type=Path, required=True, help="output directory (re-run the same command to resume)")
-    parser.add_argument("--file", type=Path, default=None,
-                        help="the study file (default: the shipped experiments/robustness.toml)")
-    parser.add_argument("--quick", action="store_true", help="the quick form: 3 seeds, 4 values per axis, 10 s runs")
-    parser.add_argument("--backend", choices=["local", "ray"], default="local",
-                        help="local (a process pool, the default) or ray (pip install 'quavmj[ray]')")
-    parser.add_argument("--workers", type=int, default=None, help="parallel runs (default: all cores)")
-    parser.add_argument("--address", default=None, help="Ray cluster address (auto, HOST:6379, ray://HOST:10001)")
-    parser.add_argument("--force", action="store_true", help="start afresh in a directory holding another study")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
-    parser.set_defaults(func=cmd_study)

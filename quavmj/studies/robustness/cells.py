@@ -17,9 +17,9 @@ import numpy as np
 
 from quavmj.config.scenario import Scenario, parse_scenario
 from quavmj.physics.disturbances import PAPER_A1, PAPER_A2, PAPER_W1, PAPER_W2
-from quavmj.studies.robustness.spec import Axis, StudySpec
+from quavmj.studies.robustness.spec import Axis, StudySpec, base_overrides
 
-__all__ = ["Cell", "base_overrides", "cell_overrides", "cell_scenario", "grid_offsets"]
+__all__ = ["Cell", "cell_overrides", "cell_scenario", "grid_offsets"]
 
 
 @dataclass(frozen=True)
@@ -32,11 +32,6 @@ class Cell:
     values: tuple[tuple[str, float], ...]
     seed: int
     round: int = 0
-
-
-def base_overrides(spec: StudySpec) -> dict[str, Any]:
-    """The keys every run of the study has: the study's ``set``, its duration and settling time."""
-    return {**spec.set, "duration": spec.duration, "output.settle_s": spec.settle_s}
 
 
 def grid_offsets(n: int, spacing: float) -> list[list[float]]:

@@ -17,7 +17,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from quavmj.outputs.files import write_atomic
+from quavmj.outputs.rundir.files import write_atomic
 from quavmj.studies.robustness.report import (
     breaking_point_table,
     headline_figure,
@@ -114,7 +114,7 @@ def findings(spec: StudySpec, rows: Sequence[dict], sessions: Sequence[dict], so
 
 def write_report_from(out: Path, spec: StudySpec, rows: list[dict]) -> Path:
     """``DIR/robustness.md`` and its figures from the directory's results, e.g. of a stopped study."""
-    from quavmj.studies.robustness.atlas import StudyResult
+    from quavmj.studies.robustness.outcome import StudyResult
     from quavmj.studies.robustness.report import write_report
 
     keys = {r["key"] for r in rows if r.get("key")}

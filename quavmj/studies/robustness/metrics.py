@@ -1,6 +1,6 @@
 """One robustness run's row: its ``summary.json`` reduced to run-level scalars (worst agent).
 
-The sweep's rows keep every agent (:mod:`quavmj.studies.sweep_metrics`); the atlas compares
+The sweep's rows keep every agent (:mod:`quavmj.studies.sweep.metrics`); the atlas compares
 formations of 4 to 64 agents, so its columns are the formation's worst case and its totals.
 """
 
@@ -11,9 +11,9 @@ from typing import Any
 
 import numpy as np
 
-from quavmj.studies.sweep_metrics import GROUPS
+from quavmj.studies.sweep.metrics import GROUPS
 
-__all__ = ["run_metrics", "COLUMNS"]
+__all__ = ["row_metrics", "run_metrics", "COLUMNS"]
 
 _AT = re.compile(r"at t = ([0-9.eE+-]+) s")
 
@@ -26,6 +26,12 @@ COLUMNS = ("fail_t", "max_err", "rms_err", *(f"margin_{g}" for g in GROUPS), *(f
 def _min(values) -> Any:
     vals = [v for v in values if v is not None]
     return min(vals) if vals else None
+
+
+def row_metrics(summary: dict, n: int) -> dict[str, Any]:
+    """The atlas's columns of a study row (the backends' ``metrics_of``; ``n`` is not needed: the
+    columns are already the formation's worst case and totals)."""
+    return run_metrics(summary)
 
 
 def run_metrics(summary: dict) -> dict[str, Any]:

@@ -3,7 +3,7 @@
 Every number here is computed from the rows of ``results.parquet`` (the :class:`StudyResult`'s
 ``rows``, each with its three verdicts from :mod:`quavmj.studies.robustness.verdicts`) and
 ``sessions.jsonl``: the three breaking points of every (controller, axis) with the failure mode at
-each (:mod:`quavmj.studies.breaking_point`), hold fractions with two-sided Clopper-Pearson
+each (:mod:`quavmj.studies.robustness.breaking_point`), hold fractions with two-sided Clopper-Pearson
 intervals, medians and 10-90 % bands of the tracking error, the crossed grids per verdict, the
 event triggers' inter-event times at the nominal point, and the transmissions AETM saves.
 """
@@ -17,13 +17,13 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from quavmj.outputs.files import write_atomic, write_png_atomic
-from quavmj.studies import breaking_point as bp
+from quavmj.outputs.rundir.files import write_atomic, write_png_atomic
+from quavmj.studies.robustness import breaking_point as bp
 from quavmj.studies.robustness.spec import KNOBS
 from quavmj.studies.robustness.verdicts import GROUP_NAMES, LABELS, VALID, VERDICTS, failure_mode
 
 if TYPE_CHECKING:
-    from quavmj.studies.robustness.atlas import StudyResult
+    from quavmj.studies.robustness.outcome import StudyResult
     from quavmj.studies.robustness.spec import Axis, StudySpec
 
 __all__ = ["write_report", "breaking_points", "format_breaking_point", "breaking_point_table", "headline_figure",
@@ -398,7 +398,7 @@ def _value_cell(sel: list[dict]) -> str:
 
 def write_report(result: StudyResult) -> Path:
     """Write ``robustness.md`` and its figures into the study's directory; its path."""
-    from quavmj.studies.robustness.atlas import sessions
+    from quavmj.studies.robustness.outcome import sessions
 
     spec, rows, out = result.spec, result.rows, result.out_dir
     runs = {r["key"]: r for r in rows if r["key"] is not None and r["status"] is not None}

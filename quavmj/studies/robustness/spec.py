@@ -53,7 +53,7 @@ from typing import Any
 
 from quavmj.config.scenario import parse_scenario
 from quavmj.config.schema import ConfigError
-from quavmj.studies.sweep_spec import _base_table, _flatten_overrides, _number, _type_name, _unknown, read_study_table
+from quavmj.studies.sweep.spec import base_table, flatten_overrides, number, read_study_table, type_name, unknown_keys
 
 __all__ = ["StudySpec", "Controller", "Axis", "Cross", "KNOBS", "load_study", "parse_study"]
 
@@ -192,36 +192,36 @@ FORMATION_DEFAULTS = {"spacing": 2.0, "graph": "tree"}
 def _table(data: dict, key: str, defaults: dict) -> dict:
     value = data.get(key, {})
     if not isinstance(value, dict):
-        raise ConfigError(key, f"expected a table, got {_type_name(value)}")
-    _unknown(value, set(defaults), key)
+        raise ConfigError(key, f"expected a table, got {type_name(value)}")
+    unknown_keys(value, set(defaults), key)
     return {**defaults, **value}
 
 
 def _set_table(value: Any, where: str) -> dict[str, Any]:
     if not isinstance(value, dict):
-        raise ConfigError(where, f"expected a table of scenario key paths, got {_type_name(value)}")
-    return _flatten_overrides(value)
+        raise ConfigError(where, f"expected a table of scenario key paths, got {type_name(value)}")
+    return flatten_overrides(value)
 
 
 def _controller(entry: Any, i: int) -> Controller:
     where = f"controller[{i}]"
     if not isinstance(entry, dict):
-        raise ConfigError(where, f"expected a table, got {_type_name(entry)}")
-    _unknown(entry, {"name", "set", "designed_for_bounds"}, where)
+        raise ConfigError(where, f"expected a table, got {type_name(entry)}")
+    unknown_keys(entry, {"name", "set", "designed_for_bounds"}, where)
     name = entry.get("name")
     if not isinstance(name, str) or not name:
         raise ConfigError(f"{where}.name", "missing" if name is None else "expected a non-empty string")
     designed = entry.get("designed_for_bounds", False)
     if not isinstance(designed, bool):
-        raise ConfigError(f"{where}.designed_for_bounds", f"expected true or false, got {_type_name(designed)}")
+        raise ConfigError(f"{where}.designed_for_bounds", f"expected true or false, got {type_name(designed)}")
     return Controller(name, _set_table(entry.get("set", {}), f"{where}.set"), designed)
 
 
 def _axis(entry: Any, i: int) -> Axis:
     where = f"axis[{i}]"
     if not isinstance(entry, dict):
-        raise ConfigError(where, f"expected a table, got {_type_name(entry)}")
-    _unknown(entry, AXIS_KEYS, where)
+        raise ConfigError(where, f"expected a table, got {type_name(entry)}")
+    unknown_keys(entry, AXIS_KEYS, where)
     name = entry.get("name")
     if not isinstance(name, str) or not name:
         raise ConfigError(f"{where}.name", "missing" if name is None else "expected a non-empty string")
@@ -242,10 +242,10 @@ def _axis(entry: Any, i: int) -> Axis:
             raise ConfigError(f"{where}.knob", f"unknown knob {knob!r} (known: {', '.join(KNOBS)})")
     values = entry.get("values")
     if not isinstance(values, list):
-        raise ConfigError(f"{where}.values", "missing" if values is None else f"expected an array, got {_type_name(values)}")
+        raise ConfigError(f"{where}.values", "missing" if values is None else f"expected an array, got {type_name(values)}")
     if not values:
         raise ConfigError(f"{where}.values", "empty: an axis needs at least one value")
-    vals = tuple(float(_number(v, f"{where}.values[{j}]")) for j, v in enumerate(values))
+    vals = tuple(float(number(v, f"{where}.values[{j}]")) for j, v in enumerate(values))
     for j in range(1, len(vals)):
         if not vals[j] > vals[j - 1]:
             raise ConfigError(f"{where}.values[{j}]", f"values must increase (harder along the axis), got {vals[j]} after {vals[j - 1]}")
@@ -254,15 +254,15 @@ def _axis(entry: Any, i: int) -> Axis:
         raise ConfigError(f"{where}.spacing", f"expected log or linear, got {spacing!r}")
     if spacing == "log" and vals[0] <= 0:
         raise ConfigError(f"{where}.values[0]", f"spacing = 'log' needs values > 0, got {vals[0]}")
-    quantum = float(_number(entry.get("quantum", 1 if knob == "formation_size" else 0), f"{where}.quantum"))
+    quantum = float(number(entry.get("quantum", 1 if knob == "formation_size" else 0), f"{where}.quantum"))
     if quantum < 0:
         raise ConfigError(f"{where}.quantum", f"must be >= 0, got {quantum}")
-    to_si = float(_number(entry.get("to_si", 1.0), f"{where}.to_si"))
+    to_si = float(number(entry.get("to_si", 1.0), f"{where}.to_si"))
     if not to_si > 0:
         raise ConfigError(f"{where}.to_si", f"must be > 0, got {to_si}")
     unit = entry.get("unit", "")
     if not isinstance(unit, str):
-        raise ConfigError(f"{where}.unit", f"expected a string, got {_type_name(unit)}")
+        raise ConfigError(f"{where}.unit", f"expected a string, got {type_name(unit)}")
     only = entry.get("controllers", [])
     if not isinstance(only, list) or not all(isinstance(c, str) and c for c in only):
         raise ConfigError(f"{where}.controllers", "expected an array of controller names")
@@ -273,8 +273,8 @@ def _axis(entry: Any, i: int) -> Axis:
 def _cross(entry: Any, i: int, axes: dict[str, Axis]) -> Cross:
     where = f"cross[{i}]"
     if not isinstance(entry, dict):
-        raise ConfigError(where, f"expected a table, got {_type_name(entry)}")
-    _unknown(entry, {"name", "axes", "values"}, where)
+        raise ConfigError(where, f"expected a table, got {type_name(entry)}")
+    unknown_keys(entry, {"name", "axes", "values"}, where)
     names = entry.get("axes")
     if not isinstance(names, list) or len(names) != 2 or not all(isinstance(n, str) for n in names):
         raise ConfigError(f"{where}.axes", "expected the names of two axes")
@@ -286,10 +286,10 @@ def _cross(entry: Any, i: int, axes: dict[str, Axis]) -> Cross:
     values = entry.get("values", [list(axes[n].values) for n in names])
     if not isinstance(values, list) or len(values) != 2 or not all(isinstance(v, list) and v for v in values):
         raise ConfigError(f"{where}.values", "expected two non-empty arrays (one per axis)")
-    vals = tuple(tuple(float(_number(x, f"{where}.values[{k}][{j}]")) for j, x in enumerate(v)) for k, v in enumerate(values))
+    vals = tuple(tuple(float(number(x, f"{where}.values[{k}][{j}]")) for j, x in enumerate(v)) for k, v in enumerate(values))
     name = entry.get("name", f"{names[0]} x {names[1]}")
     if not isinstance(name, str):
-        raise ConfigError(f"{where}.name", f"expected a string, got {_type_name(name)}")
+        raise ConfigError(f"{where}.name", f"expected a string, got {type_name(name)}")
     return Cross(name, (names[0], names[1]), (vals[0], vals[1]))
 
 
@@ -298,35 +298,35 @@ def parse_study(data: dict, root: str | Path | None = None) -> StudySpec:
     so a key that does not exist fails before anything runs (naming ``axis[i].key``). A value
     the scenario rejects is not an error here: that cell is reported as rejected and the rest runs."""
     if not isinstance(data, dict):
-        raise ConfigError("study", f"expected a table, got {_type_name(data)}")
-    _unknown(data, STUDY_KEYS, "")
+        raise ConfigError("study", f"expected a table, got {type_name(data)}")
+    unknown_keys(data, STUDY_KEYS, "")
     root = Path(root) if root is not None else None
-    base, label = _base_table(data.get("base", "paper"), root)
+    base, label = base_table(data.get("base", "paper"), root)
     name = data.get("name", "robustness")
     if not isinstance(name, str) or not name:
         raise ConfigError("name", "expected a non-empty string")
-    duration = float(_number(data.get("duration", 40.0), "duration"))
-    settle_s = float(_number(data.get("settle_s", 10.0), "settle_s"))
+    duration = float(number(data.get("duration", 40.0), "duration"))
+    settle_s = float(number(data.get("settle_s", 10.0), "settle_s"))
     if not duration > 0:
         raise ConfigError("duration", f"must be > 0 s, got {duration}")
     if not 0 <= settle_s < duration:
         raise ConfigError("settle_s", f"must be in [0, duration = {duration}) s, got {settle_s}")
-    seeds = int(_number(data.get("seeds", 10), "seeds", integer=True))
+    seeds = int(number(data.get("seeds", 10), "seeds", integer=True))
     if seeds < 1:
         raise ConfigError("seeds", f"must be >= 1, got {seeds}")
-    sample_seed = int(_number(data.get("sample_seed", 0), "sample_seed", integer=True))
+    sample_seed = int(number(data.get("sample_seed", 0), "sample_seed", integer=True))
     if sample_seed < 0:
         raise ConfigError("sample_seed", f"must be an integer >= 0, got {sample_seed}")
-    hold = float(_number(data.get("hold_fraction", 0.9), "hold_fraction"))
+    hold = float(number(data.get("hold_fraction", 0.9), "hold_fraction"))
     if not 0 < hold <= 1:
         raise ConfigError("hold_fraction", f"must be in (0, 1], got {hold}")
-    precision = float(_number(data.get("precision", 0.1), "precision"))
+    precision = float(number(data.get("precision", 0.1), "precision"))
     if not precision > 0:
         raise ConfigError("precision", f"must be > 0, got {precision}")
-    tracking_tol = float(_number(data.get("tracking_tol", 0.1), "tracking_tol"))
+    tracking_tol = float(number(data.get("tracking_tol", 0.1), "tracking_tol"))
     if not (math.isfinite(tracking_tol) and tracking_tol > 0):
         raise ConfigError("tracking_tol", f"must be > 0 m, got {tracking_tol}")
-    max_rounds = int(_number(data.get("max_rounds", 8), "max_rounds", integer=True))
+    max_rounds = int(number(data.get("max_rounds", 8), "max_rounds", integer=True))
     if max_rounds < 0:
         raise ConfigError("max_rounds", f"must be >= 0, got {max_rounds}")
     common = _set_table(data.get("set", {}), "set")
@@ -341,7 +341,7 @@ def parse_study(data: dict, root: str | Path | None = None) -> StudySpec:
         if dup is not None:
             raise ConfigError(kind, f"two entries are named {dup!r}")
     if "cross" in data and not isinstance(data["cross"], list):
-        raise ConfigError("cross", f"expected an array of tables ([[cross]]), got {_type_name(data['cross'])}")
+        raise ConfigError("cross", f"expected an array of tables ([[cross]]), got {type_name(data['cross'])}")
     known = {c.name for c in controllers}
     for i, a in enumerate(axes):
         for c in a.controllers:
@@ -356,11 +356,14 @@ def parse_study(data: dict, root: str | Path | None = None) -> StudySpec:
     return spec
 
 
+def base_overrides(spec: StudySpec) -> dict[str, Any]:
+    """The keys every run of the study has: the study's ``set``, its duration and settling time."""
+    return {**spec.set, "duration": spec.duration, "output.settle_s": spec.settle_s}
+
+
 def _check(spec: StudySpec) -> None:
     """The base with the common keys resolves, each controller's keys resolve, and every axis
     key exists in the resolved scenario (with the axis's own ``set`` applied)."""
-    from quavmj.studies.robustness.cells import base_overrides
-
     try:
         parse_scenario(spec.base, base_overrides(spec))
     except ConfigError as err:

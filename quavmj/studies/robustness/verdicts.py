@@ -21,14 +21,14 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from quavmj.studies.sweep_metrics import GROUPS
+from quavmj.studies.sweep.metrics import GROUPS
 
 __all__ = ["VERDICTS", "VALID", "LABELS", "GROUP_NAMES", "verdicts", "first_crossing", "failure_mode", "tracking_error"]
 
 #: The three verdicts, the order of the report's columns and figures.
 VERDICTS = ("holds_constraints", "holds_tracking", "holds_stability")
 LABELS = {"holds_constraints": "constraints", "holds_tracking": "tracking", "holds_stability": "stability"}
-#: The constraint groups of ``first_violation_<group>`` (quavmj.simulation.measure_stage).
+#: The constraint groups of ``first_violation_<group>`` (quavmj.simulation.stages.measure).
 GROUP_NAMES = {"p1": "position", "p2": "velocity", "att1": "attitude", "att2": "body rate"}
 #: Statuses of a run that ran to a verdict (failed: raised; rejected: not a valid scenario).
 VALID = ("ok", "violated", "diverged")

@@ -1,0 +1,7 @@
+"""``python -m quavmj.cli``: the ``quavmj`` command."""
+
+import sys
+
+from quavmj.cli.entry import main
+
+sys.exit(main())
