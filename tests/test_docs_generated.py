@@ -21,11 +21,11 @@ def test_every_generated_block_is_current():
 
 
 def test_update_rewrites_only_the_blocks_and_then_nothing(tmp_path):
-    for page in generate.BLOCKS:
+    for page in generate.PAGES:
         (tmp_path / page).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(ROOT / page, tmp_path / page)
     page = tmp_path / "docs" / "cli.md"
-    name = generate.BLOCKS["docs/cli.md"][0]
+    name = next(n for p, n, _ in generate.BLOCKS if p == "docs/cli.md")
     text = generate.replace(page.read_text(), name, "stale")
     page.write_text("before\n" + text + "after\n")
     assert generate.stale(tmp_path) == ["docs/cli.md"]

@@ -1,12 +1,13 @@
 """Regenerate the generated blocks of the documentation site: ``python tools/docs/generate.py``.
 
-Three blocks, each between a ``<!-- NAME:begin ... -->`` and a ``<!-- NAME:end -->`` line of a page
+Four blocks, each between a ``<!-- NAME:begin ... -->`` and a ``<!-- NAME:end -->`` line of a page
 in ``docs/``, are generated from the code itself, so that they cannot drift from it:
 
 * ``docs/scenario.md``: every scenario key (:mod:`quavmj.config.reference`, the same table
   ``quavmj scenario keys`` prints; ``quavmj scenario keys --update`` rewrites that block alone);
 * ``docs/cli.md``: every command's ``--help``, from the argparse parser of :mod:`quavmj.cli`;
-* ``docs/architecture.md``: the step's stages, from :data:`quavmj.simulation.pipeline.PIPELINE`.
+* ``docs/architecture.md``: the layers, from :data:`quavmj.layers.LAYERS`, and the step's stages, from
+  :data:`quavmj.simulation.pipeline.PIPELINE`.
 
 Why a generator with a drift test rather than the mkdocs-gen-files plugin: the generated text is
 committed, so it reads on GitHub and in a plain checkout without a site build, a change to the
@@ -36,14 +37,14 @@ def _marker(name: str) -> tuple[str, str]:
 def cli_reference() -> str:
     """Every command's help, as ``quavmj COMMAND --help`` prints it at 100 columns."""
     os.environ["COLUMNS"] = "100"  # argparse wraps at the terminal's width: fix it
-    from quavmj import cli
+    from quavmj.cli.entry import build_parser
 
-    top = cli.build_parser([])
+    top = build_parser([])
     out = ["Every command's `--help`, generated from the parser.", "",
            "```text", top.format_help().rstrip(), "```", ""]
     sub = next(a for a in top._actions if isinstance(a, argparse._SubParsersAction))
     for name in sub.choices:
-        parser = cli.build_parser([name])
+        parser = build_parser([name])
         action = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
         p = action.choices[name]
         out += [f"## quavmj {name}", "", "```text", p.format_help().rstrip(), "```", ""]
@@ -67,18 +68,37 @@ def architecture() -> str:
     return "\n".join(lines) + "\n"
 
 
+def layers() -> str:
+    """The layer table, lowest first, from :data:`quavmj.layers.LAYERS` (with each line's comment)."""
+    import inspect
+
+    from quavmj import layers as mod
+
+    notes = {}
+    for line in inspect.getsource(mod).splitlines():
+        if line.strip().startswith("(\"quavmj") and "#" in line:
+            notes[line.split(")")[0].strip(" (")] = line.split("#", 1)[1].strip()
+    rows = ["| layer | packages | what they hold |", "|---:|---|---|"]
+    for i, units in enumerate(mod.LAYERS):
+        key = ", ".join(f'"{u}"' for u in units) + ("," if len(units) == 1 else "")
+        rows.append(f"| {i} | {', '.join(f'`{u}`' for u in units)} | {notes.get(key, '')} |")
+    return "\n".join(rows) + "\n"
+
+
 def _scenario_keys() -> str:
     from quavmj.config import reference
 
     return reference.markdown()
 
 
-#: page -> (block name, generator).
-BLOCKS: dict[str, tuple[str, Callable[[], str]]] = {
-    "docs/scenario.md": ("scenario-keys", _scenario_keys),
-    "docs/cli.md": ("cli-reference", cli_reference),
-    "docs/architecture.md": ("pipeline", architecture),
-}
+#: (page, block name, generator): a page may hold several blocks.
+BLOCKS: tuple[tuple[str, str, Callable[[], str]], ...] = (
+    ("docs/scenario.md", "scenario-keys", _scenario_keys),
+    ("docs/cli.md", "cli-reference", cli_reference),
+    ("docs/architecture.md", "pipeline", architecture),
+    ("docs/architecture.md", "layers", layers),
+)
+PAGES = tuple(dict.fromkeys(page for page, _, _ in BLOCKS))
 
 
 def block(text: str, name: str) -> str:
@@ -100,8 +120,8 @@ def replace(text: str, name: str, body: str) -> str:
 def stale(root: Path = ROOT) -> list[str]:
     """The pages whose generated block differs from what the code gives now."""
     out = []
-    for page, (name, gen) in BLOCKS.items():
-        if block((root / page).read_text(encoding="utf-8"), name).strip() != gen().strip():
+    for page, name, gen in BLOCKS:
+        if block((root / page).read_text(encoding="utf-8"), name).strip() != gen().strip() and page not in out:
             out.append(page)
     return out
 
@@ -109,13 +129,14 @@ def stale(root: Path = ROOT) -> list[str]:
 def update(root: Path = ROOT) -> list[str]:
     """Rewrite every stale block; the pages changed."""
     changed = []
-    for page, (name, gen) in BLOCKS.items():
+    for page, name, gen in BLOCKS:
         path = root / page
         old = path.read_text(encoding="utf-8")
         new = replace(old, name, gen())
         if new != old:
             path.write_text(new, encoding="utf-8")
-            changed.append(page)
+            if page not in changed:
+                changed.append(page)
     return changed
 
 
