@@ -1,4 +1,4 @@
-"""Who may import whom: quavmj's layers, lowest first, declared once (``tests/test_layering.py`` checks every
+"""Who may import whom: quavmj's layers, lowest first, declared once (``tests/package/test_layering.py`` checks every
 import of the package against this table, function-level and type-checking imports included).
 
 A module may import its own package and any package of a lower layer, never one of its own layer or above.

@@ -88,8 +88,9 @@ def _wobble(t, state):
 # On a cold kernel cache most of the quick set's time is numba compiling a few large loops and many
 # small kernels. Two workers that start the same one at once compile it twice: the network loop did
 # (17 s and 33 s here), and so did a file's kernels whenever both workers took tests of one file. So
-# every test runs with the rest of its file on one worker (an xdist group per file), after the two
-# groups below, which the two workers start with:
+# every test runs with the rest of its file on one worker (an xdist group per file), after the tests of
+# the two compile groups below, which the two workers start with. A file (``pytestmark``) or a test
+# declares its place in one: ``@pytest.mark.compile_group("baselines-then-network-loop", 3)``.
 #
 # * one worker compiles the paper loop, with the controller's `formation_step` inside, and then the
 #   loops of the runs that host a stage in Python (segments without `formation_step`);
@@ -100,42 +101,30 @@ def _wobble(t, state):
 #   against 26 s). Why, we did not find: recompiling `formation_step` or freezing the garbage
 #   collector after its compile changed nothing.
 #
-# The other files, many of which fly the paper loop, start once it is in the cache. A name here that
-# no longer exists only makes the cold set slower: `test_compile_groups.py` checks each.
-COMPILE_GROUPS: dict[str, tuple[str, ...]] = {
-    "paper-loop-then-python-hosted": (
-        "test_aerodynamics.py::test_ideal_runs_have_no_collisions_unless_asked",
-        "test_constraint_reports.py", "test_controller_protocol.py", "test_envelope.py", "test_reference_runs.py",
-    ),
-    "baselines-then-network-loop": (
-        "test_baseline_pid.py", "test_baseline_se3.py",
-        "test_lean_runs.py::test_every_number_of_a_summary_has_a_unit",
-        "test_network.py::test_capacity_per_sender_and_shared_drops_the_excess",
-        "test_network.py::test_out_of_range_links_leave_the_graph_and_the_lost_spanning_tree_is_reported",
-        "test_network.py::test_a_cut_link_leaves_the_receiving_controller_on_the_stale_value",
-        "test_recording_run.py::test_network_run_records_links_and_every_loss",
-        "test_robustness.py::test_an_interrupted_study_keeps_its_runs_and_resumes_without_duplicates",
-        "test_robustness.py::test_results_have_one_row_per_cell_with_its_run",
-        "test_robustness.py::test_report_breaking_point_agrees_with_its_rows",
-    ),
-}
+# The other files, many of which fly the paper loop, start once it is in the cache.
+COMPILE_GROUPS: tuple[str, ...] = ("paper-loop-then-python-hosted", "baselines-then-network-loop")
 
 
-def _group(nodeid: str) -> tuple[tuple[int, int], str]:
-    """((rank, place), group) of a test: a group above (its rank and the test's place in it), else
-    its file's group, after them."""
-    path, _, rest = nodeid.partition("::")  # the path first: a parameter's id may hold a "/"
-    file = path.rsplit("/", 1)[-1]
-    test = f"{file}::{rest.split('[')[0]}"
-    for rank, (group, names) in enumerate(COMPILE_GROUPS.items()):
-        for place, name in enumerate(names):
-            if name in (test, file):
-                return (rank, place), group
-    return (len(COMPILE_GROUPS), 0), file
+def pytest_configure(config):
+    config.addinivalue_line("markers", "compile_group(name, place): start this test (or file) with the others of "
+                                       "compile group `name` of tests/conftest.py, at `place` (a number) in it")
+
+
+def _group(item) -> tuple[tuple[int, int], str]:
+    """((rank, place), group) of a test: its compile group's rank and its place in it, else its file's
+    group, after them."""
+    mark = item.get_closest_marker("compile_group")
+    if mark is not None:
+        name, place = mark.args
+        if name not in COMPILE_GROUPS:
+            raise pytest.UsageError(f"{item.nodeid}: compile_group {name!r} is not one of conftest's {COMPILE_GROUPS}")
+        return (COMPILE_GROUPS.index(name), int(place)), name
+    path = item.nodeid.partition("::")[0]  # the path first: a parameter's id may hold a "/"
+    return (len(COMPILE_GROUPS), 0), path.rsplit("/", 1)[-1]
 
 
 def pytest_collection_modifyitems(config, items):
-    groups = {item.nodeid: _group(item.nodeid) for item in items}
+    groups = {item.nodeid: _group(item) for item in items}
     items.sort(key=lambda item: groups[item.nodeid][0])  # stable: collection order within a place
     for item in items:
         item.add_marker(pytest.mark.xdist_group(groups[item.nodeid][1]))

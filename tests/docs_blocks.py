@@ -1,4 +1,4 @@
-"""The code blocks of the documentation pages, and how tests/test_docs_code.py runs them.
+"""The code blocks of the documentation pages, and how tests/docs/test_docs_code.py runs them.
 
 A fenced block is run according to its language, in the order of its page, in one fresh
 directory per page:

@@ -1,4 +1,4 @@
-"""A stage of its own, for tests/test_pipeline.py: adding a stage is one ``Stage`` line in
+"""A stage of its own, for tests/simulation/test_pipeline.py: adding a stage is one ``Stage`` line in
 ``PIPELINE`` plus a module like this one (its function and, if it keeps arrays, their factory)."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""A user's controller that forgets a protocol member (tests/test_bad_input.py names it by
+"""A user's controller that forgets a protocol member (tests/cli/test_bad_input.py names it by
 ``module:Class``): it has ``reset`` and ``step`` but never sets ``signal_layout``."""
 
 from __future__ import annotations

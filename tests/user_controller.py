@@ -1,4 +1,4 @@
-"""A user's controllers, defined outside quavmj (tests/test_controller_kinds.py names them by
+"""A user's controllers, defined outside quavmj (tests/config/test_controller_kinds.py names them by
 ``module:Class``): one in plain Python, one with a compiled kernel of its own signature."""
 
 from __future__ import annotations

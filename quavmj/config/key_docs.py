@@ -4,7 +4,7 @@ The testbed's own scenario dataclasses carry theirs on the field (``quavmj.confi
 the controller's parameter classes stay free of testbed helpers (controllers/ imports numpy and
 numba only), so their entries are kept here, one table per class, beside the scenario's
 ``[controller]`` and ``[constraints]`` specs. ``"@"`` as a unit means "the unit of the constraint
-group" (m, m/s, rad or rad/s). tests/test_scenario_reference.py fails when a field has no entry.
+group" (m, m/s, rad or rad/s). tests/config/test_scenario_reference.py fails when a field has no entry.
 """
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ kind's keys, marked with the kind.
 
 The documentation's scenario reference (``docs/scenario.md``) holds the same table between
 :data:`BEGIN` and :data:`END`; ``quavmj scenario keys --update`` rewrites it, and so does
-``python tools/docs/generate.py`` with the other generated pages (tests/test_docs_generated.py
+``python tools/docs/generate.py`` with the other generated pages (tests/docs/test_docs_generated.py
 fails when they drift).
 """
 

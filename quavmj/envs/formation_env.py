@@ -100,7 +100,7 @@ class FormationEnv(gymnasium.Env):
             self._frames.close()
             self._frames = None
 
-    # for a controller used as a policy (tests/test_envs.py: the runner's trajectory, bit for bit)
+    # for a controller used as a policy (tests/envs/test_envs.py: the runner's trajectory, bit for bit)
     def controller_observation(self):
         """The controller protocol's Observation of the current step (``quavmj.controllers.interface``)."""
         return self.episode.controller_observation()

@@ -1,7 +1,7 @@
 """The environments' observation and action layouts: which numbers, in which order, within which bounds.
 
 Both spaces are per agent and float64 (so that a policy reproducing a controller's commands reproduces
-its run, ``tests/test_envs.py``); arrays are agent-axis first. The gymnasium and PettingZoo environments build their ``Box`` spaces from :func:`observation_bounds`
+its run, ``tests/envs/test_envs.py``); arrays are agent-axis first. The gymnasium and PettingZoo environments build their ``Box`` spaces from :func:`observation_bounds`
 and :class:`ActionMap`.
 
 Observation of agent i (``D = 26 + 6 (N − 1)`` numbers), all in the world frame unless said:

@@ -14,7 +14,7 @@ copy's row at once.
 Semantics are gymnasium 1.x's: batched Box spaces, ``reset(seed=s)`` seeds copy i with ``s + i``,
 autoreset ``NEXT_STEP`` (the step after an episode ends resets that copy and returns its first
 observation with reward 0), infos batched with their ``_key`` masks as ``VectorEnv._add_info``
-batches them (``tests/test_vector_env.py`` compares with ``SyncVectorEnv``). Workers end with the
+batches them (``tests/envs/test_vector_env.py`` compares with ``SyncVectorEnv``). Workers end with the
 calling process however it ends (``quavmj.processes.lifetime``).
 """
 

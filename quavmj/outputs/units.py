@@ -3,7 +3,7 @@
 Every number is in SI units — m, m/s, rad, rad/s, N, s — in the files and in what the CLI prints;
 counts are ``count``, ratios ``1``. A key's unit follows from its name: a suffix (``_s``, ``_m``,
 ``_N``, ``_steps``), the key itself, or, where the key alone is ambiguous (a constraint group's
-margin), its parent and key. ``tests/test_lean_runs.py`` checks that every number of a run with the
+margin), its parent and key. ``tests/simulation/test_lean_runs.py`` checks that every number of a run with the
 network on (quick) and of one with every stage on (slow) has a unit here, so a new metric without one
 fails.
 """

@@ -13,7 +13,7 @@ One compiled kernel writes, for all agents,
 Commands outside ``[0, thrust_max]`` / ``[-torque_max, torque_max]`` are clipped to the limit (what
 MuJoCo's ``ctrlrange`` would do silently) and the agent is flagged, so saturation is reported.
 ``xfrc_applied`` persists across steps in MuJoCo; the kernel overwrites the agents' rows every step.
-The two modes give the same trajectory to rounding under every integrator (tests/test_physics_vs_model.py).
+The two modes give the same trajectory to rounding under every integrator (tests/physics/test_physics_vs_model.py).
 """
 
 from __future__ import annotations

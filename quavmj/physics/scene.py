@@ -323,7 +323,7 @@ def _compiled(config: SceneConfig, progress: Callable[[int, int], None] | None) 
     Why: composing with ``dm_control.mjcf`` costs ~40 ms per agent (2.6 s at N = 64), and a
     benchmark, a sweep's worker or a test file builds the same scene again and again. MuJoCo
     compiles the same XML to the same model, so a copy of the cached one is the model a new
-    composition would give (``tests/test_scene.py`` checks it field by field). The cached model
+    composition would give (``tests/physics/test_scene.py`` checks it field by field). The cached model
     is never handed out to be edited: :func:`build_scene` copies it.
     """
     key = _config_key(config)

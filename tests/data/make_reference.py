@@ -1,4 +1,4 @@
-"""Record the reference runs that pin the simulation bit for bit (tests/test_reference_runs.py).
+"""Record the reference runs that pin the simulation bit for bit (tests/simulation/test_reference_runs.py).
 
 Run it only on purpose: when a change is *meant* to alter results, after checking the diff.
 It writes ``reference_runs.json``: per case, the SHA-256 of every member of the run's series, and

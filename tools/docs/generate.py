@@ -12,7 +12,7 @@ in ``docs/``, are generated from the code itself, so that they cannot drift from
 Why a generator with a drift test rather than the mkdocs-gen-files plugin: the generated text is
 committed, so it reads on GitHub and in a plain checkout without a site build, a change to the
 code shows its documentation change in the same diff, and the site needs no plugin that runs
-project code at build time. ``tests/test_docs_generated.py`` fails when a block is stale and names
+project code at build time. ``tests/docs/test_docs_generated.py`` fails when a block is stale and names
 this command. ``--check`` exits 1 naming the stale pages instead of writing.
 """
 

@@ -21,7 +21,7 @@ tests call the kernels as Python functions: seconds). Folders of mutated sources
 after each mutant.
 
 Each ``original`` must occur exactly once in its file: the run refuses to start otherwise (so the
-list cannot silently rot when the code changes); ``tests/test_mutation_list.py`` checks the same
+list cannot silently rot when the code changes); ``tests/package/test_mutation_list.py`` checks the same
 in the quick set.
 """
 

@@ -8,7 +8,7 @@ offset. Why not ``mcap_ros2.writer``: it serialises one Python dict at a time, 5
 on this machine under load, and ``mcap.writer.Writer.add_message`` alone costs 5-10 µs; the 40 s
 paper run has ~280,000 messages (most of them event-triggered transmissions and ``/clock``),
 which would take 3-15 s against a run of ~3 s. Filling the structured arrays costs well under
-1 µs a message. ``tests/test_mcap_export.py`` decodes every record with two other
+1 µs a message. ``tests/outputs/test_mcap_export.py`` decodes every record with two other
 implementations (``rosbags``' typesys, ``mcap_ros2``'s decoder).
 """
 

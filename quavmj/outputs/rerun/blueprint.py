@@ -3,7 +3,7 @@
 Left: the formation in 3D over the overview a reader of an event-triggered paper looks for first,
 every transmission of every agent and loop on one time axis (and, with the network, the links'
 delivery ratio and packet losses). Right: per-agent tabs. Every view queries entities the writer
-logs (``tests/test_recording.py`` reads the blueprint back and checks it); a settled view shows
+logs (``tests/outputs/test_recording.py`` reads the blueprint back and checks it); a settled view shows
 t >= the run's settle time so that start-up transients do not set its y-range.
 """
 
