@@ -52,7 +52,7 @@ _DEFINED_IN = {
     "UnknownProfile": "quavmj.outputs.mcap.topics",
     "UnsafeCacheDir": "quavmj.cache",
     "RecordingFailed": "quavmj.simulation.runner",
-    "CliError": "quavmj.cli",
+    "CliError": "quavmj.cli.errors",
     "SignalInterrupt": "quavmj.processes.stop_signals",
 }
 

@@ -69,20 +69,20 @@ def test_a_copy_without_the_checkout_around_it_is_left_alone(tmp_path):
 def test_a_failing_subprocess_is_its_own_one_line(monkeypatch, capsys, tmp_path):
     """A child process failing inside a command (bench's start-up child): the CLI's one line
     carries the child's own error, not 'returned non-zero exit status 1'."""
-    from quavmj import cli
+    from quavmj.cli import entry, errors, view
 
     monkeypatch.setenv("TMPDIR", str(tmp_path))
 
     def child_fails(args):
         subprocess.run([sys.executable, "-c", "import quavmj_no_such_module"], check=True, capture_output=True)
 
-    monkeypatch.setattr(cli, "cmd_view", child_fails)
-    assert cli.main(["view", str(tmp_path)]) == cli.EXIT_FAILED
+    monkeypatch.setattr(view, "cmd_view", child_fails)
+    assert entry.main(["view", str(tmp_path)]) == errors.EXIT_FAILED
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1, lines
     assert lines[0].startswith(f"quavmj: internal error: CalledProcessError: a subprocess ({Path(sys.executable).name} -c …) "
                                "exited 1: ModuleNotFoundError: No module named 'quavmj_no_such_module'"), lines
-    assert cli._one_line(subprocess.CalledProcessError(2, "tool")).endswith("exited 2 (no message on stderr)")
+    assert errors.one_line(subprocess.CalledProcessError(2, "tool")).endswith("exited 2 (no message on stderr)")
 
 
 @pytest.mark.slow  # builds a wheel (pip fetches the build backend) and compiles the bench's loops

@@ -18,12 +18,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from quavmj.outputs.rundir.files import write_atomic
-from quavmj.studies.robustness.report import (
-    breaking_point_table,
-    headline_figure,
-    nominal_rows,
-    trigger_table,
-)
+from quavmj.studies.robustness.figures import headline_figure
+from quavmj.studies.robustness.report import breaking_point_table, nominal_rows, trigger_table
 from quavmj.studies.robustness.spec import StudySpec, load_study
 from quavmj.studies.robustness.verdicts import (
     GROUP_NAMES,

@@ -17,8 +17,10 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from quavmj.outputs.rundir.files import write_atomic, write_png_atomic
+from quavmj.outputs.rundir.files import write_atomic
 from quavmj.studies.robustness import breaking_point as bp
+from quavmj.studies.robustness.figures import plot_axis, plot_cross
+from quavmj.studies.robustness.selection import axis_rows, fmt_value, rows_at, spread
 from quavmj.studies.robustness.spec import KNOBS
 from quavmj.studies.robustness.verdicts import GROUP_NAMES, LABELS, VALID, VERDICTS, failure_mode
 
@@ -26,32 +28,13 @@ if TYPE_CHECKING:
     from quavmj.studies.robustness.outcome import StudyResult
     from quavmj.studies.robustness.spec import Axis, StudySpec
 
-__all__ = ["write_report", "breaking_points", "format_breaking_point", "breaking_point_table", "headline_figure",
+__all__ = ["write_report", "breaking_points", "format_breaking_point", "breaking_point_table", 
            "describe_axes", "trigger_table", "nominal_rows", "failure_text"]
-
-#: Marker and line style per controller, so that controllers with the same curve stay visible.
-STYLES = (("o", "-"), ("s", "--"), ("^", "-."), ("D", ":"), ("v", "-"), ("P", "--"), ("X", "-."))
-
-
-def _slug(text: str) -> str:
-    return "".join(c if c.isalnum() else "_" for c in text).strip("_").lower()[:60]
-
-
-def _fmt(v: float) -> str:
-    return f"{v:.4g}"
-
-
-def _axis_rows(rows: Sequence[dict], axis: str, controller: str) -> list[dict]:
-    return [r for r in rows if r["part"] == axis and r["controller"] == controller]
-
-
-def _at(rows: Sequence[dict], x: float) -> list[dict]:
-    return [r for r in rows if float(r["x"]) == x and r["status"] in VALID]
 
 
 def breaking_points(spec: StudySpec, rows: Sequence[dict]) -> dict[tuple[str, str, str], bp.Bracket]:
     """(axis, controller, verdict) -> its bracket, from the rows of that axis (grid and bisection)."""
-    return {(a.name, c.name, v): bp.bracket(bp.levels(_axis_rows(rows, a.name, c.name), v), spec.hold_fraction)
+    return {(a.name, c.name, v): bp.bracket(bp.levels(axis_rows(rows, a.name, c.name), v), spec.hold_fraction)
             for a in spec.axes for c in spec.controllers for v in VERDICTS}  # fmt: skip
 
 
@@ -91,13 +74,13 @@ def format_breaking_point(axis: Axis, br: bp.Bracket, rows: Sequence[dict] = (),
     if br.lo is None and br.hi is None:
         return "no valid runs"
     if br.where == "beyond":
-        return f"beyond the range (≥ {_fmt(br.lo.value)}{u}; {br.lo.held}/{br.lo.n} held there)"
-    why = failure_text(_at(rows, br.hi.value), verdict) if verdict else ""
+        return f"beyond the range (≥ {fmt_value(br.lo.value)}{u}; {br.lo.held}/{br.lo.n} held there)"
+    why = failure_text(rows_at(rows, br.hi.value), verdict) if verdict else ""
     why = f" — {why}" if why else ""
     if br.where == "below":
-        return f"below the range (< {_fmt(br.hi.value)}{u}; {br.hi.held}/{br.hi.n} held there{why})"
+        return f"below the range (< {fmt_value(br.hi.value)}{u}; {br.hi.held}/{br.hi.n} held there{why})"
     flag = "; holds again above" if br.non_monotone else ""
-    return (f"{_fmt(br.lo.value)}{u} ({br.lo.held}/{br.lo.n} held; fails at {_fmt(br.hi.value)}: "
+    return (f"{fmt_value(br.lo.value)}{u} ({br.lo.held}/{br.lo.n} held; fails at {fmt_value(br.hi.value)}: "
             f"{br.hi.held}/{br.hi.n}{why}){flag}")  # fmt: skip
 
 
@@ -106,146 +89,10 @@ def breaking_point_table(spec: StudySpec, rows: Sequence[dict], verdict: str) ->
     brackets = breaking_points(spec, rows)
     md = ["| axis | " + " | ".join(c.name for c in spec.controllers) + " |", "|---|" + "---|" * len(spec.controllers)]
     for a in spec.axes:
-        cells = [format_breaking_point(a, brackets[(a.name, c.name, verdict)], _axis_rows(rows, a.name, c.name), verdict)
+        cells = [format_breaking_point(a, brackets[(a.name, c.name, verdict)], axis_rows(rows, a.name, c.name), verdict)
                  if a.runs(c.name) else "(not run on this axis)" for c in spec.controllers]  # fmt: skip
         md.append(f"| {a.name} [{a.unit}] | " + " | ".join(cells) + " |")
     return md
-
-
-def _stats(values: list[float]) -> tuple[float, float, float]:
-    if not values:
-        return math.nan, math.nan, math.nan
-    p10, p50, p90 = np.percentile(values, [10, 50, 90])
-    return float(p10), float(p50), float(p90)
-
-
-def _hold_curve(ax, lv: list[bp.Level], i: int, label: str, ms: float) -> None:
-    """One controller's hold fractions with their two-sided 95 % Clopper-Pearson intervals."""
-    xs = [level.value for level in lv]
-    ys = [level.held / level.n for level in lv]
-    ci = [bp.interval(level.held, level.n) for level in lv]
-    marker, line = STYLES[i % len(STYLES)]
-    ax.errorbar(xs, ys, yerr=[[y - c[0] for y, c in zip(ys, ci)], [c[1] - y for y, c in zip(ys, ci)]],
-                color=f"C{i}", marker=marker, ls=line, ms=ms, mfc="none", capsize=2, elinewidth=0.7, label=label)  # fmt: skip
-
-
-def _style_axis(ax, axis: Axis, fontsize: int = 8) -> None:
-    ax.set_xlabel(f"{axis.name} [{axis.unit}]" if axis.unit else axis.name, fontsize=fontsize)
-    if axis.spacing == "log":
-        ax.set_xscale("log")
-    ax.grid(alpha=0.3)
-
-
-def _plot_axis(out: Path, spec: StudySpec, axis: Axis, rows: Sequence[dict]) -> str | None:
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(14.0, 3.4))
-    panels = fig.subplots(1, len(VERDICTS) + 1)
-    drawn = False
-    for i, c in enumerate(spec.controllers):
-        mine = _axis_rows(rows, axis.name, c.name)
-        for ax, verdict in zip(panels, VERDICTS):
-            lv = bp.levels(mine, verdict)
-            if lv:
-                drawn = True
-                _hold_curve(ax, lv, i, c.name, 5 - 0.6 * (i % 4))
-        xs = [level.value for level in bp.levels(mine, "holds_stability")]
-        if xs:
-            bands = [_stats([float(r["max_err"]) for r in _at(mine, x) if r.get("max_err") is not None
-                             and r["status"] != "diverged"]) for x in xs]  # fmt: skip
-            marker, line = STYLES[i % len(STYLES)]
-            panels[-1].plot(xs, [b[1] for b in bands], color=f"C{i}", marker=marker, ls=line, ms=5 - 0.6 * (i % 4),
-                            mfc="none", label=c.name)  # fmt: skip
-            panels[-1].fill_between(xs, [b[0] for b in bands], [b[2] for b in bands], color=f"C{i}", alpha=0.15, lw=0)
-    if not drawn:
-        return None
-    for ax, verdict in zip(panels, VERDICTS):
-        ax.axhline(spec.hold_fraction, color="0.4", ls=":", lw=1)
-        ax.set_ylim(-0.05, 1.05)
-        ax.set_title(f"holds its {LABELS[verdict]}", fontsize=9)
-        _style_axis(ax, axis)
-    panels[0].set_ylabel("fraction of seeds holding\n(95 % Clopper-Pearson)", fontsize=8)
-    panels[-1].axhline(spec.tracking_tol, color="0.4", ls=":", lw=1)
-    panels[-1].set_ylabel("max tracking error after settling [m]\n(median, 10-90 %; diverged left out)", fontsize=8)
-    panels[-1].set_yscale("log")
-    _style_axis(panels[-1], axis)
-    panels[0].legend(fontsize=7)
-    fig.suptitle(f"{axis.name}: {spec.seeds} seeds per value, {spec.duration:g} s runs", fontsize=9)
-    fig.tight_layout()
-    name = f"fig_axis_{_slug(axis.name)}.png"
-    write_png_atomic(fig, out / name)
-    return name
-
-
-def headline_figure(spec: StudySpec, rows: Sequence[dict], axes: Sequence[str], path: Path) -> Path:
-    """A row of panels per verdict, a column per axis in ``axes``: the fraction of seeds holding
-    that verdict against the value, per controller, with 95 % Clopper-Pearson intervals (the same
-    numbers as the report's curves)."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(3.3 * len(axes), 2.6 * len(VERDICTS)))
-    grid = fig.subplots(len(VERDICTS), len(axes), squeeze=False)
-    for row_i, verdict in enumerate(VERDICTS):
-        for col, name in enumerate(axes):
-            ax, axis = grid[row_i, col], spec.axis(name)
-            for i, c in enumerate(spec.controllers):
-                lv = bp.levels(_axis_rows(rows, name, c.name), verdict)
-                if lv:
-                    _hold_curve(ax, lv, i, c.name, 4.5 - 0.6 * (i % 4))
-            ax.axhline(spec.hold_fraction, color="0.4", ls=":", lw=1)
-            ax.set_ylim(-0.05, 1.05)
-            _style_axis(ax, axis, 7)
-            ax.tick_params(labelsize=7)
-            if col == 0:
-                ax.set_ylabel(f"holds its {LABELS[verdict]}", fontsize=8)
-    grid[0, 0].legend(fontsize=6)
-    fig.suptitle(f"{spec.name}: fraction of {spec.seeds} seeds holding each verdict, {spec.duration:g} s runs",
-                 fontsize=9)  # fmt: skip
-    fig.tight_layout()
-    return write_png_atomic(fig, path)
-
-
-def _cross_grid(rows: Sequence[dict], part: str, controller: str, xs, ys, verdict: str):
-    grid = np.full((len(ys), len(xs)), np.nan)
-    counts = [["" for _ in xs] for _ in ys]
-    for iy, y in enumerate(ys):
-        for ix, x in enumerate(xs):
-            sel = [r for r in rows if r["part"] == part and r["controller"] == controller and float(r["x"]) == x
-                   and float(r["y"]) == y and r.get(verdict) is not None]  # fmt: skip
-            if sel:
-                held = sum(bool(r[verdict]) for r in sel)
-                grid[iy, ix] = held / len(sel)
-                counts[iy][ix] = f"{held}/{len(sel)}"
-    return grid, counts
-
-
-def _plot_cross(out: Path, spec: StudySpec, cross, rows: Sequence[dict]) -> str | None:
-    from matplotlib.figure import Figure
-
-    xs, ys = cross.values
-    ax_x, ax_y = spec.axis(cross.axes[0]), spec.axis(cross.axes[1])
-    k = len(spec.controllers)
-    fig = Figure(figsize=(3.0 * k + 1.0, 3.0 * len(VERDICTS)))
-    panels = fig.subplots(len(VERDICTS), k, squeeze=False)
-    image = None
-    for row_i, verdict in enumerate(VERDICTS):
-        for ax, c in zip(panels[row_i], spec.controllers):
-            grid, counts = _cross_grid(rows, cross.name, c.name, xs, ys, verdict)
-            image = ax.imshow(grid, origin="lower", vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
-            for iy in range(len(ys)):
-                for ix in range(len(xs)):
-                    ax.text(ix, iy, counts[iy][ix], ha="center", va="center", fontsize=6)
-            ax.set_xticks(range(len(xs)), [_fmt(x) for x in xs], fontsize=7)
-            ax.set_yticks(range(len(ys)), [_fmt(y) for y in ys], fontsize=7)
-            ax.set_xlabel(f"{ax_x.name} [{ax_x.unit}]", fontsize=7)
-            ax.set_title(f"{c.name}: {LABELS[verdict]}", fontsize=8)
-        panels[row_i, 0].set_ylabel(f"{ax_y.name} [{ax_y.unit}]", fontsize=7)
-    if image is not None:
-        fig.colorbar(image, ax=list(panels.ravel()), label="fraction of seeds holding", shrink=0.6)
-    fig.suptitle(f"{cross.name}: seeds holding each verdict", fontsize=9)
-    name = f"fig_cross_{_slug(cross.name)}.png"
-    write_png_atomic(fig, out / name)
-    return name
 
 
 def _rate(rows: Sequence[dict], **where) -> tuple[float | None, int, int]:
@@ -269,7 +116,7 @@ def _saved_table(spec: StudySpec, rows: Sequence[dict]) -> list[str]:
             rt, ht, nt = _rate(rows, part=axis.name, controller="time", x=x)
             if not (na and nt):  # a bisection value of one of them only
                 continue
-            md.append(_saved_row(axis.name, f"{_fmt(x)} {axis.unit}", ra, rt, ha, na, ht, nt))
+            md.append(_saved_row(axis.name, f"{fmt_value(x)} {axis.unit}", ra, rt, ha, na, ht, nt))
     for cross in spec.crosses:
         ua, ub = spec.axis(cross.axes[0]).unit, spec.axis(cross.axes[1]).unit
         if not any(spec.axis(n) in comm for n in cross.axes):
@@ -278,7 +125,7 @@ def _saved_table(spec: StudySpec, rows: Sequence[dict]) -> list[str]:
             for y in cross.values[1]:
                 ra, ha, na = _rate(rows, part=cross.name, controller="AETM", x=x, y=y)
                 rt, ht, nt = _rate(rows, part=cross.name, controller="time", x=x, y=y)
-                md.append(_saved_row(cross.name, f"{_fmt(x)} {ua}, {_fmt(y)} {ub}", ra, rt, ha, na, ht, nt))
+                md.append(_saved_row(cross.name, f"{fmt_value(x)} {ua}, {fmt_value(y)} {ub}", ra, rt, ha, na, ht, nt))
     return md
 
 
@@ -299,7 +146,7 @@ def describe_axes(spec: StudySpec) -> list[str]:
             what += "; with " + ", ".join(f"`{k} = {_val(v)}`" for k, v in a.set.items())
         if a.controllers:
             what += f" (only {', '.join(a.controllers)})"
-        vals = ", ".join(_fmt(v) for v in a.values)
+        vals = ", ".join(fmt_value(v) for v in a.values)
         md.append(f"| {a.name} | {vals} {a.unit}{' (log)' if a.spacing == 'log' else ''} | {what} |")
     return md
 
@@ -391,7 +238,7 @@ def _value_cell(sel: list[dict]) -> str:
         lo, hi = bp.interval(held, len(sel))
         parts.append(f"{LABELS[v][0].upper()} {held}/{len(sel)} [{lo:.2f}, {hi:.2f}]")
     errs = [float(r["max_err"]) * 1e3 for r in sel if r.get("max_err") is not None and r["status"] != "diverged"]
-    p10, p50, p90 = _stats(errs)
+    p10, p50, p90 = spread(errs)
     err = f"{p50:.1f} [{p10:.1f}-{p90:.1f}] mm" if errs else "-"
     return "; ".join(parts) + f"; err {err}"
 
@@ -458,7 +305,7 @@ def write_report(result: StudyResult) -> Path:
     md += ["## Event triggers", "", *trigger_table(spec, rows), ""]
     for a in spec.axes:
         md += [f"## {a.name}", ""]
-        fig = _plot_axis(out, spec, a, rows)
+        fig = plot_axis(out, spec, a, rows)
         if fig:
             md += [f"![{a.name}]({fig})", ""]
         md += ["Per value: seeds holding their constraints (C), tracking (T) and stability (S) with the 95 % "
@@ -467,13 +314,13 @@ def write_report(result: StudyResult) -> Path:
                "| value | " + " | ".join(c.name for c in spec.controllers) + " |",
                "|---|" + "---|" * len(spec.controllers)]  # fmt: skip
         for x in sorted({float(r["x"]) for r in rows if r["part"] == a.name}):
-            cells = [_value_cell(_at(_axis_rows(rows, a.name, c.name), x)) for c in spec.controllers]
-            md.append(f"| {_fmt(x)} {a.unit} | " + " | ".join(cells) + " |")
+            cells = [_value_cell(rows_at(axis_rows(rows, a.name, c.name), x)) for c in spec.controllers]
+            md.append(f"| {fmt_value(x)} {a.unit} | " + " | ".join(cells) + " |")
         md.append("")
     if spec.crosses:
         md += ["## Crossed grids", ""]
         for cross in spec.crosses:
-            fig = _plot_cross(out, spec, cross, rows)
+            fig = plot_cross(out, spec, cross, rows)
             md += [f"### {cross.name}", "", f"![{cross.name}]({fig})" if fig else "", ""]
     md += ["## Communication saved by AETM", "",
            "Transmissions per control call (both loops, all agents), AETM against time-driven triggering (1 per call), "
@@ -482,7 +329,7 @@ def write_report(result: StudyResult) -> Path:
     if rejected:
         md += ["## Rejected cells", "", "| part | controller | values | seed | why |", "|---|---|---|---|---|"]
         for r in rejected:
-            vals = f"{r['axis']} = {_fmt(r['x'])}" + (f", {r['axis2']} = {_fmt(r['y'])}" if r["axis2"] else "")
+            vals = f"{r['axis']} = {fmt_value(r['x'])}" + (f", {r['axis2']} = {fmt_value(r['y'])}" if r["axis2"] else "")
             md.append(f"| {r['part']} | {r['controller']} | {vals} | {r['seed']} | {r['message']} |")
         md.append("")
     if failed:
