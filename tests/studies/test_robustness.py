@@ -310,3 +310,37 @@ def test_ray_backend_gives_the_same_rows(two_cells, tmp_path):
     for r in res.rows:
         assert {k: v for k, v in r.items() if k not in ("wall_s", "worker_wall_s")} == \
             {k: v for k, v in local[r["key"]].items() if k not in ("wall_s", "worker_wall_s")}  # fmt: skip
+
+
+class _DiskFullsOnSecond:
+    """A backend whose second run could not write (what run_row says for ENOSPC): the first is a real-looking row."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        self.closed = None
+
+    def run(self, tasks):
+        for i, (_, key, _, _) in enumerate(tasks):
+            if i == 1:
+                yield {"key": key, "status": "failed", "message": "OutputWriteError: disk full",
+                       "metrics": {}, "environment": "cannot write timeseries.npz: No space left on device"}
+                return
+            yield {"key": key, "status": "ok", "message": "", "metrics": {"max_err": 0.01}, "worker_wall_s": 0.1}
+
+    def close(self, cancel: bool = False) -> None:
+        self.closed = cancel
+
+
+def test_a_full_disk_stops_the_study_keeps_the_finished_run_and_does_not_journal_the_failed_one(tmp_path, monkeypatch):
+    """A worker that could not write is the machine's failure, not the run's: the study stops at once with one
+    line saying how to resume, and the run that could not write is not journalled (a re-run redoes it)."""
+    import errno
+
+    monkeypatch.setattr("quavmj.processes.backends.make_backend", lambda *a, **k: _DiskFullsOnSecond())
+    with pytest.raises(OSError, match="free some space and re-run the same command to resume") as err:
+        study(TWO_CELLS, tmp_path / "s", workers=1)
+    assert err.value.errno == errno.ENOSPC and "(1 runs of the study are done and kept)" in str(err.value)
+    rows = [json.loads(x) for x in (tmp_path / "s" / "rows.jsonl").read_text().splitlines()]
+    assert [r["status"] for r in rows] == ["ok"]
+    from quavmj.outputs.rundir.lock import LOCK_NAME
+
+    assert not (tmp_path / "s" / LOCK_NAME).exists()  # released: the re-run is not refused

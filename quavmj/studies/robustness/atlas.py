@@ -20,6 +20,7 @@ wall time, runs and workers), ``robustness.md`` and ``fig_*.png`` (:mod:`quavmj.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import signal
 import threading
@@ -35,7 +36,7 @@ from quavmj.outputs.rundir.lock import STUDY_DIR, claim_definition_dir, release_
 from quavmj.studies.robustness import breaking_point as bp
 from quavmj.studies.robustness.cells import Cell, cell_scenario
 from quavmj.studies.robustness.metrics import COLUMNS, row_metrics
-from quavmj.studies.robustness.outcome import StudyResult, log_session, sessions  # noqa: F401 (re-exported)
+from quavmj.studies.robustness.outcome import StudyResult, log_session
 from quavmj.studies.robustness.spec import StudySpec, load_study
 from quavmj.studies.robustness.verdicts import VERDICTS, verdicts
 from quavmj.studies.sweep.results import Journal, write_parquet
@@ -124,6 +125,8 @@ def study(
         ConfigError: a bad study file, before anything runs.
         KeyboardInterrupt: (Ctrl-C or SIGTERM) after the finished runs are journalled and the table written;
             the report is left to the run that resumes.
+        OSError: (ENOSPC) a worker could not write because the disk is full: the study stops at once, that
+            run is not journalled (a re-run redoes it) and every finished run is kept.
     """
     from quavmj.processes.backends import make_backend
 
@@ -144,6 +147,7 @@ def study(
     n_workers = max(1, workers or os.cpu_count() or 1)
     start = time.perf_counter()
     executed, rounds, interrupted = 0, 0, False
+    stopped: str | None = None  # a full disk, as the worker said it: the machine's failure, not the run's
 
     def add(cells: list[Cell]) -> list[dict]:
         new = []
@@ -161,7 +165,7 @@ def study(
         return new
 
     def execute(new: list[dict], round_: int) -> None:
-        nonlocal engine, executed
+        nonlocal engine, executed, stopped
         todo = _compile_spread([r for r in new if r["key"] is not None and r["key"] not in journal.rows])
         if not todo:
             return
@@ -169,6 +173,9 @@ def study(
             engine = make_backend(backend, workers, address)
         done = 0
         for result in engine.run([(tables[k], k, None, row_metrics) for k in todo]):
+            if result.get("environment"):  # not the run's result: not journalled, redone on resume
+                stopped = result["environment"]
+                raise _DiskFull
             journal.append({"key": result["key"], "status": result["status"], "message": result["message"],
                             "worker_wall_s": result.get("worker_wall_s"), **(result.get("metrics") or {})})  # fmt: skip
             executed += 1
@@ -189,14 +196,24 @@ def study(
         completed = True
     except KeyboardInterrupt:
         interrupted = True
+    except _DiskFull:
+        pass
     finally:  # the finished runs are journalled: write what is done however the loop ended
         if engine is not None:
             engine.close(cancel=not completed)  # Ctrl-C or an error: end the workers, even mid-compile
         journal.close()
         wall = time.perf_counter() - start
         table = _joined(rows, journal, spec.tracking_tol)
-        _write_table(out, table)
-        log_session(out, wall, executed, n_workers, backend, interrupted)
+        try:
+            _write_table(out, table)
+            log_session(out, wall, executed, n_workers, backend, interrupted)
+        except OSError:
+            if stopped is None:
+                raise  # a full disk is reported below, with what to do
+    if stopped is not None:
+        release_dir(out)
+        raise OSError(errno.ENOSPC, f"{stopped}: free some space and re-run the same command to resume "
+                                    f"({len(journal.rows)} runs of the study are done and kept)")
     counts: dict[str, int] = {}
     for r in table:
         counts[str(r["status"])] = counts.get(str(r["status"]), 0) + 1
@@ -210,6 +227,10 @@ def study(
     if interrupted:
         raise KeyboardInterrupt
     return result
+
+
+class _DiskFull(Exception):
+    """A worker's run could not write (a full disk): leaves the study's loops at once."""
 
 
 def _compile_spread(rows: list[dict]) -> list[str]:
