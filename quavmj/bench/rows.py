@@ -37,7 +37,9 @@ from typing import Any, Callable
 import numba
 import numpy as np
 
+import quavmj
 from quavmj.controllers.formation import formation_step
+from quavmj.controllers.interface import Observation
 
 __all__ = ["scenario_for", "bench_closed_loop", "bench_whole_run", "bench_controller", "bench_plant_compiled", "bench_startup_process",
            "run_bench"]
@@ -121,7 +123,6 @@ def bench_closed_loop(n: int, duration: float, repeats: int = 3, record: bool = 
     when the loop ends (``summary["recording_finish_s"]``). Runs with and without the recording
     alternate; the overhead is the median over those pairs.
     """
-    import quavmj
     from quavmj.config.scenario import load_scenario
 
     sc = load_scenario(scenario_for(n, duration, **overrides))
@@ -152,7 +153,6 @@ def bench_closed_loop(n: int, duration: float, repeats: int = 3, record: bool = 
 def bench_whole_run(n: int, duration: float, repeats: int = 3) -> dict:
     """``quavmj.run`` with its files written (scenario, npz, summary), without and with the
     recording: what ``--record`` adds to the wall time of a whole run."""
-    import quavmj
     from quavmj.config.scenario import load_scenario
 
     quavmj.run(load_scenario(scenario_for(n, 0.01)))
@@ -184,7 +184,6 @@ def _controller_loop(steps, h, pos, vel, euler, omega, leader_pos, leader_vel, t
 def bench_controller(n: int, steps: int = 2000, repeats: int = 5) -> dict:
     """Row (c): the controller alone, compiled loop and per Python call, fixed plausible inputs."""
     from quavmj.config.scenario import load_scenario
-    from quavmj.controllers.interface import Observation
     from quavmj.physics.leader import evaluate
     from quavmj.simulation.runner import prepare
 

@@ -18,6 +18,7 @@ import os
 import sys
 from typing import Sequence
 
+from quavmj import __version__
 from quavmj.cli.errors import (
     EXIT_FAILED,
     EXIT_INPUT,
@@ -41,8 +42,6 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
-    from quavmj import __version__
-
     parser = _Parser(prog="quavmj", description=__doc__.split("\n")[0])
     parser.add_argument("--version", action="version", version=f"quavmj {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")

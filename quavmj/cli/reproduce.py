@@ -11,7 +11,7 @@ from quavmj.studies.paper.reproduce import reproduce
 
 
 def _cmd(args: argparse.Namespace) -> int:
-    from quavmj.cli import progress_bar
+    from quavmj.cli.progress import progress_bar
 
     n = len(MAIN) + (len(ERRATA) if args.errata else 0)
     tick, close = progress_bar(n, args.quiet, "reproduce")

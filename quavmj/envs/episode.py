@@ -29,10 +29,12 @@ from quavmj.envs.reward import RewardWeights, reward
 from quavmj.envs.spaces import ActionMap, Observer, check_action, observation_bounds, others_index, received_view
 from quavmj.physics import wrench_callback
 from quavmj.physics.mjlib import pointers
+from quavmj.physics.scene import euler_to_quat
 from quavmj.simulation import controller_binding as binding_view
 from quavmj.simulation import envelope, pipeline, warmup
 from quavmj.simulation import runner as runner_mod
 from quavmj.simulation.compose import build_constraints, build_graph
+from quavmj.simulation.stages.core import read_state
 
 __all__ = ["EnvConfig", "Episode", "StepOutcome", "LOGGED_INFO"]
 
@@ -230,8 +232,6 @@ class Episode:
         and qvel0, ``quavmj.physics.scene.build_scene``), then the state read as ``prepare`` reads it."""
         import mujoco
 
-        from quavmj.physics.scene import euler_to_quat
-        from quavmj.simulation.stages.core import read_state
 
         r = self.run
         scene, w = r.scene, r.w
@@ -300,7 +300,6 @@ class Episode:
             k = kb
         k_end = self.k_stop if code else k1
         if code == 0 and k1 == steps:  # the state after the last step (no step k1 to sense it for)
-            from quavmj.simulation.stages.core import read_state
 
             read_state(k1, self.run.w)
         self.k = k_end

@@ -8,6 +8,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from quavmj.config.schema import ConfigError
 from quavmj.envs.episode import EnvConfig, Episode
 from quavmj.envs.randomize import ResetRanges
 from quavmj.envs.reward import RewardWeights
@@ -119,7 +120,6 @@ def reset_ranges_of(value) -> ResetRanges | None:
     if isinstance(value, dict):
         from dataclasses import fields
 
-        from quavmj.config.schema import ConfigError
 
         known = {f.name for f in fields(ResetRanges)}
         unknown = [k for k in value if k not in known]

@@ -9,6 +9,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from quavmj.envs.formation_env import FormationEnv
 from quavmj.envs.reward import RewardWeights
 
 __all__ = ["FormationParallelEnv"]
@@ -28,7 +29,6 @@ class FormationParallelEnv(ParallelEnv):
                  collision_distance: float | None = None, action_units: str = "normalised",
                  render_mode: str | None = None, width: int = 640, height: int = 480, camera: str = "formation",
                  action_type: str | None = None, reset_ranges=None, randomize: dict | None = None) -> None:
-        from quavmj.envs.formation_env import FormationEnv
 
         self._env = FormationEnv(scenario, overrides, control_period, reward_weights, terminate_on_violation,
                                  collision_distance, action_units, render_mode, width, height, camera,

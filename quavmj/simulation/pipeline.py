@@ -48,6 +48,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from quavmj.cache import generated_code_dir
+
 __all__ = ["Stage", "PIPELINE", "CONTROL", "MJ_STEP", "Plan", "compile_plan", "compile_span", "run_python",
            "describe", "select"]
 
@@ -255,8 +257,6 @@ def _span_source(pipeline: tuple[Stage, ...], kernel_ref, n_kargs: int, cache: b
 
 
 def _generated_dir() -> Path:
-    from quavmj.cache import generated_code_dir
-
     return generated_code_dir()  # checked private: its modules and __pycache__ are code this process runs
 
 

@@ -31,6 +31,7 @@ from pathlib import Path
 
 from quavmj.config.scenario import Scenario
 from quavmj.config.schema import ConfigError
+from quavmj.config.sensing_specs import every_of, steps_of
 
 __all__ = ["LIMIT_ENV", "Budget", "cgroup_room", "check", "estimate", "memory_limit", "out_of_memory", "scene_build_note"]
 
@@ -91,7 +92,6 @@ def estimate(sc: Scenario, n_signals: int, n_loops: int, neighbour_links: int | 
     """The memory of ``sc``'s run with a controller of ``n_signals`` signals and ``n_loops`` loops
     (``neighbour_links``: the links of its neighbour channel, default every ordered pair;
     ``control_every``: physics steps per control step, the command senders' period)."""
-    from quavmj.config.sensing_specs import every_of, steps_of
 
     n, steps, h = sc.n, sc.steps, sc.physics.timestep
     rows = -(-steps // sc.output.log_every)

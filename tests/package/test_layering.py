@@ -144,6 +144,34 @@ def test_no_module_takes_another_modules_private_names():
     assert private_reaches(MODULES) == []
 
 
+def unresolved(modules: dict[str, Path]) -> list[str]:
+    """``from quavmj.x import name`` where ``name`` is neither an attribute nor a submodule of ``quavmj.x``:
+    an import inside a function fails only when that function runs (a moved name, a typo)."""
+    import importlib
+
+    out = []
+    for mod, path in modules.items():
+        for target, line, names in imports(path):
+            try:
+                found = importlib.import_module(target)
+            except ImportError as err:
+                out.append(f"{mod}:{line} imports {target}: {err}")
+                continue
+            for n in names:
+                if n != "*" and not hasattr(found, n) and importlib.util.find_spec(f"{target}.{n}") is None:
+                    out.append(f"{mod}:{line} imports {n} from {target}, which has no such name")
+    return out
+
+
+def test_every_import_of_the_package_resolves():
+    assert unresolved(MODULES) == []
+
+
+def test_a_moved_name_is_reported(tmp_path):
+    mods = _tree(tmp_path, {"quavmj/cli/x.py": "def f():\n    from quavmj.cli import progress_bar\n"})
+    assert unresolved(mods) == ["quavmj.cli.x:2 imports progress_bar from quavmj.cli, which has no such name"]
+
+
 def test_every_layer_names_a_real_package_or_module():
     names = set(MODULES)
     missing = [u for layer in LAYERS for u in layer if u not in names]

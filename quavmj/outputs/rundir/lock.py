@@ -28,7 +28,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from quavmj.outputs.rundir.files import OutputDirError, check_out_dir
+from quavmj.outputs.rundir.files import OutputDirError, check_out_dir, write_atomic
 
 __all__ = [
     "LOCK_NAME",
@@ -313,7 +313,6 @@ def claim_definition_dir(path: str | Path, kind: DefinitionDir, definition: str,
     killed command's lock file is taken over by the next one). Claiming a directory this process
     already holds checks it again and keeps the lock (a study resumed from the same notebook).
     """
-    from quavmj.outputs.rundir.files import write_atomic
 
     path = Path(path)
     if path.exists() and not path.is_dir():

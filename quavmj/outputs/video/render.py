@@ -21,11 +21,12 @@ from typing import Callable
 
 import numpy as np
 
-from quavmj.config.scenario import Scenario
+from quavmj.config.scenario import Scenario, load_scenario
 from quavmj.config.schema import ConfigError
 from quavmj.outputs.rundir.files import finish_mp4
 from quavmj.outputs.video.cameras import parse_camera
 from quavmj.outputs.video.overlay import draw_overlay, overlay_lines, run_events
+from quavmj.physics.scene import build_scene
 
 __all__ = ["MAX_SIZE", "VideoError", "check_view", "check_encoder", "FrameRenderer", "finished_run", "render_run",
            "gl_backend"]
@@ -97,7 +98,6 @@ class FrameRenderer:
         check_view(sc, width, height, camera)
         import mujoco
 
-        from quavmj.physics.scene import build_scene
         from quavmj.simulation.scene_config import scene_config
 
         cfg = dataclasses.replace(scene_config(sc), visuals=True, actuation="actuators", collision=None)
@@ -209,7 +209,6 @@ def _writer(path: Path, fps: float):
 
 def finished_run(run_dir: Path) -> tuple[Scenario, dict[str, np.ndarray], dict]:
     """The scenario, the arrays a video needs and the summary of a finished run directory (VideoError if it is not one)."""
-    from quavmj.config.scenario import load_scenario
 
     run_dir = Path(run_dir)
     if not run_dir.is_dir():

@@ -22,7 +22,7 @@ import numpy as np
 
 from quavmj.outputs.labels import agent_label
 from quavmj.outputs.rundir.data import RunData
-from quavmj.outputs.rundir.files import check_out_dir, prepare_out_dir, write_atomic
+from quavmj.outputs.rundir.files import check_out_dir, prepare_out_dir, write_atomic, write_png_atomic
 from quavmj.studies.paper.experiments import Experiment
 
 __all__ = ["CONTROLLERS", "compare", "metrics_of"]
@@ -148,7 +148,6 @@ def write_outputs(out: Path, experiments=CONTROLLERS) -> dict[str, dict]:
 def _figure(runs: dict[str, RunData], titles: dict[str, str], path: Path) -> None:
     from matplotlib.figure import Figure
 
-    from quavmj.outputs.rundir.files import write_png_atomic
 
     fig = Figure(figsize=(9.0, 4.5))
     ax = fig.add_subplot(1, 1, 1)

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
+import quavmj
 from quavmj.config.schema import ConfigError
 from quavmj.outputs.labels import agent_label
 from quavmj.outputs.rundir.files import prepare_out_dir, write_atomic
@@ -51,9 +52,7 @@ def _run_one(name: str, overrides: dict[str, Any], out_dir: str, force: bool, li
     import json
     import warnings
 
-    import quavmj
     from quavmj.config.scenario import dump_scenario, load_scenario
-    from quavmj.config.schema import ConfigError
 
     try:
         with warnings.catch_warnings():

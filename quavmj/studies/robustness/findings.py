@@ -19,7 +19,8 @@ from pathlib import Path
 
 from quavmj.outputs.rundir.files import write_atomic
 from quavmj.studies.robustness.figures import headline_figure
-from quavmj.studies.robustness.report import breaking_point_table, nominal_rows, trigger_table
+from quavmj.studies.robustness.outcome import StudyResult
+from quavmj.studies.robustness.report import breaking_point_table, nominal_rows, trigger_table, write_report
 from quavmj.studies.robustness.spec import StudySpec, load_study
 from quavmj.studies.robustness.verdicts import (
     GROUP_NAMES,
@@ -110,8 +111,6 @@ def findings(spec: StudySpec, rows: Sequence[dict], sessions: Sequence[dict], so
 
 def write_report_from(out: Path, spec: StudySpec, rows: list[dict]) -> Path:
     """``DIR/robustness.md`` and its figures from the directory's results, e.g. of a stopped study."""
-    from quavmj.studies.robustness.outcome import StudyResult
-    from quavmj.studies.robustness.report import write_report
 
     keys = {r["key"] for r in rows if r.get("key")}
     pending = any(r.get("status") is None for r in rows)

@@ -20,6 +20,7 @@ import numpy as np
 from quavmj.outputs.rundir.files import write_atomic
 from quavmj.studies.robustness import breaking_point as bp
 from quavmj.studies.robustness.figures import plot_axis, plot_cross
+from quavmj.studies.robustness.outcome import sessions
 from quavmj.studies.robustness.selection import axis_rows, fmt_value, rows_at, spread
 from quavmj.studies.robustness.spec import KNOBS
 from quavmj.studies.robustness.verdicts import GROUP_NAMES, LABELS, VALID, VERDICTS, failure_mode
@@ -245,7 +246,6 @@ def _value_cell(sel: list[dict]) -> str:
 
 def write_report(result: StudyResult) -> Path:
     """Write ``robustness.md`` and its figures into the study's directory; its path."""
-    from quavmj.studies.robustness.outcome import sessions
 
     spec, rows, out = result.spec, result.rows, result.out_dir
     runs = {r["key"]: r for r in rows if r["key"] is not None and r["status"] is not None}

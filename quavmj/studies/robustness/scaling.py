@@ -18,13 +18,13 @@ import tempfile
 import time
 from pathlib import Path
 
+from quavmj.studies.robustness import default_study_file, study
+from quavmj.studies.robustness.spec import load_study
+
 __all__ = ["bench_study"]
 
 
 def _small(seeds: int, duration: float):
-    from quavmj.studies.robustness import default_study_file
-    from quavmj.studies.robustness.spec import load_study
-
     spec = load_study(default_study_file())
     keep = [c for c in spec.controllers if c.name in ("AETM", "fixed", "time", "SE(3)")]
     axis = spec.axis("command latency")
@@ -34,7 +34,6 @@ def _small(seeds: int, duration: float):
 
 def bench_study(workers: int = 2, seeds: int = 4, duration: float = 10.0) -> dict:
     """Wall time of one small study on 1 and ``workers`` processes, and the speed-up."""
-    from quavmj.studies.robustness import study
 
     spec = _small(seeds, duration)
     out: dict = {"seeds": seeds, "duration_s": duration}

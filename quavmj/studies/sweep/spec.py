@@ -1,7 +1,6 @@
 """Sweep files: what varies around a base scenario, parsed and validated into a :class:`SweepSpec`.
 
 A sweep is a TOML table (schema in :data:`SWEEP_KEYS`)::
-
     name = "sensitivity"
     base = "paper"                 # built-in name or a scenario TOML, relative to the sweep file
     duration = 20.0                # optional: overrides every run's duration
@@ -47,6 +46,7 @@ from quavmj.studies.sweep.plan import PlannedRun, plan_runs, resolve_run
 
 __all__ = ["SweepSpec", "PlannedRun", "load_sweep", "parse_sweep", "plan_runs", "metric_names", "flatten_summary"]
 
+from quavmj.config.scenario import PluginControllerSpec, builtin_table
 from quavmj.studies.sweep.definition import (  # noqa: F401 (the schema's names, re-exported)
     DISTS,
     GRID_KEYS,
@@ -157,8 +157,6 @@ def base_table(base: Any, root: Path | None) -> tuple[dict, str]:
     if not isinstance(base, str) or not base:
         raise ConfigError("base", f"expected a built-in name or a scenario path, got {type_name(base)}")
     if base in BUILTINS:
-        from quavmj.config.scenario import builtin_table
-
         return builtin_table(base), base
     path = Path(base)
     if not path.is_absolute() and root is not None:
@@ -281,7 +279,6 @@ def load_sweep(source: str | Path | dict) -> SweepSpec:
 
 def _loops_of(sc) -> tuple[str, ...]:
     """The transmitted loops of a scenario's controller (a plugin class declares ``loops``)."""
-    from quavmj.config.scenario import PluginControllerSpec
 
     if not isinstance(sc.controller, PluginControllerSpec):
         return ("p", "att")
