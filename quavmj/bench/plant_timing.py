@@ -19,7 +19,8 @@ import numpy as np
 
 from quavmj.physics.actuation import apply_kernel
 from quavmj.physics.disturbances import PAPER_A1, PAPER_A2, PAPER_W1, PAPER_W2, Disturbance, PaperSinusoids
-from quavmj.physics.scene import SceneConfig, build_scene
+from quavmj.physics.scene import build_scene
+from quavmj.physics.scene_config import SceneConfig
 from quavmj.physics.state import PlantState, read_state_kernel
 from quavmj.physics.wind import DrydenWind, drag_kernel
 

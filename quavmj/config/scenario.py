@@ -45,7 +45,7 @@ from quavmj.controllers.constraints import PAPER_HALF_WIDTH, Bound, ConstraintGr
 from quavmj.controllers.graph import LeaderGraph
 from quavmj.physics.airframes import RotorAirframe, load_airframe
 from quavmj.physics.leader import Circle, Hover, LeaderSpec, Line, PaperLeader, Parametric
-from quavmj.physics.scene import PAPER_INERTIA, PAPER_MASS, THRUST_MAX, TORQUE_MAX
+from quavmj.physics.scene_config import PAPER_INERTIA, PAPER_MASS, THRUST_MAX, TORQUE_MAX
 
 __all__ = [
     "Scenario",

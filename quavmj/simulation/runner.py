@@ -41,7 +41,7 @@ from quavmj.simulation import envelope, metrics, pipeline, run_budget, warmup
 from quavmj.simulation.buffers import ChunkInputs, Envelope, MjArrays, PlantIndex, StepData, make_buffers, make_log
 from quavmj.simulation.compose import build_controller, build_disturbance
 from quavmj.simulation.loop_types import writable
-from quavmj.simulation.scene_config import scene_config
+from quavmj.simulation.scenario_scene import scene_config
 from quavmj.simulation.stages import core as stages
 from quavmj.simulation.stages import measure as measure_stage
 

@@ -8,7 +8,8 @@ import pytest
 
 from quavmj.physics import reference_model as ref
 from quavmj.physics.actuation import apply
-from quavmj.physics.scene import SceneConfig, build_scene
+from quavmj.physics.scene import build_scene
+from quavmj.physics.scene_config import SceneConfig
 from quavmj.physics.state import PlantState, read_state
 
 EULER = np.array([[0.3, -0.2, 0.7], [-0.4, 0.25, -2.0]])

@@ -13,7 +13,8 @@ import pytest
 from quavmj.physics import reference_model as ref
 from quavmj.physics.actuation import apply
 from quavmj.physics.disturbances import PaperSinusoids
-from quavmj.physics.scene import SceneConfig, build_scene
+from quavmj.physics.scene import build_scene
+from quavmj.physics.scene_config import SceneConfig
 from quavmj.physics.state import PlantState, read_state
 
 N = 4

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from quavmj.physics import reference_model as ref
-from quavmj.physics.scene import SceneConfig, build_scene, euler_to_quat
+from quavmj.physics.scene import build_scene, euler_to_quat
+from quavmj.physics.scene_config import SceneConfig
 from quavmj.physics.state import PlantState, read_state
 
 

@@ -98,7 +98,7 @@ class FrameRenderer:
         check_view(sc, width, height, camera)
         import mujoco
 
-        from quavmj.simulation.scene_config import scene_config
+        from quavmj.simulation.scenario_scene import scene_config
 
         cfg = dataclasses.replace(scene_config(sc), visuals=True, actuation="actuators", collision=None)
         self.scene = build_scene(cfg)

@@ -1,4 +1,4 @@
-"""The MuJoCo scene a scenario asks for (:class:`quavmj.physics.scene.SceneConfig`): the runner builds it, the video
+"""The MuJoCo scene a scenario asks for (:class:`quavmj.physics.scene_config.SceneConfig`): the runner builds it, the video
 renders it with visuals on."""
 
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from quavmj.config.scenario import Scenario
-from quavmj.physics.scene import SceneConfig
+from quavmj.physics.scene_config import SceneConfig
 from quavmj.simulation.stages.switches import collisions_on
 
 
