@@ -24,7 +24,7 @@ from quavmj.controllers.signals import C_DA, C_DP, C_XA, C_XP, N_SIGNALS
 __all__ = [
     "DISC_TRAP", "DISC_SEMI", "DISC_EULER", "DISCRETISATIONS",
     "switch_time", "is_hurwitz", "check_hurwitz", "epsilon1", "observer_gains1", "eso_position_axis",
-    "eso_attitude1", "observe_position", "observe_attitude", "simulate_observer",
+    "eso_attitude1", "observe_loop", "observe_position", "observe_attitude", "simulate_observer",
 ]
 
 DISC_TRAP, DISC_SEMI, DISC_EULER = 0, 1, 2
@@ -128,20 +128,21 @@ def eso_attitude1(x1, x2, x3, y, trig, drive, L1, L2, L3, h: float, disc: int, h
 
 
 
-@njit(cache=True, inline="always")  # inlined into formation_step: no call per stage
-def observe_position(first, t, pos, vel, O, h, S, signals):
-    """README §11 step 4, position loop, every agent: advance x̂ from t_{k−1} to t_k with the stored
-    sample y_{k−1}, drive b_{k−1} and ε(t_{k−1}); at k = 0 initialise it instead (warm: x̂₁ = p,
-    x̂₂ = v; cold: zero). ``O`` is the loop's :class:`~quavmj.controllers.records.ObserverRecord`,
-    ``S`` the state (t_prev; rows xp1..xp3, y_p, b_p of ``z``). Writes ε(t_k) and D̂_p = x̂₃ into
-    ``signals``.
+@njit(cache=True, inline="always")  # inlined into observe_position / observe_attitude: no call per stage
+def observe_loop(first, t, y, rate, O, h, S, signals, X1, X2, X3, Y, B, C_EPS, C_D, attitude):
+    """README §11 step 4, one loop, every agent: advance x̂ from t_{k−1} to t_k with the stored
+    sample y_{k−1} (row ``Y`` of ``z``), drive b_{k−1} (row ``B``) and ε(t_{k−1}); at k = 0
+    initialise it instead (warm: x̂₁ = ``y``, x̂₂ = ``rate``; cold: zero). ``O`` is the loop's
+    :class:`~quavmj.controllers.records.ObserverRecord`, ``S`` the state (t_prev; rows X1..X3 of
+    ``z`` hold x̂₁..x̂₃). ``attitude``: the step is :func:`eso_attitude1` (K(x̂₂) = H(Σ)x̂₂, H at
+    ``S.trig_prev``), else :func:`eso_position_axis` per axis. Writes ε(t_k) into column
+    ``C_EPS`` and D̂ = x̂₃ into columns ``C_D`` .. ``C_D + 2`` of ``signals``.
     """
-    z, sch, gamma, tp = S.z, O.schedule, O.gamma, S.t_prev[0]
-    X1, X2, X3, Y, B = Z.xp1, Z.xp2, Z.xp3, Z.y_p, Z.b_p
+    z, sch, gamma, tr, tp = S.z, O.schedule, O.gamma, S.trig_prev, S.t_prev[0]
     # ε(t_{k−1}) and ε(t_k) are the same for agents with the same (κ, ε₀): computed once per run of them
     last_k = last_e = last_ts = np.nan
     eps_prev = eps_now = 0.0
-    for i in range(pos.shape[0]):
+    for i in range(y.shape[0]):
         kap, e0, ts = sch[OBS.kappa, i], sch[OBS.eps0, i], sch[OBS.ts, i]
         if not (kap == last_k and e0 == last_e and ts == last_ts):
             last_k, last_e, last_ts = kap, e0, ts
@@ -151,51 +152,40 @@ def observe_position(first, t, pos, vel, O, h, S, signals):
             for c in range(3):
                 z[X1, i, c] = z[X2, i, c] = z[X3, i, c] = 0.0
                 if not O.cold:
-                    z[X1, i, c] = pos[i, c]
-                    z[X2, i, c] = vel[i, c]
+                    z[X1, i, c] = y[i, c]
+                    z[X2, i, c] = rate[i, c]
         else:
             L1, L2, L3 = observer_gains1(eps_prev, gamma[i, 0], gamma[i, 1], gamma[i, 2], O.linear)
-            for c in range(3):
-                z[X1, i, c], z[X2, i, c], z[X3, i, c] = eso_position_axis(
-                    z[X1, i, c], z[X2, i, c], z[X3, i, c], z[Y, i, c], z[B, i, c], L1, L2, L3, h, O.disc)
-        signals[i, C_XP] = eps_now
+            if attitude:
+                x1n, x2n, x3n = eso_attitude1(
+                    (z[X1, i, 0], z[X1, i, 1], z[X1, i, 2]), (z[X2, i, 0], z[X2, i, 1], z[X2, i, 2]),
+                    (z[X3, i, 0], z[X3, i, 1], z[X3, i, 2]), (z[Y, i, 0], z[Y, i, 1], z[Y, i, 2]),
+                    (tr[CPHI, i], tr[SPHI, i], tr[CTH, i], tr[STH, i], tr[TTH, i]),
+                    (z[B, i, 0], z[B, i, 1], z[B, i, 2]), L1, L2, L3, h, O.disc, O.hinv)
+                for c in range(3):
+                    z[X1, i, c], z[X2, i, c], z[X3, i, c] = x1n[c], x2n[c], x3n[c]
+            else:
+                for c in range(3):
+                    z[X1, i, c], z[X2, i, c], z[X3, i, c] = eso_position_axis(
+                        z[X1, i, c], z[X2, i, c], z[X3, i, c], z[Y, i, c], z[B, i, c], L1, L2, L3, h, O.disc)
+        signals[i, C_EPS] = eps_now
         for c in range(3):
-            signals[i, C_DP + c] = z[X3, i, c]
+            signals[i, C_D + c] = z[X3, i, c]
+
+
+@njit(cache=True, inline="always")  # inlined into formation_step: no call per stage
+def observe_position(first, t, pos, vel, O, h, S, signals):
+    """README §11 step 4, position loop: :func:`observe_loop` on (p, v) with K(x̂₂) = x̂₂, M = I;
+    state rows xp1..xp3, y_p, b_p of ``z``. Writes ε(t_k) and D̂_p = x̂₃ into ``signals``."""
+    observe_loop(first, t, pos, vel, O, h, S, signals, Z.xp1, Z.xp2, Z.xp3, Z.y_p, Z.b_p, C_XP, C_DP, 0)
 
 
 @njit(cache=True, inline="always")  # inlined into formation_step: no call per stage
 def observe_attitude(first, t, euler, omega, O, h, S, signals):
-    """README §11 step 4, attitude loop: as :func:`observe_position` on (Σ, Ω) with K(x̂₂) = H(Σ)x̂₂
-    and the innovation through M = H⁻¹ (``O.hinv``), H at the stored sample (``S.trig_prev``).
-    Writes ε(t_k) and D̂_Θ = x̂₃ into ``signals``."""
-    z, sch, gamma, tr, tp = S.z, O.schedule, O.gamma, S.trig_prev, S.t_prev[0]
-    X1, X2, X3, Y, B = Z.xa1, Z.xa2, Z.xa3, Z.y_a, Z.b_a
-    last_k = last_e = last_ts = np.nan
-    eps_prev = eps_now = 0.0
-    for i in range(euler.shape[0]):
-        kap, e0, ts = sch[OBS.kappa, i], sch[OBS.eps0, i], sch[OBS.ts, i]
-        if not (kap == last_k and e0 == last_e and ts == last_ts):
-            last_k, last_e, last_ts = kap, e0, ts
-            eps_prev = epsilon1(tp, kap, e0, ts, O.fixed)
-            eps_now = epsilon1(t, kap, e0, ts, O.fixed)
-        if first:
-            for c in range(3):
-                z[X1, i, c] = z[X2, i, c] = z[X3, i, c] = 0.0
-                if not O.cold:
-                    z[X1, i, c] = euler[i, c]
-                    z[X2, i, c] = omega[i, c]
-        else:
-            L1, L2, L3 = observer_gains1(eps_prev, gamma[i, 0], gamma[i, 1], gamma[i, 2], O.linear)
-            x1n, x2n, x3n = eso_attitude1(
-                (z[X1, i, 0], z[X1, i, 1], z[X1, i, 2]), (z[X2, i, 0], z[X2, i, 1], z[X2, i, 2]),
-                (z[X3, i, 0], z[X3, i, 1], z[X3, i, 2]), (z[Y, i, 0], z[Y, i, 1], z[Y, i, 2]),
-                (tr[CPHI, i], tr[SPHI, i], tr[CTH, i], tr[STH, i], tr[TTH, i]),
-                (z[B, i, 0], z[B, i, 1], z[B, i, 2]), L1, L2, L3, h, O.disc, O.hinv)
-            for c in range(3):
-                z[X1, i, c], z[X2, i, c], z[X3, i, c] = x1n[c], x2n[c], x3n[c]
-        signals[i, C_XA] = eps_now
-        for c in range(3):
-            signals[i, C_DA + c] = z[X3, i, c]
+    """README §11 step 4, attitude loop: :func:`observe_loop` on (Σ, Ω) with K(x̂₂) = H(Σ)x̂₂
+    and the innovation through M = H⁻¹ (``O.hinv``), H at the stored sample (``S.trig_prev``);
+    state rows xa1..xa3, y_a, b_a of ``z``. Writes ε(t_k) and D̂_Θ = x̂₃ into ``signals``."""
+    observe_loop(first, t, euler, omega, O, h, S, signals, Z.xa1, Z.xa2, Z.xa3, Z.y_a, Z.b_a, C_XA, C_DA, 1)
 
 
 def simulate_observer(
