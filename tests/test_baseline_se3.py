@@ -399,7 +399,7 @@ def test_bad_construction_and_reset_inputs_raise_one_line_errors():
         SE3Controller(SE3Params(consensus=1.0), f)
     _one_line(e)
     ctrl, af, obs = SE3Controller(SE3Params(period=0.0025), f), paper_airframe(4), random_obs(4, 0)
-    with pytest.raises(ValueError, match=r"^se3\.period: 0\.0025 s is not a multiple") as e:
+    with pytest.raises(ValueError, match=r"^se3\.period: must be a multiple of the physics step h = 0\.001 s, got 0\.0025") as e:
         ctrl.reset(0.0, obs, af, H)
     _one_line(e)
     ctrl = SE3Controller(None, f)

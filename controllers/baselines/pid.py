@@ -69,13 +69,9 @@ finite call recovers).
 
 from __future__ import annotations
 
-import math
-from numbers import Real
-
 import numpy as np
 
-from quavmj.controllers.baselines.formation_input import formation_arrays
-from quavmj.controllers.baselines.kernel_step import KernelStep
+from quavmj.controllers.baselines.lifecycle import BaselineController
 from quavmj.controllers.baselines.pid_kernel import (  # the compiled part (re-exported)
     N_SIGNALS,
     SIGNAL_LAYOUT,
@@ -83,9 +79,8 @@ from quavmj.controllers.baselines.pid_kernel import (  # the compiled part (re-e
     PIDState,
     pid_step,
 )
-from quavmj.controllers.baselines.pid_params import _AGENT_FIELDS, _AXIS_FIELDS, _TRIGGERS, PIDParams
+from quavmj.controllers.baselines.pid_params import _AGENT_FIELDS, _AXIS_FIELDS, PIDParams
 from quavmj.controllers.interface import Airframe, Formation, Observation
-from quavmj.controllers.records import TriggerRecord
 
 __all__ = ["PIDParams", "PIDController", "PIDGains", "PIDState", "pid_step", "SIGNAL_LAYOUT",
            "N_SIGNALS"]
@@ -107,7 +102,7 @@ def _per_agent(name: str, value, n: int) -> np.ndarray:
     return np.array(np.broadcast_to(a, (n,)), dtype=float, order="C")  # a writable C copy: one compiled signature
 
 
-class PIDController(KernelStep):
+class PIDController(BaselineController):
     """Cascaded PID formation controller (protocol v2; module docstring for the laws).
 
     Args:
@@ -118,50 +113,23 @@ class PIDController(KernelStep):
     (empty before). ``loops = ("p", "att")``.
     """
 
+    name = "pid"
     Params = PIDParams  # the scenario's [controller] keys when kind = "pid"
-    loops = ("p", "att")
-    loop_outputs = {"p": ("thrust",), "att": ("torque",)}  # what a transmission carries over a radio link
+    State = PIDState
 
     def __init__(self, params: PIDParams | None = None, formation: Formation | None = None) -> None:
-        self.params = params if params is not None else PIDParams()
-        if not isinstance(self.params, PIDParams):
-            raise ValueError(f"pid.params: expected PIDParams, got {type(self.params).__name__}")
-        p = self.params
-        fa = formation_arrays("pid", formation, float(p.consensus))
-        n = fa.offsets.shape[0]
+        self._build(params, formation, pid_step, SIGNAL_LAYOUT, N_SIGNALS)
+        p, n = self.params, self.n
         self._axis = {name: _per_axis(name, getattr(p, name), n) for name, _, _ in _AXIS_FIELDS}
         self._agent = {name: _per_agent(name, getattr(p, name), n) for name, _, _ in _AGENT_FIELDS}
-        self._offsets, self._indptr, self._indices, self._weights = fa.offsets, fa.indptr, fa.indices, fa.weights
-        self.formation = formation
-        self.n = n
-        self.period = None if p.period is None else float(p.period)
-        self.signals = np.zeros((n, N_SIGNALS))
-        self.signal_layout = dict(SIGNAL_LAYOUT)
-        self.transmitted = np.zeros((n, len(self.loops)))
-        self.kernel = pid_step
-        self.kernel_args: tuple = ()
-        self._state = PIDState.zeros(n)
-        self._R = np.zeros((n, 3, 3))
-        self._quat = np.zeros((n, 4))
-        self._acc0 = np.zeros(3)
 
     # ---- interface -----------------------------------------------------------------------
     def reset(self, t: float, obs: Observation, airframe: Airframe, h: float) -> None:
         """Validate h, the period, the airframe and the observation; build the gains record (the
         controller period T = ``period`` or h); clear the integrators and the held commands."""
-        n, p = self.n, self.params
-        if isinstance(h, bool) or not isinstance(h, Real) or not (math.isfinite(h) and h > 0):
-            raise ValueError(f"pid.h: physics step must be a finite number > 0, got {h!r}")
-        if isinstance(t, bool) or not (isinstance(t, Real) and math.isfinite(t)):
-            raise ValueError(f"pid.t: must be a finite number, got {t!r}")
-        dt = float(h)
-        if self.period is not None:
-            r = self.period / h
-            if round(r) < 1 or abs(r - round(r)) > 1e-9 * max(1.0, r):
-                raise ValueError(f"pid.period: must be a multiple of the physics step h = {h!r} s, "
-                                 f"got {self.period!r}")
-            dt = self.period
-        mass, inertia, fmax, tmax, g = self._check_airframe(airframe)
+        p = self.params
+        dt = self._check_step(t, h)
+        mass, inertia, fmax, tmax, g = self._check_airframe(airframe, ("mass", "inertia", "thrust_max", "torque_max"))
         self._check_obs(obs)
         ax, ag = self._axis, self._agent
         bad = ax["kp_rate"] * dt >= 2.0
@@ -175,13 +143,7 @@ class PIDController(KernelStep):
             raise ValueError(f"pid.airframe.thrust_max: agent {i}: must exceed m g = {hover[i]:.4g} N to "
                              f"hover, got {float(fmax[i])!r}")
 
-        thr_p, thr_a = p.thresholds()
-        mode = _TRIGGERS[p.trigger]
-
-        def trig(threshold: float) -> TriggerRecord:
-            z = np.zeros(n)
-            return TriggerRecord.of(mode=mode, chi=z.copy(), sigma1=z.copy(), sigma2=np.ones(n),
-                                 alpha=z.copy(), threshold=np.full(n, threshold))
+        trigger_p, trigger_att = p.trigger_records(self.n)
 
         def limit(term: np.ndarray, gain: np.ndarray) -> np.ndarray:
             out = np.zeros_like(term)
@@ -189,7 +151,7 @@ class PIDController(KernelStep):
             return out
 
         psi = ag["psi_d"]
-        self.kernel_args = (PIDGains(
+        self._start(PIDGains(
             dt=dt, g=g, conditional=int(bool(p.conditional)), consensus=float(p.consensus),
             mass=mass, inertia=inertia, thrust_max=fmax, torque_max=tmax,
             kp=ax["kp"], ki=ax["ki"], kd=ax["kd"], vel_max=ax["vel_max"], ip_max=limit(ax["int_p_limit"], ax["ki"]),
@@ -198,47 +160,5 @@ class PIDController(KernelStep):
             k_att=ax["k_att"], rate_max=ax["rate_max"], kp_rate=ax["kp_rate"], ki_rate=ax["ki_rate"],
             kd_rate=ax["kd_rate"], ir_max=limit(ax["int_rate_limit"], ax["ki_rate"]),
             offsets=self._offsets, indptr=self._indptr, indices=self._indices, weights=self._weights,
-            trigger_p=trig(thr_p), trigger_att=trig(thr_a),
-        ), self._state)
-        for a in self._state:
-            a[...] = 0
-        self._state.first[0] = 1
-        self.signals[...] = 0.0
-        self.transmitted[...] = 0.0
-
-    # ---- helpers -------------------------------------------------------------------------
-    def _check_airframe(self, af: Airframe):
-        n = self.n
-        if not isinstance(af, Airframe):
-            raise ValueError(f"pid.airframe: expected an interface.Airframe, got {type(af).__name__}")
-        g = af.gravity
-        if isinstance(g, bool) or not isinstance(g, Real) or not (math.isfinite(g) and g > 0):
-            raise ValueError(f"pid.airframe.gravity: must be a finite number > 0, got {g!r}")
-        out = []
-        for name, shape in (("mass", (n,)), ("inertia", (n, 3)), ("thrust_max", (n,)), ("torque_max", (n, 3))):
-            a = np.asarray(getattr(af, name), dtype=float)
-            if a.shape != shape:
-                raise ValueError(f"pid.airframe.{name}: shape {a.shape}, expected {shape}")
-            bad = ~(np.isfinite(a) & (a > 0))
-            if bad.any():
-                idx = tuple(np.argwhere(bad)[0].tolist())
-                raise ValueError(f"pid.airframe.{name}: agent {idx[0]}: must be finite and > 0, got {float(a[idx])!r}")
-            out.append(np.array(a, order="C"))  # writable, whatever the caller's: one compiled signature
-        return (*out, float(g))
-
-    def _check_obs(self, obs: Observation) -> None:
-        """Shapes and finiteness of the fields present (quat, R, leader_acc may be None)."""
-        n = self.n
-        shapes = {"pos": (n, 3), "vel": (n, 3), "euler": (n, 3), "omega": (n, 3), "leader_pos": (3,),
-                  "leader_vel": (3,), "quat": (n, 4), "R": (n, 3, 3), "leader_acc": (3,)}
-        for name, shape in shapes.items():
-            raw = getattr(obs, name)
-            if raw is None and name in ("quat", "R", "leader_acc"):
-                continue
-            a = np.asarray(raw, dtype=np.float64)
-            if a.shape != shape:
-                raise ValueError(f"pid.observation.{name}: shape {a.shape}, expected {shape}")
-            if not np.all(np.isfinite(a)):
-                idx = tuple(np.argwhere(~np.isfinite(a))[0].tolist())
-                who = f"agent {idx[0]}" if len(shape) > 1 else f"component {idx[0]}"
-                raise ValueError(f"pid.observation.{name}: {who}: non-finite value {float(a[idx])!r}")
+            trigger_p=trigger_p, trigger_att=trigger_att,
+        ))

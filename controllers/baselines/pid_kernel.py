@@ -10,6 +10,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from quavmj.controllers.baselines.triggers import TRIGGER_SIGNALS, trigger_columns
 from quavmj.controllers.extraction import extract1
 from quavmj.controllers.records import TriggerRecord
 from quavmj.controllers.signals import layout
@@ -19,8 +20,6 @@ _SIGNALS = (
     ("e_p", 3), ("e_v", 3), ("int_p", 3), ("acc_des", 3), ("acc_cmd", 3), ("euler_des", 3),
     ("e_att", 3), ("rate_des", 3), ("e_rate", 3), ("int_rate", 3), ("alpha_des", 3),
     ("alpha_cmd", 3), ("thrust_cmd", 1), ("sat_p", 3), ("sat_rate", 3),
-    ("trigger_p", 1), ("trig_err_p", 1), ("trig_thr_p", 1), ("count_p", 1),
-    ("trigger_att", 1), ("trig_err_att", 1), ("trig_thr_att", 1), ("count_att", 1),
 )  # fmt: skip
 
 
@@ -32,15 +31,15 @@ _SIGNALS = (
 #: the torque clip (continuous) [rad/s²]; alpha_cmd: the held u_Θ [rad/s²]; thrust_cmd: F [N];
 #: sat_p, sat_rate: 1 where that axis's integrator was frozen (conditional integration);
 #: trigger_*, trig_err_*, trig_thr_*, count_*: the columns of ``trigger.trigger_stage``.
-SIGNAL_LAYOUT, N_SIGNALS = layout(_SIGNALS)
+SIGNAL_LAYOUT, N_SIGNALS = layout(_SIGNALS + TRIGGER_SIGNALS)
 _c = {k: v.start for k, v in SIGNAL_LAYOUT.items()}
 C_EP, C_EV, C_IP, C_AD, C_AC, C_SD = (_c[k] for k in ("e_p", "e_v", "int_p", "acc_des", "acc_cmd",
                                                       "euler_des"))
 C_EA, C_RD, C_ER, C_IR, C_WD, C_WC = (_c[k] for k in ("e_att", "rate_des", "e_rate", "int_rate",
                                                       "alpha_des", "alpha_cmd"))
 C_F, C_SP, C_SR = _c["thrust_cmd"], _c["sat_p"], _c["sat_rate"]
-C_TP, C_TEP, C_THP, C_NP = _c["trigger_p"], _c["trig_err_p"], _c["trig_thr_p"], _c["count_p"]
-C_TA, C_TEA, C_THA, C_NA = _c["trigger_att"], _c["trig_err_att"], _c["trig_thr_att"], _c["count_att"]
+C_TP, C_TEP, C_THP, C_NP = trigger_columns(SIGNAL_LAYOUT, "p")
+C_TA, C_TEA, C_THA, C_NA = trigger_columns(SIGNAL_LAYOUT, "att")
 
 # ---- parameters: pid_params.py ----------------------------------------------------------
 

@@ -10,9 +10,7 @@ from numbers import Real
 
 import numpy as np
 
-from quavmj.controllers.trigger import MODE_FIXED, MODE_TIME
-
-_TRIGGERS = {"time": MODE_TIME, "fixed": MODE_FIXED}
+from quavmj.controllers.baselines.triggers import TRIGGERS, TwoLoopTrigger
 
 # ---- parameters ----------------------------------------------------------------------------
 
@@ -80,7 +78,7 @@ def _real(name: str, value, *, gt: float | None = None, ge: float | None = None,
 
 
 @dataclass(frozen=True)
-class PIDParams:
+class PIDParams(TwoLoopTrigger):
     """Gains, limits and switches of :class:`PIDController` (module docstring); SI units.
 
     Per-axis fields (the first group) are a scalar, a ``(3,)`` sequence (x, y, z or roll, pitch,
@@ -155,8 +153,8 @@ class PIDParams:
             _fail("conditional", "must be True or False", self.conditional)
         if self.period is not None:
             _real("period", self.period, gt=0.0)
-        if not isinstance(self.trigger, str) or self.trigger not in _TRIGGERS:
-            _fail("trigger", f"must be one of {sorted(_TRIGGERS)}", self.trigger)
+        if not isinstance(self.trigger, str) or self.trigger not in TRIGGERS:
+            _fail("trigger", f"must be one of {sorted(TRIGGERS)}", self.trigger)
         thr = self.threshold
         if isinstance(thr, (tuple, list, np.ndarray)):
             if len(thr) != 2:
@@ -165,13 +163,6 @@ class PIDParams:
                 _real(f"threshold[{j}]", v, gt=0.0)
         else:
             _real("threshold", thr, gt=0.0)
-
-    def thresholds(self) -> tuple[float, float]:
-        """(position loop [m/s²], attitude loop [rad/s²])."""
-        t = self.threshold
-        if isinstance(t, (tuple, list, np.ndarray)):
-            return float(t[0]), float(t[1])
-        return float(t), float(t)
 
 
 # ---- compiled records and kernel -----------------------------------------------------------

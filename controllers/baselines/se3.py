@@ -53,13 +53,10 @@ and reports; F < 0 (A pointing below the rotor plane) is passed on as it is.
 
 from __future__ import annotations
 
-import math
-from numbers import Real
-
 import numpy as np
 
-from quavmj.controllers.baselines.formation_input import formation_arrays
-from quavmj.controllers.baselines.kernel_step import KernelStep, rotation_into
+from quavmj.controllers.baselines.kernel_step import rotation_into
+from quavmj.controllers.baselines.lifecycle import BaselineController
 from quavmj.controllers.baselines.se3_kernel import (  # the compiled part (re-exported)
     A_MIN_REL,
     N_SIGNALS,
@@ -68,9 +65,8 @@ from quavmj.controllers.baselines.se3_kernel import (  # the compiled part (re-e
     SE3State,
     se3_step,
 )
-from quavmj.controllers.baselines.se3_params import _TRIGGERS, SE3Params
+from quavmj.controllers.baselines.se3_params import SE3Params
 from quavmj.controllers.interface import Airframe, Formation, Observation
-from quavmj.controllers.records import TriggerRecord
 
 __all__ = ["SE3Params", "SE3Controller", "SE3Record", "SE3State", "se3_step", "SIGNAL_LAYOUT",
            "N_SIGNALS", "A_MIN_REL"]
@@ -80,7 +76,7 @@ def _per_axis(value, n: int) -> np.ndarray:
     return np.broadcast_to(np.asarray(value, dtype=float), (3,)).copy()[None, :].repeat(n, axis=0)
 
 
-class SE3Controller(KernelStep):
+class SE3Controller(BaselineController):
     """Lee et al.'s geometric SE(3) tracking controller as a formation controller (protocol v2).
 
     Args:
@@ -91,58 +87,27 @@ class SE3Controller(KernelStep):
     (empty before). ``loops = ("p", "att")``.
     """
 
+    name = "se3"
     Params = SE3Params  # the scenario's [controller] keys when kind = "se3"
-    loops = ("p", "att")
-    loop_outputs = {"p": ("thrust",), "att": ("torque",)}  # what a transmission carries over a radio link
+    State = SE3State
 
     def __init__(self, params: SE3Params | None = None, formation: Formation | None = None) -> None:
-        self.params = params if params is not None else SE3Params()
-        if not isinstance(self.params, SE3Params):
-            raise ValueError(f"se3.params: expected SE3Params, got {type(self.params).__name__}")
-        fa = formation_arrays("se3", formation, float(self.params.consensus))
-        n = fa.offsets.shape[0]
+        self._build(params, formation, se3_step, SIGNAL_LAYOUT, N_SIGNALS)
+        n = self.n
         psi = np.asarray(self.params.psi_d, dtype=float).ravel()
         if psi.size not in (1, n):
             raise ValueError(f"se3.psi_d: {psi.size} values for N={n} agents, expected 1 or {n}")
         self._psi = np.broadcast_to(psi, (n,)).copy()
-        self._offsets, self._indptr, self._indices, self._weights = fa.offsets, fa.indptr, fa.indices, fa.weights
-        self.formation = formation
-        self.n = n
-        self.period = None if self.params.period is None else float(self.params.period)
-        self.signals = np.zeros((n, N_SIGNALS))
-        self.signal_layout = dict(SIGNAL_LAYOUT)
-        self.transmitted = np.zeros((n, len(self.loops)))
-        self.kernel = se3_step
-        self.kernel_args: tuple = ()
-        self._state = SE3State.zeros(n)
-        self._R = np.zeros((n, 3, 3))
-        self._quat = np.zeros((n, 4))
-        self._acc0 = np.zeros(3)
 
     # ---- interface -----------------------------------------------------------------------
     def reset(self, t: float, obs: Observation, airframe: Airframe, h: float) -> None:
         """Validate h, the period, the airframe and the observation; build the record (gains from
         m, J, g); clear the state; check that F and b₃d can be computed for every agent."""
         n, p = self.n, self.params
-        if isinstance(h, bool) or not isinstance(h, Real) or not (math.isfinite(h) and h > 0):
-            raise ValueError(f"se3.h: physics step must be a finite number > 0, got {h!r}")
-        if not (isinstance(t, Real) and math.isfinite(t)):
-            raise ValueError(f"se3.t: must be finite, got {t!r}")
-        if self.period is not None:
-            r = self.period / h
-            if round(r) < 1 or abs(r - round(r)) > 1e-9 * max(1.0, r):
-                raise ValueError(f"se3.period: {self.period!r} s is not a multiple of the physics step "
-                                 f"h = {h!r} s")
-        mass, inertia, g = self._check_airframe(airframe)
-        obs = self._check_obs(obs)
-        thr_p, thr_a = p.thresholds()
-        mode = _TRIGGERS[p.trigger]
-
-        def trig(threshold: float) -> TriggerRecord:
-            z = np.zeros(n)
-            return TriggerRecord.of(mode=mode, chi=z.copy(), sigma1=z.copy(), sigma2=np.ones(n), alpha=z.copy(),
-                                 threshold=np.full(n, threshold))
-
+        self._check_step(t, h)
+        mass, inertia, g = self._check_airframe(airframe, ("mass", "inertia"))
+        obs = self._checked_obs(obs)
+        trigger_p, trigger_att = p.trigger_records(n)
         wx, zx = _per_axis(p.omega_x, n), _per_axis(p.zeta_x, n)
         wr, zr = _per_axis(p.omega_R, n), _per_axis(p.zeta_R, n)
         m3 = mass[:, None]
@@ -152,7 +117,7 @@ class SE3Controller(KernelStep):
             cpsi=np.cos(self._psi), spsi=np.sin(self._psi), offsets=self._offsets,
             indptr=self._indptr, indices=self._indices, weights=self._weights,
             consensus=float(p.consensus), a_min=A_MIN_REL * g,
-            trigger_p=trig(thr_p), trigger_att=trig(thr_a),
+            trigger_p=trigger_p, trigger_att=trigger_att,
         )
         # F must be computable at t0: ‖A/m‖ ≥ a_min for every agent (dry run on copies).
         S = SE3State.zeros(n)
@@ -168,59 +133,23 @@ class SE3Controller(KernelStep):
         bad = ~np.all(np.isfinite(sig), axis=1)
         if bad.any():
             raise ValueError(f"se3.reset: agent {int(np.argmax(bad))}: non-finite command at t0")
-        for a_ in self._state:
-            a_[...] = 0
-        self._state.first[0] = 1
-        self.signals[...] = 0.0
-        self.transmitted[...] = 0.0
-        self.kernel_args = (rec, self._state)
+        self._start(rec)
 
     # ---- helpers -------------------------------------------------------------------------
-    def _check_airframe(self, af: Airframe) -> tuple[np.ndarray, np.ndarray, float]:
-        n = self.n
-        if not isinstance(af, Airframe):
-            raise ValueError(f"se3.airframe: expected an interface.Airframe, got {type(af).__name__}")
-        g = af.gravity
-        if isinstance(g, bool) or not isinstance(g, Real) or not (math.isfinite(g) and g > 0):
-            raise ValueError(f"se3.airframe.gravity: must be a finite number > 0, got {g!r}")
-        out = []
-        for name, shape in (("mass", (n,)), ("inertia", (n, 3))):
-            a = np.asarray(getattr(af, name), dtype=float)
-            if a.shape != shape:
-                raise ValueError(f"se3.airframe.{name}: shape {a.shape}, expected {shape}")
-            bad = ~(np.isfinite(a) & (a > 0))
-            if bad.any():
-                idx = tuple(np.argwhere(bad)[0].tolist())
-                raise ValueError(f"se3.airframe.{name}: agent {idx[0]}: must be finite and > 0, got {a[idx]!r}")
-            out.append(np.ascontiguousarray(a))
-        return out[0], out[1], float(g)
-
-    def _check_obs(self, obs: Observation) -> Observation:
-        """Shapes, finiteness, R orthonormal (computed from Euler if absent); returns float64 copies."""
-        n = self.n
-        shapes = {"pos": (n, 3), "vel": (n, 3), "euler": (n, 3), "omega": (n, 3), "leader_pos": (3,),
-                  "leader_vel": (3,), "quat": (n, 4), "R": (n, 3, 3), "leader_acc": (3,)}
-        vals = {}
-        for name, shape in shapes.items():
-            raw = getattr(obs, name)
-            if raw is None and name in ("quat", "R", "leader_acc"):
-                if name == "R":
-                    raw = np.zeros((n, 3, 3))
-                    rotation_into(np.ascontiguousarray(vals["euler"]), raw)
-                else:
-                    raw = np.zeros(shape)
-            a = np.ascontiguousarray(raw, dtype=np.float64)
-            if a.shape != shape:
-                raise ValueError(f"se3.observation.{name}: shape {a.shape}, expected {shape}")
-            if not np.all(np.isfinite(a)):
-                idx = tuple(np.argwhere(~np.isfinite(a))[0].tolist())
-                who = f"agent {idx[0]}" if len(shape) > 1 else f"component {idx[0]}"
-                raise ValueError(f"se3.observation.{name}: {who}: non-finite value {a[idx]!r}")
-            vals[name] = a
+    def _checked_obs(self, obs: Observation) -> Observation:
+        """The checked observation (``_check_obs``) with R from the Euler angles and zero quat,
+        leader_acc where absent; R must be a rotation (orthonormal, det > 0) for every agent."""
+        vals = self._check_obs(obs)
+        if vals["R"] is None:
+            vals["R"] = np.zeros((self.n, 3, 3))
+            rotation_into(vals["euler"], vals["R"])
+        for name, shape in (("quat", (self.n, 4)), ("leader_acc", (3,))):
+            if vals[name] is None:
+                vals[name] = np.zeros(shape)
         R = vals["R"]
         err = np.abs(np.einsum("nji,njk->nik", R, R) - np.eye(3)).max(axis=(1, 2))
         det = np.linalg.det(R)
-        for i in range(n):
+        for i in range(self.n):
             if not (err[i] < 1e-6 and det[i] > 0):
                 raise ValueError(f"se3.observation.R: agent {i}: not a rotation matrix "
                                  f"(max |RᵀR − I| = {err[i]:.3g}, det = {det[i]:.3g})")

@@ -10,6 +10,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from quavmj.controllers.baselines.triggers import TRIGGER_SIGNALS, trigger_columns
 from quavmj.controllers.records import TriggerRecord
 from quavmj.controllers.signals import layout
 from quavmj.controllers.trigger import trigger_stage
@@ -23,8 +24,6 @@ _SIGNALS = (
     ("e_x", 3), ("e_v", 3), ("e_R", 3), ("e_Omega", 3), ("force_des", 3), ("thrust_cmd", 1),
     ("tilt_des", 1),
     ("omega_p", 3), ("u_p", 3), ("omega_att", 3), ("u_att", 3),
-    ("trigger_p", 1), ("trig_err_p", 1), ("trig_thr_p", 1), ("count_p", 1),
-    ("trigger_att", 1), ("trig_err_att", 1), ("trig_thr_att", 1), ("count_att", 1),
 )  # fmt: skip
 
 
@@ -33,13 +32,13 @@ _SIGNALS = (
 #: (continuous); thrust_cmd: F [N]; tilt_des: ∠(b₃d, e₃) [rad] of the held u_p; omega_p / u_p:
 #: A/m continuous / held [m/s²]; omega_att / u_att: M/J continuous / held [rad/s²]; trigger_*,
 #: trig_err_*, trig_thr_*, count_*: the trigger columns of ``trigger.trigger_stage``.
-SIGNAL_LAYOUT, N_SIGNALS = layout(_SIGNALS)
+SIGNAL_LAYOUT, N_SIGNALS = layout(_SIGNALS + TRIGGER_SIGNALS)
 _c = {k: v.start for k, v in SIGNAL_LAYOUT.items()}
 C_EX, C_EV, C_ER, C_EW, C_FD, C_F, C_TILT = (_c[k] for k in ("e_x", "e_v", "e_R", "e_Omega", "force_des",
                                                                  "thrust_cmd", "tilt_des"))
 C_WP, C_UP, C_WA, C_UA = _c["omega_p"], _c["u_p"], _c["omega_att"], _c["u_att"]
-C_TP, C_EP, C_HP, C_NP = _c["trigger_p"], _c["trig_err_p"], _c["trig_thr_p"], _c["count_p"]
-C_TA, C_EA, C_HA, C_NA = _c["trigger_att"], _c["trig_err_att"], _c["trig_thr_att"], _c["count_att"]
+C_TP, C_EP, C_HP, C_NP = trigger_columns(SIGNAL_LAYOUT, "p")
+C_TA, C_EA, C_HA, C_NA = trigger_columns(SIGNAL_LAYOUT, "att")
 
 # ---- parameters: se3_params.py ----------------------------------------------------------
 

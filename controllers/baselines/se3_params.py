@@ -9,10 +9,7 @@ from numbers import Real
 
 import numpy as np
 
-from quavmj.controllers.trigger import MODE_FIXED, MODE_TIME
-
-_TRIGGERS = {"time": MODE_TIME, "fixed": MODE_FIXED}
-
+from quavmj.controllers.baselines.triggers import TRIGGERS, TwoLoopTrigger
 
 # ---- parameters ----------------------------------------------------------------------------
 
@@ -49,7 +46,7 @@ def _real_or_seq(name: str, value, length: int | None, **bounds) -> None:
 
 
 @dataclass(frozen=True)
-class SE3Params:
+class SE3Params(TwoLoopTrigger):
     """Gains and switches of :class:`SE3Controller` (module docstring); SI units.
 
     Defaults suit the paper's 1.4 kg airframe and, because the gains are natural frequencies and
@@ -85,14 +82,9 @@ class SE3Params:
         _real("consensus", self.consensus, ge=0.0, le=1.0)
         if self.period is not None:
             _real("period", self.period, gt=0.0)
-        if not isinstance(self.trigger, str) or self.trigger not in _TRIGGERS:
-            _fail("trigger", f"must be one of {sorted(_TRIGGERS)}", self.trigger)
+        if not isinstance(self.trigger, str) or self.trigger not in TRIGGERS:
+            _fail("trigger", f"must be one of {sorted(TRIGGERS)}", self.trigger)
         _real_or_seq("threshold", self.threshold, 2, gt=0.0)
-
-    def thresholds(self) -> tuple[float, float]:
-        """(position loop [m/s²], attitude loop [rad/s²])."""
-        t = self.threshold
-        return (float(t[0]), float(t[1])) if isinstance(t, (tuple, list, np.ndarray)) else (float(t), float(t))
 
 
 # ---- compiled records and kernel -----------------------------------------------------------
