@@ -10,7 +10,7 @@ returns the gain records the compiled stages read (``quavmj.controllers.records`
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, make_dataclass
 from typing import Sequence, Union
 
 import numpy as np
@@ -20,7 +20,7 @@ from quavmj.controllers.graph import LeaderGraph
 from quavmj.controllers.realizable.params import RealizableParams
 
 __all__ = [
-    "PAPER_OFFSETS", "ObserverParams", "PositionGains", "AttitudeGains", "TriggerParams",
+    "PAPER_OFFSETS", "ObserverParams", "LoopGains", "loop_gains", "PositionGains", "AttitudeGains", "TriggerParams",
     "FilterParams", "GuardParams", "ControllerGains", "FormationParams",
 ]
 
@@ -54,34 +54,34 @@ class ObserverParams:
     allow_non_hurwitz: bool = False
 
 
-@dataclass(frozen=True)
-class PositionGains:
-    """(36), (44), (45): k₁, k₂, β₁, β₂, δ_k, δ_c, δ_d, χ̄_p, ρ_p — each scalar, (N,) or (N,3)."""
-
-    k1: Num = 2.0
-    k2: Num = 5.0
-    beta1: Num = 0.5
-    beta2: Num = 0.5
-    delta_k: Num = 0.01
-    delta_c: Num = 1.5
-    delta_d: Num = 1.5
-    chibar: Num = 0.01
-    rho: Num = 0.1
+class LoopGains:
+    """The gains table of one of the paper's two backstepping loops (one type for both, built by
+    :func:`loop_gains`): in order the loop's two backstepping gains and two TBLF weights (named
+    per loop), then its adaptive law's δ_k, δ_c, δ_d and χ̄, ρ; each scalar, (N,) or (N,3).
+    The class attribute ``ROLES`` maps every field to the bound ``records.pack`` checks it
+    against: "gain" > 0, "leak" ≥ 0, "rate" > 1 (the adaptive law's δ_c, δ_d)."""
 
 
-@dataclass(frozen=True)
-class AttitudeGains:
-    """(57), (65), (66): k₃, k₄, β₃, β₄, δ_k, δ_c, δ_d, χ̄_Θ, ρ_Θ — each scalar, (N,) or (N,3)."""
+def loop_gains(name: str, doc: str, gains: tuple[str, str], weights: tuple[str, str],
+               defaults: tuple[float, float], chibar: float) -> type:
+    """A frozen dataclass ``name`` (a :class:`LoopGains`) with the fields ``gains``, ``weights``
+    (defaults ``defaults``, 0.5), delta_k = 0.01, delta_c = delta_d = 1.5, ``chibar``, rho = 0.1."""
+    fields = [(gains[0], "Num", defaults[0]), (gains[1], "Num", defaults[1]), (weights[0], "Num", 0.5),
+              (weights[1], "Num", 0.5), ("delta_k", "Num", 0.01), ("delta_c", "Num", 1.5),
+              ("delta_d", "Num", 1.5), ("chibar", "Num", chibar), ("rho", "Num", 0.1)]
+    roles = {**dict.fromkeys((*gains, *weights), "gain"), "delta_k": "leak", "delta_c": "rate",
+             "delta_d": "rate", "chibar": "leak", "rho": "gain"}
+    cls = make_dataclass(name, fields, bases=(LoopGains,), frozen=True, namespace={"__doc__": doc, "ROLES": roles})
+    cls.__module__ = __name__  # found by pickle and typing.get_type_hints ("Num") like a written class
+    return cls
 
-    k3: Num = 10.0
-    k4: Num = 15.0
-    beta3: Num = 0.5
-    beta4: Num = 0.5
-    delta_k: Num = 0.01
-    delta_c: Num = 1.5
-    delta_d: Num = 1.5
-    chibar: Num = 0.5
-    rho: Num = 0.1
+
+PositionGains = loop_gains(
+    "PositionGains", "(36), (44), (45): k₁, k₂, β₁, β₂, δ_k, δ_c, δ_d, χ̄_p, ρ_p — each scalar, (N,) or (N,3).",
+    ("k1", "k2"), ("beta1", "beta2"), (2.0, 5.0), chibar=0.01)
+AttitudeGains = loop_gains(
+    "AttitudeGains", "(57), (65), (66): k₃, k₄, β₃, β₄, δ_k, δ_c, δ_d, χ̄_Θ, ρ_Θ — each scalar, (N,) or (N,3).",
+    ("k3", "k4"), ("beta3", "beta4"), (10.0, 15.0), chibar=0.5)
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ agent; switches are ints (numba compiles one kernel for every value).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import NamedTuple
 
@@ -20,7 +21,14 @@ import numpy as np
 
 from quavmj.controllers.graph import LeaderGraph
 from quavmj.controllers.observer import DISCRETISATIONS, check_hurwitz, switch_time
-from quavmj.controllers.params import FormationParams, ObserverParams, TriggerParams
+from quavmj.controllers.params import (
+    AttitudeGains,
+    FormationParams,
+    LoopGains,
+    ObserverParams,
+    PositionGains,
+    TriggerParams,
+)
 from quavmj.controllers.rows import ATT, EXT, OBS, POS, TRG, Z
 from quavmj.controllers.trigger import TRIGGER_MODES
 
@@ -245,6 +253,19 @@ def _trigger(prefix: str, t: TriggerParams, n: int) -> TriggerRecord:
     )
 
 
+#: The bound of each role of a backstepping loop's gains (``params.LoopGains.ROLES``).
+_ROLE_BOUNDS = {"gain": {"positive": True}, "leak": {"nonneg": True}, "rate": {"gt": 1.0}}
+
+
+def _loop_gains(prefix: str, gains: LoopGains, table: type, n: int) -> dict[str, np.ndarray]:
+    """A loop's gains table (a ``table``), every field broadcast to (N,3) and checked against its
+    role's bound."""
+    if not isinstance(gains, table):
+        raise ValueError(f"{prefix}: expected {table.__name__}, got {type(gains).__name__}")
+    return {f.name: _arr(f"{prefix}.{f.name}", getattr(gains, f.name), n, True, **_ROLE_BOUNDS[gains.ROLES[f.name]])
+            for f in dataclasses.fields(gains)}
+
+
 def _stack(cls, rows, fields: dict):
     """A record from named (N,3) fields, stacked in the order of ``rows`` (validated above)."""
     return cls(np.stack([fields[name] for name in rows._fields]))
@@ -269,25 +290,12 @@ def pack(p: FormationParams) -> FormationRecord:
     _, pin = p.graph.arrays()
     op = _observer("observer_p", p.observer_p, n, attitude=False)
     oa = _observer("observer_att", p.observer_att, n, attitude=True)
-    pos, att = p.position, p.attitude
-
-    def g3(prefix, obj, name, **kw):
-        return _arr(f"{prefix}.{name}", getattr(obj, name), n, True, **kw)
-
     position = _stack(PositionRecord, POS, dict(
-        k1=g3("position", pos, "k1", positive=True), k2=g3("position", pos, "k2", positive=True),
-        beta1=g3("position", pos, "beta1", positive=True), beta2=g3("position", pos, "beta2", positive=True),
-        delta_k=g3("position", pos, "delta_k", nonneg=True),
-        delta_c=g3("position", pos, "delta_c", gt=1.0), delta_d=g3("position", pos, "delta_d", gt=1.0),
-        chibar=g3("position", pos, "chibar", nonneg=True), rho=g3("position", pos, "rho", positive=True),
+        **_loop_gains("position", p.position, PositionGains, n),
         eta=_arr("filters.eta_p", p.filters.eta_p, n, True, ge=p.dt),
     ))
     attitude = _stack(AttitudeRecord, ATT, dict(
-        k3=g3("attitude", att, "k3", positive=True), k4=g3("attitude", att, "k4", positive=True),
-        beta3=g3("attitude", att, "beta3", positive=True), beta4=g3("attitude", att, "beta4", positive=True),
-        delta_k=g3("attitude", att, "delta_k", nonneg=True),
-        delta_c=g3("attitude", att, "delta_c", gt=1.0), delta_d=g3("attitude", att, "delta_d", gt=1.0),
-        chibar=g3("attitude", att, "chibar", nonneg=True), rho=g3("attitude", att, "rho", positive=True),
+        **_loop_gains("attitude", p.attitude, AttitudeGains, n),
         eta1=_arr("filters.eta_att1", p.filters.eta_att1, n, True, ge=p.dt),
         eta2=_arr("filters.eta_att2", p.filters.eta_att2, n, True, ge=p.dt),
     ))

@@ -67,6 +67,34 @@ def test_bad_parameters_raise_before_running(params, match):
         FormationController(params)
 
 
+#: The bounds of (36), (44), (45) and (57), (65), (66), written out: the gains, TBLF weights and ρ
+#: > 0, the leakage δ_k and χ̄ ≥ 0, the adaptive law's δ_c, δ_d > 1; (accepted, refused) values.
+_LOOP_BOUNDS = {"k": (1e-9, 0.0), "beta": (1e-9, 0.0), "rho": (1e-9, 0.0), "delta_k": (0.0, -1e-9),
+                "chibar": (0.0, -1e-9), "delta_c": (1.0 + 1e-9, 1.0), "delta_d": (1.0 + 1e-9, 1.0)}
+
+
+@pytest.mark.parametrize("loop, table", [("position", PositionGains), ("attitude", AttitudeGains)])
+def test_each_loop_gain_is_held_to_its_bound(loop, table):
+    """Both loops' tables are one type: every field, set alone on agent 1, passes at its bound's
+    edge and fails just past it with the field's scenario key and the agent named."""
+    import dataclasses
+
+    for f in dataclasses.fields(table):
+        role = f.name.rstrip("0123456789") if f.name[0] in "kb" else f.name
+        ok, bad = _LOOP_BOUNDS[role]
+        base = getattr(table(), f.name)
+        FormationParams(**{loop: table(**{f.name: [base, ok, base, base]})}).pack()
+        with pytest.raises(ValueError, match=rf"^{loop}\.{f.name}: value .* for agent 1, axis 0 must be"):
+            FormationParams(**{loop: table(**{f.name: [base, bad, base, base]})}).pack()
+    assert [f.name for f in dataclasses.fields(table)][:4] == (
+        ["k1", "k2", "beta1", "beta2"] if loop == "position" else ["k3", "k4", "beta3", "beta4"])
+
+
+def test_a_loop_given_the_other_loops_table_is_refused():
+    with pytest.raises(ValueError, match=r"^position: expected PositionGains, got AttitudeGains"):
+        FormationParams(position=AttitudeGains()).pack()
+
+
 def test_bad_observations_raise_in_reset():
     c = FormationController()
     with pytest.raises(ValueError, match=r"observation\.vel: shape"):
