@@ -3,6 +3,9 @@
 ς̇ = (α − ς)/η gives the derivative of a virtual control without differentiating it. The laws
 compute ς̇ (:func:`filter_rate`, stored in the state); :func:`filters_stage` advances the three
 filter states by one explicit step at the end of the controller step (README §11 step 10).
+The laws seed ς with α at the first step and store ς̇ themselves, written out at each filter:
+an inlined helper taking the state array measured 5-7 % slower on ``formation_step``
+(A/B of the compiled kernel, CPU time, N = 4 and 64, 2026-12-25).
 """
 
 from __future__ import annotations
