@@ -32,7 +32,7 @@ from quavmj.controllers.position import position_law
 from quavmj.controllers.realizable.gains import scale_to_lag, with_realizable_defaults
 from quavmj.controllers.realizable.records import PL, RealizableState, fill_plant, pack_realizable
 from quavmj.controllers.realizable.step import realizable_step
-from quavmj.controllers.records import FormationRecord, FormationState
+from quavmj.controllers.records import FormationRecord, FormationState, pack
 from quavmj.controllers.rows import ATT, EXT, Z
 from quavmj.controllers.signals import (
     C_E1,
@@ -125,7 +125,7 @@ class FormationController:
         self.params = params if params is not None else FormationParams()
         if self.params.variant == "realizable":
             self.params = with_realizable_defaults(self.params)
-        kp: FormationRecord = self.params.pack()
+        kp: FormationRecord = pack(self.params)
         self.n = kp.n
         self.dt = kp.h
         self.period = None  # every physics step: the observers and filters are discretised at h

@@ -3,7 +3,7 @@
 Every numeric field may be a scalar (all agents), a per-agent N-list or, where marked
 "(N,3)", a per-agent-and-axis nested list. The TOML key path is the field path, e.g.
 ``controller.observer_p.gamma = [1, 3, 1.5]`` or ``controller.position.k1 = [2, 2, 3, 2]``.
-``FormationParams.pack()`` broadcasts, validates (ValueError naming the field and agent) and
+``quavmj.controllers.records.pack(FormationParams)`` broadcasts, validates (ValueError naming the field and agent) and
 returns the gain records the compiled stages read (``quavmj.controllers.records``).
 """
 
@@ -176,10 +176,3 @@ class FormationParams(ControllerGains):
         return cls(offsets=offsets.tolist(),
                    graph=graph if graph is not None else LeaderGraph.tree(offsets.shape[0]),
                    constraints=StateConstraints.paper(offsets), **kw)
-
-    def pack(self):
-        """Validate and broadcast into the kernel's :class:`~quavmj.controllers.records.FormationRecord`
-        (ValueError names the field and agent)."""
-        from quavmj.controllers.records import pack
-
-        return pack(self)

@@ -79,7 +79,7 @@ from quavmj.controllers.baselines.pid_kernel import (  # the compiled part (re-e
     PIDState,
     pid_step,
 )
-from quavmj.controllers.baselines.pid_params import _AGENT_FIELDS, _AXIS_FIELDS, PIDParams
+from quavmj.controllers.baselines.pid_params import AGENT_FIELDS, AXIS_FIELDS, PIDParams
 from quavmj.controllers.interface import Airframe, Formation, Observation
 
 __all__ = ["PIDParams", "PIDController", "PIDGains", "PIDState", "pid_step", "SIGNAL_LAYOUT",
@@ -120,8 +120,8 @@ class PIDController(BaselineController):
     def __init__(self, params: PIDParams | None = None, formation: Formation | None = None) -> None:
         self._build(params, formation, pid_step, SIGNAL_LAYOUT, N_SIGNALS)
         p, n = self.params, self.n
-        self._axis = {name: _per_axis(name, getattr(p, name), n) for name, _, _ in _AXIS_FIELDS}
-        self._agent = {name: _per_agent(name, getattr(p, name), n) for name, _, _ in _AGENT_FIELDS}
+        self._axis = {name: _per_axis(name, getattr(p, name), n) for name, _, _ in AXIS_FIELDS}
+        self._agent = {name: _per_agent(name, getattr(p, name), n) for name, _, _ in AGENT_FIELDS}
 
     # ---- interface -----------------------------------------------------------------------
     def reset(self, t: float, obs: Observation, airframe: Airframe, h: float) -> None:

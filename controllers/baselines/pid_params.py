@@ -17,7 +17,7 @@ from quavmj.controllers.baselines.triggers import TRIGGERS, TwoLoopTrigger
 Num = float | tuple[float, ...]
 
 #: Fields given per world/body axis (scalar, (3,) or (N,3)) and their bound: (name, op, bound).
-_AXIS_FIELDS = (
+AXIS_FIELDS = (
     ("kp", ">=", 0.0), ("ki", ">=", 0.0), ("kd", ">=", 0.0), ("vel_max", ">", 0.0), ("int_p_limit", ">=", 0.0),
     ("k_att", ">", 0.0), ("rate_max", ">", 0.0), ("kp_rate", ">", 0.0), ("ki_rate", ">=", 0.0),
     ("kd_rate", ">=", 0.0), ("int_rate_limit", ">=", 0.0),
@@ -25,7 +25,7 @@ _AXIS_FIELDS = (
 #: Fields that may be +inf (the limit is off).
 _MAY_BE_INF = ("vel_max",)
 #: Fields given per agent (scalar or (N,)).
-_AGENT_FIELDS = (("psi_d", None, None), ("tilt_max", ">", 0.0), ("acc_z_min", ">", 0.0))
+AGENT_FIELDS = (("psi_d", None, None), ("tilt_max", ">", 0.0), ("acc_z_min", ">", 0.0))
 
 
 def _fail(name: str, what: str, value) -> None:
@@ -135,12 +135,12 @@ class PIDParams(TwoLoopTrigger):
     threshold: float | tuple[float, float] = (0.05, 2.0)
 
     def __post_init__(self) -> None:
-        for name, op, bound in _AXIS_FIELDS:
+        for name, op, bound in AXIS_FIELDS:
             a = _numeric(name, getattr(self, name))
             if a.ndim > 2 or (a.ndim >= 1 and a.shape[-1] != 3):
                 _fail(name, "must be a scalar, (3,) per axis or (N, 3)", getattr(self, name))
             _check_bound(name, a, op, bound)
-        for name, op, bound in _AGENT_FIELDS:
+        for name, op, bound in AGENT_FIELDS:
             a = _numeric(name, getattr(self, name))
             if a.ndim > 1:
                 _fail(name, "must be a scalar or (N,) per agent", getattr(self, name))

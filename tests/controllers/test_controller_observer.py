@@ -5,8 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from quavmj.controllers.observer import check_hurwitz, epsilon1, is_hurwitz, simulate_observer, switch_time
+from quavmj.controllers.observer import check_hurwitz, epsilon1, is_hurwitz, switch_time
+from quavmj.controllers.offline import simulate_observer
 from quavmj.controllers.params import FormationParams, ObserverParams
+from quavmj.controllers.records import pack
 
 H = 1e-3
 
@@ -66,11 +68,11 @@ def test_warm_start_does_not_peak():
 def test_paper_literal_gains_are_rejected_as_not_hurwitz(gamma):
     assert not is_hurwitz(gamma)
     with pytest.raises(ValueError, match=r"observer_p\.gamma.*agent 0.*not Hurwitz"):
-        FormationParams(observer_p=ObserverParams(gamma=gamma)).pack()
+        pack(FormationParams(observer_p=ObserverParams(gamma=gamma)))
     with pytest.raises(ValueError, match=r"observer_att\.gamma.*not Hurwitz"):
-        FormationParams(observer_att=ObserverParams(gamma=gamma, mode="fixed",
-                                                    innovation="hinv")).pack()
-    FormationParams(observer_p=ObserverParams(gamma=gamma, allow_non_hurwitz=True)).pack()
+        pack(FormationParams(observer_att=ObserverParams(gamma=gamma, mode="fixed",
+                                                    innovation="hinv")))
+    pack(FormationParams(observer_p=ObserverParams(gamma=gamma, allow_non_hurwitz=True)))
 
 
 def test_corrected_and_linear_readings_are_hurwitz():

@@ -17,6 +17,7 @@ from quavmj.controllers.params import (
     PositionGains,
     TriggerParams,
 )
+from quavmj.controllers.records import pack
 
 
 def _obs(pos=None, **kw):
@@ -29,7 +30,7 @@ def _obs(pos=None, **kw):
 
 def test_defaults_are_spec_table_and_broadcast_per_agent_and_axis():
     p = FormationParams(position=PositionGains(k1=[2, 2, 3, 2], k2=[[5, 5, 5]] * 3 + [[5, 5, 6]]))
-    kp = p.pack()
+    kp = pack(p)
     assert kp.n == 4 and kp.h == 0.001 and kp.g == 9.8
     np.testing.assert_array_equal(kp.position.k1[:, 0], [2, 2, 3, 2])
     assert kp.position.k2[3, 2] == 6 and kp.attitude.k3[0, 0] == 10 and kp.attitude.k4[0, 0] == 15
@@ -83,16 +84,16 @@ def test_each_loop_gain_is_held_to_its_bound(loop, table):
         role = f.name.rstrip("0123456789") if f.name[0] in "kb" else f.name
         ok, bad = _LOOP_BOUNDS[role]
         base = getattr(table(), f.name)
-        FormationParams(**{loop: table(**{f.name: [base, ok, base, base]})}).pack()
+        pack(FormationParams(**{loop: table(**{f.name: [base, ok, base, base]})}))
         with pytest.raises(ValueError, match=rf"^{loop}\.{f.name}: value .* for agent 1, axis 0 must be"):
-            FormationParams(**{loop: table(**{f.name: [base, bad, base, base]})}).pack()
+            pack(FormationParams(**{loop: table(**{f.name: [base, bad, base, base]})}))
     assert [f.name for f in dataclasses.fields(table)][:4] == (
         ["k1", "k2", "beta1", "beta2"] if loop == "position" else ["k3", "k4", "beta3", "beta4"])
 
 
 def test_a_loop_given_the_other_loops_table_is_refused():
     with pytest.raises(ValueError, match=r"^position: expected PositionGains, got AttitudeGains"):
-        FormationParams(position=AttitudeGains()).pack()
+        pack(FormationParams(position=AttitudeGains()))
 
 
 def test_bad_observations_raise_in_reset():

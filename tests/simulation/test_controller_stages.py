@@ -19,7 +19,7 @@ from quavmj.controllers.formation import store_stage
 from quavmj.controllers.observer import observe_attitude
 from quavmj.controllers.params import PAPER_OFFSETS, FormationParams
 from quavmj.controllers.position import position_law
-from quavmj.controllers.records import FormationState
+from quavmj.controllers.records import FormationState, pack
 from quavmj.controllers.signals import N_SIGNALS, SIGNAL_LAYOUT
 from quavmj.physics import reference_model as model
 
@@ -41,7 +41,7 @@ def _col(sig, name):
 def setup():
     """The paper's 4 agents near their references, with random small errors."""
     rng = np.random.default_rng(3)
-    P = FormationParams().pack()
+    P = pack(FormationParams())
     S = FormationState.zeros(4)
     evaluate_bounds(P.cons, T, S.bnd)
     leader_pos, leader_vel = np.array([0.3, 0.4, 0.13]), np.array([0.19, -0.05, 0.1])
@@ -164,7 +164,7 @@ def test_store_keeps_the_sample_and_drives_of_the_next_observer_step(setup):
 
 def test_attitude_observer_estimates_a_constant_disturbance():
     """The attitude ESO stage on exact rigid-body data: D̂_Θ converges to the true D₂."""
-    P = FormationParams().pack()
+    P = pack(FormationParams())
     n, h = 4, P.h
     S = FormationState.zeros(n)
     sig = np.zeros((n, N_SIGNALS))

@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[2]
 TESTS = ROOT / "tests"
 
 FOLDERS: dict[str, tuple[str, ...]] = {
-    "controllers": ("baseline_pid", "baseline_se3", "controller_barrier", "controller_closed_loop", "controller_constraints",
+    "controllers": ("baseline_lifecycle", "baseline_pid", "baseline_se3", "controller_barrier", "controller_closed_loop", "controller_constraints",
                     "controller_extraction", "controller_graph", "controller_kinematics", "controller_observer",
                     "controller_params", "controller_trigger", "conventions", "kernel_values", "permutation", "realizable",
                     "realizable_config", "realizable_loop"),
@@ -26,7 +26,7 @@ FOLDERS: dict[str, tuple[str, ...]] = {
                 "rotors", "scene", "sensing", "state"),
     "network": ("network", "command_stream"),
     "simulation": ("command_lag", "compile_notice", "constraint_reports", "controller_protocol", "controller_stages",
-                   "envelope", "first_run", "interruption", "kernels_are_used", "lean_runs", "memory_guard", "pipeline",
+                   "envelope", "first_run", "shared_loop", "interruption", "kernels_are_used", "lean_runs", "memory_guard", "pipeline",
                    "plugin_frictions", "reference_runs", "run_faults", "runner", "short_runs", "stage_values",
                    "summary_values"),
     "outputs": ("dir_locks", "files", "full_disk", "mcap_export", "recording", "recording_counts", "recording_run",
@@ -37,6 +37,7 @@ FOLDERS: dict[str, tuple[str, ...]] = {
              "train_hover", "vector_env"),
     "cli": ("bad_input", "cli", "error_hints", "out_dir"),
     "docs": ("docs_browser", "docs_code", "docs_generated", "docs_pointers", "docs_results", "readme", "readme_example"),
+    "bench": ("bench_cold",),
     "package": ("cache_privacy", "code_dirs_private", "compile_groups", "controller_layering", "errors", "layering",
                 "mutation_list", "public_api", "source_tree"),
 }

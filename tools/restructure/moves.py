@@ -111,8 +111,12 @@ _DOTTED = _pattern(".")
 _PATHS = _pattern("/", ".py")
 
 
+REWRITE_ONLY = False
+
+
 def _sub_dotted(m: re.Match[str]) -> str:
-    return MOVES[_ORDER[m.lastindex - 1]]
+    old = _ORDER[m.lastindex - 1]
+    return m.group(0) if REWRITE_ONLY and old in SELF_PACKAGED else MOVES[old]
 
 
 def _sub_path(m: re.Match[str]) -> str:
@@ -130,7 +134,8 @@ def _rewrite_from_imports(text: str) -> str:
     for node in ast.walk(tree):
         if not isinstance(node, ast.ImportFrom) or not node.module or node.level:
             continue
-        moved = [a for a in node.names if f"{node.module}.{a.name}" in MOVES]
+        moved = [a for a in node.names if f"{node.module}.{a.name}" in MOVES
+                 and not (REWRITE_ONLY and f"{node.module}.{a.name}" in SELF_PACKAGED)]
         if not moved:
             continue
         indent = re.match(r"\s*", lines[node.lineno - 1]).group(0)
@@ -150,6 +155,12 @@ def _rewrite_from_imports(text: str) -> str:
     return "".join(lines)
 
 
+#: Old modules that are now packages of their own name: after the move a bare reference to them names the
+#: package, so ``--rewrite-only`` leaves them alone (a stale ``from quavmj.simulation.stages import read_state``
+#: is found by tests/package/test_layering.py's "every import resolves").
+SELF_PACKAGED = frozenset(old for old, new in MOVES.items() if new.rpartition(".")[0] == old)
+
+
 def rewrite(text: str, is_py: bool) -> str:
     if is_py:
         text = _rewrite_from_imports(text)
@@ -162,7 +173,8 @@ def tracked_files() -> list[Path]:
     files = []
     for line in out.splitlines():
         p = ROOT / line
-        if p.suffix in TEXT_SUFFIXES and p.is_file() and not set(p.relative_to(ROOT).parts) & SKIP_DIRS:
+        if (p.suffix in TEXT_SUFFIXES and p.is_file() and not set(p.relative_to(ROOT).parts) & SKIP_DIRS
+                and p.parent != Path(__file__).resolve().parent):  # never these tools' own tables
             files.append(p)
     return files
 
@@ -186,6 +198,8 @@ def move() -> None:
 
 
 def main(argv: list[str]) -> int:
+    global REWRITE_ONLY
+    REWRITE_ONLY = "--rewrite-only" in argv
     if "--apply" in argv:
         move()
     if "--apply" in argv or "--rewrite-only" in argv:
