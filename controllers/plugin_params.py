@@ -1,7 +1,7 @@
 """Declared bounds of a controller's parameters: ``param(4.0, gt=0)`` in a ``Params`` dataclass.
 
 The testbed checks every declared bound of every controller's ``Params`` when it reads the
-scenario (``quavmj.config.controller_specs``), on a scalar or on each entry of a per-agent or
+scenario (``quavmj.config.tables.controller``), on a scalar or on each entry of a per-agent or
 per-axis array, and refuses a value outside them with one line naming the key, the entry and the
 bound: a controller need not write the checks itself (it may add its own in ``__post_init__``).
 A field written without ``param`` is checked only for its type.

@@ -37,8 +37,8 @@ __all__ = ["BUILTIN", "ENTRY_POINT_GROUP", "check_protocol", "params_type", "res
 
 #: Built-in kinds other than "formation" (whose table is the scenario's ControllerSpec).
 BUILTIN = {
-    "se3": "quavmj.controllers.baselines.se3:SE3Controller",
-    "pid": "quavmj.controllers.baselines.pid:PIDController",
+    "se3": "quavmj.controllers.baselines.se3.controller:SE3Controller",
+    "pid": "quavmj.controllers.baselines.pid.controller:PIDController",
 }
 ENTRY_POINT_GROUP = "quavmj.controllers"
 _REQUIRED = ("reset", "step")

@@ -1,7 +1,7 @@
 """Scenarios: one TOML file fixes a run (with its seed), validated before anything runs.
 
 The schema is the dataclass tree below (the ``[[disturbance]]`` tables in
-:mod:`quavmj.config.disturbance_specs`); the TOML key path is the field path
+:mod:`quavmj.config.tables.disturbance`); the TOML key path is the field path
 (``physics.timestep``, ``controller.params.observer_p.gamma``). A table's class that would share
 its name with the object it configures carries the suffix ``Spec`` (``ControllerSpec``,
 ``SinusoidsSpec``; ``LeaderSpec`` likewise). Every table and
@@ -30,8 +30,9 @@ import numpy as np
 import tomli_w
 
 from quavmj.config import inert
-from quavmj.config.controller_specs import ControllerSpec, PluginControllerSpec, plugin_controller
-from quavmj.config.disturbance_specs import (
+from quavmj.config.schema import Array, ConfigError, Needs, from_dict, key, replace_path, to_dict
+from quavmj.config.tables.controller import ControllerSpec, PluginControllerSpec, plugin_controller
+from quavmj.config.tables.disturbance import (
     ConstantWindSpec,
     DisturbanceSpec,
     DrydenWindSpec,
@@ -39,8 +40,7 @@ from quavmj.config.disturbance_specs import (
     SinusoidsSpec,
     StrongDisturbanceSpec,
 )  # fmt: skip
-from quavmj.config.schema import Array, ConfigError, Needs, from_dict, key, replace_path, to_dict
-from quavmj.config.sensing_specs import Network, Sensors, check_rates
+from quavmj.config.tables.sensing import Network, Sensors, check_rates
 from quavmj.controllers.constraints import PAPER_HALF_WIDTH, Bound, ConstraintGroup
 from quavmj.controllers.graph import LeaderGraph
 from quavmj.physics.airframes import RotorAirframe, load_airframe
@@ -385,8 +385,8 @@ class Scenario:
     controller: ControllerSpec | PluginControllerSpec = field(default_factory=ControllerSpec)
     output: Output = field(default_factory=Output)
     safety: Safety = field(default_factory=Safety)
-    sensors: Sensors = field(default_factory=Sensors)  # quavmj.config.sensing_specs (off: the exact state)
-    network: Network = field(default_factory=Network)  # quavmj.config.sensing_specs (off: ideal links)
+    sensors: Sensors = field(default_factory=Sensors)  # quavmj.config.tables.sensing (off: the exact state)
+    network: Network = field(default_factory=Network)  # quavmj.config.tables.sensing (off: ideal links)
 
     def __post_init__(self):
         if not self.duration > 0:

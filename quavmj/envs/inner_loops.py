@@ -27,7 +27,7 @@ import math
 import numba
 import numpy as np
 
-from quavmj.controllers.baselines.se3_kernel import (
+from quavmj.controllers.baselines.se3.kernel import (
     A_MIN_REL,
     C_WA,
     N_SIGNALS,

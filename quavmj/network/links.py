@@ -1,6 +1,6 @@
 """Directed links with latency, loss, range and capacity: the pure kernels of both channels.
 
-One :class:`LinkModel` (the numbers of a :class:`~quavmj.config.sensing_specs.LinkSpec`, in
+One :class:`LinkModel` (the numbers of a :class:`~quavmj.config.tables.sensing.LinkSpec`, in
 physics steps) is shared by every link of a channel; each link has its own random stream and its
 own in-flight slots in a :class:`Links` record. A packet sent at step ``s`` over link ``e``:
 
@@ -28,7 +28,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from quavmj.config.sensing_specs import JITTER_DISTRIBUTIONS, LinkSpec, steps_of
+from quavmj.config.tables.sensing import JITTER_DISTRIBUTIONS, LinkSpec, steps_of
 from quavmj.physics.random_streams import next_normal, next_uniform
 
 __all__ = ["LinkModel", "Links", "link_model", "make_links", "attempt", "enqueue", "deliver", "take_token",

@@ -31,7 +31,7 @@ from pathlib import Path
 
 from quavmj.config.scenario import Scenario
 from quavmj.config.schema import ConfigError
-from quavmj.config.sensing_specs import every_of, steps_of
+from quavmj.config.tables.sensing import every_of, steps_of
 
 __all__ = ["LIMIT_ENV", "Budget", "cgroup_room", "check", "estimate", "memory_limit", "out_of_memory", "scene_build_note"]
 

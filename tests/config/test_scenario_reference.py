@@ -13,9 +13,9 @@ import quavmj
 from quavmj.cli import main
 from quavmj.config import reference
 from quavmj.config.controller_kinds import BUILTIN
-from quavmj.config.disturbance_specs import DisturbanceSpec
 from quavmj.config.scenario import load_scenario, scenario_table
 from quavmj.config.schema import Array, key
+from quavmj.config.tables.disturbance import DisturbanceSpec
 from quavmj.physics.leader import LeaderSpec
 
 REPO = Path(__file__).resolve().parents[2]

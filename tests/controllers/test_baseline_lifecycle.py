@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quavmj.controllers.baselines.pid import PIDController, PIDParams
-from quavmj.controllers.baselines.se3 import SE3Controller, SE3Params
+from quavmj.controllers.baselines.pid.controller import PIDController, PIDParams
+from quavmj.controllers.baselines.se3.controller import SE3Controller, SE3Params
 from quavmj.controllers.baselines.triggers import TRIGGER_SIGNALS, TRIGGERS
 from quavmj.controllers.interface import Airframe, Formation, Observation
 

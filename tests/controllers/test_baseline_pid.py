@@ -1,4 +1,4 @@
-"""The cascaded PID baseline (controllers/baselines/pid.py) in closed loop on the eq.-(1) reference
+"""The cascaded PID baseline (controllers/baselines/pid/controller.py) in closed loop on the eq.-(1) reference
 model: RK4 of ``quavmj.physics.reference_model.rk4_step``, h = 1 ms, MuJoCo-free.
 
 The harness below builds a protocol-v2 ``Observation`` at every controller call (quat and R
@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from quavmj.controllers.baselines.pid import SIGNAL_LAYOUT, PIDController, PIDParams, pid_step
+from quavmj.controllers.baselines.pid.controller import SIGNAL_LAYOUT, PIDController, PIDParams, pid_step
 from quavmj.controllers.interface import Airframe, Formation, Observation
 from quavmj.physics import reference_model as model
 

@@ -1,4 +1,4 @@
-"""The SE(3) geometric tracking baseline (controllers/baselines/se3.py) in closed loop with the
+"""The SE(3) geometric tracking baseline (controllers/baselines/se3/controller.py) in closed loop with the
 reference model of eq. (1) (quavmj.physics.reference_model, RK4, h = 1 ms), MuJoCo-free.
 
 The harness below builds a protocol-v2 ``Observation`` every step (R from the Euler angles, a
@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from quavmj.controllers.baselines.se3 import SIGNAL_LAYOUT, SE3Controller, SE3Params, se3_step
+from quavmj.controllers.baselines.se3.controller import SIGNAL_LAYOUT, SE3Controller, SE3Params, se3_step
 from quavmj.controllers.interface import Airframe, Formation, Observation
 from quavmj.physics.reference_model import rk4_step, rotation_matrix
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import quavmj
-from quavmj.config.sensing_specs import LinkSpec, LossSpec, RangeSpec
+from quavmj.config.tables.sensing import LinkSpec, LossSpec, RangeSpec
 from quavmj.network.links import (
     LOST,
     OUT_OF_RANGE,

@@ -47,7 +47,7 @@ def test_the_wheel_lists_every_package_folder():
 def test_the_mapped_packages_come_from_the_checkout_in_its_root():
     proc = _python(NO_EDITABLE + (
         "import importlib.resources as r, quavmj, quavmj.controllers, quavmj.experiments\n"
-        "import quavmj.controllers.interface, quavmj.controllers.baselines.se3\n"
+        "import quavmj.controllers.interface, quavmj.controllers.baselines.se3.controller\n"
         "print(quavmj.__file__); print(quavmj.controllers.__file__); print(quavmj.experiments.__file__)\n"
         "print(r.files('quavmj.assets') / 'quadrotor.xml'); print((r.files('quavmj.experiments') / 'paper.toml').is_file())\n"))
     assert proc.returncode == 0, proc.stderr

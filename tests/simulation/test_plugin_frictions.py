@@ -133,7 +133,7 @@ def test_the_documented_template_declares_its_bounds():
     code = re.search(r"```python\n(.*?)```", page, flags=re.DOTALL).group(1)
     scope: dict = {}
     exec(compile(code, "docs/controllers/index.md", "exec"), scope)  # noqa: S102
-    from quavmj.config.controller_specs import check_bounds
+    from quavmj.config.tables.controller import check_bounds
 
     with pytest.raises(ConfigError, match=r"controller.kd: must be > 0, got -1.0"):
         check_bounds(scope["HoverPD"].Params(kd=-1.0))

@@ -78,6 +78,18 @@ MOVES: dict[str, str] = {
     "quavmj.studies.plant_timing": "quavmj.bench.plant_timing",
     "quavmj.studies.env_timing": "quavmj.bench.env_timing",
     "quavmj.studies.hover_floor": "quavmj.bench.hover_floor",
+    # round 2: the baselines' families, the scenario's tables, the bench helper a branch added
+    "quavmj.controllers.baselines.pid": "quavmj.controllers.baselines.pid.controller",
+    "quavmj.controllers.baselines.pid_kernel": "quavmj.controllers.baselines.pid.kernel",
+    "quavmj.controllers.baselines.pid_params": "quavmj.controllers.baselines.pid.params",
+    "quavmj.controllers.baselines.se3": "quavmj.controllers.baselines.se3.controller",
+    "quavmj.controllers.baselines.se3_kernel": "quavmj.controllers.baselines.se3.kernel",
+    "quavmj.controllers.baselines.se3_params": "quavmj.controllers.baselines.se3.params",
+    "quavmj.config.controller_specs": "quavmj.config.tables.controller",
+    "quavmj.config.disturbance_specs": "quavmj.config.tables.disturbance",
+    "quavmj.config.sensing_specs": "quavmj.config.tables.sensing",
+    "quavmj.config.randomize_specs": "quavmj.config.tables.randomize",
+    "quavmj.studies.bench.cold": "quavmj.bench.cold",
 }
 
 #: Text files whose references are rewritten (besides *.py).
@@ -86,6 +98,10 @@ SKIP_DIRS = {".git", ".venv", "node_modules", "site", "runs", "__pycache__", "bu
 
 
 def _path(mod: str) -> str:
+    """The file of a dotted module name (quavmj.controllers lives in controllers/, quavmj.experiments in experiments/)."""
+    for pkg, folder in (("quavmj.controllers", "controllers"), ("quavmj.experiments", "experiments")):
+        if mod == pkg or mod.startswith(pkg + "."):
+            mod = folder + mod[len(pkg):]
     return mod.replace(".", "/") + ".py"
 
 
@@ -94,10 +110,15 @@ def _children(old: str) -> set[str]:
     return {n[len(old) + 1:].split(".")[0] for n in MOVES.values() if n.startswith(old + ".")}
 
 
+#: The moves this invocation rewrites: ``--apply`` the ones whose source is still there (a move made once is
+#: not made again: its old name may be a package's now), ``--rewrite-only`` all but the self-packaged ones.
+ACTIVE: dict[str, str] = dict(MOVES)
+
+
 def _pattern(sep: str, suffix: str = "") -> re.Pattern[str]:
     alts = []
-    for old in sorted(MOVES, key=len, reverse=True):
-        esc = re.escape(old.replace(".", sep)) + re.escape(suffix)
+    for old in sorted(ACTIVE, key=len, reverse=True):
+        esc = re.escape(_path(old)) if sep == "/" else re.escape(old.replace(".", sep)) + re.escape(suffix)
         kids = _children(old)
         names = "(?:" + "|".join(map(re.escape, sorted(kids))) + r")\b"
         # ``old.child`` and ``from old import child`` already name the new package
@@ -106,21 +127,23 @@ def _pattern(sep: str, suffix: str = "") -> re.Pattern[str]:
     return re.compile("|".join(f"({a})" for a in alts))
 
 
-_ORDER = sorted(MOVES, key=len, reverse=True)
-_DOTTED = _pattern(".")
-_PATHS = _pattern("/", ".py")
+def _build(active: dict[str, str]) -> None:
+    global ACTIVE, _ORDER, _DOTTED, _PATHS
+    ACTIVE = active
+    _ORDER = sorted(ACTIVE, key=len, reverse=True)
+    _DOTTED = _pattern(".")
+    _PATHS = _pattern("/", ".py")
 
 
-REWRITE_ONLY = False
+_build(dict(MOVES))
 
 
 def _sub_dotted(m: re.Match[str]) -> str:
-    old = _ORDER[m.lastindex - 1]
-    return m.group(0) if REWRITE_ONLY and old in SELF_PACKAGED else MOVES[old]
+    return ACTIVE[_ORDER[m.lastindex - 1]]
 
 
 def _sub_path(m: re.Match[str]) -> str:
-    return _path(MOVES[_ORDER[m.lastindex - 1]])
+    return _path(ACTIVE[_ORDER[m.lastindex - 1]])
 
 
 def _rewrite_from_imports(text: str) -> str:
@@ -134,8 +157,7 @@ def _rewrite_from_imports(text: str) -> str:
     for node in ast.walk(tree):
         if not isinstance(node, ast.ImportFrom) or not node.module or node.level:
             continue
-        moved = [a for a in node.names if f"{node.module}.{a.name}" in MOVES
-                 and not (REWRITE_ONLY and f"{node.module}.{a.name}" in SELF_PACKAGED)]
+        moved = [a for a in node.names if f"{node.module}.{a.name}" in ACTIVE]
         if not moved:
             continue
         indent = re.match(r"\s*", lines[node.lineno - 1]).group(0)
@@ -145,7 +167,7 @@ def _rewrite_from_imports(text: str) -> str:
             names = ", ".join(a.name + (f" as {a.asname}" if a.asname else "") for a in kept)
             out.append(f"{indent}from {node.module} import {names}\n")
         for a in moved:
-            new = MOVES[f"{node.module}.{a.name}"]
+            new = ACTIVE[f"{node.module}.{a.name}"]
             parent, _, leaf = new.rpartition(".")
             local = a.asname or a.name
             out.append(f"{indent}from {parent} import {leaf}" + (f" as {local}" if local != leaf else "") + "\n")
@@ -198,10 +220,11 @@ def move() -> None:
 
 
 def main(argv: list[str]) -> int:
-    global REWRITE_ONLY
-    REWRITE_ONLY = "--rewrite-only" in argv
     if "--apply" in argv:
+        _build({old: new for old, new in MOVES.items() if (ROOT / _path(old)).exists()})
         move()
+    elif "--rewrite-only" in argv:
+        _build({old: new for old, new in MOVES.items() if old not in SELF_PACKAGED})
     if "--apply" in argv or "--rewrite-only" in argv:
         changed = 0
         for p in tracked_files():

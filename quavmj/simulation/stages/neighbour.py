@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from quavmj.config.sensing_specs import every_of
+from quavmj.config.tables.sensing import every_of
 from quavmj.controllers.interface import NeighbourChannel
 from quavmj.network.connectivity import leader_reaches_all
 from quavmj.network.links import (

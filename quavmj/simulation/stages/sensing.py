@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from quavmj.config.sensing_specs import every_of, steps_of
+from quavmj.config.tables.sensing import every_of, steps_of
 from quavmj.physics.random_streams import stream_keys
 from quavmj.physics.sensors import gyro_sample, mocap_sample
 from quavmj.simulation.memory import log_zeros

@@ -72,14 +72,14 @@ from __future__ import annotations
 import numpy as np
 
 from quavmj.controllers.baselines.lifecycle import BaselineController
-from quavmj.controllers.baselines.pid_kernel import (  # the compiled part (re-exported)
+from quavmj.controllers.baselines.pid.kernel import (  # the compiled part (re-exported)
     N_SIGNALS,
     SIGNAL_LAYOUT,
     PIDGains,
     PIDState,
     pid_step,
 )
-from quavmj.controllers.baselines.pid_params import AGENT_FIELDS, AXIS_FIELDS, PIDParams
+from quavmj.controllers.baselines.pid.params import AGENT_FIELDS, AXIS_FIELDS, PIDParams
 from quavmj.controllers.interface import Airframe, Formation, Observation
 
 __all__ = ["PIDParams", "PIDController", "PIDGains", "PIDState", "pid_step", "SIGNAL_LAYOUT",

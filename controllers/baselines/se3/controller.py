@@ -57,7 +57,7 @@ import numpy as np
 
 from quavmj.controllers.baselines.kernel_step import rotation_into
 from quavmj.controllers.baselines.lifecycle import BaselineController
-from quavmj.controllers.baselines.se3_kernel import (  # the compiled part (re-exported)
+from quavmj.controllers.baselines.se3.kernel import (  # the compiled part (re-exported)
     A_MIN_REL,
     N_SIGNALS,
     SIGNAL_LAYOUT,
@@ -65,7 +65,7 @@ from quavmj.controllers.baselines.se3_kernel import (  # the compiled part (re-e
     SE3State,
     se3_step,
 )
-from quavmj.controllers.baselines.se3_params import SE3Params
+from quavmj.controllers.baselines.se3.params import SE3Params
 from quavmj.controllers.interface import Airframe, Formation, Observation
 
 __all__ = ["SE3Params", "SE3Controller", "SE3Record", "SE3State", "se3_step", "SIGNAL_LAYOUT",
