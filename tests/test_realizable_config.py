@@ -44,3 +44,21 @@ def test_the_controller_is_told_the_command_links_delay():
     assert onboard.params.command_delay == 0.0 and onboard.kernel_args[2].delay == 0
     paper = build_controller(quavmj.load_scenario("paper"))
     assert len(paper.kernel_args) == 2  # the published design's kernel and records, as before
+
+
+def test_the_controller_is_told_the_ideal_airframes_command_lag():
+    """airframe.command_lag (lag_stage) reaches the controller as its actuator lag tau_m, as a rotor
+    airframe's tau_m does; without it the ideal airframe has no lag to invert (None, as before)."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from quavmj.simulation.controller_binding import airframe
+
+    w = SimpleNamespace(mass=np.full(4, 1.4), inertia=np.ones((4, 3)), thrust_max=np.full(4, 40.0),
+                        torque_max=np.ones((4, 3)))
+    lagged = airframe(w, quavmj.load_scenario("paper", {"airframe.command_lag": 0.013}))
+    assert lagged.tau_m.tolist() == [0.013] * 4 and lagged.allocation is None
+    assert airframe(w, quavmj.load_scenario("paper")).tau_m is None
+    rotors = airframe(w, quavmj.load_scenario("paper", {"airframe.model": "rotors", "airframe.tau_m": 0.04}))
+    assert rotors.tau_m.tolist() == [0.04] * 4

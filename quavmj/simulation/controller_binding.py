@@ -37,11 +37,13 @@ def observation(w: StepData, k: int) -> Observation:
 
 def airframe(w: StepData, sc: Scenario) -> Airframe:
     """The plant as the controller may know it; a rotor airframe adds its mixer and lag as numbers
-    (the lag: the mean of the spin-up and spin-down time constants, equal in the shipped presets)."""
+    (the lag: the mean of the spin-up and spin-down time constants, equal in the shipped presets);
+    the ideal airframe with ``airframe.command_lag`` > 0 adds that lag as ``tau_m``."""
     base = Airframe(w.mass.copy(), w.inertia.copy(), w.thrust_max.copy(), w.torque_max.copy(),
                     float(sc.physics.gravity))
-    if sc.airframe.model != "rotors":
-        return base
+    if sc.airframe.model != "rotors":  # the ideal airframe's command lag (lag_stage) is its actuator lag
+        lag = float(sc.airframe.command_lag)
+        return base._replace(tau_m=np.full(w.mass.shape[0], lag)) if lag > 0 else base
     rotors, n = sc.airframe.rotors(), w.mass.shape[0]
     return base._replace(allocation=np.ascontiguousarray(np.broadcast_to(rotors.A, (n, 4, 4))),
                          rotor_f_max=np.full(n, rotors.f_max),
