@@ -28,7 +28,8 @@ def test_the_resolved_scenario_states_the_variants_gains():
     real = quavmj.load_scenario("paper", {"controller.variant": "realizable", "controller.position.k2": 3.0})
     c = real.controller
     assert (c.position.k1, c.position.k2, c.attitude.k3, c.attitude.k4) == (1.0, 3.0, 4.0, 20.0)
-    assert c.guards.tilt_max == pytest.approx(0.75 * math.pi / 6)
+    assert c.guards.tilt_max == pytest.approx(0.6 * math.pi / 6)
+    assert (c.observer_p.mode, c.observer_att.mode) == ("fixed", "fixed")  # README §16.6
     assert (c.filters.eta_att1, c.filters.eta_att2, c.filters.eta_p) == (0.05, 0.03, 0.02)
 
 

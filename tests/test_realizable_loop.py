@@ -94,3 +94,38 @@ def test_the_lag_inversion_carries_a_100_ms_actuator_lag():
     rate loop capped at k₄ = 7.25), converges to the formation."""
     told = fly(FormationController(_params()), 6.0, tau=0.1)
     assert np.isfinite(told).all() and told[-500:].max() < 0.02, told[-500:].max()
+
+
+def test_the_thrust_lag_is_inverted_through_its_command_filter():
+    """README §16.3 on the thrust: step 0 commands F_d(0) (filter started at it, lag model empty);
+    step 1, with the lag model at F_d(0) and the filter not yet moved, c = F_d(0) + (τ/η)(F_d(1) − F_d(0)).
+    F_d is what the same controller commands with the inversion off (identical up to step 1)."""
+    from quavmj.controllers.realizable.params import RealizableParams
+
+    tau, eta, n, h = 0.05, 0.01, 4, 0.001
+
+    def two_steps(invert):
+        from quavmj.controllers.params import TriggerParams
+
+        ctrl = FormationController(_params(realizable=RealizableParams(eta_cmd=eta, thrust_lag=invert),
+                                           trigger_p=TriggerParams(mode="time")))  # F moves every step
+        af = Airframe(np.full(n, M), np.tile(J, (n, 1)), np.full(n, 1e6), np.full((n, 3), 1e6), 9.8,
+                      tau_m=np.full(n, tau))
+        x = np.zeros((n, 12))
+        x[:, 0:3] = np.asarray(ctrl.params.offsets) + np.array([0.05, -0.05, 0.02])
+        x[:, 8] = 0.5
+        F, tq, out = np.zeros(n), np.zeros((n, 3)), []
+        for k in range(2):
+            y0, y0d, y0dd = leader(k * h)
+            obs = Observation(x[:, 0:3].copy(), x[:, 3:6].copy(), x[:, 6:9].copy(), x[:, 9:12].copy(), y0, y0d,
+                              np.zeros((n, 4)), np.zeros((n, 3, 3)), y0dd)
+            if k == 0:
+                ctrl.reset(0.0, obs, af, h)
+            ctrl.step(k, k * h, obs, F, tq)
+            out.append(F.copy())
+        return out
+
+    (f0, f1), (c0, c1) = two_steps(False), two_steps(True)
+    assert abs(f1[0] - f0[0]) > 1e-3  # agent 0's desired thrust moved (the others rest): the lead is exercised
+    np.testing.assert_allclose(c0, f0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(c1, f0 + (tau / eta) * (f1 - f0), rtol=1e-9, atol=1e-12)

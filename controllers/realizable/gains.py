@@ -7,8 +7,10 @@ What changes is the loop separation: the paper's rate loop (k₄ = 15) is 1.5× 
 (k₃ = 10), and its DSC filters (η = 20 ms, 10 ms) differentiate the triggered, piecewise-constant
 Σ_d into angular-acceleration spikes the rotors cannot give. The variant keeps each loop ≥ 2× slower
 than the one inside it: position (k₁, k₂) = (1, 2), attitude k₃ = 4, rate k₄ = 20 [1/s], filters
-η = 50 ms and 30 ms, and a tilt guard of 0.75·π/6 (a 25 % reserve on the π/6 attitude bound for the
-overshoot a torque-limited attitude loop has).
+η = 50 ms and 30 ms, a tilt guard of 0.6·π/6 (a 40 % reserve on the π/6 attitude bound for the
+overshoot a torque- and lag-limited attitude loop has), and the observers at their final gain ε₀
+from t = 0 (mode "fixed": the TGESO's ramp ε(t) = 3^{2t} leaves D̂ unlearned for ~1 s and sweeps
+its lightly damped mode through the loops' bandwidth; README §16.6).
 """
 
 from __future__ import annotations
@@ -29,7 +31,9 @@ REALIZABLE_DEFAULTS = {
     ("attitude", "k4"): 20.0,
     ("filters", "eta_att1"): 0.05,
     ("filters", "eta_att2"): 0.03,
-    ("guards", "tilt_max"): 0.75 * math.pi / 6.0,
+    ("guards", "tilt_max"): 0.6 * math.pi / 6.0,
+    ("observer_p", "mode"): "fixed",
+    ("observer_att", "mode"): "fixed",
 }
 
 

@@ -14,13 +14,17 @@ class RealizableParams:
     lag_gain: λτ_m, the rate of the actuator-error dynamics ė_τ = −λ e_τ in units of 1/τ_m (1: the
     exact inverse of the lag). aw_rate: c [1/s] of the anti-windup auxiliary systems (README §16.2).
     aw_gain: how much of the auxiliary state the laws take back (1: the full k₂ζ_p, k₄ζ_Θ).
-    predictor: predict the state over the command-link delay (README §16.4)."""
+    predictor: predict the state over the command-link delay (README §16.4).
+    thrust_lag: invert the lag on the collective thrust too, through its own command filter
+    (README §16.3: without it the lag leaves a tracking error ≈ τ_m ḋ/(k₁k₂) under a changing
+    disturbance d)."""
 
     eta_cmd: float = 0.01
     lag_gain: float = 1.0
     aw_rate: float = 20.0
     aw_gain: float = 1.0
     predictor: bool = True
+    thrust_lag: bool = True
 
     def check(self, dt: float) -> None:
         """ValueError naming the field for a value outside its range."""

@@ -56,6 +56,7 @@ DOCS: dict[type, dict[str, tuple[str, str, str]]] = {
         "aw_rate": ("1/s", "scalar", "decay rate c of the anti-windup auxiliary systems (§16.2)"),
         "aw_gain": ("", "scalar", "share of the auxiliary state the laws take back (1: k zeta)"),
         "predictor": ("", "", "predict the state over the command link's fixed delay (§16.4)"),
+        "thrust_lag": ("", "", "invert the actuator lag on the collective thrust too (its own command filter, §16.3)"),
     },
     ObserverParams: {
         "gamma": ("", "(3,) or (N,3)", "ESO gains (g1, g2, g3), L_j = g_j eps^j (must be Hurwitz)"),
