@@ -27,13 +27,13 @@ from quavmj.controllers.filters import filters_stage
 from quavmj.controllers.interface import Airframe, NeighbourChannel, Observation
 from quavmj.controllers.kinematics import CPHI, CPSI, CTH, SPHI, SPSI, STH, thrust_axis3
 from quavmj.controllers.observer import observe_attitude, observe_position
-from quavmj.controllers.params import FormationParams
+from quavmj.controllers.params import FormationParams, TriggerParams
 from quavmj.controllers.position import position_law
-from quavmj.controllers.realizable.gains import scale_to_lag, with_realizable_defaults
+from quavmj.controllers.realizable.gains import scale_to_lag, trigger_threshold, with_realizable_defaults
 from quavmj.controllers.realizable.records import PL, RealizableState, fill_plant, pack_realizable
 from quavmj.controllers.realizable.step import realizable_step
 from quavmj.controllers.records import FormationRecord, FormationState
-from quavmj.controllers.rows import ATT, EXT, Z
+from quavmj.controllers.rows import ATT, EXT, POS, TRG, Z
 from quavmj.controllers.signals import (
     C_E1,
     C_EA,
@@ -148,6 +148,7 @@ class FormationController:
             self._real = (rr, RealizableState.zeros(kp.n, rr.delay))
             self.kernel = realizable_step
             self._k34 = kp.attitude.gains[[ATT.k3, ATT.k4]].copy()
+            self._chi0 = kp.trigger_att.params[TRG.chi].copy()
             self.kernel_args = (kp, self._state, *self._real)
 
     # ---- interface -----------------------------------------------------------------------
@@ -168,6 +169,13 @@ class FormationController:
             q = self.kernel_args[0].attitude.gains  # README §16.6: the rate loop against the lag, from the params
             q[ATT.k3], q[ATT.k4] = self._k34
             scale_to_lag(q, ATT.k3, ATT.k4, self._real[0].plant[PL.tau])
+            kp, tp = self.kernel_args[0], self.params.trigger_att  # README §16.7: χ_Θ from the gains
+            kp.trigger_att.params[TRG.chi] = self._chi0
+            budget = self.params.realizable.trigger_budget
+            if budget > 0 and tp.mode == "aetm" and np.all(np.asarray(tp.chi) == TriggerParams().chi):
+                p = kp.position.gains
+                kp.trigger_att.params[TRG.chi] = trigger_threshold(self._chi0, p[POS.k1], p[POS.k2], q[ATT.k3],
+                                                                   q[ATT.k4], float(airframe.gravity), budget)
             for a in self._real[1]:
                 a[...] = 0
         obs = self._check_obs(obs)

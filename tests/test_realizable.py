@@ -158,3 +158,43 @@ def test_the_rate_loop_is_capped_against_the_lag():
     np.testing.assert_allclose(g[1, 1:], 20.0)  # 0.725 / 0.02 = 36 > 20: not capped; τ = 0: never
     np.testing.assert_allclose(g[0, 1:], 4.0)
     assert (g[2:] == 1.0).all()  # no other row touched
+
+
+def test_the_attitude_trigger_floor_follows_the_loop_gains():
+    """README §16.7 by hand: χ_Θ = (1 + k₃k₄)(1 + k₁k₂)·budget/g on the slowest axis, never below the
+    paper's χ; at the variant's gains (1, 2, 4, 20) and 5 mm: 81·3·0.005/9.8 = 0.12398 rad/s²."""
+    from quavmj.controllers.realizable.gains import trigger_threshold
+
+    one = np.ones((2, 3))
+    k4 = np.array([[20.0, 20.0, 20.0], [5.0, 20.0, 20.0]])  # agent 1's slowest axis: k₃k₄ = 4·5 = 20
+    chi = trigger_threshold(np.full(2, 0.03), one, 2 * one, 4 * one, k4, 9.8, 0.005)
+    np.testing.assert_allclose(chi, [81 * 3 * 0.005 / 9.8, 21 * 3 * 0.005 / 9.8], rtol=1e-12)
+    assert trigger_threshold(np.full(2, 0.03), one, 2 * one, one, one, 9.8, 0.005).tolist() == [0.03, 0.03]
+
+
+def test_the_variant_sets_its_trigger_floor_at_reset_only_where_chi_is_the_papers():
+    """The record's χ_Θ after reset: the formula at the gains the lag left (k₄ = 0.725/τ_m), the user's χ
+    kept, the paper variant untouched."""
+    from quavmj.controllers.formation import FormationController
+    from quavmj.controllers.interface import Airframe, Observation
+    from quavmj.controllers.params import FormationParams, TriggerParams
+    from quavmj.controllers.rows import TRG
+
+    def chi_after_reset(params, tau):
+        ctrl = FormationController(params)
+        n = ctrl.n
+        af = Airframe(np.full(n, 1.4), np.tile([0.0211, 0.0219, 0.0366], (n, 1)), np.full(n, 1e3),
+                      np.full((n, 3), 1e3), 9.8, tau_m=np.full(n, tau))
+        pos = np.asarray(ctrl.params.offsets, float)
+        obs = Observation(pos, np.zeros((n, 3)), np.tile([0, 0, 0.5], (n, 1)), np.zeros((n, 3)), np.zeros(3),
+                          np.zeros(3), np.zeros((n, 4)), np.zeros((n, 3, 3)), np.zeros(3))
+        ctrl.reset(0.0, obs, af, ctrl.dt)
+        return ctrl.kernel_args[0].trigger_att.params[TRG.chi]
+
+    k4 = 0.725 / 0.065
+    k3 = 4.0 * k4 / 20.0
+    np.testing.assert_allclose(chi_after_reset(FormationParams(variant="realizable"), 0.065),
+                               (1 + k3 * k4) * 3 * 0.005 / 9.8, rtol=1e-12)
+    user = FormationParams(variant="realizable", trigger_att=TriggerParams(chi=0.05))
+    assert np.all(chi_after_reset(user, 0.0) == 0.05)
+    assert np.all(FormationController(FormationParams()).kernel_args[0].trigger_att.params[TRG.chi] == 0.03)

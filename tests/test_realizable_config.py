@@ -20,6 +20,8 @@ def test_variant_and_settings_are_checked_with_the_key_named():
         quavmj.load_scenario("paper", {"controller.variant": "realizable", "controller.realizable.aw_rate": 0.0})
     with pytest.raises(ConfigError, match=r"controller.realizable.eta_cmd: -1.0 must be > 0 s"):
         quavmj.load_scenario("paper", {"controller.realizable.eta_cmd": -1.0})
+    with pytest.raises(ConfigError, match=r"controller.realizable.trigger_budget: -0.001 must be >= 0 m"):
+        quavmj.load_scenario("paper", {"controller.realizable.trigger_budget": -0.001})
 
 
 def test_the_resolved_scenario_states_the_variants_gains():

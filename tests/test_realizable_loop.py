@@ -62,8 +62,11 @@ def _params(**kw):
 
 def test_without_lag_delay_or_limits_the_variant_is_the_paper_law():
     """No lag, no delay, a set that never binds: the variant's command is the paper's kernel's (same
-    gains) to rounding (its drives are J·(J⁻¹τ) instead of u_Θ), so every mechanism is inert there."""
-    real = FormationController(_params())
+    gains, the trigger's floor left at the paper's χ) to rounding (its drives are J·(J⁻¹τ) instead of
+    u_Θ), so every mechanism is inert there."""
+    from quavmj.controllers.realizable.params import RealizableParams
+
+    real = FormationController(_params(realizable=RealizableParams(trigger_budget=0.0)))
     paper = FormationController(dataclasses.replace(real.params, variant="paper"))
     assert real.kernel is not paper.kernel
     e_real = fly(real, 0.6)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-__all__ = ["LAG_BANDWIDTH", "REALIZABLE_DEFAULTS", "scale_to_lag", "with_realizable_defaults"]
+__all__ = ["LAG_BANDWIDTH", "REALIZABLE_DEFAULTS", "scale_to_lag", "trigger_threshold", "with_realizable_defaults"]
 
 #: k₄τ_m at most: the rate loop's bandwidth against the inverted lag (README §16.6).
 LAG_BANDWIDTH = 0.725
@@ -66,3 +66,18 @@ def scale_to_lag(gains, k3, k4, tau):
     ratio = np.minimum(1.0, cap / gains[k4])
     gains[k4] *= ratio
     gains[k3] *= ratio
+
+
+def trigger_threshold(chi_paper, k1, k2, k3, k4, g, budget):
+    """The attitude AETM's floor χ_Θ per agent (N,) for a position-error budget ``budget`` [m] (README §16.7).
+
+    Between events the held u_Θ differs from ω_Θ by at most χ_Θ (+ σ₁/σ₂): an angular-acceleration
+    input δ on the attitude error chain ė₃ = −k₃e₃ + e₄, ė₄ = −k₄e₄ − e₃ + δ, whose static gain is
+    1/(1 + k₃k₄); the tilt error tilts the thrust, g e₃ of horizontal acceleration on the position
+    chain, static gain 1/(1 + k₁k₂). χ_Θ = (1 + k₃k₄)(1 + k₁k₂) budget / g keeps that worst case
+    (a δ of constant sign) at ``budget``; never below the paper's χ. ``k*`` (N,3), the slowest axis."""
+    import numpy as np
+
+    k12 = np.min(np.asarray(k1) * np.asarray(k2), axis=1)
+    k34 = np.min(np.asarray(k3) * np.asarray(k4), axis=1)
+    return np.maximum(chi_paper, (1.0 + k34) * (1.0 + k12) * budget / g)

@@ -17,7 +17,9 @@ class RealizableParams:
     predictor: predict the state over the command-link delay (README §16.4).
     thrust_lag: invert the lag on the collective thrust too, through its own command filter
     (README §16.3: without it the lag leaves a tracking error ≈ τ_m ḋ/(k₁k₂) under a changing
-    disturbance d)."""
+    disturbance d).
+    trigger_budget: the position error [m] the attitude AETM may cost at worst; sets its floor χ_Θ
+    from the loop gains where χ is the paper's (README §16.7; 0: the paper's χ)."""
 
     eta_cmd: float = 0.01
     lag_gain: float = 1.0
@@ -25,12 +27,15 @@ class RealizableParams:
     aw_gain: float = 1.0
     predictor: bool = True
     thrust_lag: bool = True
+    trigger_budget: float = 0.005
 
     def check(self, dt: float) -> None:
         """ValueError naming the field for a value outside its range."""
         for name, ok in (("eta_cmd", self.eta_cmd >= dt and self.eta_cmd > 0), ("lag_gain", self.lag_gain > 0),
-                         ("aw_rate", self.aw_rate > 0), ("aw_gain", self.aw_gain >= 0)):
+                         ("aw_rate", self.aw_rate > 0), ("aw_gain", self.aw_gain >= 0),
+                         ("trigger_budget", self.trigger_budget >= 0)):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
-                want = {"eta_cmd": f">= dt = {dt} s" if dt > 0 else "> 0 s", "lag_gain": "> 0", "aw_rate": "> 0 1/s", "aw_gain": ">= 0"}[name]
+                want = {"eta_cmd": f">= dt = {dt} s" if dt > 0 else "> 0 s", "lag_gain": "> 0", "aw_rate": "> 0 1/s", "aw_gain": ">= 0",
+                        "trigger_budget": ">= 0 m"}[name]
                 raise ValueError(f"realizable.{name}: {value!r} must be {want}")

@@ -57,6 +57,8 @@ DOCS: dict[type, dict[str, tuple[str, str, str]]] = {
         "aw_gain": ("", "scalar", "share of the auxiliary state the laws take back (1: k zeta)"),
         "predictor": ("", "", "predict the state over the command link's fixed delay (§16.4)"),
         "thrust_lag": ("", "", "invert the actuator lag on the collective thrust too (its own command filter, §16.3)"),
+        "trigger_budget": ("m", "scalar", "position error the attitude AETM may cost at worst: sets its floor chi "
+                           "from the loop gains where chi is the paper's (§16.7; 0: the paper's chi)"),
     },
     ObserverParams: {
         "gamma": ("", "(3,) or (N,3)", "ESO gains (g1, g2, g3), L_j = g_j eps^j (must be Hurwitz)"),
