@@ -101,16 +101,17 @@ def test_the_lag_inversion_carries_a_100_ms_actuator_lag():
 
 def test_the_thrust_lag_is_inverted_through_its_command_filter():
     """README §16.3 on the thrust: step 0 commands F_d(0) (filter started at it, lag model empty);
-    step 1, with the lag model at F_d(0) and the filter not yet moved, c = F_d(0) + (τ/η)(F_d(1) − F_d(0)).
+    step 1, with the lag model at F_d(0) and the filter not yet moved, c = F_d(0) + (τ/η)(F_d(1) − F_d(0)),
+    η = max(eta_cmd, τ/thrust_lead): the lead capped (here at 2.5 for τ = 50 ms, 5 for eta_cmd alone).
     F_d is what the same controller commands with the inversion off (identical up to step 1)."""
     from quavmj.controllers.realizable.params import RealizableParams
 
     tau, eta, n, h = 0.05, 0.01, 4, 0.001
 
-    def two_steps(invert):
+    def two_steps(lead):
         from quavmj.controllers.params import TriggerParams
 
-        ctrl = FormationController(_params(realizable=RealizableParams(eta_cmd=eta, thrust_lag=invert),
+        ctrl = FormationController(_params(realizable=RealizableParams(eta_cmd=eta, thrust_lead=lead),
                                            trigger_p=TriggerParams(mode="time")))  # F moves every step
         af = Airframe(np.full(n, M), np.tile(J, (n, 1)), np.full(n, 1e6), np.full((n, 3), 1e6), 9.8,
                       tau_m=np.full(n, tau))
@@ -128,7 +129,8 @@ def test_the_thrust_lag_is_inverted_through_its_command_filter():
             out.append(F.copy())
         return out
 
-    (f0, f1), (c0, c1) = two_steps(False), two_steps(True)
+    (f0, f1), (c0, c1), (d0, d1) = two_steps(0.0), two_steps(2.5), two_steps(10.0)
     assert abs(f1[0] - f0[0]) > 1e-3  # agent 0's desired thrust moved (the others rest): the lead is exercised
     np.testing.assert_allclose(c0, f0, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(c1, f0 + (tau / eta) * (f1 - f0), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(c1, f0 + 2.5 * (f1 - f0), rtol=1e-9, atol=1e-12)  # η_F = τ/2.5 = 20 ms
+    np.testing.assert_allclose(d1, f0 + (tau / eta) * (f1 - f0), rtol=1e-9, atol=1e-12)  # η_F = eta_cmd

@@ -30,7 +30,7 @@ __all__ = [
 #: constant τ_m [s], the exact per-step decay e^{−h/τ} and mean factor of the lag, the hover thrust.
 PL = namedtuple("Rows", "F_max t0 t1 t2 tau decay mean mass")(*range(8))
 #: rows of ``RealizableRecord.gains``
-RG = namedtuple("Rows", "eta_cmd lag_gain aw_rate aw_gain thrust_lag")(*range(5))
+RG = namedtuple("Rows", "eta_cmd lag_gain aw_rate aw_gain thrust_lead")(*range(5))
 MODE_BOX, MODE_ROTORS = 0, 1
 
 
@@ -50,7 +50,7 @@ class RealizableState(NamedTuple):
     head: np.ndarray  # (1,) int64 ring position of step k
     tf: np.ndarray  # (N,3) command-filter state of the desired torque [N m]
     tfd: np.ndarray  # (N,3) its rate [N m/s]
-    tF: np.ndarray  # (N,) command-filter state of the desired thrust [N] (thrust_lag)
+    tF: np.ndarray  # (N,) command-filter state of the desired thrust [N] (thrust_lead)
     tFd: np.ndarray  # (N,) its rate [N/s]
     zeta_p: np.ndarray  # (N,3) anti-windup state of the position loop [m/s]
     zeta_a: np.ndarray  # (N,3) anti-windup state of the attitude loop [rad/s]
@@ -73,7 +73,7 @@ def pack_realizable(p: RealizableParams, n: int, dt: float, delay_s: float) -> R
     if not (isinstance(delay_s, (int, float)) and math.isfinite(delay_s) and delay_s >= 0):
         raise ValueError(f"command_delay: {delay_s!r} must be a finite number >= 0 s")
     delay = math.floor(delay_s / dt + 0.5)
-    gains = np.array([p.eta_cmd, p.lag_gain, p.aw_rate, p.aw_gain, float(bool(p.thrust_lag))], dtype=float)
+    gains = np.array([p.eta_cmd, p.lag_gain, p.aw_rate, p.aw_gain, float(p.thrust_lead)], dtype=float)
     return RealizableRecord(gains, np.zeros((len(PL), n)), np.zeros((n, 4, 4)), np.zeros(n),
                             np.zeros(1, np.int64), delay, int(bool(p.predictor)))
 

@@ -127,10 +127,11 @@ def realize_stage(first, thrust, P, S, R, Q, signals):
         c1 = lag_inverse1(td1, Q.tf[i, 1], Q.tfd[i, 1], Q.wpred[i, 2], tau, lag_gain)
         c2 = lag_inverse1(td2, Q.tf[i, 2], Q.tfd[i, 2], Q.wpred[i, 3], tau, lag_gain)
         F = thrust[i]
-        if gn[RG.thrust_lag] > 0.0:  # the thrust's own command filter and lag inversion (§16.3)
+        lead = gn[RG.thrust_lead]
+        if lead > 0.0:  # the thrust's own command filter and lag inversion, lead τ_m/η_F ≤ lead (§16.3)
             if first:
                 Q.tF[i] = F
-            Q.tFd[i] = filter_rate1(F, Q.tF[i], eta)
+            Q.tFd[i] = filter_rate1(F, Q.tF[i], max(eta, tau / lead))
             F = lag_inverse1(F, Q.tF[i], Q.tFd[i], Q.wpred[i, 0], tau, lag_gain)
         if rotors:
             Fr, t0, t1, t2 = project_rotors(F, c0, c1, c2, R.Ainv, R.fmax[i], i, Q.work)

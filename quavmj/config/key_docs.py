@@ -56,7 +56,8 @@ DOCS: dict[type, dict[str, tuple[str, str, str]]] = {
         "aw_rate": ("1/s", "scalar", "decay rate c of the anti-windup auxiliary systems (§16.2)"),
         "aw_gain": ("", "scalar", "share of the auxiliary state the laws take back (1: k zeta)"),
         "predictor": ("", "", "predict the state over the command link's fixed delay (§16.4)"),
-        "thrust_lag": ("", "", "invert the actuator lag on the collective thrust too (its own command filter, §16.3)"),
+        "thrust_lead": ("", "scalar", "largest lead tau_m/eta of the thrust's lag inversion (its filter: "
+                        "max(eta_cmd, tau_m/thrust_lead), §16.3; 0: thrust not inverted)"),
         "trigger_budget": ("m", "scalar", "position error the attitude AETM may cost at worst: sets its floor chi "
                            "from the loop gains where chi is the paper's (§16.7; 0: the paper's chi)"),
     },
