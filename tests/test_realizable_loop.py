@@ -129,7 +129,7 @@ def test_the_thrust_lag_is_inverted_through_its_command_filter():
             out.append(F.copy())
         return out
 
-    (f0, f1), (c0, c1), (d0, d1) = two_steps(0.0), two_steps(2.5), two_steps(10.0)
+    (f0, f1), (c0, c1), (_, d1) = two_steps(0.0), two_steps(2.5), two_steps(10.0)
     assert abs(f1[0] - f0[0]) > 1e-3  # agent 0's desired thrust moved (the others rest): the lead is exercised
     np.testing.assert_allclose(c0, f0, rtol=0, atol=1e-12)
     np.testing.assert_allclose(c1, f0 + 2.5 * (f1 - f0), rtol=1e-9, atol=1e-12)  # η_F = τ/2.5 = 20 ms
