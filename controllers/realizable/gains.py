@@ -7,8 +7,10 @@ What changes is the loop separation: the paper's rate loop (k₄ = 15) is 1.5× 
 (k₃ = 10), and its DSC filters (η = 20 ms, 10 ms) differentiate the triggered, piecewise-constant
 Σ_d into angular-acceleration spikes the rotors cannot give. The variant keeps each loop ≥ 2× slower
 than the one inside it: position (k₁, k₂) = (1, 2), attitude k₃ = 4, rate k₄ = 20 [1/s], filters
-η = 50 ms and 30 ms, and a tilt guard of 0.75·π/6 (a 25 % reserve on the π/6 attitude bound for the
-overshoot a torque-limited attitude loop has).
+η = 50 ms and 30 ms, a tilt guard of 0.6·π/6 (a 40 % reserve on the π/6 attitude bound for the
+overshoot a torque- and lag-limited attitude loop has), and the observers at their final gain ε₀
+from t = 0 (mode "fixed": the TGESO's ramp ε(t) = 3^{2t} leaves D̂ unlearned for ~1 s and sweeps
+its lightly damped mode through the loops' bandwidth; README §16.6).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-__all__ = ["LAG_BANDWIDTH", "REALIZABLE_DEFAULTS", "scale_to_lag", "with_realizable_defaults"]
+__all__ = ["LAG_BANDWIDTH", "REALIZABLE_DEFAULTS", "scale_to_lag", "trigger_threshold", "with_realizable_defaults"]
 
 #: k₄τ_m at most: the rate loop's bandwidth against the inverted lag (README §16.6).
 LAG_BANDWIDTH = 0.725
@@ -29,7 +31,9 @@ REALIZABLE_DEFAULTS = {
     ("attitude", "k4"): 20.0,
     ("filters", "eta_att1"): 0.05,
     ("filters", "eta_att2"): 0.03,
-    ("guards", "tilt_max"): 0.75 * math.pi / 6.0,
+    ("guards", "tilt_max"): 0.6 * math.pi / 6.0,
+    ("observer_p", "mode"): "fixed",
+    ("observer_att", "mode"): "fixed",
 }
 
 
@@ -62,3 +66,18 @@ def scale_to_lag(gains, k3, k4, tau):
     ratio = np.minimum(1.0, cap / gains[k4])
     gains[k4] *= ratio
     gains[k3] *= ratio
+
+
+def trigger_threshold(chi_paper, k1, k2, k3, k4, g, budget):
+    """The attitude AETM's floor χ_Θ per agent (N,) for a position-error budget ``budget`` [m] (README §16.7).
+
+    Between events the held u_Θ differs from ω_Θ by at most χ_Θ (+ σ₁/σ₂): an angular-acceleration
+    input δ on the attitude error chain ė₃ = −k₃e₃ + e₄, ė₄ = −k₄e₄ − e₃ + δ, whose static gain is
+    1/(1 + k₃k₄); the tilt error tilts the thrust, g e₃ of horizontal acceleration on the position
+    chain, static gain 1/(1 + k₁k₂). χ_Θ = (1 + k₃k₄)(1 + k₁k₂) budget / g keeps that worst case
+    (a δ of constant sign) at ``budget``; never below the paper's χ. ``k*`` (N,3), the slowest axis."""
+    import numpy as np
+
+    k12 = np.min(np.asarray(k1) * np.asarray(k2), axis=1)
+    k34 = np.min(np.asarray(k3) * np.asarray(k4), axis=1)
+    return np.maximum(chi_paper, (1.0 + k34) * (1.0 + k12) * budget / g)

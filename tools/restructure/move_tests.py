@@ -36,7 +36,7 @@ FOLDERS: dict[str, tuple[str, ...]] = {
     "envs": ("env_action_types", "env_observation", "env_randomize", "env_values", "environment_failures", "envs",
              "train_hover", "vector_env"),
     "cli": ("bad_input", "cli", "error_hints", "out_dir"),
-    "docs": ("docs_browser", "docs_code", "docs_generated", "docs_pointers", "docs_results", "readme", "readme_example"),
+    "docs": ("realizable_docs", "docs_browser", "docs_code", "docs_generated", "docs_pointers", "docs_results", "readme", "readme_example"),
     "bench": ("bench_cold",),
     "package": ("cache_privacy", "code_dirs_private", "compile_groups", "controller_layering", "errors", "layering",
                 "mutation_list", "public_api", "source_tree"),
