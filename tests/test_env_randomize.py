@@ -189,3 +189,89 @@ def test_wind_without_drag_is_one_line():
     with pytest.raises(ConfigError, match=r"randomize.wind: wind acts through drag"):
         FormationEnv("hover", SHORT, randomize={"wind": (1.0, 2.0)})
     FormationEnv("hover", {**SHORT, "airframe.drag_lin": [0.2, 0.2, 0.1]}, randomize={"wind": (1.0, 2.0)})
+
+
+# -- the scenario's [randomize] table ---------------------------------------------------------
+
+TABLE_RANGES = {"mass": (0.8, 1.2), "inertia": (0.5, 2.0), "drag": (0.1, 0.3), "wind": (1.0, 3.0),
+                "sensor_noise": (0.001, 0.01), "latency": (0.002, 0.01), "loss": (0.1, 0.3)}
+
+
+def _toml_file(tmp_path, ranges: dict, extra: str = "") -> str:
+    body = "\n".join(f"{name} = [{lo!r}, {hi!r}]" for name, (lo, hi) in ranges.items())
+    path = tmp_path / "randomized.toml"
+    path.write_text(f'name = "hover"\nduration = 0.3\n[leader]\nkind = "hover"\nposition = [0.0, 0.0, 1.0]\n'
+                    f'[agents]\ninit_pos = [[1.0, -1.0, 1.0], [-1.0, 1.0, 1.0], [2.0, -2.0, 1.0], [-2.0, 2.0, 1.0]]\n'
+                    f'{extra}[randomize]\n{body}\n')
+    return str(path)
+
+
+def test_a_scenario_files_randomize_table_gives_the_episodes_of_the_argument(tmp_path):
+    """Metamorphic: the same ranges as a [randomize] table in a file or as ``randomize=`` on the built-in
+    hover scenario → the same draws and the same episode, bit for bit, for each seed."""
+    from_table = FormationEnv(_toml_file(tmp_path, TABLE_RANGES), action_type="attitude", reset_ranges=True)
+    from_arg = FormationEnv("hover", SHORT, action_type="attitude", reset_ranges=True, randomize=TABLE_RANGES)
+    assert from_table.episode.randomize == from_arg.episode.randomize == TABLE_RANGES
+    actions = np.random.default_rng(3).uniform(-0.3, 0.3, (10, 4, 4))
+    for seed in (4, 9):
+        runs = []
+        for env in (from_table, from_arg):
+            obs, info = env.reset(seed=seed)
+            rows = [obs] + [env.step(a)[0] for a in actions]
+            runs.append((np.array(rows), info["randomized"]))
+        np.testing.assert_array_equal(runs[0][0], runs[1][0])
+        assert runs[0][1].keys() == runs[1][1].keys() and {"mass", "latency", "wind"} <= runs[0][1].keys()
+        for key in runs[0][1]:
+            np.testing.assert_array_equal(runs[0][1][key], runs[1][1][key])
+    assert not np.array_equal(from_arg.reset(seed=4)[1]["randomized"]["mass"],
+                              from_arg.reset(seed=9)[1]["randomized"]["mass"])
+
+
+def test_the_argument_replaces_the_tables_entry_of_the_same_name(tmp_path):
+    env = FormationEnv(_toml_file(tmp_path, {"mass": (0.8, 1.2), "latency": (0.002, 0.01)}),
+                       randomize={"mass": (1.5, 1.5)})
+    assert env.episode.randomize == {"mass": (1.5, 1.5), "latency": (0.002, 0.01)}
+    _, info = env.reset(seed=0)
+    np.testing.assert_allclose(info["randomized"]["mass"], 1.5 * 1.4)
+    assert 0.002 <= info["randomized"]["latency"] <= 0.01
+
+
+def test_the_table_is_off_by_default_and_draws_nothing():
+    from quavmj.config.randomize_specs import Randomize
+    from quavmj.config.scenario import load_scenario
+
+    sc = load_scenario("hover")
+    assert sc.randomize == Randomize() and sc.randomize.ranges() == {}
+    assert scenario_table(sc)["randomize"] == {}  # to_dict leaves the unset keys out
+    _, info = FormationEnv("hover", SHORT).reset(seed=3)
+    assert "randomized" not in info
+
+
+@pytest.mark.parametrize("ranges, extra, match", [
+    ({"mass": (1.2, 0.8)}, "", r"^randomize.mass: low > high: \[1.2, 0.8\]$"),
+    ({"rotor_lag": (-0.01, 0.02)}, '[airframe]\nmodel = "rotors"\n', r"^randomize.rotor_lag: a negative lag"),
+    ({"gravity": (0.0, 1.0)}, "", r"^randomize.gravity: unknown key \(known: drag, inertia"),
+    ({"loss": (0.5, 1.5)}, "", r"^randomize.loss: a probability must be <= 1"),
+    ({"inertia": (0.0, 1.0)}, "", r"^randomize.inertia: must be > 0 factor"),
+    ({"rotor_lag": (0.01, 0.02)}, "", r"^randomize.rotor_lag: needs airframe.model = 'rotors'"),
+    ({"wind": (1.0, 2.0)}, "", r"^randomize.wind: wind acts through drag"),
+])
+def test_a_bad_randomize_table_is_one_line_naming_the_key(tmp_path, ranges, extra, match):
+    """Loading the file (as ``quavmj run`` / ``scenario check`` would) fails with the key, before any env."""
+    from quavmj.config.scenario import load_scenario
+
+    with pytest.raises(ConfigError, match=match) as err:
+        load_scenario(_toml_file(tmp_path, ranges, extra))
+    assert "\n" not in str(err.value)
+
+
+def test_a_table_that_is_not_two_numbers_is_one_line(tmp_path):
+    from quavmj.config.scenario import load_scenario
+
+    path = tmp_path / "bad.toml"
+    for body, match in (("mass = [0.8]", r"^randomize.mass: must be \[low, high\]"),
+                        ("mass = 0.8", r"^randomize.mass: "), ('mass = ["a", 1.0]', r"^randomize.mass")):
+        path.write_text(f"[randomize]\n{body}\n")
+        with pytest.raises(ConfigError, match=match) as err:
+            load_scenario(str(path))
+        assert "\n" not in str(err.value)

@@ -40,6 +40,7 @@ from quavmj.config.disturbance_specs import (
     StrongDisturbanceSpec,
 )  # fmt: skip
 from quavmj.config.schema import Array, ConfigError, Needs, from_dict, key, replace_path, to_dict
+from quavmj.config.randomize_specs import Randomize, check_against
 from quavmj.config.sensing_specs import Network, Sensors, check_rates
 from quavmj.controllers.constraints import PAPER_HALF_WIDTH, Bound, ConstraintGroup
 from quavmj.controllers.graph import LeaderGraph
@@ -387,6 +388,7 @@ class Scenario:
     safety: Safety = field(default_factory=Safety)
     sensors: Sensors = field(default_factory=Sensors)  # quavmj.config.sensing_specs (off: the exact state)
     network: Network = field(default_factory=Network)  # quavmj.config.sensing_specs (off: ideal links)
+    randomize: Randomize = field(default_factory=Randomize)  # quavmj.config.randomize_specs (the environments' only)
 
     def __post_init__(self):
         if not self.duration > 0:
@@ -413,6 +415,9 @@ class Scenario:
                 "duration", f"{self.duration} s is not a multiple of physics.timestep = {self.physics.timestep} s"
             )
         check_rates(self.sensors, self.network, self.physics.timestep)
+        if self.randomize != Randomize():
+            af = self.airframe
+            check_against(self.randomize.ranges(), af.model, any(v > 0 for v in (*af.drag_lin, *af.drag_quad)))
 
     @property
     def steps(self) -> int:

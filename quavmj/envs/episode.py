@@ -57,7 +57,9 @@ class EnvConfig:
             :mod:`quavmj.envs.action_types`.
         reset_ranges: the initial errors and disturbance phases ``reset`` draws from its seed
             (:class:`~quavmj.envs.randomize.ResetRanges`); ``None``: the scenario's own initial state.
-        randomize: ``{name: (low, high)}`` drawn per episode (:mod:`quavmj.envs.randomize`).
+        randomize: ``{name: (low, high)}`` drawn per episode (:mod:`quavmj.envs.randomize`), with the
+            scenario's ``[randomize]`` table (``quavmj.config.randomize_specs``): an entry here replaces
+            the table's of the same name.
     """
 
     control_period: float = 0.01
@@ -122,7 +124,7 @@ class Episode:
         self.n = self.base.n
         af = self.base.airframe
         has_drag = bool((np.asarray(af.drag_lin) > 0).any() or (np.asarray(af.drag_quad) > 0).any())
-        self.randomize = check_randomize(self.config.randomize, af.model, has_drag)
+        self.randomize = check_randomize(self.config.randomize, af.model, has_drag, self.base.randomize.ranges())
         self.action_type = self.config.action_type
         if self.action_type is None:  # today's: the airframe's own commands
             self.commands = "rotors" if self.base.airframe.model == "rotors" else "wrench"

@@ -8,7 +8,8 @@ scenario's own initial state, and every ``kind = "paper"`` disturbance term beco
 sinusoids with phases drawn U(0, 2π) per agent and axis, as the robustness atlas draws them per seed
 (``quavmj/studies/robustness_cells.py``; amplitudes and frequencies unchanged).
 
-**Domain randomisation** (``randomize={"name": (low, high), ...}``): per episode, U(low, high) of
+**Domain randomisation** (``randomize={"name": (low, high), ...}``, or the scenario's ``[randomize]``
+table of the same keys, ``quavmj.config.randomize_specs``): per episode, U(low, high) of
 
 =================  ==================================================  ===============================
 name               sets                                                unit, drawn
@@ -37,15 +38,11 @@ from numbers import Real
 
 import numpy as np
 
+from quavmj.config.randomize_specs import QUANTITIES, check_against, check_range
 from quavmj.config.schema import ConfigError
 from quavmj.physics.disturbances import PAPER_A1, PAPER_A2, PAPER_W1, PAPER_W2
 
 __all__ = ["QUANTITIES", "Draw", "ResetRanges", "check_randomize", "draw"]
-
-#: The domain-randomisation quantities, with their lower limit (inclusive unless said) and unit.
-QUANTITIES = {"mass": (0.0, "factor"), "inertia": (0.0, "factor"), "rotor_lag": (0.0, "s"), "drag": (0.0, "N s/m"),
-              "wind": (0.0, "m/s"), "sensor_noise": (0.0, "m"), "latency": (0.0, "s"), "loss": (0.0, "")}
-_STRICT = ("mass", "inertia")  # a factor of 0 is no airframe
 
 #: The seed stream of the draws (kept apart from the scenario's own ``seed`` draws).
 _STREAM = 0x45_4E_56  # "ENV"
@@ -70,38 +67,20 @@ class ResetRanges:
             raise ConfigError("reset_ranges.tilt", f"must be < 1 rad, got {self.tilt!r}")
 
 
-def check_randomize(randomize, airframe_model: str, has_drag: bool = True) -> dict[str, tuple[float, float]]:
+def check_randomize(randomize, airframe_model: str, has_drag: bool = True,
+                    table: dict[str, tuple[float, float]] | None = None) -> dict[str, tuple[float, float]]:
     """``{name: (low, high)}`` checked; a one-line ConfigError naming the entry otherwise.
-    ``has_drag``: the scenario's airframe has a drag coefficient > 0 (wind acts through drag)."""
+    ``has_drag``: the scenario's airframe has a drag coefficient > 0 (wind acts through drag).
+    ``table``: the scenario's ``[randomize]`` ranges (``Randomize.ranges()``, checked there); the
+    argument's entries replace the table's of the same name."""
+    out = dict(table or {})
     if randomize is None:
-        return {}
+        return out
     if not isinstance(randomize, dict):
         raise ConfigError("randomize", f"must be a table {{name: [low, high]}}, got {type(randomize).__name__}")
-    out = {}
     for name, rng in randomize.items():
-        where = f"randomize.{name}"
-        if name not in QUANTITIES:
-            raise ConfigError(where, f"unknown quantity (known: {', '.join(QUANTITIES)})")
-        if isinstance(rng, (str, bytes)) or not hasattr(rng, "__len__") or len(rng) != 2:
-            raise ConfigError(where, f"must be [low, high], got {rng!r}")
-        lo, hi = rng
-        for v in (lo, hi):
-            if isinstance(v, bool) or not isinstance(v, Real) or not math.isfinite(v):
-                raise ConfigError(where, f"must be two finite numbers [low, high], got {list(rng)!r}")
-        if lo > hi:
-            raise ConfigError(where, f"low > high: [{lo}, {hi}]")
-        floor, unit = QUANTITIES[name]
-        if lo < floor or (name in _STRICT and lo <= 0):
-            what = "a negative lag" if name == "rotor_lag" else f"must be {'>' if name in _STRICT else '>='} 0 {unit}"
-            raise ConfigError(where, f"{what}: [{lo}, {hi}]")
-        if name == "loss" and hi > 1:
-            raise ConfigError(where, f"a probability must be <= 1: [{lo}, {hi}]")
-        if name == "rotor_lag" and airframe_model != "rotors":
-            raise ConfigError(where, "needs airframe.model = 'rotors' (the ideal airframe has no rotor lag)")
-        out[name] = (float(lo), float(hi))
-    if "wind" in out and not has_drag and not ("drag" in out and out["drag"][0] > 0):
-        raise ConfigError("randomize.wind", "wind acts through drag: set airframe.drag_lin / drag_quad > 0 "
-                          "or randomize drag with low > 0")
+        out[name] = check_range(f"randomize.{name}", name, rng)
+    check_against(out, airframe_model, has_drag)
     return out
 
 
