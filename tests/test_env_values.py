@@ -35,6 +35,26 @@ def test_reward_by_hand_with_a_violated_margin():
     assert np.allclose(r_end, want - 10.0, rtol=0, atol=1e-12), f"terminating step {r_end.tolist()}"
 
 
+def test_distance_term_by_hand_and_its_slope_at_the_reference():
+    """distance·|e_p| (a 3-4-5 error: |e| = 0.5 m) on top of the other terms; 0 by default (today's reward)."""
+    pos_err = np.array([[0.3, 0.4, 0.0], [0.0, 0.0, 0.0]])
+    zeros3, margins, action = np.zeros((2, 3)), np.ones((2, 4)), np.zeros((2, 4))
+    base = RewardWeights(tracking=5.0, velocity=0.0, effort=0.0, alive=5.0)
+    with_d = RewardWeights(tracking=5.0, distance=4.0, velocity=0.0, effort=0.0, alive=5.0)
+    r0 = reward(pos_err, zeros3, margins, action, False, base)
+    r1 = reward(pos_err, zeros3, margins, action, False, with_d)
+    np.testing.assert_allclose(r0, [5.0 - 5.0 * 0.25, 5.0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(r1, [5.0 - 5.0 * 0.25 - 4.0 * 0.5, 5.0], rtol=0, atol=1e-12)
+    assert RewardWeights().distance == 0.0
+    # the slope at 1 cm: the quadratic term's is 2·5·0.01 = 0.1 per m, the distance term's stays 4
+    e = np.array([[0.01, 0.0, 0.0]])
+    slope = (reward(e * 1.001, zeros3[:1], margins[:1], action[:1], False, with_d)
+             - reward(e, zeros3[:1], margins[:1], action[:1], False, with_d)) / (0.001 * 0.01)
+    np.testing.assert_allclose(slope, -(4.0 + 0.1), rtol=1e-3)
+    with pytest.raises(ValueError, match="reward.distance"):
+        RewardWeights(distance=-1.0)
+
+
 @settings(max_examples=25, deadline=None)
 @given(pos=arrays(float, (3, 3), elements=FINITE), vel=arrays(float, (3, 3), elements=FINITE),
        margins=arrays(float, (3, 4), elements=FINITE), action=arrays(float, (3, 4), elements=st.floats(-1, 1)),

@@ -39,8 +39,8 @@ from quavmj.config.disturbance_specs import (
     SinusoidsSpec,
     StrongDisturbanceSpec,
 )  # fmt: skip
-from quavmj.config.schema import Array, ConfigError, Needs, from_dict, key, replace_path, to_dict
 from quavmj.config.randomize_specs import Randomize, check_against
+from quavmj.config.schema import Array, ConfigError, Needs, from_dict, key, replace_path, to_dict
 from quavmj.config.sensing_specs import Network, Sensors, check_rates
 from quavmj.controllers.constraints import PAPER_HALF_WIDTH, Bound, ConstraintGroup
 from quavmj.controllers.graph import LeaderGraph

@@ -14,6 +14,7 @@ class RewardWeights:
     """Weights of :func:`reward`'s terms (all ≥ 0; 0 drops a term)."""
 
     tracking: float = 1.0  # per m² of position error from the formation reference
+    distance: float = 0.0  # per m of position error, |e_p| (a slope that does not vanish at the reference)
     velocity: float = 0.1  # per (m/s)² of velocity error from the leader's
     margin: float = 10.0  # per unit of constraint violation (−margin where a margin is < 0, summed over groups)
     effort: float = 0.01  # per unit of squared normalised action (4 numbers in [−1, 1])
@@ -28,16 +29,19 @@ class RewardWeights:
 
 def reward(pos_err: np.ndarray, vel_err: np.ndarray, margins: np.ndarray, action: np.ndarray, terminated: bool,
            w: RewardWeights) -> np.ndarray:
-    """Per agent ``(N,)``: ``alive − tracking·|e_p|² − velocity·|e_v|² − margin·Σ_g max(0, −m_g)
-    − effort·|a|² − termination·[terminated]``.
+    """Per agent ``(N,)``: ``alive − tracking·|e_p|² − distance·|e_p| − velocity·|e_v|²
+    − margin·Σ_g max(0, −m_g) − effort·|a|² − termination·[terminated]``.
 
     pos_err, vel_err ``(N, 3)``; margins ``(N, 4)`` (observation's ``margins`` block: position m,
     velocity m/s, attitude rad, rate rad/s); action ``(N, 4)`` the clipped normalised action.
     """
-    r = (w.alive - w.tracking * np.einsum("ij,ij->i", pos_err, pos_err)
+    sq = np.einsum("ij,ij->i", pos_err, pos_err)
+    r = (w.alive - w.tracking * sq
          - w.velocity * np.einsum("ij,ij->i", vel_err, vel_err)
          + w.margin * np.minimum(margins, 0.0).sum(axis=1)
          - w.effort * np.einsum("ij,ij->i", action, action))
+    if w.distance:
+        r = r - w.distance * np.sqrt(sq)
     if terminated:
         r = r - w.termination
     if not np.isfinite(r).all():  # a diverged state's last reward (checked first: the conversion costs 10 µs)
