@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -333,7 +334,8 @@ def main(argv: list[str] | None = None) -> int:
     reached = next((e for e in budget.evals if e["hover_error_m"] is not None and e["survived"] == e["episodes"]
                     and e["hover_error_m"] <= args.target), None)
     result = {
-        "command": "nice -n 5 python experiments/train_hover.py " + " ".join(sys.argv[1:] if argv is None else argv),
+        "command": shlex.join(["nice", "-n", "5", "python", "experiments/train_hover.py",
+                               *(sys.argv[1:] if argv is None else argv)]),
         "date_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime()), "cpus": os.cpu_count(),
         "load_before": load, "load_after": os.getloadavg(), "minutes_budget": args.minutes,
         "cpu_minutes_budget": args.cpu_minutes, "minutes_used": minutes_used, "cpu_s": cpu_s,
