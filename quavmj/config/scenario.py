@@ -41,6 +41,7 @@ from quavmj.config.tables.disturbance import (
 from quavmj.config.tables.formation import PAPER_OFFSETS, PAPER_YAW_D, Agents, Constraints, Graph
 from quavmj.config.tables.output import Output, Safety
 from quavmj.config.tables.plant import Aerodynamics, Airframe, Physics
+from quavmj.config.tables.randomize import Randomize, check_against
 from quavmj.config.tables.sensing import Network, Sensors, check_rates
 from quavmj.controllers.graph import LeaderGraph
 from quavmj.physics.leader import Circle, Hover, LeaderSpec, Line, PaperLeader, Parametric
@@ -84,6 +85,7 @@ class Scenario:
     safety: Safety = field(default_factory=Safety)
     sensors: Sensors = field(default_factory=Sensors)  # quavmj.config.tables.sensing (off: the exact state)
     network: Network = field(default_factory=Network)  # quavmj.config.tables.sensing (off: ideal links)
+    randomize: Randomize = field(default_factory=Randomize)  # quavmj.config.tables.randomize (the environments' only)
 
     def __post_init__(self):
         if not self.duration > 0:
@@ -110,6 +112,9 @@ class Scenario:
                 "duration", f"{self.duration} s is not a multiple of physics.timestep = {self.physics.timestep} s"
             )
         check_rates(self.sensors, self.network, self.physics.timestep)
+        if self.randomize != Randomize():
+            af = self.airframe
+            check_against(self.randomize.ranges(), af.model, any(v > 0 for v in (*af.drag_lin, *af.drag_quad)))
 
     @property
     def steps(self) -> int:
