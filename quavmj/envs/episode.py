@@ -1,7 +1,7 @@
 """One episode of a scenario driven by a policy: the runner's pipeline, stepped between decisions.
 
 The run is composed by the runner (``quavmj.simulation.runner.prepare``) with an
-:class:`~quavmj.envs.action_controller.ActionController` in the controller's place, so every stage
+:class:`~quavmj.envs.actions.controller.ActionController` in the controller's place, so every stage
 (sensors, network, disturbances, aerodynamics, separation, actuation, log, ``mj_step``) is the one a
 ``quavmj run`` executes. Between two decisions the pipeline runs from the control stage of step k0
 to just before the control stage of step k1 = k0 + K, one compiled call
@@ -21,9 +21,9 @@ import numpy as np
 from quavmj.config.scenario import Scenario, load_scenario, scenario_table
 from quavmj.config.schema import ConfigError
 from quavmj.controllers.constraints import GROUPS
-from quavmj.envs.action_controller import ActionController
-from quavmj.envs.action_types import Limits, check_action_type, typed_map
-from quavmj.envs.inner_loops import TrackingController
+from quavmj.envs.actions.controller import ActionController
+from quavmj.envs.actions.inner_loops import TrackingController
+from quavmj.envs.actions.types import Limits, check_action_type, typed_map
 from quavmj.envs.randomize import ResetRanges, check_randomize, draw
 from quavmj.envs.reward import RewardWeights, reward
 from quavmj.envs.spaces import ActionMap, Observer, check_action, observation_bounds, others_index, received_view
@@ -56,7 +56,7 @@ class EnvConfig:
         action_units: ``"normalised"`` ([−1, 1] onto the airframe's limits) or ``"physical"`` (N, N·m):
             :class:`~quavmj.envs.spaces.ActionMap`.
         action_type: ``None`` (today's map), ``"wrench"``, ``"rotors"``, ``"attitude"`` or ``"velocity"``:
-            :mod:`quavmj.envs.action_types`.
+            :mod:`quavmj.envs.actions.types`.
         reset_ranges: the initial errors and disturbance phases ``reset`` draws from its seed
             (:class:`~quavmj.envs.randomize.ResetRanges`); ``None``: the scenario's own initial state.
         randomize: ``{name: (low, high)}`` drawn per episode (:mod:`quavmj.envs.randomize`), with the

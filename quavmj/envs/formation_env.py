@@ -32,7 +32,7 @@ class FormationEnv(gymnasium.Env):
         reward_weights: :class:`~quavmj.envs.reward.RewardWeights` (or a dict of its fields).
         terminate_on_violation, collision_distance, action_units: see :class:`~quavmj.envs.episode.EnvConfig`.
         action_type: ``None`` (today's), ``"wrench"``, ``"rotors"``, ``"attitude"``, ``"velocity"``
-            (:mod:`quavmj.envs.action_types`).
+            (:mod:`quavmj.envs.actions.types`).
         reset_ranges: what ``reset(seed=s)`` draws: ``True`` (the defaults of
             :class:`~quavmj.envs.randomize.ResetRanges`, as the registered ids have it), a dict of its
             fields, a ResetRanges, or ``None``/``False`` (the scenario's own initial state).

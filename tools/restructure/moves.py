@@ -90,6 +90,9 @@ MOVES: dict[str, str] = {
     "quavmj.config.sensing_specs": "quavmj.config.tables.sensing",
     "quavmj.config.randomize_specs": "quavmj.config.tables.randomize",
     "quavmj.studies.bench.cold": "quavmj.bench.cold",
+    "quavmj.envs.action_controller": "quavmj.envs.actions.controller",
+    "quavmj.envs.action_types": "quavmj.envs.actions.types",
+    "quavmj.envs.inner_loops": "quavmj.envs.actions.inner_loops",
 }
 
 #: Text files whose references are rewritten (besides *.py).

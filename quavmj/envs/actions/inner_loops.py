@@ -112,7 +112,7 @@ def velocity_kernel(k, t, pos, vel, quat, R, euler, omega, leader_pos, leader_ve
 class TrackingController:
     """Protocol v2 controller whose setpoint the environment sets; a compiled loop tracks it every
     physics step (module docstring). ``kind``: ``"attitude"`` or ``"velocity"``; ``tilt_max`` [rad]
-    clamps the velocity loop's thrust axis; ``in_edges`` as :class:`~quavmj.envs.action_controller.ActionController`."""
+    clamps the velocity loop's thrust axis; ``in_edges`` as :class:`~quavmj.envs.actions.controller.ActionController`."""
 
     loops: tuple[str, ...] = ()
     signal_layout: dict[str, slice] = {}

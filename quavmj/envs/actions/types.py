@@ -23,7 +23,7 @@ Limits (per agent, from the nominal airframe and the scenario's constraints over
 * ``speed_max = 0.5 ×`` the velocity constraint's least bound (and ``safety.max_speed``).
 
 ``"rotors"`` needs ``airframe.model = "rotors"``; ``"attitude"`` and ``"velocity"`` are tracked by the
-compiled loops of :mod:`quavmj.envs.inner_loops` at the physics rate (on a rotor airframe their
+compiled loops of :mod:`quavmj.envs.actions.inner_loops` at the physics rate (on a rotor airframe their
 wrench goes through its mixer).
 """
 
