@@ -1,11 +1,12 @@
 """Regenerate the generated blocks of the documentation site: ``python tools/docs/generate.py``.
 
-Four blocks, each between a ``<!-- NAME:begin ... -->`` and a ``<!-- NAME:end -->`` line of a page
-in ``docs/``, are generated from the code itself, so that they cannot drift from it:
+Five blocks, each between a ``<!-- NAME:begin ... -->`` and a ``<!-- NAME:end -->`` line of a page
+in ``docs/`` (or the README), are generated from the code itself, so that they cannot drift from it:
 
 * ``docs/scenario.md``: every scenario key (:mod:`quavmj.config.reference`, the same table
   ``quavmj scenario keys`` prints; ``quavmj scenario keys --update`` rewrites that block alone);
 * ``docs/cli.md``: every command's ``--help``, from the argparse parser of :mod:`quavmj.cli`;
+* ``README.md``: the flyable variant's measured targets, from ``results/realizable/targets.json``;
 * ``docs/architecture.md``: the layers, from :data:`quavmj.layers.LAYERS`, and the step's stages, from
   :data:`quavmj.simulation.pipeline.PIPELINE`.
 
@@ -85,6 +86,40 @@ def layers() -> str:
     return "\n".join(rows) + "\n"
 
 
+#: The README's rows of the realizable targets: (row of results/realizable/targets.json, its short name).
+README_TARGETS = (
+    ("paper rotors, tau_m 20 ms", "rotor preset `paper`, 20 ms motor lag"),
+    ("4 cf2, formation, Dryden 0.5 m/s", "four Crazyflies, Dryden gusts 0.5 m/s"),
+    ("command latency 10 ms (ideal)", "10 ms command latency (radio)"),
+    ("command latency 30 ms (ideal)", "30 ms command latency (radio)"),
+    ("command lag 65 ms (ideal)", "65 ms actuator lag"),
+)
+
+
+def realizable_summary() -> str:
+    """The README's table of the flyable variant beside the published design and SE(3), from the measured
+    ``results/realizable/targets.json`` (``experiments/realizable_targets.py``): seeds holding every verdict."""
+    import json
+
+    data = json.loads((ROOT / "results" / "realizable" / "targets.json").read_text())
+    cols = (("paper", "published design"), ("realizable", "realizable"), ("se3", "SE(3)"))
+
+    def cell(runs: list[dict] | None) -> str:
+        if not runs:
+            return "—"
+        ran = [r for r in runs if r.get("holds_stability") is not None]
+        held = sum(bool(r["holds_constraints"] and r["holds_tracking"] and r["holds_stability"]) for r in ran)
+        err = [r["tracking_m"] for r in ran if r.get("holds_stability") and r.get("tracking_m") is not None]
+        return f"{held}/{len(runs)}" + (f", {max(err) * 1e3:.0f} mm" if err and held else "")
+
+    rows = ["| case (40 s, seeds holding every verdict, worst error) | " + " | ".join(c for _, c in cols) + " |",
+            "|---|" + "---|" * len(cols)]
+    for key, name in README_TARGETS:
+        res = data["results"][key]
+        rows.append(f"| {name} | " + " | ".join(cell(res.get(k)) for k, _ in cols) + " |")
+    return "\n".join(rows) + "\n"
+
+
 def _scenario_keys() -> str:
     from quavmj.config import reference
 
@@ -97,6 +132,7 @@ BLOCKS: tuple[tuple[str, str, Callable[[], str]], ...] = (
     ("docs/cli.md", "cli-reference", cli_reference),
     ("docs/architecture.md", "pipeline", architecture),
     ("docs/architecture.md", "layers", layers),
+    ("README.md", "realizable", realizable_summary),
 )
 PAGES = tuple(dict.fromkeys(page for page, _, _ in BLOCKS))
 
