@@ -49,7 +49,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 __all__ = ["Stage", "PIPELINE", "CONTROL", "MJ_STEP", "Plan", "compile_plan", "compile_span", "run_python",
-           "describe", "select"]
+           "describe", "select", "RealismArgs"]
 
 #: Placeholder kernels of the two stages filled per run.
 CONTROL, MJ_STEP = "<controller>", "<mj_step>"
@@ -232,6 +232,27 @@ def _source(pipeline: tuple[Stage, ...], segments: list[list[int]], kernel_ref, 
     return "\n".join(lines) + "\n"
 
 
+def _realism_source(pipeline: tuple[Stage, ...], kernel_ref, n_kargs: int, cache: bool, commands: str) -> str:
+    """Source of the realism loop: ``run_chunk`` with every stage of ``pipeline`` (all of
+    :data:`PIPELINE`), each stage with a ``when`` run only where ``on[i]`` is set. Every scenario that
+    enables some realism stage shares it (one compile per controller, not one per combination); the
+    states of the stages it leaves off are null states of the same types (``simulation.loops.null_states``)."""
+    lines = _imports(pipeline, range(len(pipeline)), kernel_ref, "PIPELINE (the realism loop)")
+    states = "".join(f", st{i}" for i, s in enumerate(pipeline) if s.state)
+    kargs = "".join(f", ka{i}" for i in range(n_kargs))
+    lines += ["", "", f"@numba.njit(cache={cache}, nogil=True, no_cfunc_wrapper=True)",
+              f"def run_chunk(k0, k1, w, mj_step, m_ptr, d_ptr, on{states}{kargs}):",
+              "    for k in range(k0, k1):"]
+    for i, s in enumerate(pipeline):
+        call = [ln.replace("{stop}", "k, code") for ln in _stage_call(s, i, n_kargs, commands)]
+        if s.when:
+            lines += [" " * 8 + f"if on[{i}]:"] + [" " * 12 + ln for ln in call]
+        else:
+            lines += [" " * 8 + ln for ln in call]
+    lines.append("    return k1, 0")
+    return "\n".join(lines) + "\n"
+
+
 def _span_source(pipeline: tuple[Stage, ...], kernel_ref, n_kargs: int, cache: bool, commands: str) -> str:
     """Source of a module defining ``run_span``: from the ``control`` stage of step k0 to just before
     it at step k1 (what a policy-driven caller, ``quavmj.envs``, steps between two decisions)."""
@@ -299,10 +320,18 @@ class Plan:
     run_chunk: Callable | None
     parts: list[tuple[str, Any]]  # ("compiled", segment function) or ("python", stage name)
     state_factories: list[Callable]
+    #: Set when ``run_chunk`` is the shared realism loop: how the run's arguments become its own.
+    realism: RealismArgs | None = None
 
     @property
     def compiled(self) -> bool:
         return self.run_chunk is not None
+
+    def chunk_args(self, args: tuple) -> tuple:
+        """``run_chunk``'s arguments after the step indices, from the run's (``w, mj_step, m_ptr,
+        d_ptr``, the plan's stage states, the kernel arguments): the same unless the realism loop
+        runs, which also takes the stage flags and a state for every stage of :data:`PIPELINE`."""
+        return args if self.realism is None else self.realism.expand(args)
 
     def with_states(self, states: tuple) -> list[tuple[Stage, Any]]:
         """``(stage, state)`` of every stage of the plan (``state`` ``None`` for a stage without)."""
@@ -310,13 +339,35 @@ class Plan:
         return [(s, next(it) if s.state else None) for s in self.pipeline]
 
 
+@dataclass
+class RealismArgs:
+    """The realism loop's arguments of one run: ``on[i]`` for every stage of the full pipeline, and
+    for each of its stages with a state, the run's own (the index into the plan's states) or a
+    null state of the same type."""
+
+    on: Any  # (len(PIPELINE),) bool
+    slots: list[tuple[int | None, Any]]
+    n_states: int  # how many states the plan's own stages have
+
+    def expand(self, args: tuple) -> tuple:
+        head, own, tail = args[:4], args[4:4 + self.n_states], args[4 + self.n_states:]
+        states = tuple(own[j] if j is not None else null for j, null in self.slots)
+        return (*head, self.on, *states, *tail)
+
+
 def compile_plan(kernel, n_kernel_args: int, python: frozenset[str] = frozenset(),
-                 pipeline: tuple[Stage, ...] | None = None, commands: str = "wrench") -> Plan:
+                 pipeline: tuple[Stage, ...] | None = None, commands: str = "wrench",
+                 shared_loop: bool = True) -> Plan:
     """The run's plan: ``kernel`` is the controller's compiled kernel (``None``: ``control`` runs in
     Python), ``python`` the names of the other stages the run hosts in Python; ``pipeline``
     defaults to the stages of :data:`PIPELINE` (as it is when called) a paper run enables;
     ``commands = "rotors"`` hands the controller the rotor commands ``(N,4)`` to write instead of
-    the collective thrust (protocol v2)."""
+    the collective thrust (protocol v2).
+
+    A fully compiled run whose stages are not the paper's (some realism stage on) runs the one
+    shared realism loop (:func:`_realism_source`) when every stage it enables is one of
+    :data:`PIPELINE` with a null state known (``shared_loop=False``: its own loop, as before);
+    the paper's stages run the lean loop of exactly those stages."""
     pipeline = select(None) if pipeline is None else pipeline
     names = {s.name for s in pipeline}
     unknown = set(python) - names
@@ -335,14 +386,45 @@ def compile_plan(kernel, n_kernel_args: int, python: frozenset[str] = frozenset(
         else:
             segments.append([i])
             parts.append(("compiled", len(segments) - 1))
+    factories = [_resolve(s.state) for s in pipeline if s.state]
+    realism = None if hosted or not shared_loop else _realism_args(pipeline)
+    if realism is not None:
+        source = _realism_source(PIPELINE, ref, n_kernel_args, cache, commands)
+        loaded = _load(source) if cache else _load(source, kernel)
+        return Plan(pipeline, (vars(loaded) if cache else loaded[1])["run_chunk"], [], factories, realism)
     source = _source(pipeline, segments, ref, n_kernel_args, cache, commands)
     loaded = _load(source) if cache else _load(source, kernel)
     namespace = vars(loaded) if cache else loaded[1]
-    factories = [_resolve(s.state) for s in pipeline if s.state]
     if not hosted:
         return Plan(pipeline, namespace["run_chunk"], [], factories)
     parts = [(kind, namespace[f"segment_{x}"] if kind == "compiled" else x) for kind, x in parts]
     return Plan(pipeline, None, parts, factories)
+
+
+def _realism_args(chosen: tuple[Stage, ...]) -> RealismArgs | None:
+    """The realism loop's arguments for a run of the stages ``chosen``; ``None`` where the lean
+    loop runs instead: the paper's stages (the reference, bit for bit and fastest), a pipeline with
+    a stage not in :data:`PIPELINE`, or a stage whose state has no null form."""
+    import numpy as np
+
+    from quavmj.simulation.loops.null_states import null_state
+
+    if chosen == select(None) or not set(chosen) <= set(PIPELINE):
+        return None
+    own = {s: j for j, s in enumerate(s for s in chosen if s.state)}
+    slots: list[tuple[int | None, Any]] = []
+    for s in PIPELINE:
+        if not s.state:
+            continue
+        if s in own:
+            slots.append((own[s], None))
+            continue
+        null = null_state(s.state)
+        if null is None:
+            return None
+        slots.append((None, null))
+    on = np.array([s.when is None or s in chosen for s in PIPELINE], dtype=np.bool_)
+    return RealismArgs(on, slots, len(own))
 
 
 def compile_span(kernel, n_kernel_args: int, pipeline: tuple[Stage, ...], commands: str = "wrench") -> Callable:

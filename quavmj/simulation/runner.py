@@ -338,7 +338,7 @@ def _warm_up(r: PreparedRun, earlier_s: float = 0.0) -> float:
     args = loop_args(r, m_ptr, d_ptr)
     r.w = w
     if r.plan.compiled:
-        calls = [(r.plan.run_chunk, (0, 0, *args))]
+        calls = [(r.plan.run_chunk, (0, 0, *r.plan.chunk_args(args)))]
     else:
         calls = [(fn, (0, *args)) for kind, fn in r.plan.parts if kind == "compiled"]
     warmup.warm_up(calls, earlier_s)
@@ -362,7 +362,7 @@ def _step_all(r: PreparedRun, progress: Callable[[int], None] | None, recorder: 
             if recorder is not None:
                 recorder.stepping()
             if r.plan.compiled:
-                done, code = r.plan.run_chunk(k0, k1, *args)
+                done, code = r.plan.run_chunk(k0, k1, *r.plan.chunk_args(args))
             else:
                 done, code = pipeline.run_python(r.plan, k0, k1, args, _hosted(r, r.w))
             if recorder is not None:

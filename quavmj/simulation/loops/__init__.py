@@ -1,0 +1,1 @@
+"""How the step loops are compiled: the shared realism loop's null states."""
