@@ -347,6 +347,14 @@ def add_cli(parser) -> None:
     parser.add_argument("--quiet", action="store_true", help="print nothing (with --json: only the file)")
     parser.add_argument("--envs", action="store_true",
                         help="only the environment (steps/s) and video (frames/s) rows (row (g))")
+    parser.add_argument("--cold", action="store_true",
+                        help="compile seconds per case, each in a fresh process on a fresh kernel cache: the first "
+                             "paper run, then each realism combination after the first (quavmj.studies.bench.cold)")
+    parser.add_argument("--cases", nargs="+", default=None, metavar="CASE",
+                        help="with --cold: only these cases (paper sensors network radio rotors aerodynamics "
+                             "collisions)")
+    parser.add_argument("--study", action="store_true",
+                        help="with --cold: also the quick robustness study on a fresh cache, cold then warm (minutes)")
     parser.set_defaults(func=_cli)
 
 
@@ -363,7 +371,17 @@ def _cli(args) -> int:
         raise ConfigError("--repeats", f"must be >= 1, got {args.repeats}")
     # flushed line by line: piped into a file or `tee`, the table appears as each row is measured
     log = (lambda s: None) if args.quiet else (lambda s: print(s, flush=True))
-    if args.envs:
+    if args.cold:
+        from quavmj.studies.bench import cold
+
+        known = dict(cold.CASES)
+        names = args.cases or list(known)
+        unknown = [c for c in names if c not in known]
+        if unknown:
+            raise ConfigError("--cases", f"unknown case(s) {unknown}; choose from {list(known)}")
+        report = {"machine": machine(), **cold.run_cold(tuple((c, known[c]) for c in names), study=args.study,
+                                                         repeat_warm=args.study, log=log)}
+    elif args.envs:
         from quavmj.studies.env_timing import run_env_rows
 
         report = {"machine": machine(), "envs": run_env_rows(log, args.repeats)}
