@@ -22,8 +22,9 @@ def test_cold_runs_each_case_in_a_fresh_process_and_reports_its_fields(tmp_path)
     assert [r["case"] for r in rows] == ["paper", "sensors"]
     for row in rows:
         assert row["status"] == "ok"
-        assert {"compile_s", "process_s", "signatures", "numba_s", "top", "load_before"} <= set(row)
-        assert row["signatures"] == 0 and row["top"] == []  # JIT off: numba compiled nothing
+        assert {"compile_s", "process_s", "process_cpu_s", "signatures", "numba_s", "numba_cpu_s", "top", "top_cpu",
+                "load_before"} <= set(row)
+        assert row["signatures"] == 0 and row["top"] == [] and row["numba_cpu_s"] == 0  # JIT off: nothing compiled
         assert row["process_s"] > 0
     assert len(lines) == 3 and lines[1].split()[0] == "paper" and lines[2].split()[0] == "sensors"
 

@@ -11,7 +11,8 @@ reports its wall time; run it twice (``--study --repeat-warm``) for the warm tim
 Per case: ``compile_s`` (the run's own figure, ``summary.json``: every compile of the run), the
 process's wall time, and the seconds numba spent per compiled function, exclusive of the functions it
 compiled inside (``top``: the largest; from numba's ``numba:compile`` events), with the number of
-compiled signatures. A benchmark, never a timed test.
+compiled signatures; each also in CPU seconds (``process_cpu_s``, ``numba_cpu_s``, ``top_cpu``), which a
+machine loaded by other work inflates far less than the wall time. A benchmark, never a timed test.
 """
 
 from __future__ import annotations
@@ -42,36 +43,42 @@ CASES: tuple[tuple[str, dict[str, Any]], ...] = (("paper", {}), *REALISM_CASES)
 #: What a case's process runs: one ``quavmj.run`` with numba's compile events timed per function.
 _CHILD = r'''
 import json, sys, time
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 overrides = json.loads(sys.argv[1])
 import quavmj
 from numba.core import event
 
 class Timer(event.Listener):
+    # seconds per compiled function, exclusive of the functions compiled inside it: wall and CPU
+    # (the CPU seconds are what a loaded machine does not inflate)
     def __init__(self):
-        self.stack, self.seconds, self.signatures = [], {}, 0
+        self.stack, self.seconds, self.cpu, self.signatures = [], {}, {}, 0
     def on_start(self, ev):
-        self.stack.append([time.perf_counter(), 0.0])
+        self.stack.append([time.perf_counter(), time.process_time(), 0.0, 0.0])
     def on_end(self, ev):
-        start, inner = self.stack.pop()
-        took = time.perf_counter() - start
+        start, cstart, inner, cinner = self.stack.pop()
+        took, ctook = time.perf_counter() - start, time.process_time() - cstart
         if self.stack:
-            self.stack[-1][1] += took
+            self.stack[-1][2] += took
+            self.stack[-1][3] += ctook
         d = ev.data.get("dispatcher")
         py = getattr(d, "py_func", None)
         name = f"{getattr(py, '__module__', '?')}.{getattr(py, '__qualname__', d)}"
         if name.split(".", 1)[0].startswith("quavmj_pipeline_"):
             name = "<generated step loop>"
         self.seconds[name] = self.seconds.get(name, 0.0) + took - inner
+        self.cpu[name] = self.cpu.get(name, 0.0) + ctook - cinner
         self.signatures += 1
 
 timer = Timer()
 with event.install_listener("numba:compile", timer):
     res = quavmj.run("paper", overrides=overrides)
 top = sorted(timer.seconds.items(), key=lambda kv: -kv[1])
+top_cpu = sorted(timer.cpu.items(), key=lambda kv: -kv[1])
 print(json.dumps({"status": res.status, "compile_s": res.summary.get("compile_s"),
-                  "process_s": time.perf_counter() - t0, "signatures": timer.signatures,
-                  "numba_s": sum(timer.seconds.values()), "top": top[:12]}))
+                  "process_s": time.perf_counter() - t0, "process_cpu_s": time.process_time() - c0,
+                  "signatures": timer.signatures, "numba_s": sum(timer.seconds.values()),
+                  "numba_cpu_s": sum(timer.cpu.values()), "top": top[:12], "top_cpu": top_cpu[:12]}))
 '''
 
 
@@ -85,14 +92,20 @@ def _env(cache_home: Path, extra: dict[str, str] | None = None) -> dict[str, str
     return {**env, **(extra or {})}
 
 
+def _empty(cache_home: Path) -> Path:
+    cwd = cache_home / "cwd"
+    cwd.mkdir(parents=True, exist_ok=True)
+    return cwd
+
+
 def run_case(overrides: dict[str, Any], cache_home: Path, python: str = sys.executable,
              env: dict[str, str] | None = None) -> dict[str, Any]:
     """One case in a fresh process on the cache under ``cache_home`` (``env``: more variables); its figures."""
-    cache_home.mkdir(parents=True, exist_ok=True)
-    # cwd: the cache's folder, so that the working directory's own ``quavmj`` (``-c`` puts it first on
-    # sys.path) does not shadow the one ``python`` (and PYTHONPATH) would import
+    # cwd: an empty folder, so that nothing named ``quavmj`` there (a source tree, the cache root itself;
+    # ``-c`` puts the working directory first on sys.path) shadows the package ``python`` would import
+    cwd = _empty(cache_home)
     proc = subprocess.run([python, "-c", _CHILD, json.dumps({**_SHORT, **overrides})], env=_env(cache_home, env),
-                          cwd=cache_home, capture_output=True, text=True, check=False)
+                          cwd=cwd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         tail = (proc.stderr.strip().splitlines() or ["(no output)"])[-1]
         raise RuntimeError(f"bench --cold: the case {overrides} failed: {tail}")
@@ -108,9 +121,8 @@ def _load() -> str:
 
 def _study(cache_home: Path, out: Path, python: str) -> float:
     start = time.perf_counter()
-    cache_home.mkdir(parents=True, exist_ok=True)
     subprocess.run([python, "-m", "quavmj", "study", "robustness", "--quick", "--out", str(out), "--quiet"],
-                   env=_env(cache_home), cwd=cache_home, check=True)
+                   env=_env(cache_home), cwd=_empty(cache_home), check=True)
     return time.perf_counter() - start
 
 
@@ -120,7 +132,7 @@ def run_cold(cases: tuple[tuple[str, dict[str, Any]], ...] = CASES, study: bool 
     """Every case of ``cases`` (``paper`` on a cache of its own, the realism cases on one shared
     cache, in order), then the quick study if asked; the JSON-able report."""
     report: dict[str, Any] = {"cases": []}
-    log(f"{'case':>14} | {'compile_s':>9} {'process_s':>9} {'sigs':>5} | load (1, 5, 15 min) | largest compile")
+    log(f"{'case':>14} | {'compile_s':>9} {'process_s':>9} {'cpu_s':>6} {'sigs':>5} | load (1, 5, 15 min) | largest compile")
     with tempfile.TemporaryDirectory(prefix="quavmj-cold-") as tmp:
         shared = Path(tmp) / "realism"
         for name, overrides in cases:
@@ -129,7 +141,8 @@ def run_cold(cases: tuple[tuple[str, dict[str, Any]], ...] = CASES, study: bool 
             row = {"case": name, "overrides": overrides, "load_before": load, **run_case(overrides, home, python, env)}
             report["cases"].append(row)
             big = row["top"][0] if row["top"] else ("-", 0.0)
-            log(f"{name:>14} | {row['compile_s']:>9.1f} {row['process_s']:>9.1f} {row['signatures']:>5} | {load:>19} |"
+            log(f"{name:>14} | {row['compile_s']:>9.1f} {row['process_s']:>9.1f} {row['process_cpu_s']:>6.1f} "
+                f"{row['signatures']:>5} | {load:>19} |"
                 f" {big[0]} {big[1]:.1f} s")
         if study:
             home = Path(tmp) / "study"
