@@ -9,9 +9,9 @@ run is flown, nothing compiles.
 
 from __future__ import annotations
 
-from quavmj.simulation.compose import build_controller
 from quavmj.simulation import controller_binding as binding
 from quavmj.simulation import pipeline
+from quavmj.simulation.compose import build_controller
 from quavmj.studies.robustness.atlas import grid_cells
 from quavmj.studies.robustness.cells import cell_scenario
 from quavmj.studies.robustness.spec import load_study

@@ -31,9 +31,20 @@ instead of ~54 s (this VM, its stages already cached; its speed varies up to 2x)
 mostly the loop's own body: optimising it, and the wrapper that unboxes StepData's 66 arrays from
 Python (the generated functions have no cfunc wrapper, which would be a second one).
 
+One loop for every realism combination (issue 37). Each combination of stages was its own
+generated loop, compiled afresh (the loop's machine code includes that of every stage it calls):
+10-22 CPU s per new combination. A fully compiled run whose stages are not the paper's now runs
+the *shared realism loop* (:func:`_realism_source`): every stage of :data:`PIPELINE`, each stage
+with a ``when`` behind the run's flag ``on[i]``, and for the stages the run leaves off a null state
+of the same numba type (``quavmj.simulation.loops.null_states``), so that every combination has one
+signature per controller and a further combination compiles nothing. The paper's stages keep their
+lean loop (same source as before: the reference runs' bits and speed). :meth:`Plan.chunk_args`
+turns the run's arguments into the loop's.
+
 Adding a stage: write its function (``f(k, w)``, or ``f(k, w, state)`` with a ``state`` factory
 ``make(run) -> NamedTuple of arrays`` called once per run) in its own module and insert one
-:class:`Stage` line below. Nothing else changes.
+:class:`Stage` line below; a stage with a state joins the shared realism loop once its null form is
+added to ``quavmj.simulation.loops.null_states`` (until then it gets a loop per combination).
 """
 
 from __future__ import annotations
