@@ -121,7 +121,8 @@ def _load() -> str:
 
 def _study(cache_home: Path, out: Path, python: str) -> float:
     start = time.perf_counter()
-    subprocess.run([python, "-m", "quavmj", "study", "robustness", "--quick", "--out", str(out), "--quiet"],
+    cli = "import sys; from quavmj.cli import main; sys.exit(main(sys.argv[1:]))"
+    subprocess.run([python, "-c", cli, "study", "robustness", "--quick", "--out", str(out), "--quiet"],
                    env=_env(cache_home), cwd=_empty(cache_home), check=True)
     return time.perf_counter() - start
 
