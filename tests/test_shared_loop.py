@@ -12,7 +12,7 @@ import pytest
 
 from quavmj.config.scenario import load_scenario
 from quavmj.simulation import pipeline
-from quavmj.simulation.loops.null_states import NULLS, null_state
+from quavmj.simulation.loops.null_states import NULLS, null_state, state_class_name
 from quavmj.simulation.runner import loop_args, prepare
 
 #: Scenarios that between them enable every stage with a state (the three actuation variants exclude
@@ -42,8 +42,8 @@ def test_every_stage_state_has_a_null_state_of_the_same_numba_type():
                 continue
             assert numba.typeof(null_state(stage.state)) == numba.typeof(state), (name, stage.name)
             seen.add(stage.state)
-    assert seen == set(NULLS)  # every null form is checked against a real state
-    assert seen == {s.state for s in pipeline.PIPELINE if s.state}
+    assert seen == {s.state for s in pipeline.PIPELINE if s.state}  # every stage with a state, checked
+    assert {state_class_name(f) for f in seen} == set(NULLS)  # and every null form against a real state
 
 
 def test_realism_combinations_share_one_loop_and_one_signature():
@@ -91,7 +91,7 @@ def test_the_paper_run_keeps_its_own_loop_source():
 
 def test_a_pipeline_stage_without_a_null_state_gets_its_own_loop(monkeypatch):
     """A stage added to the pipeline without a null form is not forced into the shared loop."""
-    monkeypatch.delitem(NULLS, "quavmj.simulation.lag_stage:make")
+    monkeypatch.delitem(NULLS, "LagState")
     chosen = pipeline.select(load_scenario("hover", overrides={"sensors.enabled": True}))
     from quavmj.controllers.formation import formation_step
 

@@ -12,11 +12,13 @@ gets a loop of its own, as before).
 
 from __future__ import annotations
 
+import importlib
+import inspect
 from typing import Any, Callable
 
 import numpy as np
 
-__all__ = ["null_state", "NULLS"]
+__all__ = ["null_state", "state_class_name", "NULLS"]
 
 F, I, U, B, I32 = np.float64, np.int64, np.uint64, np.bool_, np.int32
 
@@ -90,20 +92,33 @@ def _measure():
     return MeasureState(_a(5), _a(5), _a(2), _a(2), _a(2, I), _a(3, B))
 
 
-#: ``Stage.state`` (the ``make`` factory) -> the builder of its null state.
+#: The state class a stage's ``make`` returns (its return annotation) -> the builder of its null state.
+#: Keyed by class name rather than by the factory's module path, so that moving a stage module changes
+#: nothing here (the builders import the classes by their module path, as any import).
 NULLS: dict[str, Callable[[], Any]] = {
-    "quavmj.simulation.sensing_stage:make": _sensors,
-    "quavmj.simulation.neighbour_stage:make": _neighbours,
-    "quavmj.simulation.command_stage:make": _command_link,
-    "quavmj.simulation.aero_stage:make": _aerodynamics,
-    "quavmj.simulation.separation_stage:make": _separation,
-    "quavmj.simulation.lag_stage:make": _lag,
-    "quavmj.simulation.rotor_stage:make": _rotors,
-    "quavmj.simulation.measure_stage:make": _measure,
+    "SensorState": _sensors,
+    "NeighbourState": _neighbours,
+    "CommandState": _command_link,
+    "AeroState": _aerodynamics,
+    "SeparationState": _separation,
+    "LagState": _lag,
+    "RotorState": _rotors,
+    "MeasureState": _measure,
 }
 
 
+def state_class_name(factory: str) -> str:
+    """The name of the class the state factory ``"module:function"`` is annotated to return."""
+    module, name = factory.split(":")
+    returns = inspect.signature(getattr(importlib.import_module(module), name)).return_annotation
+    return returns if isinstance(returns, str) else getattr(returns, "__name__", "")
+
+
 def null_state(factory: str) -> Any | None:
-    """The null state of the stage whose state ``factory`` makes; ``None`` if it has none."""
-    build = NULLS.get(factory)
-    return None if build is None else build()
+    """The null state of the stage whose state ``factory`` (``"module:function"``) makes; ``None``
+    if it has none. The builder's class must be the one the factory returns (checked)."""
+    build = NULLS.get(state_class_name(factory))
+    if build is None:
+        return None
+    null = build()
+    return null if type(null).__name__ == state_class_name(factory) else None
