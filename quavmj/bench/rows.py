@@ -331,5 +331,3 @@ def run_bench(sizes=SIZES, repeats: int = 3, quick: bool = False, log: Callable[
 
         report["envs"] = run_env_rows(log, repeats)
     return report
-
-
