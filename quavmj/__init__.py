@@ -88,7 +88,7 @@ _LAZY = {
     "Scenario": "quavmj.config.scenario",
     "load_scenario": "quavmj.config.scenario",
     "run": "quavmj.simulation.runner",
-    "Result": "quavmj.simulation.runner",
+    "Result": "quavmj.simulation.result",
     "sweep": "quavmj.studies.sweep.runner",
     "study": "quavmj.studies.robustness",
     "Controller": "quavmj.controllers.interface",

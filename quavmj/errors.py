@@ -51,7 +51,7 @@ _DEFINED_IN = {
     "ExportError": "quavmj.outputs.mcap.export",
     "UnknownProfile": "quavmj.outputs.mcap.topics",
     "UnsafeCacheDir": "quavmj.cache",
-    "RecordingFailed": "quavmj.simulation.runner",
+    "RecordingFailed": "quavmj.simulation.result",
     "CliError": "quavmj.cli.errors",
     "SignalInterrupt": "quavmj.processes.stop_signals",
 }

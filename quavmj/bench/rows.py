@@ -185,7 +185,7 @@ def bench_controller(n: int, steps: int = 2000, repeats: int = 5) -> dict:
     """Row (c): the controller alone, compiled loop and per Python call, fixed plausible inputs."""
     from quavmj.config.scenario import load_scenario
     from quavmj.physics.leader import evaluate
-    from quavmj.simulation.runner import prepare
+    from quavmj.simulation.prepared import prepare
 
     sc = load_scenario(scenario_for(n, 1.0))
     ctrl = prepare(sc, None, None).controller  # built and reset as a run does (protocol v2: t, obs, airframe, h)

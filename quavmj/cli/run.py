@@ -84,7 +84,8 @@ def default_out_dir(name: str, root: Path = Path("runs")) -> Path:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from quavmj.config.scenario import load_scenario
-    from quavmj.simulation.runner import RecordingFailed, run
+    from quavmj.simulation.result import RecordingFailed
+    from quavmj.simulation.runner import run
 
     overrides = parse_set(args.set or [])
     for flag, key in (("trigger", "controller.trigger"), ("observer", "controller.observer"),

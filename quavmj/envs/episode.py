@@ -1,6 +1,6 @@
 """One episode of a scenario driven by a policy: the runner's pipeline, stepped between decisions.
 
-The run is composed by the runner (``quavmj.simulation.runner.prepare``) with an
+The run is composed by the runner (``quavmj.simulation.prepared.prepare``) with an
 :class:`~quavmj.envs.actions.controller.ActionController` in the controller's place, so every stage
 (sensors, network, disturbances, aerodynamics, separation, actuation, log, ``mj_step``) is the one a
 ``quavmj run`` executes. Between two decisions the pipeline runs from the control stage of step k0
@@ -31,8 +31,7 @@ from quavmj.physics import wrench_callback
 from quavmj.physics.mjlib import pointers
 from quavmj.physics.scene import euler_to_quat
 from quavmj.simulation import controller_binding as binding_view
-from quavmj.simulation import envelope, pipeline, warmup
-from quavmj.simulation import runner as runner_mod
+from quavmj.simulation import envelope, pipeline, prepared, warmup
 from quavmj.simulation.compose import build_constraints, build_graph
 from quavmj.simulation.stages.core import read_state
 
@@ -171,7 +170,7 @@ class Episode:
             ctrl = TrackingController(sc.n, self.action_type, self.tilt_max or 0.5, in_edges)
         else:
             ctrl = ActionController(sc.n, self.config.control_period, self.commands, in_edges)
-        r = runner_mod.prepare(sc, ctrl, None)
+        r = prepared.prepare(sc, ctrl, None)
         if r.per_step_disturbance:  # a Python-evaluated disturbance has no place in the compiled span
             raise ConfigError("disturbance", "a per-step Python disturbance cannot drive an environment")
         self.run, self.ctrl = r, ctrl
@@ -250,10 +249,10 @@ class Episode:
 
     def _refill(self, k0: int) -> None:
         r = self.run
-        k1 = min(self.sc.steps, k0 + runner_mod.CHUNK)
-        r.w = r.w.with_chunk(runner_mod.chunk_inputs(r, k0, k1))
+        k1 = min(self.sc.steps, k0 + prepared.CHUNK)
+        r.w = r.w.with_chunk(prepared.chunk_inputs(r, k0, k1))
         self.chunk_end = k1
-        self.args = runner_mod.loop_args(r, self.m_ptr, self.d_ptr)
+        self.args = prepared.loop_args(r, self.m_ptr, self.d_ptr)
 
     def _span(self, k0: int, k1: int, head: bool, tail: bool) -> int:
         k, code = self.span(k0, k1, head, tail, *self.args)

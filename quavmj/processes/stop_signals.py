@@ -3,7 +3,7 @@
 Why: a run stopped by a service manager, ``timeout``, a batch scheduler (SIGTERM) or a closed
 terminal (SIGHUP) used to die where it stood, leaving an empty directory or large temporary files.
 Turned into ``KeyboardInterrupt`` in the main thread, the signal takes the path Ctrl-C takes: the
-loop stops between chunks (``quavmj.simulation.runner._step_all``), what was computed is written,
+loop stops between chunks (``quavmj.simulation.runner``, between chunks), what was computed is written,
 and the command exits 130; the same signal a second time ends the process at once. (Python runs
 the handler when the main thread is between bytecodes: a process stuck inside native code needs
 SIGKILL.) Installed by the CLI only (the Python API leaves the process's signal

@@ -20,7 +20,7 @@ from quavmj.network.connectivity import leader_reaches_all
 from quavmj.physics.leader import evaluate_all
 from quavmj.physics.sensors import gyro_sample, turn_quaternion
 from quavmj.physics.state import read_state_kernel
-from quavmj.simulation.runner import prepare
+from quavmj.simulation.prepared import prepare
 from quavmj.simulation.stages import sensing as sensing_stage
 
 H = 1e-3

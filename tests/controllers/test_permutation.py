@@ -17,7 +17,7 @@ from quavmj.config.scenario import load_scenario
 from quavmj.controllers.interface import Observation
 from quavmj.simulation import controller_binding as binding
 from quavmj.simulation.compose import build_controller, build_graph
-from quavmj.simulation.runner import prepare
+from quavmj.simulation.prepared import prepare
 
 PERM = [2, 0, 3, 1]
 

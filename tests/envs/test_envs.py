@@ -126,7 +126,7 @@ def test_seeded_episodes_match_the_runners_disturbance_draws():
         env.step(a)
     # the runner, flying its own controller, draws the same gusts for seed 3: the wind of the chunk
     from quavmj.config.scenario import load_scenario
-    from quavmj.simulation.runner import chunk_inputs, prepare
+    from quavmj.simulation.prepared import chunk_inputs, prepare
 
     r = prepare(load_scenario("paper", {**GUSTY, "seed": 3}), None, None)
     w = env.episode.run.w

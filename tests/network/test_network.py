@@ -208,7 +208,7 @@ def test_a_cut_link_leaves_the_receiving_controller_on_the_stale_value():
     from quavmj.controllers.formation import formation_step
     from quavmj.controllers.signals import SIGNAL_LAYOUT
     from quavmj.simulation import controller_binding as binding
-    from quavmj.simulation.runner import prepare
+    from quavmj.simulation.prepared import prepare
 
     r = prepare(load_scenario("paper", {"duration": 0.01, "network.enabled": True}), None, None)
     ctrl = r.controller

@@ -52,7 +52,7 @@ def defined() -> dict[str, type[BaseException]]:
 def test_the_walk_finds_the_known_classes(defined):
     # the walk itself must see into every subpackage (outputs.mcap, controllers, the CLI)
     for where in ("quavmj.config.schema.ConfigError", "quavmj.outputs.mcap.export.ExportError",
-                  "quavmj.cli.errors.CliError", "quavmj.simulation.runner.RecordingFailed",
+                  "quavmj.cli.errors.CliError", "quavmj.simulation.result.RecordingFailed",
                   "quavmj.controllers.graph.GraphCycleWarning", "quavmj.processes.stop_signals.SignalInterrupt"):
         assert where in defined
 
@@ -82,7 +82,7 @@ def test_the_builtin_bases_callers_catch_are_kept():
     from quavmj.outputs.rundir.files import OutputDirError, OutputWriteError
     from quavmj.outputs.rundir.lock import RunDirLocked
     from quavmj.outputs.video.render import VideoError
-    from quavmj.simulation.runner import RecordingFailed
+    from quavmj.simulation.result import RecordingFailed
 
     assert isinstance(ConfigError("a.b", "bad"), ValueError)
     assert isinstance(VideoError("no encoder"), ConfigError)

@@ -17,7 +17,8 @@ def test_every_public_name_resolves_to_the_object_its_module_defines():
     from quavmj import errors
     from quavmj.config.scenario import Scenario, load_scenario
     from quavmj.controllers.interface import Controller
-    from quavmj.simulation.runner import Result, run
+    from quavmj.simulation.result import Result
+    from quavmj.simulation.runner import run
     from quavmj.studies.robustness import study
     from quavmj.studies.sweep.runner import sweep
 

@@ -59,7 +59,7 @@ def _array_bytes(obj, seen: set[int]) -> int:
 
 def _prepared_state_bytes(overrides: dict) -> tuple[dict, run_budget.Budget, dict]:
     from quavmj.simulation import controller_binding as binding
-    from quavmj.simulation.runner import prepare
+    from quavmj.simulation.prepared import prepare
 
     sc = load_scenario("paper", {"duration": 0.2, **overrides})
     r = prepare(sc, None, None)

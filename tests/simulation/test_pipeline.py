@@ -99,7 +99,7 @@ def test_read_only_inputs_run_the_loop_compiled_for_writable_ones():
     import numba
 
     from quavmj.config.scenario import load_scenario
-    from quavmj.simulation.runner import loop_args, prepare
+    from quavmj.simulation.prepared import loop_args, prepare
 
     calm = prepare(load_scenario("hover", overrides={"duration": 0.01}), None, None)
     windy = prepare(load_scenario("hover", overrides={

@@ -228,7 +228,7 @@ def test_row_0_of_the_log_holds_the_initial_command():
     controller stepped here by hand on a freshly prepared run), not a later step's."""
     from quavmj.config.scenario import load_scenario
     from quavmj.simulation import controller_binding
-    from quavmj.simulation.runner import prepare
+    from quavmj.simulation.prepared import prepare
 
     sc = load_scenario("paper", {"duration": 0.05, "output.log_every": 10})
     s = quavmj.run(sc).series

@@ -13,7 +13,7 @@ import pytest
 from quavmj.config.scenario import load_scenario
 from quavmj.simulation import pipeline
 from quavmj.simulation.loops.null_states import NULLS, null_state, state_class_name
-from quavmj.simulation.runner import loop_args, prepare
+from quavmj.simulation.prepared import loop_args, prepare
 
 #: Scenarios that between them enable every stage with a state (the three actuation variants exclude
 #: each other); the hover scenario, 10 ms.

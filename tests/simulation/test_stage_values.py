@@ -1,7 +1,7 @@
 """The stages' kernels on a prepared run, without flying it (issue 39): quick value checks of what
 the slow-marked run-level tests of tests/physics/test_sensing.py and tests/network/test_network.py see.
 
-``runner.prepare`` builds a run's scene, controller and stage states (no loop compiled); each test
+``prepared.prepare`` builds a run's scene, controller and stage states (no loop compiled); each test
 then steps one stage's kernel by hand on states it chooses (a ramp, a known rate) and compares
 with what the scenario says: the gyro's noise from its density and rate, a delayed neighbour
 packet with the sender's state of d steps ago, the rotor lag's constants from ``airframe.tau_m``,
@@ -18,7 +18,7 @@ import pytest
 from quavmj.config.scenario import load_scenario, scenario_table
 from quavmj.physics.sensors import gyro_sample, mocap_sample
 from quavmj.simulation.compose import build_disturbance, build_graph
-from quavmj.simulation.runner import prepare
+from quavmj.simulation.prepared import prepare
 from quavmj.simulation.stages import neighbour as neighbour_stage
 from quavmj.simulation.stages import rotor as rotor_stage
 from quavmj.simulation.stages import sensing as sensing_stage

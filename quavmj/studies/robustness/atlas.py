@@ -164,40 +164,40 @@ def study(
         rows.extend(new)
         return new
 
-    def execute(new: list[dict], round_: int) -> None:
+    def execute(new: list[dict], round_: int) -> bool:
+        """Run the new cells' distinct scenarios; False when a worker could not write (the study stops)."""
         nonlocal engine, executed, stopped
         todo = _compile_spread([r for r in new if r["key"] is not None and r["key"] not in journal.rows])
         if not todo:
-            return
+            return True
         if engine is None:
             engine = make_backend(backend, workers, address)
         done = 0
         for result in engine.run([(tables[k], k, None, row_metrics) for k in todo]):
             if result.get("environment"):  # not the run's result: not journalled, redone on resume
                 stopped = result["environment"]
-                raise _DiskFull
+                return False
             journal.append({"key": result["key"], "status": result["status"], "message": result["message"],
                             "worker_wall_s": result.get("worker_wall_s"), **(result.get("metrics") or {})})  # fmt: skip
             executed += 1
             done += 1
             if progress is not None:
                 progress(done, len(todo), round_)
+        return True
 
     completed = False
     try:
         with _sigterm_as_interrupt():  # SIGTERM stops the study as Ctrl-C does
-            execute(add(grid_cells(spec)), 0)
-            while rounds < spec.max_rounds:
+            going = execute(add(grid_cells(spec)), 0)
+            while going and rounds < spec.max_rounds:
                 cells = bisection_cells(spec, _joined(rows, journal, spec.tracking_tol), rounds + 1)
                 if not cells:
                     break
                 rounds += 1
-                execute(add(cells), rounds)
-        completed = True
+                going = execute(add(cells), rounds)
+        completed = stopped is None
     except KeyboardInterrupt:
         interrupted = True
-    except _DiskFull:
-        pass
     finally:  # the finished runs are journalled: write what is done however the loop ended
         if engine is not None:
             engine.close(cancel=not completed)  # Ctrl-C or an error: end the workers, even mid-compile
@@ -227,10 +227,6 @@ def study(
     if interrupted:
         raise KeyboardInterrupt
     return result
-
-
-class _DiskFull(Exception):
-    """A worker's run could not write (a full disk): leaves the study's loops at once."""
 
 
 def _compile_spread(rows: list[dict]) -> list[str]:
