@@ -1,35 +1,38 @@
-"""Open a recording in the real rerun web viewer (headless Chromium) and screenshot every page.
+"""Open a recording in the real rerun viewer (headless, software Vulkan) and screenshot every page.
 
     python -m quavmj.experiments.viewer_check [RUN_DIR | FILE.rrd] --out DIR [--timeout S]
 
 Without a recording it records the paper scenario first (``--duration`` seconds, default 20).
-It serves the file with ``rerun --serve-web --bind 127.0.0.1``, opens the viewer in the system
-Chromium through playwright and drives it through the viewer's own control API (the
-``ViewerControlService`` the wasm viewer answers in the page; the page's ``WebHandle`` is made
-reachable by a one-line change of the served ``index.html``), never by clicks or keys:
+It starts rerun's own native viewer with ``--headless`` (rerun 0.41 draws it offscreen, no window
+and no display needed) on Mesa's software Vulkan driver *lavapipe*, listening on 127.0.0.1 only,
+and drives it through the viewer's control API (``rerun.experimental.ViewerClient``: the
+``ViewerControlService``), never by clicks or keys:
 
 1. *loaded*: the viewer's state lists the recording, its ``sim_time`` timeline reaches the
    recording's own end time (read from the file) and nothing is loading;
-2. *paused*: the time cursor is set to that end time without playing (a viewer that follows the
-   stream redraws every frame and never looks the same twice);
-3. *drawn*: two screenshots in a row are (almost) equal and not blank;
-4. every page: a blueprint of its own (the recording's layout with that agent, tab, Controller
-   page or overview tab active, ``quavmj.outputs.recording.page_blueprints``) is sent to the
-   server for the viewer, the viewer's state is read back until the page's views are the visible
-   ones, and the page is saved once drawn as ``DIR/<page>.png``.
+2. *paused*: the time cursor is set to that end time, play state paused (a viewer that follows
+   the stream redraws every frame and never looks the same twice);
+3. *drawn*: two screenshots in a row (the viewer's own, ``take_screenshot``) are (almost) equal
+   and not blank;
+4. every page: a blueprint of its own, the viewer's blueprint of the recording (as it read it from
+   the file) with that page's tabs active and playback paused (:func:`page_blueprints_json`), is
+   set in the viewer, the viewer's state is read back until the page's views are the visible
+   ones, and the page is saved once drawn as ``DIR/<page>.png``. With the run directory
+   (``timeseries.npz``, ``scenario.toml``) each page's views are also checked against the Python
+   blueprint of that page (``quavmj.outputs.recording.page_blueprints``).
 
 ``DIR/report.json`` holds the load time, each page with what it shows and whether the viewer
-showed its views, the viewer's console errors, and on a timeout or failure the stage reached and
-why (written whatever happens; the check exits 1 then, 2 when it cannot run, never with a
-traceback). It installs nothing: it needs the Debian package ``chromium`` (``/usr/bin/chromium``)
-and the Python package ``playwright``, which is told to use that browser and never downloads
-one. The page blueprints need the run directory (``timeseries.npz``, ``scenario.toml``): with a
-bare ``.rrd`` only the saved layout is captured.
+showed its views, the viewer's own warnings and errors, and on a timeout or failure the stage
+reached and why (written whatever happens: on the check's own deadline ``--timeout``, on a
+failure, on SIGTERM; the check exits 1 then, 2 when it cannot run, never with a traceback). It
+installs nothing: it needs the Debian package ``mesa-vulkan-drivers`` (lavapipe) and rerun-sdk's
+``rerun`` binary, and says which is missing otherwise.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import os
 import signal
@@ -40,43 +43,30 @@ import tempfile
 import time
 from io import BytesIO
 from pathlib import Path
-from urllib.parse import quote
 
 import numpy as np
 
 __all__ = [
-    "ARGS",
-    "CHROMIUM",
+    "LAVAPIPE",
     "TABS",
     "blank",
     "colourful",
-    "decode",
     "end_time_ns",
-    "field",
     "layout_tabs",
     "main",
     "missing",
+    "page_blueprints_json",
+    "visible_origins",
 ]
 
-CHROMIUM = "/usr/bin/chromium"
+#: Mesa's software Vulkan driver (Debian's mesa-vulkan-drivers): the viewer's GPU on a machine without one.
+LAVAPIPE = "/usr/share/vulkan/icd.d/lvp_icd.x86_64.json"
 TABS = ("Tracking", "Constraints", "Observers", "Triggers", "Barrier", "Controller")
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-quic",
-        # the viewer fetches from another loopback port: Chromium's local network access checks
-        # blocked that ("Permission was denied for this request to access the loopback address space")
-        "--disable-features=LocalNetworkAccessChecks,BlockInsecurePrivateNetworkRequests",
-        # a headless page counts as hidden: its timers and frames are throttled, and the viewer
-        # reads what arrives only when it paints
-        "--disable-renderer-backgrounding", "--disable-background-timer-throttling",
-        "--disable-backgrounding-occluded-windows"]
-VIEWPORT = {"width": 1600, "height": 1000}
-#: The line of the served index.html that makes the viewer's handle; the check keeps a reference.
-HANDLE_LINE = "let handle = new wasm_bindgen.WebHandle(options);"
-#: ViewerControlRequest / Response fields (rerun's viewer_control.proto, rerun 0.41).
-GET_STATE, OPEN_URL, SET_TIME_CURSOR = 3, 4, 6
+WINDOW = "1600x1000"
+#: Seconds between polls of the viewer's state.
+POLL_S = 1.0
 
-
-#: The rerun server of the check under way (ended by the SIGTERM handler too).
+#: The viewer process of the check under way (ended by the SIGTERM handler too).
 _RUNNING: dict = {}
 
 
@@ -84,14 +74,22 @@ class CheckFailed(Exception):
     """A stage of the check did not finish: the report says which and why."""
 
 
+def _rerun_binary() -> str | None:
+    """rerun-sdk's viewer binary (the ``rerun`` script runs it as a child)."""
+    try:
+        import rerun_cli
+    except ImportError:
+        return None
+    exe = Path(rerun_cli.__file__).parent / "rerun"
+    return str(exe) if exe.is_file() else None
+
+
 def missing() -> str | None:
     """Why the check cannot run here (None: it can)."""
-    if not Path(CHROMIUM).is_file():
-        return f"no {CHROMIUM} (Debian package chromium)"
-    try:
-        import playwright.sync_api  # noqa: F401
-    except ImportError:
-        return "no Python package playwright"
+    if _rerun_binary() is None:
+        return "no rerun viewer binary (rerun-sdk's rerun_cli)"
+    if not os.environ.get("VK_ICD_FILENAMES") and not Path(LAVAPIPE).is_file():
+        return f"no Vulkan driver: no {LAVAPIPE} (Debian package mesa-vulkan-drivers)"
     return None
 
 
@@ -113,104 +111,6 @@ def colourful(img: np.ndarray) -> float:
     """Share of saturated pixels: ~0.3 % on the viewer's welcome screen (one blue button), over
     1 % once plots and the formation are drawn."""
     return float(((img.max(axis=2) - img.min(axis=2)) > 0.3).mean())
-
-
-# -- the viewer control messages (protobuf wire format, the few fields used) ------------------
-
-
-def _varint(v: int) -> bytes:
-    out = bytearray()
-    v &= (1 << 64) - 1  # int64 as protobuf encodes it
-    while True:
-        b = v & 0x7F
-        v >>= 7
-        out.append(b | (0x80 if v else 0))
-        if not v:
-            return bytes(out)
-
-
-def field(num: int, value: bytes | str | int) -> bytes:
-    """One protobuf field: an int as a varint, bytes/str (a message or a string) length-delimited."""
-    if isinstance(value, int):
-        return _varint(num << 3) + _varint(value)
-    raw = value.encode() if isinstance(value, str) else value
-    return _varint(num << 3 | 2) + _varint(len(raw)) + raw
-
-
-def decode(buf: bytes) -> dict[int, list]:
-    """A protobuf message as ``{field: [values]}``: varints as ints, length-delimited fields as
-    ``bytes`` (decode them again where the schema says they are messages)."""
-    out: dict[int, list] = {}
-    i = 0
-
-    def varint() -> int:
-        nonlocal i
-        v = s = 0
-        while True:
-            b = buf[i]
-            i += 1
-            v |= (b & 0x7F) << s
-            s += 7
-            if b < 0x80:
-                return v
-
-    while i < len(buf):
-        key = varint()
-        num, wire = key >> 3, key & 7
-        if wire == 0:
-            v: object = varint()
-        elif wire == 2:
-            n = varint()
-            v = bytes(buf[i:i + n])
-            i += n
-        elif wire == 1:
-            v = int.from_bytes(buf[i:i + 8], "little", signed=True)
-            i += 8
-        elif wire == 5:
-            v = int.from_bytes(buf[i:i + 4], "little")
-            i += 4
-        else:
-            raise ValueError(f"protobuf: wire type {wire} not handled")
-        out.setdefault(num, []).append(v)
-    return out
-
-
-def _signed(v: int) -> int:
-    return v - (1 << 64) if v >= 1 << 63 else v
-
-
-def viewer_state(raw: bytes) -> dict:
-    """GetViewerStateResponse -> ``{"recordings": [{"store_id", "timelines": {name: (lo, hi)},
-    "cursor": (timeline, time)}], "views": [(name, origin, visible)], "loading": [status]}``."""
-    m = decode(raw)
-    recs = []
-    for r in m.get(3, []):
-        r = decode(r)
-        tls = {}
-        for tl in r.get(2, []):
-            tl = decode(tl)
-            name = decode(tl[1][0]).get(1, [b""])[0].decode() if 1 in tl else ""
-            rng = decode(tl[3][0]) if 3 in tl else {}
-            lo = decode(rng[1][0]).get(1, [0])[0] if 1 in rng else None
-            hi = decode(rng[2][0]).get(1, [0])[0] if 2 in rng else None
-            tls[name] = (None if lo is None else _signed(lo), None if hi is None else _signed(hi))
-        cur = decode(r[3][0]) if 3 in r else {}
-        cur_tl = decode(cur[1][0]).get(1, [b""])[0].decode() if 1 in cur else None
-        cur_t = _signed(decode(cur[3][0]).get(1, [0])[0]) if 3 in cur else None
-        recs.append({"store_id": r.get(1, [b""])[0].decode(), "timelines": tls, "cursor": (cur_tl, cur_t)})
-    views = []
-    for v in m.get(5, []):
-        v = decode(v)
-        views.append((v.get(3, [b""])[0].decode(), "/" + v.get(4, [b""])[0].decode().strip("/"),
-                      bool(v.get(5, [0])[0])))
-    loading = [decode(x).get(2, [b""])[0].decode() for x in m.get(7, [])]
-    return {"recordings": recs, "views": views, "loading": loading}
-
-
-def set_time_cursor(store_id: str, timeline: str, t_ns: int) -> bytes:
-    """A ViewerControlRequest moving the cursor, paused (``play`` left out pauses)."""
-    req = field(1, store_id) + field(2, field(1, timeline)) + field(3, field(1, int(t_ns)))
-    return field(SET_TIME_CURSOR, req)
 
 
 # -- the recording -----------------------------------------------------------------------------
@@ -285,6 +185,91 @@ def layout_tabs(rrd: Path) -> dict:
     return out
 
 
+# -- the pages, as blueprints in the viewer's own JSON form ------------------------------------
+
+
+def _node(bp: dict, ref: str) -> dict:
+    return bp.get("/" + ref.strip("/"), {})
+
+
+def _container(bp: dict, ref: str) -> dict:
+    return _node(bp, ref).get("ContainerBlueprint", {})
+
+
+def _root(bp: dict) -> str:
+    root = bp["/viewport"]["ViewportBlueprint"]["root_container"]
+    return root if root.startswith("container/") else "container/" + root
+
+
+def _slug(text: str) -> str:
+    return "".join(ch if ch.isalnum() else "_" for ch in str(text)).strip("_")
+
+
+def visible_origins(bp: dict) -> list[str]:
+    """The origins of the views a blueprint (the viewer's JSON form) shows: every Tabs container
+    shows its ``active_tab`` only (its first child without one)."""
+    out: list[str] = []
+
+    def walk(ref: str) -> None:
+        if ref.startswith("view/"):
+            out.append("/" + _node(bp, ref).get("ViewBlueprint", {}).get("space_origin", "").strip("/"))
+            return
+        c = _container(bp, ref)
+        kids = list(c.get("contents", []))
+        if c.get("container_kind") == "Tabs" and kids:
+            kids = [c["active_tab"]] if c.get("active_tab") in kids else kids[:1]
+        for k in kids:
+            walk(k)
+
+    walk(_root(bp))
+    return out
+
+
+def page_blueprints_json(bp: dict) -> list[tuple[str, str, dict]]:
+    """``(key, what it shows, blueprint)`` for every page of a recording's blueprint (the viewer's
+    JSON form, ``ViewerClient.get_blueprint``): each agent's every tab and Controller page, each
+    overview tab; each blueprint the given one with that page's tabs active and playback paused.
+    Keys as ``quavmj.outputs.recording.page_blueprints`` names them."""
+    agents_tabs = overview = None
+    for path, node in bp.items():
+        c = node.get("ContainerBlueprint", {})
+        kids = c.get("contents", [])
+        if c.get("container_kind") != "Tabs" or not kids:
+            continue
+        if all(_container(bp, k).get("container_kind") == "Tabs" for k in kids):
+            agents_tabs = path.strip("/")
+        elif all(k.startswith("view/") for k in kids):
+            overview = path.strip("/")
+
+    def page(active: dict[str, str]) -> dict:
+        out = copy.deepcopy(bp)
+        for ref, tab in active.items():
+            out["/" + ref]["ContainerBlueprint"]["active_tab"] = tab
+        out.setdefault("/time_panel", {}).setdefault("TimePanelBlueprint", {})["play_state"] = "Paused"
+        return out
+
+    pages = []
+    if agents_tabs is not None:
+        for i, agent in enumerate(_container(bp, agents_tabs)["contents"]):
+            for tab in _container(bp, agent).get("contents", []):
+                tc = _container(bp, tab)
+                name = tc.get("display_name", tab)
+                subs = tc.get("contents", []) if tc.get("container_kind") == "Tabs" else [None]
+                for sub in subs:
+                    active = {agents_tabs: agent, agent.strip("/"): tab}
+                    key, what = f"agent_{i}_{_slug(name)}", f"agent {i} / {name}"
+                    if sub is not None:
+                        active[tab.strip("/")] = sub
+                        sub_name = _container(bp, sub).get("display_name", sub)
+                        key, what = f"{key}_{_slug(sub_name)}", f"{what} / page {sub_name}"
+                    pages.append((key, what, page(active)))
+    if overview is not None:
+        for k, view in enumerate(_container(bp, overview)["contents"]):
+            name = _node(bp, view).get("ViewBlueprint", {}).get("display_name", view)
+            pages.append((f"overview_{k}", f"overview / {name}", page({overview: view})))
+    return pages
+
+
 def _recording(arg: str | None, duration: float, work: Path) -> Path:
     """The .rrd to show (recorded first when none is given)."""
     if arg is None:
@@ -297,103 +282,70 @@ def _recording(arg: str | None, duration: float, work: Path) -> Path:
     return p if p.suffix == ".rrd" else p / "recording.rrd"
 
 
-def _slug(text: str) -> str:
-    return "".join(ch if ch.isalnum() else "_" for ch in text).strip("_")
-
-
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
 
 
-def _wait_port(port: int, deadline: float) -> None:
-    """Until the server accepts connections (a viewer that finds no server shows its welcome page)."""
-    while time.perf_counter() < deadline:
-        try:
-            with socket.create_connection(("127.0.0.1", port), timeout=1.0):
-                return
-        except OSError:
-            time.sleep(0.5)
-    raise CheckFailed(f"rerun server: port {port} not open")
-
-
 # -- the check ---------------------------------------------------------------------------------
 
 
 class Viewer:
-    """The page and the viewer's control API in it."""
+    """The headless viewer's control API, with the check's deadline."""
 
-    def __init__(self, page, deadline: float) -> None:
-        self.page, self.deadline = page, deadline
+    def __init__(self, url: str, deadline: float) -> None:
+        self.url, self.deadline, self.client = url, deadline, None
 
     def left(self) -> float:
         return self.deadline - time.perf_counter()
 
-    def state(self) -> dict | None:
-        raw = self.page.evaluate("window.__quavmj_viewer ? Array.from(window.__quavmj_viewer.viewer_state()) : null")
-        return None if raw is None else viewer_state(bytes(raw))
-
-    def control(self, request: bytes) -> dict[int, list]:
-        raw = self.page.evaluate(
-            "async (b) => Array.from(await window.__quavmj_viewer.viewer_control(new Uint8Array(b)))", list(request))
-        return decode(bytes(raw))
-
-    def screenshot(self) -> bytes:
-        return self.page.screenshot(timeout=max(1.0, min(300.0, self.left())) * 1000)
-
-    def until(self, what: str, test, poll: float = 3.0):
-        """Poll ``test()`` until it returns something truthy, or fail at the deadline."""
-        from playwright.sync_api import Error as PageError
-
+    def until(self, what: str, test, poll: float = POLL_S):
+        """Poll ``test()`` until it returns something truthy, or fail at the deadline (each viewer
+        call answers within 15 s, so the deadline holds to that)."""
         last_err = None
         while self.left() > 0:
             try:
+                if self.client is None:
+                    from rerun.experimental import ViewerClient
+
+                    self.client = ViewerClient(self.url)
                 got = test()
-            except PageError as err:  # while the viewer compiles and loads the page may not answer
+            except CheckFailed:
+                raise
+            except Exception as err:  # noqa: BLE001 — not listening yet, or busy: asked again
                 got, last_err = None, err
             if got:
                 return got
-            if os.environ.get("QUAVMJ_VIEWER_DEBUG"):
-                try:
-                    print(f"viewer_check: waiting for {what}: {self.state()}"[:600], file=sys.stderr, flush=True)
-                except PageError:
-                    pass
-            time.sleep(min(poll, max(0.1, self.left())))
-        extra = f" (last page error: {str(last_err).splitlines()[0][:160]})" if last_err else ""
+            time.sleep(min(poll, max(0.05, self.left())))
+        extra = f" (last viewer error: {str(last_err).splitlines()[0][:160]})" if last_err else ""
         raise CheckFailed(f"{what}: not reached by the deadline{extra}")
 
-    def drawn(self, keep: Path | None = None) -> bytes:
+    def drawn(self) -> bytes:
         """Two screenshots in a row (almost) equal and not blank (the viewer is paused)."""
         last: list = [None]
 
         def stable():
-            png = self.screenshot()
-            if keep is not None:
-                keep.write_bytes(png)
+            png = self.client.take_screenshot()
             img = _pixels(png)
-            ok = (last[0] is not None and not blank(png) and colourful(img) > 0.008
+            ok = (last[0] is not None and last[0].shape == img.shape and not blank(png) and colourful(img) > 0.008
                   and float(np.abs(img - last[0]).mean()) < 1e-3)
             last[0] = img
             return png if ok else None
 
-        return self.until("drawn (two equal screenshots)", stable, poll=2.0)
+        return self.until("drawn (two equal screenshots)", stable)
 
 
-def _pages(run_dir: Path | None, rrd: Path) -> list[tuple[str, str, object, list[str]]]:
-    """``(key, what it shows, blueprint, the names of views it must show)`` of every page."""
+def _expected_pages(run_dir: Path | None) -> dict[str, list[str]] | None:
+    """Each page's views from the Python blueprints (None without the run directory)."""
     if run_dir is None or not (run_dir / "timeseries.npz").is_file():
-        return []
+        return None
     from quavmj.outputs.recording import page_blueprints
 
-    return page_blueprints(run_dir)
+    return {key: list(vis) for key, _, _, vis in page_blueprints(run_dir)}
 
 
 def run_check(a, out: Path, report: dict, work: Path) -> None:
-    from playwright.sync_api import sync_playwright
-
-    from quavmj.outputs.recording_viewer import _rerun_exe
-
     t_start = time.perf_counter()
     deadline = t_start + a.timeout
     report["stage"] = "recording"
@@ -403,136 +355,116 @@ def run_check(a, out: Path, report: dict, work: Path) -> None:
     end_ns, _ = end_time_ns(rrd)
     report["end_time_s"] = end_ns / 1e9
     report["layout"] = layout_tabs(rrd)
-    pages = [p for p in _pages(run_dir, rrd)
-             if a.agents is None or not p[0].startswith("agent_") or int(p[0].split("_")[1]) < a.agents]
-    report["pages_expected"] = ["default"] + [k for k, *_ in pages]
-    web, grpc = _free_port(), _free_port()
-    exe = _rerun_exe()
-    cmd = ([exe] if exe else [sys.executable, "-m", "rerun"]) + [
-        "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(web), "--port", str(grpc)]
-    server = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    expected = _expected_pages(run_dir)
+    port = _free_port()
+    env = dict(os.environ, XDG_RUNTIME_DIR=str(work))
+    if not env.get("VK_ICD_FILENAMES") and Path(LAVAPIPE).is_file():
+        env["VK_ICD_FILENAMES"] = LAVAPIPE
+    cmd = [_rerun_binary(), "--headless", "--renderer", "vulkan", "--window-size", WINDOW, "--bind", "127.0.0.1",
+           "--port", str(port), "--hide-welcome-screen"]
+    log = open(work / "viewer.log", "wb")  # noqa: SIM115 — closed with the viewer
+    server = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
     _RUNNING["server"] = server
+    v = Viewer(f"rerun+http://127.0.0.1:{port}/proxy", deadline)
     try:
-        report["stage"] = "server"
-        _wait_port(web, deadline)
-        _wait_port(grpc, deadline)
-        with sync_playwright() as pw:
-            ctx = pw.chromium.launch_persistent_context(str(work / "profile"), executable_path=CHROMIUM, headless=True,
-                                                        args=ARGS, viewport=VIEWPORT)
-            files = None
+        _stage(report, "viewer start", t_start)
+
+        def started():
+            if server.poll() is not None:
+                tail = (work / "viewer.log").read_text(errors="replace").strip().splitlines()[-3:]
+                raise CheckFailed(f"the viewer exited ({server.returncode}): {' | '.join(tail)[:300]}")
+            st = v.client.get_state()
+            report["viewer_version"] = st.viewer_version
+            return True
+
+        v.until("viewer started (answering on its port)", started)
+        report["viewer_start_s"] = round(time.perf_counter() - t_start, 1)
+        _stage(report, "loading", t_start)
+        v.client.open(str(rrd.resolve()))
+
+        def loaded():
+            st = v.client.get_state()
+            for r in st.recordings:
+                hi = {t.name: t.end for t in r.timelines}.get("sim_time")
+                if r.store_id.startswith("Recording:") and hi is not None and hi >= end_ns and not st.loading:
+                    return r
+            return None
+
+        rec = v.until(f"loaded (sim_time reaching the recording's end, {end_ns / 1e9:.3f} s)", loaded)
+        report["load_s"] = round(time.perf_counter() - t_start, 1)
+        report["store_id"] = rec.store_id
+        _stage(report, "pausing", t_start)
+
+        def pause():
+            v.client.set_time("sim_time", duration=np.timedelta64(end_ns, "ns"), play_state="paused",
+                              recording=rec.store_id)
+            return True
+
+        def at_end():
+            r = next((r for r in v.client.get_state().recordings if r.store_id == rec.store_id), None)
+            return r is not None and (r.current_timeline, r.current_time) == ("sim_time", end_ns)
+
+        v.until("paused at the end", pause)
+        v.until("paused at the end (cursor read back)", at_end)
+        _stage(report, "default page", t_start)
+        png = v.drawn()
+        base = v.until("the recording's blueprint", lambda: v.client.get_blueprint(store_id=rec.store_id)).blueprint
+        previous = [_pixels(png)]
+        _save(out, report, "default", "the saved layout as it opens", png, v.client.get_state().views,
+              None, sorted(set(visible_origins(base))), previous)
+        pages = page_blueprints_json(base)
+        if a.agents is not None:
+            pages = [p for p in pages if not p[0].startswith("agent_") or int(p[0].split("_")[1]) < a.agents]
+        report["pages_expected"] = ["default"] + [k for k, *_ in pages]
+        if expected is not None:
+            report["pages_missing_in_viewer"] = sorted(set(expected) - {k for k, *_ in page_blueprints_json(base)})
+        for key, what, bp in pages:
+            report["stage"] = f"page {key}"
+            must = sorted(set(visible_origins(bp)))
+            if expected is not None and key in expected and sorted(set(expected[key])) != must:
+                raise CheckFailed(f"page {key}: the viewer's blueprint shows {must}, the Python one {sorted(set(expected[key]))}")
+            v.until(f"page {key} set", lambda bp=bp: v.client.set_blueprint(bp, store_id=rec.store_id))
+
+            def shows(must=must):  # the viewer's state marks every view visible, tabbed away or not:
+                # its blueprint read back says which tabs are active, so which views it draws
+                now = v.client.get_blueprint(store_id=rec.store_id).blueprint
+                return sorted(set(visible_origins(now)))
+
+            shown = v.until(f"page {key} shown (views {must} in the viewer's blueprint)",
+                            lambda: shows() == must and must)
+            v.until("paused at the end", pause)
+            png = v.drawn()
+            _save(out, report, key, what, png, v.client.get_state().views, must, shown, previous)
+            print(f"viewer_check: {key} at {time.perf_counter() - t_start:.0f} s", file=sys.stderr, flush=True)
+        report["viewer_log"] = _viewer_warnings(v)
+        report["stage"] = "done"
+    finally:
+        if "viewer_log" not in report and v.client is not None:
             try:
-                try:  # Chromium 156 asks before a page fetches from another loopback port; headless, nobody answers
-                    ctx.grant_permissions(["local-network-access"])
-                except Exception as err:  # noqa: BLE001 — an older playwright or Chromium without it
-                    report["permission"] = str(err).splitlines()[0][:200]
-                page = ctx.new_page()
-                page.on("console", lambda m: m.type == "error" and report["console_errors"].append(m.text[:300]))
+                report["viewer_log"] = _viewer_warnings(v)
+            except Exception:  # noqa: BLE001 — the viewer may be gone
+                pass
+        _end(server)
+        log.close()
 
-                files = _serve_files(work / "served", rrd, web)
-                # (no page.route: with one, every request of the page waits on this thread's turn,
-                # and the viewer's fetch of the recording never got its data)
-                v = Viewer(page, deadline)
-                # the file over HTTP: through the server's proxy (rerun --serve-web FILE) the 0.41 web
-                # viewer here received nothing (its state listed no recording after 10 min)
-                base = f"http://127.0.0.1:{files.server_port}/"
-                page.goto(f"{base}?url={quote(base + 'recording.rrd', safe='')}",
-                          timeout=max(1.0, v.left()) * 1000)
-                _stage(report, "viewer start", t_start)
-                v.until("viewer started (its handle in the page)", v.state)
-                report["viewer_start_s"] = round(time.perf_counter() - t_start, 1)
-                _stage(report, "loading", t_start)
 
-                def loaded():
-                    (out / "loading.png").write_bytes(v.screenshot())  # a frame painted, and what it shows
-                    st = v.state()
-                    for r in (st or {}).get("recordings", []):
-                        hi = r["timelines"].get("sim_time", (None, None))[1]
-                        if r["store_id"].startswith("Recording:") and hi is not None and hi >= end_ns \
-                                and not st["loading"]:
-                            return r
-                    return None
+def _viewer_warnings(v: Viewer) -> list[str]:
+    """The viewer's own warnings and errors (its log buffer)."""
+    return [f"{e.level} {e.target}: {e.message}"[:300] for e in v.client.get_logs()
+            if e.level.upper() in ("WARN", "WARNING", "ERROR")][-40:]
 
-                rec = v.until(f"loaded (sim_time reaching the recording's end, {end_ns / 1e9:.3f} s)", loaded)
-                report["load_s"] = round(time.perf_counter() - t_start, 1)
-                report["store_id"] = rec["store_id"]
-                _stage(report, "pausing", t_start)
-                v.control(set_time_cursor(rec["store_id"], "sim_time", end_ns))
-                v.until("paused at the end", lambda: next(
-                    (r for r in v.state()["recordings"] if r["store_id"] == rec["store_id"]
-                     and r["cursor"] == ("sim_time", end_ns)), None))
-                _stage(report, "default page", t_start)
-                png = v.drawn(keep=out / "loading.png")
-                _save(out, report, "default", "the saved layout as it opens", png, v.state()["views"], [])
-                print(f"viewer_check: default at {time.perf_counter() - t_start:.0f} s", file=sys.stderr, flush=True)
-                for k, (key, what, bp, must) in enumerate(pages):
-                    report["stage"] = f"page {key}"
-                    bp.save("quavmj", str(work / "served" / f"page_{k}.rbl"))
-                    v.control(field(OPEN_URL, field(1, base + f"page_{k}.rbl")))
 
-                    def shows(must=must):
-                        vis = {o for _, o, on in v.state()["views"] if on}
-                        return set(must) <= vis
-
-                    v.until(f"page {key} shown (views {must} visible)", shows)
-                    v.control(set_time_cursor(rec["store_id"], "sim_time", end_ns))  # still paused at the end
-                    png = v.drawn()
-                    _save(out, report, key, what, png, v.state()["views"], must)
-                    print(f"viewer_check: {key} at {time.perf_counter() - t_start:.0f} s", file=sys.stderr, flush=True)
-                report["stage"] = "done"
-            finally:
-                ctx.close()
-                if files is not None:
-                    files.shutdown()
-    finally:  # the `rerun` script runs the viewer binary as a child: end the whole session
+def _end(server: subprocess.Popen) -> None:
+    """End the viewer's whole session (SIGTERM, SIGKILL after 10 s)."""
+    try:
+        os.killpg(server.pid, signal.SIGTERM)
+        server.wait(timeout=10)
+    except (ProcessLookupError, subprocess.TimeoutExpired):
         try:
-            os.killpg(server.pid, signal.SIGTERM)
+            os.killpg(server.pid, signal.SIGKILL)
             server.wait(timeout=10)
         except (ProcessLookupError, subprocess.TimeoutExpired):
-            try:
-                os.killpg(server.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-
-
-def _serve_files(folder: Path, rrd: Path, viewer_port: int):
-    """A loopback HTTP server (a thread of this process) for the recording and the page blueprints
-    (``recording.rrd``, ``page_<k>.rbl``), which relays every other path to the rerun server's web
-    viewer: page and files from one origin. (A fetch from another loopback port waited forever in
-    Chromium 156: its local network access check asks first, and headless nobody answers.)"""
-    import functools
-    import threading
-    import urllib.request
-    from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
-
-    folder.mkdir(parents=True, exist_ok=True)
-    os.symlink(rrd.resolve(), folder / "recording.rrd")
-
-    class Handler(SimpleHTTPRequestHandler):
-        def do_GET(self):
-            if (folder / self.path.split("?")[0].lstrip("/")).is_file():
-                return super().do_GET()
-            try:
-                with urllib.request.urlopen(f"http://127.0.0.1:{viewer_port}{self.path}", timeout=120) as r:
-                    body = r.read()
-                    if self.path.split("?")[0] in ("/", "/index.html"):  # keep the viewer's handle on window
-                        body = body.replace(HANDLE_LINE.encode(),
-                                            HANDLE_LINE.encode() + b" window.__quavmj_viewer = handle;")
-                    self.send_response(r.status)
-                    for k, v in r.getheaders():
-                        if k.lower() not in ("content-length", "transfer-encoding", "connection", "content-encoding"):
-                            self.send_header(k, v)
-                    self.send_header("Content-Length", str(len(body)))
-                    self.end_headers()
-                    self.wfile.write(body)
-            except Exception:  # noqa: BLE001
-                self.send_error(404)
-
-        def log_message(self, *args):
             pass
-
-    server = ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(Handler, directory=str(folder)))
-    threading.Thread(target=server.serve_forever, daemon=True).start()
-    return server
 
 
 def _stage(report: dict, stage: str, t0: float) -> None:
@@ -540,13 +472,29 @@ def _stage(report: dict, stage: str, t0: float) -> None:
     print(f"viewer_check: {stage} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
 
 
-def _save(out: Path, report: dict, key: str, what: str, png: bytes, views: list, must: list[str]) -> None:
+def _save(out: Path, report: dict, key: str, what: str, png: bytes, views: list, must: list[str] | None,
+          shown: list[str], previous: list) -> None:
+    """Keep a page's screenshot and its entry: the views its blueprint shows (as the viewer read it
+    back), whether those are the page's, how much it differs from the page before, and what the
+    shown views reported as errors."""
     (out / f"{key}.png").write_bytes(png)
-    visible = sorted({o for _, o, on in views if on})
+    img = _pixels(png)
+    changed = float(np.abs(img - previous[0]).mean()) if previous[0].shape == img.shape else 1.0
+    previous[0] = img
     report["screenshots"].append({"name": f"{key}.png", "shows": what, "blank": blank(png),
-                                  "visible_views": visible, "expected_views": list(must),
-                                  "page_shown": set(must) <= set(visible)})
-    (out / "report.json").write_text(json.dumps(report, indent=2))  # kept if the check is stopped later
+                                  "shown_views": shown, "expected_views": must,
+                                  "page_shown": must is None or must == shown,
+                                  "change_from_previous": round(changed, 4),
+                                  "view_errors": sorted({f"{vw.origin}: {r.summary}" for vw in views
+                                                         if vw.origin in shown for r in vw.reports
+                                                         if r.severity == "error"})})
+    _write(out, report)  # kept if the check is stopped later
+
+
+def _write(out: Path, report: dict) -> None:
+    tmp = out / ".report.json.tmp"
+    tmp.write_text(json.dumps(report, indent=2))
+    os.replace(tmp, out / "report.json")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -563,16 +511,15 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    report: dict = {"console_errors": [], "screenshots": [], "timeout_s": a.timeout}
+    report: dict = {"screenshots": [], "timeout_s": a.timeout}
     t0 = time.perf_counter()
     code = 0
 
-    def stopped(signum, frame):  # a stopped check (SIGTERM, a timeout's kill) still ends the server and reports
-        # (an exception raised here is swallowed by playwright's event loop: measured, the check kept going)
+    def stopped(signum, frame):  # a stopped check (SIGTERM, a timeout's kill) still ends the viewer and reports
         report["error"] = f"stopped by signal {signum}"
         report["elapsed_s"] = round(time.perf_counter() - t0, 1)
         try:
-            (out / "report.json").write_text(json.dumps(report, indent=2))
+            _write(out, report)
         finally:
             server = _RUNNING.get("server")
             if server is not None:
@@ -596,12 +543,12 @@ def main(argv: list[str] | None = None) -> int:
         finally:
             signal.signal(signal.SIGTERM, previous)
     report["elapsed_s"] = round(time.perf_counter() - t0, 1)
-    (out / "report.json").write_text(json.dumps(report, indent=2))
+    _write(out, report)
     shots = report["screenshots"]
     bad = [s["name"] for s in shots if s["blank"] or not s["page_shown"]]
     print(f"viewer_check: {len(shots)} of {len(report.get('pages_expected', [])) or '?'} pages in {out} "
-          f"({report['elapsed_s']} s; loaded at {report.get('load_s', '-')} s); {len(report['console_errors'])} console "
-          f"errors" + (f"; stopped at {report['stage']}: {report['error']}" if "error" in report else ""))
+          f"({report['elapsed_s']} s; loaded at {report.get('load_s', '-')} s)"
+          + (f"; stopped at {report['stage']}: {report['error']}" if "error" in report else ""))
     if bad:
         print(f"viewer_check: blank or not shown: {', '.join(bad)}", file=sys.stderr)
     return 1 if code or bad or len(shots) < len(report.get("pages_expected", [])) else 0

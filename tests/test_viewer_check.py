@@ -1,5 +1,5 @@
-"""The real-viewer check (experiments/viewer_check.py): its message codec, its pages and its report
-(quick), and the check itself (slow, only where Chromium and playwright are)."""
+"""The real-viewer check (experiments/viewer_check.py): its pages, its deadline and its report
+(quick), and the check itself (slow, only where the rerun binary and lavapipe are)."""
 
 from __future__ import annotations
 
@@ -10,35 +10,70 @@ import pytest
 from quavmj.experiments import viewer_check
 
 
-def test_field_encoding_is_protobufs():
-    # the protobuf encoding guide's examples: field 1 = 150 -> 08 96 01; field 2 = "testing"
-    assert viewer_check.field(1, 150) == bytes([0x08, 0x96, 0x01])
-    assert viewer_check.field(2, "testing") == bytes([0x12, 0x07]) + b"testing"
-    assert viewer_check.field(1, -1) == bytes([0x08]) + bytes([0xFF] * 9 + [0x01])  # int64 -1: ten bytes
-    msg = viewer_check.field(3, viewer_check.field(1, 150)) + viewer_check.field(3, b"") + viewer_check.field(7, 1)
-    assert viewer_check.decode(msg) == {3: [bytes([0x08, 0x96, 0x01]), b""], 7: [1]}
+def _bp():
+    """A small blueprint in the viewer's JSON form (ViewerClient.get_blueprint): the 3D view over an
+    overview of two tabbed views; two agents, each with a Tracking tab and a Controller tab of two pages."""
+    def c(kind, contents, name, active=None):
+        body = {"container_kind": kind, "contents": contents, "display_name": name}
+        if active:
+            body["active_tab"] = active
+        return {"ContainerBlueprint": body}
+
+    def v(origin, name):
+        return {"ViewBlueprint": {"class_identifier": "TimeSeries", "display_name": name, "space_origin": origin}}
+
+    bp = {"/viewport": {"ViewportBlueprint": {"root_container": "root"}},
+          "/time_panel": {"TimePanelBlueprint": {"play_state": "Playing", "timeline": "sim_time"}},
+          "/container/root": c("Horizontal", ["container/left", "container/agents"], "root"),
+          "/container/left": c("Vertical", ["view/w", "container/ov"], "left"),
+          "/view/w": v("world", "Formation"),
+          "/container/ov": c("Tabs", ["view/tx", "view/del"], "overview", "view/tx"),
+          "/view/tx": v("plots/transmissions", "Transmissions"),
+          "/view/del": v("plots/network/delivery", "Link delivery"),
+          "/container/agents": c("Tabs", ["container/a0", "container/a1"], "agents", "container/a0")}
+    for i in range(2):
+        bp[f"/container/a{i}"] = c("Tabs", [f"container/t{i}", f"container/k{i}"], f"agent {i}")
+        bp[f"/container/t{i}"] = c("Grid", [f"view/e{i}"], "Tracking")
+        bp[f"/view/e{i}"] = v(f"/plots/quad_{i}/tracking/error", "e")
+        bp[f"/container/k{i}"] = c("Tabs", [f"container/p{i}a", f"container/p{i}b"], "Controller")
+        bp[f"/container/p{i}a"] = c("Grid", [f"view/u{i}"], "1-4")
+        bp[f"/container/p{i}b"] = c("Grid", [f"view/s{i}"], "5-5")
+        bp[f"/view/u{i}"] = v(f"plots/quad_{i}/controller/u", "u")
+        bp[f"/view/s{i}"] = v(f"plots/quad_{i}/controller/s", "s")
+    return bp
 
 
-def test_viewer_state_reads_timelines_cursor_and_views():
-    f = viewer_check.field
-    timeline = f(1, f(1, "sim_time")) + f(2, 2) + f(3, f(1, f(1, 0)) + f(2, f(1, 39_990_000_000)))
-    cursor = f(1, f(1, "sim_time")) + f(3, f(1, 12_000_000_000))
-    rec = f(1, "Recording:quavmj:abc") + f(2, timeline) + f(3, cursor)
-    view = f(1, "id") + f(2, "TimeSeries") + f(3, "tracking") + f(4, "/plots/quad_0/tracking/error") + f(5, 1)
-    hidden = f(1, "id2") + f(3, "eps") + f(4, "plots/quad_0/barrier/eps")
-    st = viewer_check.viewer_state(f(1, "url") + f(3, rec) + f(5, view) + f(5, hidden) + f(7, f(1, "x") + f(2, "Loading")))
-    (r,) = st["recordings"]
-    assert r["store_id"] == "Recording:quavmj:abc"
-    assert r["timelines"] == {"sim_time": (0, 39_990_000_000)}
-    assert r["cursor"] == ("sim_time", 12_000_000_000)
-    assert st["views"] == [("tracking", "/plots/quad_0/tracking/error", True), ("eps", "/plots/quad_0/barrier/eps", False)]
-    assert st["loading"] == ["Loading"]
-    # the request that pauses at a time: store id, timeline, time; no "play" field (4)
-    req = viewer_check.decode(viewer_check.set_time_cursor("Recording:quavmj:abc", "sim_time", 5))
-    (inner,) = req[viewer_check.SET_TIME_CURSOR]
-    got = viewer_check.decode(inner)
-    assert got[1] == [b"Recording:quavmj:abc"] and viewer_check.decode(got[2][0]) == {1: [b"sim_time"]}
-    assert viewer_check.decode(got[3][0]) == {1: [5]} and 4 not in got
+def test_visible_origins_follow_the_active_tabs():
+    bp = _bp()
+    # active tabs: overview -> transmissions, agents -> agent 0, agent 0 (none set) -> its first tab
+    assert viewer_check.visible_origins(bp) == ["/world", "/plots/transmissions", "/plots/quad_0/tracking/error"]
+    bp["/container/agents"]["ContainerBlueprint"]["active_tab"] = "container/a1"
+    bp["/container/a1"]["ContainerBlueprint"]["active_tab"] = "container/k1"
+    bp["/container/k1"]["ContainerBlueprint"]["active_tab"] = "container/p1b"
+    assert viewer_check.visible_origins(bp)[-1] == "/plots/quad_1/controller/s"
+
+
+def test_one_blueprint_per_page_with_its_tabs_active_and_playback_paused():
+    bp = _bp()
+    before = json.dumps(bp, sort_keys=True)
+    pages = viewer_check.page_blueprints_json(bp)
+    assert json.dumps(bp, sort_keys=True) == before  # the viewer's blueprint is copied, not changed
+    expect = {  # key -> the views it alone shows (besides the 3D view)
+        "agent_0_Tracking": ["/plots/transmissions", "/plots/quad_0/tracking/error"],
+        "agent_0_Controller_1_4": ["/plots/transmissions", "/plots/quad_0/controller/u"],
+        "agent_0_Controller_5_5": ["/plots/transmissions", "/plots/quad_0/controller/s"],
+        "agent_1_Tracking": ["/plots/transmissions", "/plots/quad_1/tracking/error"],
+        "agent_1_Controller_1_4": ["/plots/transmissions", "/plots/quad_1/controller/u"],
+        "agent_1_Controller_5_5": ["/plots/transmissions", "/plots/quad_1/controller/s"],
+        "overview_0": ["/plots/transmissions", "/plots/quad_0/tracking/error"],
+        "overview_1": ["/plots/network/delivery", "/plots/quad_0/tracking/error"],
+    }
+    assert [k for k, _, _ in pages] == list(expect)
+    for key, what, page in pages:
+        assert viewer_check.visible_origins(page) == ["/world"] + expect[key], key
+        assert page["/time_panel"]["TimePanelBlueprint"]["play_state"] == "Paused"
+        assert set(page) == set(bp)  # nothing left out: set_blueprint clears what a blueprint omits
+    assert dict((k, w) for k, w, _ in pages)["agent_1_Controller_5_5"] == "agent 1 / Controller / page 5-5"
 
 
 @pytest.fixture(scope="module")
@@ -86,20 +121,50 @@ def test_a_failed_check_writes_its_report_and_no_traceback(tmp_path, monkeypatch
     assert "Traceback" not in err.out + err.err and "stopped at loading" in err.out
 
 
+def test_the_report_is_written_on_the_checks_own_deadline(short_run, tmp_path, monkeypatch, capsys):
+    """A viewer that never answers: the check gives up at --timeout, writes its report with the stage
+    it reached and why, ends the viewer's session, and exits 1 without a traceback."""
+    import stat
+    import time
+
+    fake = tmp_path / "rerun"
+    fake.write_text("#!/bin/sh\nexec sleep 120\n")
+    fake.chmod(fake.stat().st_mode | stat.S_IEXEC)
+    monkeypatch.setattr(viewer_check, "_rerun_binary", lambda: str(fake))
+    monkeypatch.setattr(viewer_check, "missing", lambda: None)
+    monkeypatch.setattr(viewer_check, "_RUNNING", {})
+    t0 = time.perf_counter()
+    code = viewer_check.main([str(short_run), "--out", str(tmp_path / "o"), "--timeout", "6"])
+    elapsed = time.perf_counter() - t0
+    assert code == 1
+    report = json.loads((tmp_path / "o" / "report.json").read_text())
+    assert report["stage"] == "viewer start" and "not reached by the deadline" in report["error"]
+    assert report["end_time_s"] == pytest.approx(0.599, abs=0.002)  # read from the file before the viewer
+    assert report["screenshots"] == [] and elapsed < 60
+    err = capsys.readouterr()
+    assert "Traceback" not in err.out + err.err and "stopped at viewer start" in err.out
+    assert viewer_check._RUNNING["server"].poll() is not None  # the viewer's session ended (and reaped)
+
+
 @pytest.mark.slow
 def test_real_viewer_shows_every_page(tmp_path):
     why = viewer_check.missing()
     if why is not None:
-        pytest.skip(f"real-viewer check needs system Chromium and playwright: {why}")
+        pytest.skip(f"real-viewer check needs rerun's viewer binary and a Vulkan driver: {why}")
     out = tmp_path / "shots"
     code = viewer_check.main(["--out", str(out), "--duration", "12", "--agents", "1", "--timeout", "2400"])
     report = json.loads((out / "report.json").read_text())
     assert code == 0, report.get("error")
     names = {s["name"] for s in report["screenshots"]}
     assert names == {f"{k}.png" for k in report["pages_expected"]}
+    before = None
     for s in report["screenshots"]:
         assert not s["blank"] and s["page_shown"], s["name"]  # drawn, and the viewer showed the page's views
         assert not viewer_check.blank((out / s["name"]).read_bytes())
+        if before is not None and s["shown_views"] != before:
+            assert s["change_from_previous"] > 1e-3, s["name"]  # another page: another picture
+        before = s["shown_views"]
+        assert not s["view_errors"], s["name"]
 
 
 def test_blank_tells_an_empty_page_from_a_drawn_one():
