@@ -321,19 +321,28 @@ class Viewer:
         extra = f" (last viewer error: {str(last_err).splitlines()[0][:160]})" if last_err else ""
         raise CheckFailed(f"{what}: not reached by the deadline{extra}")
 
-    def drawn(self) -> bytes:
-        """Two screenshots in a row (almost) equal and not blank (the viewer is paused)."""
+    def drawn(self, stats: dict) -> bytes:
+        """Two screenshots in a row (almost) equal and not blank (the viewer is paused). A
+        screenshot the viewer did not paint within the client's 15 s (a busy machine: measured,
+        9-15 s a screenshot of the 40 s paper run at load 12-16) is asked for again; ``stats``
+        counts the screenshots, those lost and the last difference."""
         last: list = [None]
+        stats.update(screenshots=0, lost=0, last_difference=None)
 
         def stable():
-            png = self.client.take_screenshot()
+            stats["screenshots"] += 1
+            try:
+                png = self.client.take_screenshot()
+            except Exception:
+                stats["lost"] += 1
+                raise
             img = _pixels(png)
-            ok = (last[0] is not None and last[0].shape == img.shape and not blank(png) and colourful(img) > 0.008
-                  and float(np.abs(img - last[0]).mean()) < 1e-3)
+            diff = float(np.abs(img - last[0]).mean()) if last[0] is not None and last[0].shape == img.shape else None
+            stats["last_difference"] = diff
             last[0] = img
-            return png if ok else None
+            return png if diff is not None and diff < 1e-3 and not blank(png) and colourful(img) > 0.008 else None
 
-        return self.until("drawn (two equal screenshots)", stable)
+        return self.until("drawn (two equal screenshots)", stable, poll=0.05)
 
 
 def _expected_pages(run_dir: Path | None) -> dict[str, list[str]] | None:
@@ -407,11 +416,13 @@ def run_check(a, out: Path, report: dict, work: Path) -> None:
         v.until("paused at the end", pause)
         v.until("paused at the end (cursor read back)", at_end)
         _stage(report, "default page", t_start)
-        png = v.drawn()
+        shots: dict = {}
+        report["drawing"] = shots
+        png = v.drawn(shots)
         base = v.until("the recording's blueprint", lambda: v.client.get_blueprint(store_id=rec.store_id)).blueprint
         previous = [_pixels(png)]
         _save(out, report, "default", "the saved layout as it opens", png, v.client.get_state().views,
-              None, sorted(set(visible_origins(base))), previous)
+              None, sorted(set(visible_origins(base))), previous, shots)
         pages = page_blueprints_json(base)
         if a.agents is not None:
             pages = [p for p in pages if not p[0].startswith("agent_") or int(p[0].split("_")[1]) < a.agents]
@@ -433,8 +444,8 @@ def run_check(a, out: Path, report: dict, work: Path) -> None:
             shown = v.until(f"page {key} shown (views {must} in the viewer's blueprint)",
                             lambda: shows() == must and must)
             v.until("paused at the end", pause)
-            png = v.drawn()
-            _save(out, report, key, what, png, v.client.get_state().views, must, shown, previous)
+            png = v.drawn(shots)
+            _save(out, report, key, what, png, v.client.get_state().views, must, shown, previous, shots)
             print(f"viewer_check: {key} at {time.perf_counter() - t_start:.0f} s", file=sys.stderr, flush=True)
         report["viewer_log"] = _viewer_warnings(v)
         report["stage"] = "done"
@@ -473,7 +484,7 @@ def _stage(report: dict, stage: str, t0: float) -> None:
 
 
 def _save(out: Path, report: dict, key: str, what: str, png: bytes, views: list, must: list[str] | None,
-          shown: list[str], previous: list) -> None:
+          shown: list[str], previous: list, shots: dict) -> None:
     """Keep a page's screenshot and its entry: the views its blueprint shows (as the viewer read it
     back), whether those are the page's, how much it differs from the page before, and what the
     shown views reported as errors."""
@@ -485,6 +496,7 @@ def _save(out: Path, report: dict, key: str, what: str, png: bytes, views: list,
                                   "shown_views": shown, "expected_views": must,
                                   "page_shown": must is None or must == shown,
                                   "change_from_previous": round(changed, 4),
+                                  "screenshots_taken": shots.get("screenshots"), "screenshots_lost": shots.get("lost"),
                                   "view_errors": sorted({f"{vw.origin}: {r.summary}" for vw in views
                                                          if vw.origin in shown for r in vw.reports
                                                          if r.severity == "error"})})
