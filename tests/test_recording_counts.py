@@ -112,6 +112,26 @@ def test_transmission_rate_is_the_sliding_count(lossy):
         expect = (cum[steps + 1] - cum[np.maximum(steps + 1 - W, 0)]) / 1.0
         np.testing.assert_allclose(vals, expect, rtol=1e-12)
         assert len(steps) > 50 and vals[steps >= W].max() > 0
-    names = {v["name"] for v in blueprint_views(RrdReader(str(rrd)))}
+    views = blueprint_views(RrdReader(str(rrd)))
+    names = {v["name"] for v in views}
     for grp in ("position", "attitude"):
-        assert f"{grp} loop: transmissions/s (last 1 s; time-driven: 1000/s)" in names
+        assert f"{grp}/s, settled (1 s; time-driven 1000)" in names
+
+
+#: Characters of a title the viewer shows in a quarter-width view at 1600 px (read off the viewer
+#: check's screenshots: "position loop: transmissions/s (last 1 s; time" of a longer one, 46 with
+#: the view's buttons beside it).
+QUARTER_VIEW_TITLE = 44
+
+
+def test_titles_of_the_quarter_width_views_fit(lossy):
+    """The rate views (two side by side under the raster) and the observers' views (a 2-column
+    grid) say in their titles what the series are: the viewer cut longer ones."""
+    from test_recording import blueprint_views
+
+    _, rrd = lossy
+    views = [v for v in blueprint_views(RrdReader(str(rrd)))
+             if v.get("origin", "").strip("/").startswith(("plots/transmission_rate/", "plots/quad_0/observers/"))]
+    assert len(views) == 2 + 4
+    for v in views:
+        assert len(v["name"]) <= QUARTER_VIEW_TITLE, v["name"]

@@ -119,8 +119,10 @@ def blueprint(N: int, points: NDArray, airframe_extent: float, plots: list[Plot]
                     + ("; x: lost)" if lost else ")"), legend=False)
     from quavmj.outputs.recording_plots import RATE_WINDOW_S
 
-    driven = f"; time-driven: {control_hz:.0f}/s" if control_hz else ""
-    rate_views = [ts(f"plots/transmission_rate/{grp}", f"{grp} loop: transmissions/s (last {RATE_WINDOW_S:g} s{driven})")
+    # settled: the position loop's start-up (~350/s, then ~15/s) set the range; a title the viewer
+    # does not cut (it showed "position loop: transmissions/s (last 1 s; time" of a longer one)
+    driven = f"; time-driven {control_hz:.0f}" if control_hz else ""
+    rate_views = [ts(f"plots/transmission_rate/{grp}", f"{grp}/s, settled ({RATE_WINDOW_S:g} s{driven})", True)
                   for grp in rates]
     overview = [raster]
     if network:

@@ -146,8 +146,9 @@ def layout(s: Mapping[str, NDArray], continuous: list[str]) -> list[Plot]:
     for loop, D, unit, title in (("p", "D1", "m/s^2", "position"), ("att", "D2", "rad/s^2", "attitude")):
         cols = [Col(f"dist_true_{loop}", k, f"{D}_{x} true ({unit})", AXIS_FAINT[k], 4.0) for k, x in enumerate(AXES)]
         cols += [Col(f"dist_est_{loop}", k, f"{D}_{x} estimate ({unit})", AXIS_DARK[k], 1.5) for k, x in enumerate(AXES)]
-        # six series: their legend hid the top right quarter of the plot; the title says them instead
-        plot(f"observers/{D}", cols, [(f"{D} true (wide, faint) vs estimate (dark); x y z: red green blue", False)],
+        # six series: their legend hid the top right quarter of the plot; the title says them instead,
+        # short enough for the viewer not to cut it (it showed "...(dark); x y" of a longer one)
+        plot(f"observers/{D}", cols, [(f"{D}: true wide, estimate thin; x y z = R G B", False)],
              legend=False)
         plot(f"observers/{D}_error", [Col(f"_est_err_{loop}", k, f"{D}_{x} est - true ({unit})", AXIS_COLORS[k], 2.0)
                                       for k, x in enumerate(AXES)],
