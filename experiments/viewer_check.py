@@ -196,6 +196,12 @@ def _container(bp: dict, ref: str) -> dict:
     return _node(bp, ref).get("ContainerBlueprint", {})
 
 
+def _contents(c: dict) -> list[str]:
+    """A container's contents (the viewer's JSON gives a one-element list as the bare string)."""
+    kids = c.get("contents", [])
+    return [kids] if isinstance(kids, str) else list(kids)
+
+
 def _root(bp: dict) -> str:
     root = bp["/viewport"]["ViewportBlueprint"]["root_container"]
     return root if root.startswith("container/") else "container/" + root
@@ -215,7 +221,7 @@ def visible_origins(bp: dict) -> list[str]:
             out.append("/" + _node(bp, ref).get("ViewBlueprint", {}).get("space_origin", "").strip("/"))
             return
         c = _container(bp, ref)
-        kids = list(c.get("contents", []))
+        kids = _contents(c)
         if c.get("container_kind") == "Tabs" and kids:
             kids = [c["active_tab"]] if c.get("active_tab") in kids else kids[:1]
         for k in kids:
@@ -233,7 +239,7 @@ def page_blueprints_json(bp: dict) -> list[tuple[str, str, dict]]:
     agents_tabs = overview = None
     for path, node in bp.items():
         c = node.get("ContainerBlueprint", {})
-        kids = c.get("contents", [])
+        kids = _contents(c)
         if c.get("container_kind") != "Tabs" or not kids:
             continue
         if all(_container(bp, k).get("container_kind") == "Tabs" for k in kids):
@@ -250,11 +256,11 @@ def page_blueprints_json(bp: dict) -> list[tuple[str, str, dict]]:
 
     pages = []
     if agents_tabs is not None:
-        for i, agent in enumerate(_container(bp, agents_tabs)["contents"]):
-            for tab in _container(bp, agent).get("contents", []):
+        for i, agent in enumerate(_contents(_container(bp, agents_tabs))):
+            for tab in _contents(_container(bp, agent)):
                 tc = _container(bp, tab)
                 name = tc.get("display_name", tab)
-                subs = tc.get("contents", []) if tc.get("container_kind") == "Tabs" else [None]
+                subs = _contents(tc) if tc.get("container_kind") == "Tabs" else [None]
                 for sub in subs:
                     active = {agents_tabs: agent, agent.strip("/"): tab}
                     key, what = f"agent_{i}_{_slug(name)}", f"agent {i} / {name}"
@@ -264,7 +270,7 @@ def page_blueprints_json(bp: dict) -> list[tuple[str, str, dict]]:
                         key, what = f"{key}_{_slug(sub_name)}", f"{what} / page {sub_name}"
                     pages.append((key, what, page(active)))
     if overview is not None:
-        for k, view in enumerate(_container(bp, overview)["contents"]):
+        for k, view in enumerate(_contents(_container(bp, overview))):
             name = _node(bp, view).get("ViewBlueprint", {}).get("display_name", view)
             pages.append((f"overview_{k}", f"overview / {name}", page({overview: view})))
     return pages

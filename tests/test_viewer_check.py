@@ -37,7 +37,7 @@ def _bp():
         bp[f"/view/e{i}"] = v(f"/plots/quad_{i}/tracking/error", "e")
         bp[f"/container/k{i}"] = c("Tabs", [f"container/p{i}a", f"container/p{i}b"], "Controller")
         bp[f"/container/p{i}a"] = c("Grid", [f"view/u{i}"], "1-4")
-        bp[f"/container/p{i}b"] = c("Grid", [f"view/s{i}"], "5-5")
+        bp[f"/container/p{i}b"] = c("Grid", f"view/s{i}", "5-5")  # the viewer's JSON: a list of one as its string
         bp[f"/view/u{i}"] = v(f"plots/quad_{i}/controller/u", "u")
         bp[f"/view/s{i}"] = v(f"plots/quad_{i}/controller/s", "s")
     return bp
