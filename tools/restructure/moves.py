@@ -97,7 +97,7 @@ MOVES: dict[str, str] = {
 
 #: Text files whose references are rewritten (besides *.py).
 TEXT_SUFFIXES = {".py", ".md", ".toml", ".txt", ".yml", ".yaml", ".cfg", ".ini", ".json", ""}
-SKIP_DIRS = {".git", ".venv", "node_modules", "site", "runs", "__pycache__", "build", "dist"}
+SKIP_DIRS = {".git", ".venv", "node_modules", "site", "runs", "results", "__pycache__", "build", "dist"}  # results: as measured
 
 
 def _path(mod: str) -> str:
