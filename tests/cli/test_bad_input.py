@@ -113,7 +113,7 @@ CASES = [
     # --- scenario values: unknown keys ----------------------------------------------------
     ("unknown-top-level-key", sets("nonsense.key=1"),
      "nonsense: unknown key (known: aerodynamics, agents, airframe, constraints, controller, disturbance, duration, "
-     "graph, leader, name, network, output, physics, safety, seed, sensors)"),
+     "graph, leader, name, network, output, physics, randomize, safety, seed, sensors)"),
     ("unknown-nested-key", sets("physics.timestepp=0.001"),
      "physics.timestepp: unknown key (known: actuation, auto_wrench_above, collisions, fluid, gravity, integrator, "
      "timestep, visual_geoms)"),

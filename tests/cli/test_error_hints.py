@@ -49,7 +49,8 @@ def test_the_paper_graph_error_names_the_tree_and_following_it_loads():
 def test_the_resolved_scenario_holds_the_ideal_airframes_limits_and_repeats():
     """scenario.toml holds every value the run used, the ideal airframe's clip limits included
     (left at their defaults they were omitted), and reading it back gives the same file."""
-    from quavmj.config.scenario import THRUST_MAX, TORQUE_MAX, dump_scenario, parse_scenario, scenario_hash
+    from quavmj.config.scenario import dump_scenario, parse_scenario, scenario_hash
+    from quavmj.physics.scene_config import THRUST_MAX, TORQUE_MAX
 
     text = dump_scenario(load_scenario("paper"))
     air = tomllib.loads(text)["airframe"]
