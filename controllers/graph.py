@@ -80,6 +80,7 @@ class LeaderGraph:
 
     @property
     def n(self) -> int:
+        """Number of followers N (the length of ``pinning``)."""
         return len(self.pinning)
 
     @property

@@ -166,6 +166,7 @@ class FormationParams(ControllerGains):
 
     @property
     def n(self) -> int:
+        """Number of agents N, set by ``offsets``."""
         return int(np.asarray(self.offsets, dtype=float).reshape(-1, 3).shape[0])
 
     @classmethod

@@ -91,6 +91,7 @@ class TriggerRecord(NamedTuple):
 
     @classmethod
     def of(cls, mode: int, chi, sigma1, sigma2, alpha, threshold) -> "TriggerRecord":
+        """Pack one loop's trigger from its (N,) arrays, stacked in :data:`TRG` row order."""
         return cls(int(mode), np.ascontiguousarray(np.stack([chi, sigma1, sigma2, alpha, threshold]), dtype=float))
 
 
@@ -135,6 +136,7 @@ class FormationRecord(NamedTuple):
 
     @property
     def n(self) -> int:
+        """Number of agents N."""
         return self.inertia.shape[0]
 
 
@@ -163,11 +165,14 @@ class FormationState(NamedTuple):
 
     @classmethod
     def zeros(cls, n: int, edges: int = 0) -> FormationState:
+        """A zero state for ``n`` agents and ``edges`` neighbour-channel edges (every link live, the channel
+        off); ``reset`` fills it in place."""
         return cls(np.zeros((len(Z), n, 3)), np.zeros((7, n)), np.zeros((7, n)), np.zeros((2, n), dtype=np.int64),
                    np.zeros(1), np.zeros((4, 2, 2, n, 3)), np.zeros((edges, 3)), np.zeros((edges, 3)),
                    np.zeros(edges), np.ones(edges), np.zeros(1, np.int64))
 
     def copy(self) -> FormationState:
+        """A copy of every array: ``reset``'s dry run of step 0 works on it and leaves the live state untouched."""
         return FormationState(*(a.copy() for a in self))
 
 

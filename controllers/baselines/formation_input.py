@@ -12,6 +12,9 @@ __all__ = ["FormationArrays", "formation_arrays"]
 
 
 class FormationArrays(NamedTuple):
+    """The checked formation a baseline kernel reads: offsets, the dense adjacency and its CSR in-neighbour
+    lists."""
+
     offsets: np.ndarray  # (N,3) m, C-contiguous
     adjacency: np.ndarray  # (N,N) a_ij ≥ 0, zero diagonal
     indptr: np.ndarray  # (N+1,) int64, CSR in-neighbour lists of the adjacency

@@ -35,6 +35,9 @@ MODE_BOX, MODE_ROTORS = 0, 1
 
 
 class RealizableRecord(NamedTuple):
+    """What the realizable variant's stages read (README §16): gains rows :data:`RG`; the plant rows
+    :data:`PL`, the allocation inverse and the mode are zero until :func:`fill_plant` at reset."""
+
     gains: np.ndarray  # (5,) RG
     plant: np.ndarray  # (8,N) PL, filled at reset
     Ainv: np.ndarray  # (N,4,4) the mixer's inverse allocation (rotors), filled at reset
@@ -45,6 +48,10 @@ class RealizableRecord(NamedTuple):
 
 
 class RealizableState(NamedTuple):
+    """The realizable variant's mutable state, preallocated: the modelled actuator lag, the ring of the last
+    D+1 commands, the command filters, the anti-windup states, the prediction over D and the saturation
+    counts."""
+
     wa: np.ndarray  # (N,4) the modelled wrench at the actuator (F, τ), state of the lag
     buf: np.ndarray  # (D+1,N,4) the commands of the last D+1 steps, ring buffer
     head: np.ndarray  # (1,) int64 ring position of step k
@@ -62,6 +69,7 @@ class RealizableState(NamedTuple):
 
     @classmethod
     def zeros(cls, n: int, delay: int) -> RealizableState:
+        """A reset state for ``n`` agents and a command delay of ``delay`` steps (the ring holds D+1 commands)."""
         return cls(np.zeros((n, 4)), np.zeros((delay + 1, n, 4)), np.zeros(1, np.int64), np.zeros((n, 3)),
                    np.zeros((n, 3)), np.zeros(n), np.zeros(n), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((4, n, 3)), np.zeros((n, 4)),
                    np.zeros((3, 3)), np.zeros((3, 4)), np.zeros(n, np.int64))

@@ -92,6 +92,8 @@ class PIDState(NamedTuple):
 
     @classmethod
     def zeros(cls, n: int) -> PIDState:
+        """A reset state for ``n`` agents: integrators and held commands zero, ``first`` set so the first
+        call has no Ω history."""
         return cls(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)),
                    np.zeros((n, 3)), np.zeros((2, n), dtype=np.int64), np.ones(1, dtype=np.int64))
 

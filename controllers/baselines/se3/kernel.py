@@ -75,6 +75,7 @@ class SE3State(NamedTuple):
 
     @classmethod
     def zeros(cls, n: int) -> SE3State:
+        """A reset state for ``n`` agents: nothing held, no transmissions, ``first`` set."""
         return cls(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((2, n), dtype=np.int64),
                    np.ones(1, dtype=np.int64))
 
