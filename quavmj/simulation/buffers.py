@@ -188,12 +188,17 @@ class StepData(NamedTuple):
     def build(cls, *, h, mj: MjArrays, wrench_mode, idx: PlantIndex, buf: Buffers, leader_pos, leader_vel,
               leader_acc, chunk: ChunkInputs, control_every, signals, transmitted, sent, log: Log, log_every, env,
               sat_count, stop) -> StepData:
+        """Flatten the Python-side groups into one StepData; the ``obs_*`` wires start as the true-state
+        buffers themselves (a sensors stage rewires them), ``rotor_cmd`` zero, ``rotor_f`` NaN (no rotor
+        step yet)."""
         wires = (buf.pos, buf.vel, buf.quat, buf.R, buf.euler, buf.omega, buf.thrust, buf.torque,
                  np.zeros((buf.thrust.shape[0], 4)), np.full((buf.thrust.shape[0], 4), np.nan))
         return cls(h, *mj, wrench_mode, *idx, *buf, *wires, leader_pos, leader_vel, leader_acc, *chunk, control_every,
                    signals, transmitted, sent, *log, log_every, env, sat_count, stop)
 
     def with_chunk(self, chunk: ChunkInputs) -> StepData:
+        """The same StepData with the next chunk's inputs (first-step flags, disturbance, wind): no array is
+        copied."""
         return self._replace(chunk_first=chunk.first, chunk_D1=chunk.D1, chunk_D2=chunk.D2, chunk_wind=chunk.wind)
 
     def rewired(self, fields: tuple[str, ...]) -> StepData:
@@ -202,26 +207,32 @@ class StepData(NamedTuple):
 
     @property
     def mj(self) -> MjArrays:
+        """The MjData views, regrouped for Python."""
         return MjArrays(*(getattr(self, f) for f in MjArrays._fields))
 
     @property
     def idx(self) -> PlantIndex:
+        """The plant's per-agent addresses and parameters, regrouped for Python."""
         return PlantIndex(*(getattr(self, f) for f in PlantIndex._fields))
 
     @property
     def buf(self) -> Buffers:
+        """The per-step state and command buffers, regrouped for Python."""
         return Buffers(*(getattr(self, f) for f in Buffers._fields))
 
     @property
     def chunk(self) -> ChunkInputs:
+        """The current chunk's inputs, regrouped from the ``chunk_*`` fields."""
         return ChunkInputs(*(getattr(self, f"chunk_{f}") for f in ChunkInputs._fields))
 
     @property
     def log(self) -> Log:
+        """The logged rows, regrouped from the ``log_*`` fields (what ``timeseries.npz`` is written from)."""
         return Log(*(getattr(self, f"log_{f}") for f in Log._fields))
 
 
 def make_buffers(n: int) -> Buffers:
+    """Zeroed per-step buffers for ``n`` agents: pose, wrench, disturbance terms and the clip flags."""
     return Buffers(
         pos=np.zeros((n, 3)), vel=np.zeros((n, 3)), quat=np.zeros((n, 4)), R=np.zeros((n, 3, 3)),
         euler=np.zeros((n, 3)), omega=np.zeros((n, 3)), thrust=np.zeros(n), torque=np.zeros((n, 3)),

@@ -36,6 +36,7 @@ __all__ = ["build_disturbance", "build_graph", "build_constraints", "build_contr
 
 
 def agent_masses(sc: Scenario) -> np.ndarray:
+    """Each agent's mass [kg] ``(N,)``: ``agents.mass`` where given (broadcast), else the airframe's."""
     n = sc.n
     if sc.agents.mass is not None:
         return np.broadcast_to(np.asarray(sc.agents.mass, float), (n,)).copy()
@@ -99,6 +100,8 @@ def build_disturbance(sc: Scenario) -> D.Disturbance:
 
 
 def build_graph(sc: Scenario) -> LeaderGraph:
+    """The leader graph of ``[graph]`` (paper, chain, tree or custom); ConfigError naming the field when it
+    does not fit ``n`` or is invalid."""
     g, n = sc.graph, sc.n
     try:
         if g.kind == "paper":

@@ -32,6 +32,8 @@ def kernel_of(ctrl: Controller):
 
 
 def observation(w: StepData, k: int) -> Observation:
+    """What a Python-hosted controller is given at step ``k``: the observed state (measurements under
+    ``[sensors]``) and the leader's reference at ``k``."""
     return Observation(w.obs_pos, w.obs_vel, w.obs_euler, w.obs_omega, w.leader_pos[k], w.leader_vel[k], w.obs_quat,
                        w.obs_R, w.leader_acc[k])
 
@@ -71,6 +73,8 @@ def scenario_control_every(sc) -> int:
 
 
 def loops(ctrl: Controller) -> tuple[str, ...]:
+    """The controller's loop names (protocol v2 ``loops``, empty for none), checked: distinct identifiers,
+    since they name log fields (``transmit_<loop>``)."""
     loops = tuple(getattr(ctrl, "loops", ()))
     if not all(isinstance(x, str) and x.isidentifier() for x in loops) or len(set(loops)) != len(loops):
         raise ConfigError("controller.loops", f"must be distinct identifiers, got {loops!r}")
@@ -78,6 +82,8 @@ def loops(ctrl: Controller) -> tuple[str, ...]:
 
 
 def transmitted(ctrl: Controller, n: int, n_loops: int) -> np.ndarray:
+    """The controller's ``transmitted`` flags ``(N, L)``, checked (the compiled loop reads them in place, so
+    dtype, shape and layout must be exact); zeros ``(N, 0)`` for a controller without loops."""
     flags = getattr(ctrl, "transmitted", None)
     if flags is None and n_loops == 0:
         return np.zeros((n, 0))

@@ -336,6 +336,7 @@ class Plan:
 
     @property
     def compiled(self) -> bool:
+        """Whether every stage is compiled, so the whole step runs in ``run_chunk``."""
         return self.run_chunk is not None
 
     def chunk_args(self, args: tuple) -> tuple:
@@ -361,6 +362,8 @@ class RealismArgs:
     n_states: int  # how many states the plan's own stages have
 
     def expand(self, args: tuple) -> tuple:
+        """The realism loop's arguments from the run's: the stage flags inserted after the step indices, and
+        this run's stage states placed into the full pipeline's slots, null states elsewhere."""
         head, own, tail = args[:4], args[4:4 + self.n_states], args[4 + self.n_states:]
         states = tuple(own[j] if j is not None else null for j, null in self.slots)
         return (*head, self.on, *states, *tail)

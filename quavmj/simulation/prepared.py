@@ -49,26 +49,32 @@ class PreparedRun:
     # views the metrics and the recorder read
     @property
     def idx(self) -> PlantIndex:
+        """The plant's per-agent addresses and parameters."""
         return self.w.idx
 
     @property
     def log(self):
+        """The logged rows (``Log``)."""
         return self.w.log
 
     @property
     def leader_pos(self) -> np.ndarray:
+        """The leader's position over the run, ``(steps+1, 3)`` m."""
         return self.w.leader_pos
 
     @property
     def leader_vel(self) -> np.ndarray:
+        """The leader's velocity over the run, ``(steps+1, 3)`` m/s."""
         return self.w.leader_vel
 
     @property
     def sat_count(self) -> np.ndarray:
+        """Steps on which each agent's command was clipped, ``(N,)``."""
         return self.w.sat_count
 
     @property
     def compiled(self) -> bool:
+        """Whether the whole step runs compiled (see :attr:`Plan.compiled`)."""
         return self.plan.compiled
 
 

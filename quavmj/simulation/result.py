@@ -50,6 +50,7 @@ class Result:
 
     @property
     def ok(self) -> bool:
+        """Whether the run ended normally (``status == "ok"``, not diverged, violated or interrupted)."""
         return self.status == "ok"
 
 

@@ -68,6 +68,7 @@ class Budget:
 
     @property
     def total(self) -> int:
+        """All the bytes, the figure the memory check compares."""
         return self.log + self.series + self.per_step + sum(b for _, b in self.parts)
 
     def largest(self) -> tuple[str, int]:

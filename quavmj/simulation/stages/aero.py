@@ -21,6 +21,8 @@ __all__ = ["AeroState", "make", "aerodynamics"]
 
 
 class AeroState(NamedTuple):
+    """The aerodynamics stage's inputs: the rotor geometry and coefficients, which effects are on, and scratch."""
+
     positions: np.ndarray  # (4,3) m, rotor positions (one airframe for all agents)
     coef: np.ndarray  # (4,) k_f, k_d, k_z, prop_radius
     ground_z: float  # m
@@ -31,6 +33,7 @@ class AeroState(NamedTuple):
 
 
 def make(run) -> AeroState:
+    """The stage's state from ``[aerodynamics]`` and the airframe's rotors, once per run."""
     sc = run.sc
     rotors = sc.airframe.rotors()
     a = sc.aerodynamics

@@ -47,6 +47,9 @@ IMPLICIT = "command"  # the one loop of a controller that names none
 
 
 class CommandState(NamedTuple):
+    """The command link's state: its links (one per agent and loop), the controller's recent commands (the
+    links' delay reaches back into them), and the logs."""
+
     model: LinkModel
     links: Links  # E = N·L links, e = i·L + l
     implicit: bool  # the controller has no loops, or mode = "stream": send at every call
@@ -62,6 +65,8 @@ class CommandState(NamedTuple):
 
 
 def loop_names(controller) -> tuple[str, ...]:
+    """The controller's loops, or the one implicit loop of a controller that has none (it sends the whole
+    command)."""
     return tuple(getattr(controller, "loops", ())) or (IMPLICIT,)
 
 
@@ -78,6 +83,8 @@ def _carries(controller, loops: tuple[str, ...]) -> np.ndarray:
 
 
 def make(run) -> CommandState:
+    """The stage's state, once per run; also sets the actuator's held command to hover thrust ``m g`` and
+    zero torque until the first packet."""
     sc, w = run.sc, run.w
     n, h = sc.n, sc.physics.timestep
     model = link_model(sc.network.commands, h)
@@ -158,6 +165,8 @@ def _command_link_kernel(k, control_every, log_every, thrust, torque, transmitte
 
 
 def series(run, st: CommandState, r0: int, r1: int) -> dict:
+    """The stage's ``timeseries.npz`` arrays for log rows ``[r0, r1)``: the command as received and each
+    loop's delivered and dropped packets."""
     out = {"rx_thrust": st.log_thrust[r0:r1], "rx_torque": st.log_torque[r0:r1]}
     for l, loop in enumerate(loop_names(run.controller)):
         out[f"delivered_{loop}"] = st.log_delivered[r0:r1, :, l]

@@ -28,6 +28,8 @@ __all__ = ["LagState", "make", "actuation", "series", "summary"]
 
 
 class LagState(NamedTuple):
+    """The command lag's exact per-step coefficients, its state and the lagged wrench that acts over the step."""
+
     decay: float  # e^{-h/tau}
     mean: float  # (tau/h)(1 - e^{-h/tau})
     y_thrust: np.ndarray  # (N,) the lag's state at the end of the step (NaN: before the first step)
@@ -37,6 +39,8 @@ class LagState(NamedTuple):
 
 
 def make(run) -> LagState:
+    """The stage's state from ``airframe.command_lag``; the lag state is NaN until the first step takes the
+    first command."""
     sc = run.sc
     n = sc.n
     decay, mean = lag_coefficients(float(sc.airframe.command_lag), sc.physics.timestep)
@@ -80,6 +84,7 @@ def _lag_kernel(ctrl, xfrc, userdata, body_id, dof_adr, ctrl_adr, R, mass, inert
 
 
 def series(run, st: LagState, r0: int, r1: int) -> dict:
+    """No arrays of its own in ``timeseries.npz``: the lag reports only its time constant (:func:`summary`)."""
     return {}
 
 

@@ -33,6 +33,9 @@ GROUPS = ("p1", "p2", "att1", "att2")
 
 
 class MeasureState(NamedTuple):
+    """The full-rate metrics of ``summary.json``: tracking error, constraint margins and transmissions at
+    every step."""
+
     cons: np.ndarray  # (4, 2, 6, N, 3) packed bounds (quavmj.controllers.constraints.StateConstraints.pack)
     bounds: np.ndarray  # (4, 2, 2, N, 3) b(t), b'(t) of this step (scratch)
     track_err: np.ndarray  # (steps, N) m, |p - y^d| of every step
@@ -42,6 +45,7 @@ class MeasureState(NamedTuple):
 
 
 def make(run) -> MeasureState:
+    """The stage's state: the scenario's packed constraints and full-rate arrays of ``steps`` rows."""
     sc = run.sc
     n = sc.n
     loops = len(tuple(getattr(run.controller, "loops", ())))

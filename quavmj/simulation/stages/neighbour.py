@@ -50,6 +50,9 @@ TAG = 16_101  # stream tag of the neighbour links
 
 
 class NeighbourState(NamedTuple):
+    """The neighbour channel's state: its links (one per in-edge), the controller's received arrays it
+    writes in place, what each agent broadcast lately, and scratch."""
+
     model: LinkModel
     links: Links
     every: int  # steps between broadcasts
@@ -74,6 +77,8 @@ class NeighbourState(NamedTuple):
 
 
 def make(run) -> NeighbourState:
+    """The stage's state, once per run: the controller's ``neighbour_channel`` (none: no links) primed with
+    the initial state, as if the first packet had arrived."""
     sc, w = run.sc, run.w
     n, h = sc.n, sc.physics.timestep
     model = link_model(sc.network.neighbours, h)
@@ -187,6 +192,8 @@ def _neighbours_kernel(k, h, log_every, pos, obs_pos, obs_vel, st):
 
 
 def series(run, st: NeighbourState, r0: int, r1: int) -> dict:
+    """The stage's ``timeseries.npz`` arrays for log rows ``[r0, r1)``: each link's age, liveness and packet
+    counts, the spanning-tree check, and the links' endpoints."""
     return {"link_age": st.log_age[r0:r1], "link_live": st.log_live[r0:r1], "tree_ok": st.log_tree[r0:r1],
             "link_sent": st.log_counts[r0:r1, :, 0], "link_delivered": st.log_counts[r0:r1, :, 1],
             "link_dropped": st.log_counts[r0:r1, :, 2], "link_to": np.repeat(np.arange(run.sc.n), np.diff(st.indptr)), "link_from": st.indices}

@@ -30,6 +30,9 @@ __all__ = ["RotorState", "make", "actuation", "series", "summary"]
 
 
 class RotorState(NamedTuple):
+    """The rotor airframe's state: the mixer, the rotors' limits and lag, this step's rotor commands and
+    thrusts and the resulting wrench, saturation counts."""
+
     A: np.ndarray  # (N,4,4) allocation
     Ainv: np.ndarray  # (N,4,4)
     f_max: np.ndarray  # (N,) N per rotor
@@ -134,11 +137,15 @@ def _actuation_kernel(k, log_every, rotor_cmd, f, rx_thrust, rx_torque, thrust, 
 
 
 def series(run, st: RotorState, r0: int, r1: int) -> dict[str, np.ndarray]:
+    """The stage's ``timeseries.npz`` arrays for log rows ``[r0, r1)``: rotor commands and thrusts, the
+    achieved wrench."""
     return {"rotor_cmd": st.log_cmd[r0:r1], "rotor_thrust": st.log_thrust[r0:r1],
             "thrust_achieved": st.log_F[r0:r1], "torque_achieved": st.log_tau[r0:r1]}
 
 
 def summary(run, st: RotorState, k_end: int) -> tuple[dict, list[dict]]:
+    """The airframe's preset and limits for ``summary.json``, and each agent's steps with a rotor held at a
+    limit."""
     rotors = run.sc.airframe.rotors()
     run_level = {"airframe": {"model": "rotors", "preset": rotors.name, "tau_up_s": rotors.tau_up,
                               "tau_down_s": rotors.tau_down, "f_max_N": rotors.f_max,

@@ -29,6 +29,9 @@ WRITES = ("obs_pos", "obs_vel", "obs_quat", "obs_R", "obs_euler", "obs_omega")
 
 
 class SensorState(NamedTuple):
+    """The sensors' state: timing and noise, the ring of the last d+1 true states the latency reads from,
+    the noise streams and the gyro bias."""
+
     timing: np.ndarray  # (3,) int64: mocap latency d [steps], mocap every, gyro every
     sigma: np.ndarray  # (5,) σ_pos [m], σ_vel [m/s], σ_att [rad], gyro σ_d [rad/s], bias σ_w [rad/s]
     hist_pos: np.ndarray  # (d+1,N,3) the true state of the last d+1 steps
@@ -51,6 +54,8 @@ class SensorState(NamedTuple):
 
 
 def make(run) -> SensorState:
+    """The stage's state from ``[sensors]``, once per run: the ring filled with the initial state (the
+    controller holds it until the first sample)."""
     sc, w = run.sc, run.w
     n, h = sc.n, sc.physics.timestep
     mc, imu = sc.sensors.mocap, sc.sensors.imu
@@ -116,6 +121,8 @@ def _sensors_kernel(k, log_every, pos, vel, quat, R, euler, omega, obs_pos, obs_
 
 
 def series(run, st: SensorState, r0: int, r1: int) -> dict:
+    """The stage's ``timeseries.npz`` arrays for log rows ``[r0, r1)``: the measurements the controller was
+    given."""
     return {"meas_pos": st.log_pos[r0:r1], "meas_vel": st.log_vel[r0:r1], "meas_euler": st.log_euler[r0:r1],
             "meas_omega": st.log_omega[r0:r1]}
 

@@ -25,6 +25,9 @@ MAX_EVENTS = 10_000
 
 
 class SeparationState(NamedTuple):
+    """The separation stage's state: the contact sensors, ongoing contacts, the minimum distance so far and
+    the contact events."""
+
     sensordata: np.ndarray  # MjData.sensordata (view)
     sensor_adr: np.ndarray  # (N,) int64, each agent's contact sensor ("found")
     touching: np.ndarray  # (N,) int64, the partner of an ongoing contact, -1 if none
@@ -35,6 +38,7 @@ class SeparationState(NamedTuple):
 
 
 def make(run) -> SeparationState:
+    """The stage's state from the scene's contact sensors, once per run."""
     scene = run.scene
     adr = np.asarray(scene.contact_sensor_adr, dtype=np.int64)
     n = run.sc.n
@@ -92,10 +96,13 @@ def _separation_kernel(k, log_every, pos, vel, st):
 
 
 def series(run, st: SeparationState, r0: int, r1: int) -> dict[str, np.ndarray]:
+    """The stage's ``timeseries.npz`` array for log rows ``[r0, r1)``: ``contact``."""
     return {"contact": st.log_contact[r0:r1]}
 
 
 def summary(run, st: SeparationState, k_end: int) -> tuple[dict, list[dict]]:
+    """The collisions for ``summary.json``: the count, the events (time, agents, relative speed [m/s]), the
+    minimum distance [m] and when; each agent's contacts."""
     h = run.sc.physics.timestep
     count = int(st.n_events[0])
     kept = st.events[:min(count, MAX_EVENTS)]
