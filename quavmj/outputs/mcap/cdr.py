@@ -63,26 +63,33 @@ class Layout:
         self.const.extend(b"\0" * (size * count))
 
     def i32(self, name: str) -> None:
+        """A varying ``int32`` field (4-byte aligned)."""
         self._field(name, "<i4", 4, 4)
 
     def u32(self, name: str) -> None:
+        """A varying ``uint32`` field (4-byte aligned)."""
         self._field(name, "<u4", 4, 4)
 
     def u64(self, name: str) -> None:
+        """A varying ``uint64`` field (8-byte aligned)."""
         self._field(name, "<u8", 8, 8)
 
     def f64(self, name: str, count: int = 1) -> None:
+        """A varying ``float64`` field, or a fixed array of ``count`` of them (8-byte aligned)."""
         self._field(name, "<f8", 8, 8, count)
 
     def const_u32(self, value: int) -> None:
+        """A constant ``uint32`` (a sequence length) written into the template."""
         self._align(4)
         self.const.extend(int(value).to_bytes(4, "little"))
 
     def const_f64(self, count: int, value: float = 0.0) -> None:
+        """``count`` constant ``float64`` (a covariance the log does not have: zero)."""
         self._align(8)
         self.const.extend(np.full(count, value, "<f8").tobytes())
 
     def string(self, value: str) -> None:
+        """A constant CDR string (length with the NUL, the bytes, the NUL): frame names and labels."""
         raw = value.encode() + b"\0"
         self.const_u32(len(raw))
         self.const.extend(raw)
@@ -90,6 +97,7 @@ class Layout:
     # ------------------------------------------------------------------
     @property
     def payload_size(self) -> int:
+        """Bytes of the CDR payload, encapsulation header included."""
         return len(_ENCAPSULATION) + len(self.const)
 
     @property
@@ -98,6 +106,8 @@ class Layout:
         return RECORD_HEADER + self.payload_size
 
     def dtype(self) -> np.dtype:
+        """The structured row type of one whole record: the MCAP header fields, then each varying field at
+        its offset."""
         names = ["op", "length", "channel", "sequence", "log_time", "publish_time", *self.names]
         formats = ["u1", "<u8", "<u2", "<u4", "<u8", "<u8", *self.formats]
         offsets = [0, 1, 9, 11, 15, 23, *self.offsets]
@@ -144,6 +154,7 @@ def odometry(frame_id: str, child_frame_id: str) -> Layout:
 
 
 def wrench_stamped(frame_id: str) -> Layout:
+    """``geometry_msgs/WrenchStamped``: ``force`` (3,) N, ``torque`` (3,) N m."""
     lay = Layout()
     header(lay, frame_id)
     lay.f64("force", 3)
@@ -164,6 +175,7 @@ def tf_message(parent: str, children: list[str]) -> Layout:
 
 
 def clock() -> Layout:
+    """``rosgraph_msgs/Clock``: ``sec``, ``nanosec`` of simulated time."""
     lay = Layout()
     lay.i32("sec")
     lay.u32("nanosec")
@@ -171,6 +183,7 @@ def clock() -> Layout:
 
 
 def point_stamped(frame_id: str) -> Layout:
+    """``geometry_msgs/PointStamped``: ``point`` (3,)."""
     lay = Layout()
     header(lay, frame_id)
     lay.f64("point", 3)
@@ -178,6 +191,7 @@ def point_stamped(frame_id: str) -> Layout:
 
 
 def vector3_stamped(frame_id: str) -> Layout:
+    """``geometry_msgs/Vector3Stamped``: ``vector`` (3,)."""
     lay = Layout()
     header(lay, frame_id)
     lay.f64("vector", 3)
@@ -185,6 +199,7 @@ def vector3_stamped(frame_id: str) -> Layout:
 
 
 def uint64() -> Layout:
+    """``std_msgs/UInt64``: ``data`` (the ``transmit/<loop>`` topics)."""
     lay = Layout()
     lay.u64("data")
     return lay

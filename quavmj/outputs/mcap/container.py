@@ -77,12 +77,14 @@ class McapFile:
         return start, len(data)
 
     def add_schema(self, name: str, text: str) -> int:
+        """Write a ROS 2 message-definition schema; its id (1, 2, …) for :meth:`add_channel`."""
         sid = len(self.schemas) + 1
         self.schemas[sid] = Schema(id=sid, name=name, encoding=SchemaEncoding.ROS2, data=text.encode())
         self._record(self.schemas[sid])
         return sid
 
     def add_channel(self, topic: str, schema_id: int) -> int:
+        """Write a CDR channel of ``topic``; its id, the ``channel`` of that topic's records."""
         cid = len(self.channels) + 1
         self.channels[cid] = Channel(id=cid, topic=topic, message_encoding=MessageEncoding.CDR, schema_id=schema_id,
                                      metadata={})
@@ -91,6 +93,7 @@ class McapFile:
         return cid
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        """Write a metadata record (the export's description of the run: profile, frames, sizes), indexed in the summary section."""
         start, length = self._record(Metadata(name=name, metadata=data))
         self.metadata_indexes.append(MetadataIndex(offset=start, length=length, name=name))
 

@@ -22,18 +22,23 @@ class ArraySource:
         self.arrays = arrays
 
     def keys(self) -> set[str]:
+        """The names of the arrays there are."""
         return set(self.arrays)
 
     def shape(self, key: str) -> tuple[int, ...]:
+        """The shape of array ``key``."""
         return tuple(self.arrays[key].shape)
 
     def rows(self, key: str, r0: int, r1: int) -> np.ndarray:
+        """Rows ``[r0, r1)`` of array ``key``: a view, no copy."""
         return self.arrays[key][r0:r1]
 
     def whole(self, key: str) -> np.ndarray:
+        """Array ``key`` whole (the small arrays read once: the links' endpoints)."""
         return self.arrays[key]
 
     def close(self) -> None:
+        """Nothing to release: the arrays belong to the caller."""
         pass
 
 
@@ -78,6 +83,7 @@ class NpzSource:
         self._shapes: dict[str, tuple[int, ...]] = {}
 
     def keys(self) -> set[str]:
+        """The names of the npz members (without ``.npy``)."""
         return set(self.names)
 
     def _member(self, key: str) -> _Member:
@@ -86,19 +92,23 @@ class NpzSource:
         return self.members[key]
 
     def shape(self, key: str) -> tuple[int, ...]:
+        """The shape of member ``key``, from its ``.npy`` header (the data is not read)."""
         if key not in self._shapes:
             with self.zf.open(self.names[key]) as fh:
                 self._shapes[key] = tuple(_header(fh, self.names[key])[0])
         return self._shapes[key]
 
     def rows(self, key: str, r0: int, r1: int) -> np.ndarray:
+        """Rows ``[r0, r1)`` of member ``key``, read on from where the last call stopped (forwards only)."""
         return self._member(key).rows(r0, r1)
 
     def whole(self, key: str) -> np.ndarray:
+        """Member ``key`` read whole (the small arrays read once: the links' endpoints)."""
         with self.zf.open(self.names[key]) as fh:
             return np.lib.format.read_array(fh, allow_pickle=False)
 
     def close(self) -> None:
+        """Close the open members and the zip."""
         for m in self.members.values():
             m.fh.close()
         self.zf.close()

@@ -40,10 +40,13 @@ class UnknownProfile(QuavmjError, ValueError):
 
 @dataclass(frozen=True)
 class TopicProfile:
+    """A naming scheme for the agents' namespaces (``crazyswarm2``: ``/cf1`` …, ``px4``: ``/px4_1`` …)."""
+
     name: str
     prefix: str  # an agent's namespace is prefix + (i + 1)
 
     def agent(self, i: int) -> str:
+        """Agent ``i``'s namespace (0-based ``i``, 1-based name, as the paper numbers the QUAVs)."""
         return f"{self.prefix}{i + 1}"
 
 
@@ -51,6 +54,7 @@ PROFILES = {"crazyswarm2": TopicProfile("crazyswarm2", "cf"), "px4": TopicProfil
 
 
 def profile(name: str) -> TopicProfile:
+    """The profile called ``name``; :class:`UnknownProfile` listing the known ones otherwise."""
     if name not in PROFILES:
         raise UnknownProfile(f"unknown topic profile {name!r} (known: {', '.join(PROFILES)})")
     return PROFILES[name]
@@ -79,6 +83,7 @@ class RunInfo:
 
     @property
     def rows(self) -> int:
+        """Logged rows of the run: ``ceil(steps / log_every)``."""
         return -(-self.steps // self.log_every)
 
     def ns(self, k: np.ndarray) -> np.ndarray:
@@ -99,13 +104,16 @@ class Window:
 
     @property
     def k0(self) -> int:
+        """The window's first physics step."""
         return self.r0 * self.info.log_every
 
     @property
     def k1(self) -> int:
+        """The window's end physics step (exclusive), cut at the run's last step."""
         return min(self.r1 * self.info.log_every, self.info.steps)
 
     def row_steps(self) -> np.ndarray:
+        """The physics step of each logged row of the window, ``(R,)`` int64 (a message's time)."""
         return np.arange(self.r0, self.r1, dtype=np.int64) * self.info.log_every
 
     def __getitem__(self, key: str) -> np.ndarray:
@@ -136,6 +144,8 @@ class Window:
         return self._derived["body_vel"]
 
     def margin(self, group: str, state: str) -> np.ndarray:
+        """The constraint margin ``min(hi - x, x - lo)`` of ``group`` on ``state``, per axis (negative:
+        violated), computed once per window."""
         key = f"margin:{group}"
         if key not in self._derived:
             x = self[state]
@@ -149,6 +159,9 @@ Messages = tuple[np.ndarray, dict[str, np.ndarray]]
 
 @dataclass
 class Topic:
+    """One topic of the export: its ROS type and CDR layout, how its messages come from a window, at which
+    rate, and how many were written (their sequence numbers)."""
+
     name: str
     msgtype: str  # pkg/Type
     layout: cdr.Layout

@@ -36,6 +36,7 @@ class RunData:
         return self._cache[key]
 
     def close(self) -> None:
+        """Close the npz and drop the cached arrays; the next read opens it again."""
         if self._npz is not None:
             self._npz.close()
             self._npz = None
@@ -43,14 +44,17 @@ class RunData:
 
     @property
     def t(self) -> np.ndarray:
+        """Logged row times [s]."""
         return self["t"]
 
     @property
     def status(self) -> str:
+        """The run's ``summary.json`` status (``ok``, ``diverged`` or ``violated``)."""
         return self.summary["status"]
 
     @property
     def h(self) -> float:
+        """The physics step [s], from the summary's simulated time and step count."""
         return self.summary["sim_s"] / max(self.summary["steps"], 1)
 
     def track_err(self) -> np.ndarray:

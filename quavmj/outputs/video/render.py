@@ -49,6 +49,7 @@ class VideoError(ConfigError):
 
 
 def gl_backend() -> str:
+    """The GL backend MuJoCo will use (``MUJOCO_GL``, empty when unset), read when checked, not at import."""
     return os.environ.get("MUJOCO_GL", "")
 
 
@@ -183,6 +184,7 @@ class FrameRenderer:
         return np.stack([col, row], axis=1)
 
     def close(self) -> None:
+        """Free the offscreen GL context."""
         self.renderer.close()
 
 
