@@ -104,15 +104,19 @@ class Disturbance:
 
     @property
     def name(self) -> str:
+        """The label error messages name the disturbance by (the class name unless a term has its own)."""
         return type(self).__name__
 
     # -- the protocol ---------------------------------------------------------------------------
     def time_series(self, t: ArrayLike) -> Pair:
+        """The state-independent ``(D1, D2)`` at times ``t (K,)``, each ``(K,N,3)``: zero here, what a
+        subclass overrides."""
         t = sample_times(self.name, t)
         shape = (t.shape[0], self._n_or_fail(), 3)
         return np.zeros(shape), np.zeros(shape)
 
     def wind_velocity(self, t: ArrayLike) -> NDArray[np.float64]:
+        """The world wind velocity [m/s] at times ``t (K,)``, ``(K,N,3)``: zero for a term that is not wind."""
         t = sample_times(self.name, t)
         return np.zeros((t.shape[0], self._n_or_fail(), 3))
 
@@ -121,6 +125,8 @@ class Disturbance:
         return None
 
     def __call__(self, t: float, state) -> Pair:
+        """The full per-step value ``(D1, D2)`` at ``(t, state)``: time series, drag on the relative
+        airspeed, python-only part (the identity of the module docstring)."""
         n = state.pos.shape[0]
         if self.n is not None and self.n != n:
             raise ValueError(f"{self.name}: built for {self.n} agents, the state has {n}")
@@ -277,9 +283,12 @@ class CustomDisturbance(Disturbance):
 
     @property
     def name(self) -> str:
+        """``CustomDisturbance(<the function's name>)``, so an error names the user's function."""
         return f"CustomDisturbance({self._label})"
 
     def per_step(self, t: float, state) -> Pair:
+        """The user function's ``(D1, D2)`` at ``(t, state)``, checked for shape ``(N,3)`` and finiteness
+        (ValueError naming ``t`` and the agent)."""
         n = state.pos.shape[0]
         out = self.fn(t, state)
         if not (isinstance(out, tuple) and len(out) == 2):
@@ -321,6 +330,7 @@ class DisturbanceSum(Disturbance):
         self.python_only = any(term.python_only for term in flat)
 
     def time_series(self, t: ArrayLike) -> Pair:
+        """The terms' time series added."""
         t = sample_times(self.name, t)
         n = self._n_or_fail()
         D1 = np.zeros((t.shape[0], n, 3))
@@ -332,6 +342,7 @@ class DisturbanceSum(Disturbance):
         return D1, D2
 
     def wind_velocity(self, t: ArrayLike) -> NDArray[np.float64]:
+        """The terms' wind velocities added (the one drag model acts on their total)."""
         t = sample_times(self.name, t)
         n = self._n_or_fail()
         w = np.zeros((t.shape[0], n, 3))
@@ -345,6 +356,7 @@ class DisturbanceSum(Disturbance):
         return self.time_series(t)
 
     def per_step(self, t: float, state) -> Pair | None:
+        """The terms' python-only parts added; None when no term has one (the fast loop stays available)."""
         if not self.python_only:
             return None
         n = state.pos.shape[0]

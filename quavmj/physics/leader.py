@@ -71,6 +71,8 @@ class PaperLeader:
 
 @dataclass(frozen=True)
 class Hover:
+    """The leader stays at ``position`` [m]: a formation hover."""
+
     kind: Literal["hover"] = "hover"
     position: Array = key((0.0, 0.0, 1.0), unit="m", shape="(3,)", doc="where the leader stays")
 
@@ -80,6 +82,8 @@ class Hover:
 
 @dataclass(frozen=True)
 class Line:
+    """Straight flight from ``start`` [m] at constant ``velocity`` [m/s]."""
+
     kind: Literal["line"] = "line"
     start: Array = key((0.0, 0.0, 0.0), unit="m", shape="(3,)", doc="position at t = 0")
     velocity: Array = key((0.5, 0.0, 0.1), unit="m/s", shape="(3,)", doc="constant velocity")

@@ -84,6 +84,9 @@ class Scene:
 
     @property
     def wrench_mode(self) -> bool:
+        """Whether commands reach MuJoCo as generalized forces at every integrator stage (``actuation =
+        "wrench"``, no actuators in the model); False when the wrench path failed its self-test and the
+        MJCF actuators are used."""
         return self.config.actuation == "wrench"
 
     def reset(self) -> None:

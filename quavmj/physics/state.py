@@ -38,6 +38,7 @@ class PlantState:
 
     @classmethod
     def empty(cls, n: int) -> PlantState:
+        """A state of ``n`` agents at the origin, level and at rest, to be overwritten by :func:`read_state`."""
         return cls(
             pos=np.zeros((n, 3)),
             vel=np.zeros((n, 3)),
@@ -49,6 +50,7 @@ class PlantState:
 
     @property
     def n(self) -> int:
+        """Number of agents N."""
         return self.pos.shape[0]
 
 

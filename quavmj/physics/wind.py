@@ -82,13 +82,17 @@ class DragModel:
 
     @classmethod
     def default(cls, n: int, mass: ArrayLike = 1.4) -> DragModel:
+        """The default quadrotor's drag (``C1_DEFAULT``, ``C2_DEFAULT`` for every agent) at ``mass`` [kg]."""
         return cls(np.tile(C1_DEFAULT, (n, 1)), np.tile(C2_DEFAULT, (n, 1)), mass)
 
     @property
     def n(self) -> int:
+        """Number of agents N."""
         return self.c1.shape[0]
 
     def same_as(self, other: DragModel) -> bool:
+        """Whether ``other`` has equal coefficients and masses: :class:`DisturbanceSum` accepts several wind
+        terms only with one drag model."""
         return other is self or (
             np.array_equal(self.c1, other.c1)
             and np.array_equal(self.c2, other.c2)
@@ -130,6 +134,7 @@ class ConstantWind(Disturbance):
         self.drag = drag
 
     def wind_velocity(self, t: ArrayLike) -> NDArray[np.float64]:
+        """The steady wind ``(K,N,3)`` [m/s], the same at every time."""
         t = sample_times(self.name, t)
         return np.broadcast_to(self.velocity, (t.shape[0], self.n, 3)).copy()
 
@@ -242,4 +247,5 @@ class DrydenWind(Disturbance):
         return (1.0 - frac) * self._gust[k] + frac * self._gust[k + 1]
 
     def wind_velocity(self, t: ArrayLike) -> NDArray[np.float64]:
+        """The mean wind plus the Dryden gusts ``(K,N,3)`` [m/s] at times ``t >= 0``."""
         return self.mean + self.gusts(t)
