@@ -104,7 +104,7 @@ class Disturbance:
 
     @property
     def name(self) -> str:
-        """The label error messages name the disturbance by (the class name unless a term has its own)."""
+        """The name error messages give the disturbance: its class name (:class:`CustomDisturbance` adds its function's)."""
         return type(self).__name__
 
     # -- the protocol ---------------------------------------------------------------------------
