@@ -271,11 +271,16 @@ class Episode:
         return binding_view.observation(self.run.w, self.k)
 
     def airframe(self):
+        """The protocol's Airframe of this episode (masses, inertia, limits): what a controller used as a
+        policy is reset with."""
         return binding_view.airframe(self.run.w, self.sc)
 
     # ------------------------------------------------------------------------------------------
 
     def step(self, action) -> StepOutcome:
+        """One decision: clip and map the action onto the airframe's commands, simulate one control period,
+        then observe, reward and check for termination (divergence, constraint, collision) or truncation
+        at ``duration``."""
         if self.done:
             raise RuntimeError("step() after the episode ended: call reset()")
         a = check_action(action, self.n)

@@ -68,6 +68,8 @@ class FormationEnv(gymnasium.Env):
         self._seeded = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """gymnasium's reset: ``seed`` fixes the episode; a later reset without one draws a new seed from
+        ``np_random``, so a seeded sequence of episodes is reproducible."""
         super().reset(seed=seed)
         if seed is None and self._seeded:  # a new episode: a new seed, drawn reproducibly
             seed = int(self.np_random.integers(0, 2**31 - 1))
@@ -76,10 +78,13 @@ class FormationEnv(gymnasium.Env):
         return obs, info
 
     def step(self, action):
+        """gymnasium's step; the reward is the mean of the agents' rewards (the per-agent ones are the
+        PettingZoo env's)."""
         out = self.episode.step(action)
         return out.obs, float(out.rewards.mean()), out.terminated, out.truncated, out.info
 
     def render(self):
+        """The current frame, an RGB array with the run's overlay; None (and a warning) without ``render_mode``."""
         if self.render_mode is None:
             gymnasium.logger.warn("render() without render_mode: make the env with render_mode='rgb_array'")
             return None
@@ -97,6 +102,7 @@ class FormationEnv(gymnasium.Env):
         return draw_overlay(frame, overlay_lines(ep.sc.name, t, w.pos, w.leader_pos[k] + w.offsets))
 
     def close(self):
+        """Free the renderer's GL context, if a frame was drawn."""
         if self._frames is not None:
             self._frames.close()
             self._frames = None

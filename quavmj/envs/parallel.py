@@ -45,10 +45,12 @@ class FormationParallelEnv(ParallelEnv):
 
     @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str) -> spaces.Box:
+        """Agent ``agent``'s observation space, the same object at every call (as PettingZoo asks)."""
         return self._obs_spaces[agent]
 
     @functools.lru_cache(maxsize=None)
     def action_space(self, agent: str) -> spaces.Box:
+        """Agent ``agent``'s action space, the same object at every call."""
         return self._act_spaces[agent]
 
     def _split(self, info: dict) -> dict[str, dict]:
@@ -59,11 +61,14 @@ class FormationParallelEnv(ParallelEnv):
         return out
 
     def reset(self, seed: int | None = None, options: dict | None = None):
+        """PettingZoo's reset: every agent back; observations and infos by agent name."""
         obs, info = self._env.reset(seed=seed, options=options)
         self.agents = list(self.possible_agents)
         return {a: obs[i] for a, i in self._index.items()}, self._split(info)
 
     def step(self, actions: dict[str, np.ndarray]):
+        """PettingZoo's step: one action ``(4,)`` per live agent (ValueError naming a missing, unknown or
+        misshaped one); the episode ends for all agents at once."""
         if not self.agents:
             raise RuntimeError("step() after the episode ended: call reset()")
         missing = [a for a in self.agents if a not in actions]
@@ -92,9 +97,11 @@ class FormationParallelEnv(ParallelEnv):
         return obs, rewards, terms, truncs, infos
 
     def render(self):
+        """The whole formation's frame (the single-agent env's)."""
         return self._env.render()
 
     def close(self):
+        """Free the renderer."""
         self._env.close()
 
     def state(self) -> np.ndarray:

@@ -46,6 +46,8 @@ BLOCKS = (("pos_err", 3), ("vel_err", 3), ("quat", 4), ("omega", 3), ("leader_re
 
 
 def obs_size(n: int) -> int:
+    """Length of one agent's observation: 26 of its own blocks plus 6 per other agent (relative position and
+    velocity errors, :data:`BLOCKS`)."""
     return 26 + 6 * (n - 1)
 
 
@@ -187,6 +189,8 @@ class ActionMap:
     @classmethod
     def for_airframe(cls, kind: str, units: str, thrust_max: np.ndarray, torque_max: np.ndarray,
                      f_max: float | None) -> ActionMap:
+        """The map for an airframe: ``"rotors"`` around half of ``f_max``, ``"wrench"`` around half thrust
+        and zero torque."""
         n = thrust_max.shape[0]
         if kind == "rotors":
             mid = np.full((n, 4), 0.5 * float(f_max))
@@ -197,10 +201,12 @@ class ActionMap:
 
     @property
     def low(self) -> np.ndarray:
+        """The action space's lower bound ``(N, 4)``: −1, or the commands' lower limits in physical units."""
         return -np.ones_like(self.mid) if self.units == "normalised" else self.mid - self.half
 
     @property
     def high(self) -> np.ndarray:
+        """The action space's upper bound ``(N, 4)``: +1, or the commands' upper limits in physical units."""
         return np.ones_like(self.mid) if self.units == "normalised" else self.mid + self.half
 
     def physical(self, action: np.ndarray) -> np.ndarray:

@@ -398,6 +398,7 @@ class FormationVectorEnv(VectorEnv):
         return self._layout.read(self._rows, [r for group in rests for r in group])
 
     def close_extras(self, **kwargs: Any) -> None:
+        """Stop the worker processes (killed after 5 s without an answer) and close the local copies."""
         for conn in self._conns:
             try:
                 conn.send(("close", None))

@@ -55,10 +55,12 @@ class ActionController:
             self.neighbour_channel = NeighbourChannel.for_edges(*in_edges)
 
     def reset(self, t: float, obs: Observation, airframe: Airframe, h: float) -> None:
+        """Keep this episode's airframe and hold zero until the first action."""
         self.airframe = airframe
         self.command[...] = 0.0
         self.torque_command[...] = 0.0
 
     def step(self, k: int, t: float, obs: Observation, thrust: np.ndarray, torque: np.ndarray) -> None:
+        """Apply the held action (Python path; the compiled loop runs ``hold_kernel`` on the same arrays)."""
         thrust[...] = self.command
         torque[...] = self.torque_command

@@ -155,5 +155,7 @@ class TrackingController:
                             self.tilt_max)
 
     def step(self, k: int, t: float, obs: Observation, thrust: np.ndarray, torque: np.ndarray) -> None:
+        """One call of the compiled inner loop on the current setpoint (Python path, the same kernel the
+        compiled loop runs)."""
         self.kernel(k, t, obs.pos, obs.vel, obs.quat, obs.R, obs.euler, obs.omega, obs.leader_pos, obs.leader_vel,
                     obs.leader_acc, thrust, torque, self.signals, self.transmitted, *self.kernel_args)
