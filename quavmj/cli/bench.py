@@ -10,6 +10,7 @@ from quavmj.config.schema import ConfigError
 
 
 def add_cli(parser) -> None:
+    """Arguments of ``quavmj bench`` (registered by :mod:`quavmj.cli.entry`)."""
     parser.add_argument("--sizes", type=int, nargs="+", default=None,
                         help="numbers of agents (default 4 16 64 256; with --quick 4 64)")
     parser.add_argument("--repeats", type=int, default=None,

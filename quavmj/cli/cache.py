@@ -14,6 +14,7 @@ def _size(path: Path) -> int:
 
 
 def add_cli(parser) -> None:
+    """Arguments of ``quavmj cache`` (registered by :mod:`quavmj.cli.entry`)."""
     parser.add_argument("--prune", action="store_true",
                         help=f"remove compiled kernels of source versions unused for {KEEP_DAYS:g} days")
     parser.set_defaults(func=_cli)

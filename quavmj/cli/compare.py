@@ -9,6 +9,7 @@ from quavmj.studies.paper.compare import compare
 
 
 def add_cli(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``quavmj compare`` (registered by :mod:`quavmj.cli.entry`)."""
     parser.add_argument("--out", type=Path, required=True, help="output directory")
     parser.add_argument("--duration", type=float, help="simulated seconds per run (default: the paper's 40)")
     parser.add_argument("--workers", type=int, default=2, help="processes (default 2)")

@@ -42,6 +42,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The ``quavmj`` parser; only the subcommand named in ``argv`` gets its arguments (its module
+    imported): the start stays light and one command's dependencies never break another."""
     parser = _Parser(prog="quavmj", description=__doc__.split("\n")[0])
     parser.add_argument("--version", action="version", version=f"quavmj {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")

@@ -43,6 +43,8 @@ def one_line_warnings() -> None:
 
 
 def one_line(err: BaseException) -> str:
+    """The first line of an error's message (a failed child process: its own last line), what the command
+    prints."""
     import subprocess
 
     if isinstance(err, subprocess.CalledProcessError):  # the child's own last words, not "returned 1"

@@ -10,6 +10,7 @@ __all__ = ["add_cli"]
 
 
 def add_cli(parser) -> None:
+    """Arguments of ``quavmj export`` (registered by :mod:`quavmj.cli.entry`)."""
     parser.add_argument("dir", type=Path, help="a finished run directory (quavmj run --out DIR)")
     parser.add_argument("--mcap", type=Path, required=True, metavar="FILE",
                         help="the MCAP file to write (ROS 2 messages, CDR; opens in Foxglove and PlotJuggler)")

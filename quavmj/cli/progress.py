@@ -25,6 +25,7 @@ class Progress:
         self.bar.refresh()
 
     def close(self) -> None:
+        """Remove the bar (a no-op when none is shown)."""
         if self.bar is not None:
             self.bar.close()
 

@@ -13,6 +13,8 @@ VIDEO_WIDTH, VIDEO_HEIGHT = 640, 480  # quavmj run --video; quavmj render takes 
 
 def render(run_dir: Path, out: Path, width: int, height: int, camera: str, fps: float, speed: float,
             quiet: bool, overlay: bool = True) -> Path:
+    """Render ``run_dir`` into ``out`` (a tqdm bar of frames on a terminal unless ``quiet``); the mp4's
+    path. Shared by ``quavmj render`` and ``quavmj run --video``."""
     from quavmj.outputs.video.render import render_run
 
     bar = None
@@ -37,6 +39,7 @@ def render(run_dir: Path, out: Path, width: int, height: int, camera: str, fps: 
 
 
 def cmd_render(args: argparse.Namespace) -> int:
+    """``quavmj render``: the video next to the run (``DIR/video.mp4``) unless ``--out``; exit 0."""
     out = args.out if args.out is not None else Path(args.dir) / "video.mp4"
     path = render(Path(args.dir), out, args.width, args.height, args.camera, args.fps, args.speed, args.quiet,
                    not args.no_overlay)

@@ -83,6 +83,8 @@ def default_out_dir(name: str, root: Path = Path("runs")) -> Path:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    """``quavmj run``: one scenario with the flags applied as overrides; the files, the summary and the exit
+    code of the run's status (0 ok, 3 diverged, 4 violated, 130 interrupted, 1 a recording failed)."""
     from quavmj.config.scenario import load_scenario
     from quavmj.simulation.result import RecordingFailed
     from quavmj.simulation.runner import run

@@ -9,6 +9,8 @@ from quavmj.cli.errors import CliError
 
 
 def cmd_scenario_keys(args: argparse.Namespace) -> int:
+    """``quavmj scenario keys``: the key table as markdown on stdout, or written into the file ``--update``
+    names."""
     from quavmj.config import reference
 
     if args.update is None:

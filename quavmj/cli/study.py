@@ -11,6 +11,8 @@ from quavmj.studies.robustness.atlas import study
 
 
 def cmd_study(args: argparse.Namespace) -> int:
+    """``quavmj study``: run the robustness study (a tqdm bar per bisection round); on Ctrl-C the finished
+    runs are kept and the process exits 130 at once."""
     bar = None
     tick = None
     if not args.quiet and sys.stderr.isatty():

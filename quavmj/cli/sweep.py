@@ -31,6 +31,8 @@ def _bar(total: int, quiet: bool):
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
+    """``quavmj sweep``: run the sweep file's plan into ``--out`` (finished runs are skipped) and print the
+    status counts."""
     spec = load_sweep(args.sweep)
     if args.duration is not None:
         spec = dataclasses.replace(spec, duration=args.duration)

@@ -9,6 +9,8 @@ from quavmj.cli.errors import CliError
 
 
 def cmd_view(args: argparse.Namespace) -> int:
+    """``quavmj view``: open ``DIR/recording.rrd`` (or an ``.rrd`` file) in the rerun viewer; a one-line
+    error if there is none."""
     path = Path(args.dir)
     if not path.exists():
         raise CliError(f"view: no such directory: {path}")

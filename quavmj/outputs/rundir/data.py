@@ -49,7 +49,7 @@ class RunData:
 
     @property
     def status(self) -> str:
-        """The run's ``summary.json`` status (``ok``, ``diverged`` or ``violated``)."""
+        """The run's ``summary.json`` status (``ok``, ``diverged``, ``violated`` or ``interrupted``)."""
         return self.summary["status"]
 
     @property
