@@ -47,6 +47,7 @@ def owns(dispatcher) -> bool:
 
 
 def installed() -> bool:
+    """Whether :func:`install` has registered the listener in this process."""
     return _listener is not None
 
 

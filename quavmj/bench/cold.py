@@ -83,6 +83,8 @@ print(json.dumps({"status": res.status, "compile_s": res.summary.get("compile_s"
 
 
 def child_source() -> str:
+    """The script each case's fresh process runs (``python -c``): one ``quavmj.run`` with numba's compile
+    events timed per function."""
     return _CHILD
 
 

@@ -38,8 +38,10 @@ class HoverFloor:
         self.transmitted = np.zeros((n, 0))
 
     def reset(self, t: float, obs: Observation, airframe=None, h=None) -> None:
+        """Nothing to reset: the hover thrust is fixed at construction."""
         pass
 
     def step(self, k, t, obs, thrust, torque):
+        """The kernel's Python path: hover thrust, zero torque."""
         hover_kernel(k, t, obs.pos, obs.vel, obs.quat, obs.R, obs.euler, obs.omega, obs.leader_pos, obs.leader_vel,
                      obs.leader_acc, thrust, torque, self.signals, self.transmitted)

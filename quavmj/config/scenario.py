@@ -118,10 +118,12 @@ class Scenario:
 
     @property
     def steps(self) -> int:
+        """Physics steps of the run, ``round(duration / timestep)``."""
         return int(round(self.duration / self.physics.timestep))
 
     @property
     def n(self) -> int:
+        """Number of agents N (``agents.n``)."""
         return self.agents.n
 
     @property

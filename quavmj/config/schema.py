@@ -79,6 +79,8 @@ class Needs:
     warn: bool = False
 
     def holds(self, value: Any) -> bool:
+        """Whether the governing key's ``value`` makes this key act: in ``values``, or set at all when
+        ``values`` is None."""
         if self.values is None:
             return value is not None and value is not False and value != 0
         return value in self.values

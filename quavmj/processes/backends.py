@@ -199,6 +199,8 @@ class RayBackend:
             self._started = True
 
     def run(self, tasks: Sequence[Task]) -> Iterator[dict]:
+        """Submit ``tasks`` as Ray tasks and yield each row as it finishes; a crashed worker or task is a
+        ``failed`` row, not an exception."""
         ray = self.ray
         by_ref = {self._remote.remote(*t): t for t in tasks}
         self._refs = list(by_ref)
@@ -215,6 +217,8 @@ class RayBackend:
                            "message": f"{type(err).__name__}: {text[0] if text else ''}", "metrics": {}}  # fmt: skip
 
     def close(self, cancel: bool = False) -> None:
+        """Shut down what this backend started (a local Ray, its session folders and reaper, a built wheel);
+        ``cancel``: force-cancel the tasks still pending first."""
         if cancel:
             for ref in self._refs:
                 self.ray.cancel(ref, force=True)
@@ -243,6 +247,8 @@ def _ray_failed(err: Exception, address: str | None) -> str:
 
 
 def make_backend(name: str, workers: int | None = None, address: str | None = None, runtime_env: dict | None = None):
+    """The backend called ``name`` (``local`` or ``ray``); ValueError naming the flag for an unknown one or
+    an ``--address`` without Ray."""
     if name == "local":
         if address:
             raise ValueError("--address: only for --backend ray")

@@ -78,6 +78,8 @@ class PluginControllerSpec:
 
 
 def plugin_controller(table: dict) -> PluginControllerSpec:
+    """``[controller]`` of a non-paper ``kind``: the kind's ``Params`` from the table's other keys, errors
+    re-addressed to ``controller.<key>``."""
     from quavmj.config.controller_kinds import params_type, resolve
 
     kind = table.get("kind")

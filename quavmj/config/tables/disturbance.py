@@ -50,6 +50,8 @@ class StrongDisturbanceSpec:
 
 @dataclass(frozen=True)
 class ConstantWindSpec:
+    """A steady world wind [m/s] for all agents or per agent, acting through the airframe's drag."""
+
     kind: Literal["constant_wind"] = "constant_wind"
     velocity: Array = key((2.0, 0.0, 0.0), unit="m/s", shape="(3,) or (N,3)",
                           doc="wind velocity (acts through airframe.drag_lin / drag_quad)")
