@@ -47,6 +47,7 @@ class Claim:
 
     @property
     def verdict(self) -> str:
+        """The report's word for ``holds``: holds, does not hold, not measured."""
         return {True: "holds", False: "does not hold", None: "not measured"}[self.holds]
 
 
@@ -298,6 +299,9 @@ def paper_claims(runs: Mapping[str, RunData]) -> list[Claim]:
 
 @dataclass(frozen=True)
 class ErrataOutcome:
+    """What one literal reading of the paper does in its run (the errata report): the status, a one-sentence
+    outcome, and the times and late-window numbers [s, m, deg] behind it."""
+
     name: str
     reading: str
     status: str

@@ -39,6 +39,7 @@ class Level:
     held: int
 
     def holds(self, fraction: float) -> bool:
+        """Whether at least ``fraction`` of the valid runs held (with a 1e-9 slack for the float product)."""
         return self.n > 0 and self.held >= fraction * self.n - 1e-9
 
 
@@ -52,6 +53,7 @@ class Bracket:
 
     @property
     def where(self) -> str:
+        """Where the breaking point lies: ``below`` the tested range, ``within`` it, or ``beyond`` it."""
         if self.hi is None:
             return "beyond"
         return "below" if self.lo is None else "within"

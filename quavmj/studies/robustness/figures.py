@@ -36,6 +36,9 @@ def _style_axis(ax, axis: Axis, fontsize: int = 8) -> None:
 
 
 def plot_axis(out: Path, spec: StudySpec, axis: Axis, rows: Sequence[dict]) -> str | None:
+    """``DIR/fig_axis_<axis>.png``: per verdict, each controller's hold fraction along ``axis`` (95 %
+    Clopper-Pearson), and the tracking error after settling; the file name, None when there is nothing to
+    draw."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(14.0, 3.4))
@@ -119,6 +122,8 @@ def _cross_grid(rows: Sequence[dict], part: str, controller: str, xs, ys, verdic
 
 
 def plot_cross(out: Path, spec: StudySpec, cross, rows: Sequence[dict]) -> str | None:
+    """``DIR/fig_cross_<cross>.png``: per verdict and controller, the fraction of seeds holding on the
+    crossed grid, each cell labelled with its counts; the file name."""
     from matplotlib.figure import Figure
 
     xs, ys = cross.values

@@ -128,6 +128,8 @@ def update_page(page: Path, block: Sequence[str]) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """The command line of the module docstring: exit 0, or 2 with one line for a missing or malformed study
+    directory."""
     ap = argparse.ArgumentParser(prog="python -m quavmj.studies.robustness.findings", description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", type=Path, required=True, help="a finished study directory")
     ap.add_argument("--page", type=Path, default=None, help="the page whose findings block to replace (else: stdout)")

@@ -139,6 +139,7 @@ class StudySpec:
     tracking_tol: float = 0.1  # m, the tracking verdict's bound on the error after settling
 
     def axis(self, name: str) -> Axis:
+        """The axis called ``name``."""
         return next(a for a in self.axes if a.name == name)
 
     def quick(self) -> StudySpec:
@@ -149,6 +150,8 @@ class StudySpec:
                        seeds=min(self.seeds, 3), axes=axes, crosses=crosses)  # fmt: skip
 
     def to_table(self) -> dict:
+        """The study as a TOML-ready table (``DIR/study.toml``): a run of the same table resumes the
+        directory, another is refused."""
         table: dict[str, Any] = {
             "name": self.name, "base": self.base_label, "duration": self.duration, "settle_s": self.settle_s,
             "seeds": self.seeds, "sample_seed": self.sample_seed, "hold_fraction": self.hold_fraction,

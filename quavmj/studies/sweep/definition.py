@@ -45,6 +45,8 @@ class RandomDraw:
     mode: str
 
     def draw(self, rng: np.random.Generator) -> np.ndarray:
+        """Draw one value of ``shape`` from ``rng``: uniform on [a, b], normal (a, b) or lognormal (a, b) of
+        the underlying normal."""
         if self.dist == "uniform":
             return rng.uniform(self.a, self.b, self.shape)
         if self.dist == "normal":
@@ -97,6 +99,7 @@ class SweepSpec:
 
     @property
     def n_runs(self) -> int:
+        """Runs of the plan: grid points × (``count`` random draws if any) × seeds."""
         points = math.prod(len(g.values) for g in self.grid)
         return points * (self.count if self.random else 1) * len(self.seeds or (0,))
 

@@ -68,6 +68,7 @@ class Journal:
         self.rows[row["key"]] = row
 
     def close(self) -> None:
+        """Close the journal file (reopened by the next :meth:`append`)."""
         if self._fh is not None:
             self._fh.close()
             self._fh = None

@@ -62,6 +62,7 @@ class SweepResult:
 
     @property
     def failed(self) -> int:
+        """Runs that ended in neither ``ok`` nor ``violated`` (diverged, failed, rejected, …)."""
         return sum(v for k, v in self.counts.items() if k not in ("ok", "violated"))
 
 
