@@ -104,7 +104,8 @@ class Disturbance:
 
     @property
     def name(self) -> str:
-        """The name error messages give the disturbance: its class name (:class:`CustomDisturbance` adds its function's)."""
+        """The name error messages give the disturbance: its class name (:class:`CustomDisturbance` adds
+        its function's)."""
         return type(self).__name__
 
     # -- the protocol ---------------------------------------------------------------------------

@@ -65,7 +65,7 @@ def commands_stage(k, w):
 
 
 def divergence_message(k: int, code: int, agent: int, what: int, h: float, controller: str = "") -> str:
-    """The one-line failure of a diverged run (``RunResult.message``): the time, the agent and the quantity
+    """The one-line failure of a diverged run (``Result.message``): the time, the agent and the quantity
     that was non-finite or implausible, or the controller whose command was."""
     if code == BAD_COMMAND:
         return f"diverged at t = {k * h:.3f} s: controller {controller} commanded a non-finite {QUANTITIES[what]} for agent {agent}"

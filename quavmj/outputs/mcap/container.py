@@ -93,7 +93,8 @@ class McapFile:
         return cid
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
-        """Write a metadata record (the export's description of the run: profile, frames, sizes), indexed in the summary section."""
+        """Write a metadata record (the export's description of the run: profile, frames, sizes), indexed
+        in the summary section."""
         start, length = self._record(Metadata(name=name, metadata=data))
         self.metadata_indexes.append(MetadataIndex(offset=start, length=length, name=name))
 

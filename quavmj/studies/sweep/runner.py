@@ -62,7 +62,8 @@ class SweepResult:
 
     @property
     def failed(self) -> int:
-        """Runs that ended in neither ``ok`` nor ``violated`` (diverged, failed, rejected, …)."""
+        """Runs that ended in neither ``ok`` nor ``violated``: diverged, or failed (the run raised, its worker
+        died)."""
         return sum(v for k, v in self.counts.items() if k not in ("ok", "violated"))
 
 
