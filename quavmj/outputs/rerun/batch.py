@@ -121,6 +121,7 @@ class Rows:
         self.add(path, "Scalars:scalars", pa.array(v.reshape(-1)), v.shape[1])
 
     def batch(self) -> pa.RecordBatch | None:
+        """The rows as one Arrow record batch for ``rr.send_record_batch`` (None when nothing was added)."""
         if len(self._arrays) == 2 or not self.n:
             return None
         return pa.RecordBatch.from_arrays(self._arrays, schema=pa.schema(self._fields))
@@ -145,6 +146,7 @@ class Statics:
             self.add(path, name, values, descriptor)
 
     def series_lines(self, path: str, names: list[str], colors: list, widths: list[float] | None, step: bool) -> None:
+        """A series' static line style (names, colours, widths; ``step``: drawn as a staircase)."""
         self.add(path, "SeriesLines:names", pa.array(names, pa.utf8()))
         self.add(path, "SeriesLines:colors", pa.array(packed(colors), pa.uint32()))
         if widths is not None:
@@ -153,12 +155,14 @@ class Statics:
             self.add(path, "SeriesLines:interpolation_mode", _step_after())
 
     def series_points(self, path: str, names: list[str], colors: list, size: float, marker: str) -> None:
+        """A series' static point style (names, colours, marker size and shape)."""
         self.add(path, "SeriesPoints:names", pa.array(names, pa.utf8()))
         self.add(path, "SeriesPoints:colors", pa.array(packed(colors), pa.uint32()))
         self.add(path, "SeriesPoints:marker_sizes", pa.array(np.full(len(names), size, np.float32), pa.float32()))
         self.add(path, "SeriesPoints:markers", pa.concat_arrays([_marker(marker)] * len(names)))
 
     def batch(self) -> pa.RecordBatch | None:
+        """The static components as one record batch of a single row (None when nothing was added)."""
         if not self._arrays:
             return None
         out = pa.RecordBatch.from_arrays(self._arrays, schema=pa.schema(self._fields))

@@ -42,6 +42,7 @@ GROUP_TITLE = {"p1": "position", "p2": "velocity", "att1": "attitude", "att2": "
 
 
 def agent_color(i: int) -> tuple[int, int, int, int]:
+    """Agent ``i``'s colour, the same in every view (the palette repeats beyond its length)."""
     return PALETTE[i % len(PALETTE)]
 
 
@@ -82,6 +83,7 @@ class Plot(NamedTuple):
 
 
 def known(key: str) -> bool:
+    """Whether a logged array is one the recording has a view for (its own name or a known prefix)."""
     return key in _KNOWN or key.startswith(("lo_", "hi_", "margin_", "link_", "delivered_", "dropped_"))
 
 
@@ -92,6 +94,7 @@ def per_agent(key: str, v: NDArray, N: int) -> bool:
 
 
 def n_components(v: NDArray) -> int:
+    """Components per row of a logged ``(rows, N, ...)`` array: 1 for ``(rows, N)``, else the product of the rest."""
     return 1 if v.ndim == 2 else int(np.prod(v.shape[2:]))
 
 
