@@ -19,7 +19,7 @@ _SIGNALS = (
     ("trigger_p", 1), ("trigger_att", 1), ("trig_err_p", 1), ("trig_thr_p", 1),
     ("trig_err_att", 1), ("trig_thr_att", 1), ("count_p", 1), ("count_att", 1),
     ("eps_p", 1), ("eps_att", 1), ("thrust", 1),
-)  # fmt: skip
+)
 
 
 def layout(signals: tuple[tuple[str, int], ...]) -> tuple[dict[str, slice], int]:

@@ -42,7 +42,7 @@ def sample(ns: list[int], numba_opt: str | None) -> dict:
     with tempfile.TemporaryDirectory() as cache:
         env["NUMBA_CACHE_DIR"] = cache
         out = subprocess.run([sys.executable, "-c", _SAMPLE % {"ns": ns}], env=env, capture_output=True, text=True,
-                             check=True)  # fmt: skip
+                             check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 

@@ -52,7 +52,7 @@ CASES = {
                                      "sensors.mocap.sigma_att": float(np.radians(0.5))},
     "mocap σ_p 1 mm": {"sensors.enabled": True, "sensors.mocap.sigma_pos": 0.001},
     "mocap σ_att 0.5°": {"sensors.enabled": True, "sensors.mocap.sigma_att": float(np.radians(0.5))},
-}  # fmt: skip
+}
 
 
 def measure(overrides: dict, trigger: str, duration: float) -> dict:
@@ -64,7 +64,7 @@ def measure(overrides: dict, trigger: str, duration: float) -> dict:
     return {"status": s["status"], "t_end": s["sim_s"], "rms": max(rms) if rms else None,
             "att1_margin": min(a["min_margin"]["att1"] for a in ag), "first_violation": min(firsts) if firsts else None,
             **{f"{w}_{loop}": sum(e[loop][key] for e in ev) for loop in ("p", "att")
-               for w, key in (("tx", "transmissions"), ("dl", "delivered"))}}  # fmt: skip
+               for w, key in (("tx", "transmissions"), ("dl", "delivered"))}}
 
 
 def table(results: dict) -> str:

@@ -6,4 +6,4 @@ SUBCOMMANDS = ("run", "render", "view", "reproduce", "sweep", "bench", "compare"
                "scenario")
 #: The options of ``quavmj run`` that docs/run-directory.md documents.
 RUN_OPTIONS = ("--out", "--trigger", "--observer", "--init", "--duration", "--seed", "--record", "--strict", "--set",
-               "--force", "--video", "--quiet", "--mcap")  # fmt: skip
+               "--force", "--video", "--quiet", "--mcap")

@@ -19,7 +19,7 @@ TRIGGERS = {"time": MODE_TIME, "fixed": MODE_FIXED}
 TRIGGER_SIGNALS = (
     ("trigger_p", 1), ("trig_err_p", 1), ("trig_thr_p", 1), ("count_p", 1),
     ("trigger_att", 1), ("trig_err_att", 1), ("trig_thr_att", 1), ("count_att", 1),
-)  # fmt: skip
+)
 
 
 def trigger_columns(layout: dict[str, slice], loop: str) -> tuple[int, int, int, int]:

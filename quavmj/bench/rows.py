@@ -66,7 +66,7 @@ def scenario_for(n: int, duration: float, **overrides: Any) -> dict:
             disturbance=[{"kind": "sinusoids", "a1": np.asarray(PAPER_A1)[rows].tolist(),
                           "w1": np.asarray(PAPER_W1)[rows].tolist(), "a2": np.asarray(PAPER_A2)[rows].tolist(),
                           "w2": np.asarray(PAPER_W2)[rows].tolist()}],
-        )  # fmt: skip
+        )
     for path, value in overrides.items():
         from quavmj.config.schema import replace_path
 
@@ -78,7 +78,7 @@ def _stats(samples_us: list[float], h: float, **info) -> dict:
     us = np.asarray(samples_us)
     med = float(np.median(us))
     return {**info, "us_per_step": med, "us_min": float(us.min()), "us_max": float(us.max()),
-            "repeats": len(us), "real_time_factor": h * 1e6 / med}  # fmt: skip
+            "repeats": len(us), "real_time_factor": h * 1e6 / med}
 
 
 #: The closed-loop rows per controller: (label, controller.kind). The paper's is row (d) above.
@@ -112,7 +112,7 @@ REALISM = {
     "network.neighbours.loss.p": 0.05, "network.neighbours.range.kind": "pathloss",
     "network.command_link": "radio", "network.commands.latency": 0.002, "network.commands.loss.kind": "bernoulli",
     "network.commands.loss.p": 0.05,
-}  # fmt: skip
+}
 
 
 def bench_closed_loop(n: int, duration: float, repeats: int = 3, record: bool = False, **overrides) -> dict:
@@ -140,7 +140,7 @@ def bench_closed_loop(n: int, duration: float, repeats: int = 3, record: bool = 
                 rec_us.append((s["wall_s"] + s["recording_finish_s"]) / s["steps"] * 1e6)
     h = sc.physics.timestep
     out = _stats(loop_us, h, row="closed_loop", n=n, status=status, steps=steps, loop=res.summary["loop"],
-                 actuation=_actuation(sc))  # fmt: skip
+                 actuation=_actuation(sc))
     if record:
         out["with_recording"] = _stats(rec_us, h, row="closed_loop+recording", n=n)
         # each recorded run against the unrecorded run just before it: drifts of the VM cancel
@@ -208,7 +208,7 @@ def bench_controller(n: int, steps: int = 2000, repeats: int = 5) -> dict:
             ctrl.step(k, k * h, obs, thrust, torque)
         python.append((time.perf_counter() - t0) / (steps // 4) * 1e6)
     return {"compiled": _stats(compiled, h, row="controller", n=n),
-            "python_call": _stats(python, h, row="controller_python_call", n=n)}  # fmt: skip
+            "python_call": _stats(python, h, row="controller_python_call", n=n)}
 
 
 def bench_plant_compiled(n: int, duration: float = 2.0, repeats: int = 5) -> dict:
@@ -255,7 +255,7 @@ def machine() -> dict:
     except (OSError, StopIteration):
         cpu = platform.processor()
     return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
-            "numba": numba.__version__, "mujoco": mujoco.__version__, "platform": platform.platform()}  # fmt: skip
+            "numba": numba.__version__, "mujoco": mujoco.__version__, "platform": platform.platform()}
 
 
 def _duration(n: int, quick: bool) -> float:
@@ -271,9 +271,9 @@ def run_bench(sizes=SIZES, repeats: int = 3, quick: bool = False, log: Callable[
     log(" ".join(f"{k}={v}" for k, v in report["machine"].items()))
     report["startup"] = bench_startup_process(4)
     log(f"start-up N=4 (import {report['startup']['import_s']:.2f} s + build and first step "
-        f"{report['startup']['build_and_first_step_s']:.2f} s) = {report['startup']['total_s']:.2f} s")  # fmt: skip
+        f"{report['startup']['build_and_first_step_s']:.2f} s) = {report['startup']['total_s']:.2f} s")
     log(f"{'N':>4} {'act':>9} | {'(a) mj_step':>11} {'(b) +I/O':>9} {'(b) py':>8} | {'(c) ctrl':>8} {'ctrl py':>8} |"
-        f" {'(d) loop':>9} {'RT x':>6} {'(d)/(b)':>7} | {'(e) +rec':>9} {'rec %':>6} | {'(d)/N':>6}")  # fmt: skip
+        f" {'(d) loop':>9} {'RT x':>6} {'(d)/(b)':>7} | {'(e) +rec':>9} {'rec %':>6} | {'(d)/N':>6}")
     for n in sizes:
         dur = _duration(n, quick)
         from quavmj.config.scenario import load_scenario
@@ -288,13 +288,13 @@ def run_bench(sizes=SIZES, repeats: int = 3, quick: bool = False, log: Callable[
         row = {"n": n, "actuation": act, "duration_s": dur, "a_physics": a, "b_physics_io": b, "b_physics_io_python": b_py,
                "c_controller": c["compiled"], "c_controller_python_call": c["python_call"], "d_closed_loop": d,
                "e_with_recording": d["with_recording"], "d_over_b": d["us_per_step"] / b["us_per_step"],
-               "d_per_agent_us": d["us_per_step"] / n}  # fmt: skip
+               "d_per_agent_us": d["us_per_step"] / n}
         report["rows"].append(row)
         log(f"{n:>4} {act:>9} | {a['us_per_step']:>11.1f} {b['us_per_step']:>9.1f} {b_py['us_per_step']:>8.1f} |"
             f" {c['compiled']['us_per_step']:>8.1f} {c['python_call']['us_per_step']:>8.1f} |"
             f" {d['us_per_step']:>9.1f} {d['real_time_factor']:>6.1f} {row['d_over_b']:>7.2f} |"
             f" {d['with_recording']['us_per_step']:>9.1f} {100 * d['recording_overhead']:>5.1f}% |"
-            f" {row['d_per_agent_us']:>6.2f}")  # fmt: skip
+            f" {row['d_per_agent_us']:>6.2f}")
     log("µs per physics step, median of repeats (spread in --json); RT x = real-time factor of (d).")
     report["realism"] = []
     log(f"{'N':>4} {'(f) sensors + network':>26} | {'(f) loop':>9} {'RT x':>6} {'(f)/(d)':>7}  status")
@@ -304,7 +304,7 @@ def run_bench(sizes=SIZES, repeats: int = 3, quick: bool = False, log: Callable[
         f["f_over_d"] = f["us_per_step"] / row["d_closed_loop"]["us_per_step"]
         report["realism"].append(f)
         log(f"{n:>4} {'':>26} | {f['us_per_step']:>9.1f} {f['real_time_factor']:>6.1f} {f['f_over_d']:>7.2f}  "
-            f"{f['status']}")  # fmt: skip
+            f"{f['status']}")
     report["controllers"] = []
     log(f"{'N':>4} {'controller':>26} | {'(d) loop':>9} {'RT x':>6}  loop")
     for n in sizes:
@@ -325,7 +325,7 @@ def run_bench(sizes=SIZES, repeats: int = 3, quick: bool = False, log: Callable[
         w = bench_whole_run(4, _duration(4, quick), repeats)
         report["whole_run"] = w
         log(f"whole run N=4 with its files: {w['wall_s']:.2f} s; with --record {w['wall_s_recording']:.2f} s "
-            f"(+{100 * w['recording_overhead']:.1f} %)")  # fmt: skip
+            f"(+{100 * w['recording_overhead']:.1f} %)")
     if not quick:  # the environments and video (row (g)): `quavmj bench --envs` measures them alone
         from quavmj.bench.env_timing import run_env_rows
 

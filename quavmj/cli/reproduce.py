@@ -17,7 +17,7 @@ def _cmd(args: argparse.Namespace) -> int:
     tick, close = progress_bar(n, args.quiet, "reproduce")
     try:
         res = reproduce(args.out, errata=args.errata, duration=args.duration, workers=args.workers,
-                        progress=tick, force=args.force)  # fmt: skip
+                        progress=tick, force=args.force)
     finally:
         close()
     if not args.quiet:

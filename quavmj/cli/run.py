@@ -91,7 +91,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     overrides = parse_set(args.set or [])
     for flag, key in (("trigger", "controller.trigger"), ("observer", "controller.observer"),
-                      ("init", "controller.init"), ("duration", "duration"), ("seed", "seed")):  # fmt: skip
+                      ("init", "controller.init"), ("duration", "duration"), ("seed", "seed")):
         value = getattr(args, flag)
         if value is not None:
             overrides[key] = value

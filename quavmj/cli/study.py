@@ -28,13 +28,13 @@ def cmd_study(args: argparse.Namespace) -> int:
 
     try:
         res = study(args.file, args.out, quick=args.quick, backend=args.backend, workers=args.workers,
-                    address=args.address, progress=tick, force=args.force)  # fmt: skip
+                    address=args.address, progress=tick, force=args.force)
     except KeyboardInterrupt as err:
         if bar is not None:
             bar.close()
         why = f" by {err}" if str(err).startswith("SIG") else ""
         print(f"quavmj: interrupted{why}; the finished runs are kept (re-run the same command to resume)",
-              file=sys.stderr)  # fmt: skip
+              file=sys.stderr)
         sys.stdout.flush()
         sys.stderr.flush()
         # Everything is written and fsynced: skip the interpreter's teardown, which with numba, LLVM and
@@ -46,7 +46,7 @@ def cmd_study(args: argparse.Namespace) -> int:
     if not args.quiet:
         status = ", ".join(f"{k} {v}" for k, v in sorted(res.counts.items()))
         print(f"{res.spec.name}: {len(res.rows)} cells, {res.runs} runs ({res.executed} run now), "
-              f"{res.rounds} bisection rounds, {res.wall_s:.0f} s on {res.workers} {args.backend} workers: {status}")  # fmt: skip
+              f"{res.rounds} bisection rounds, {res.wall_s:.0f} s on {res.workers} {args.backend} workers: {status}")
         print(f"wrote {res.out_dir}/robustness.md (and results.parquet, figures)")
     return 0
 

@@ -41,13 +41,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     try:
         res = sweep(spec, args.out, backend=args.backend, workers=args.workers, address=args.address,
-                    keep_runs=args.keep_runs, progress=tick, limit=args.limit, force=args.force)  # fmt: skip
+                    keep_runs=args.keep_runs, progress=tick, limit=args.limit, force=args.force)
     finally:
         close()
     if not args.quiet:
         status = ", ".join(f"{k} {v}" for k, v in sorted(res.counts.items()))
         print(f"{res.spec.name}: {res.planned} runs ({res.executed} run now, {res.skipped} already done) "
-              f"in {time.perf_counter() - start:.1f} s on {args.backend}: {status}")  # fmt: skip
+              f"in {time.perf_counter() - start:.1f} s on {args.backend}: {status}")
         print(f"wrote {res.out_dir}/ (results.parquet, aggregate.csv, aggregate.md, plots)")
     return 0
 

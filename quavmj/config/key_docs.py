@@ -18,7 +18,7 @@ from quavmj.controllers.params import (
     ObserverParams,
     PositionGains,
     TriggerParams,
-)  # fmt: skip
+)
 from quavmj.controllers.realizable.params import RealizableParams
 
 __all__ = ["DOCS"]

@@ -37,7 +37,7 @@ from quavmj.config.tables.disturbance import (
     PaperDisturbanceSpec,
     SinusoidsSpec,
     StrongDisturbanceSpec,
-)  # fmt: skip
+)
 from quavmj.config.tables.formation import PAPER_OFFSETS, PAPER_YAW_D, Agents, Constraints, Graph
 from quavmj.config.tables.output import Output, Safety
 from quavmj.config.tables.plant import Aerodynamics, Airframe, Physics

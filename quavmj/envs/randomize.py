@@ -101,7 +101,7 @@ def _paper_sinusoids(term: dict, n: int, rng: np.random.Generator) -> tuple[dict
         return [[float(x) * s for x in t[r]] for r in rows]
 
     return ({"kind": "sinusoids", "a1": table(PAPER_A1, scale), "w1": table(PAPER_W1), "a2": table(PAPER_A2, scale),
-             "w2": table(PAPER_W2), "ph1": ph1.tolist(), "ph2": ph2.tolist()}, ph1, ph2)  # fmt: skip
+             "w2": table(PAPER_W2), "ph1": ph1.tolist(), "ph2": ph2.tolist()}, ph1, ph2)
 
 
 def draw(seed: int, ranges: ResetRanges | None, randomize: dict[str, tuple[float, float]], init: dict,
@@ -122,7 +122,7 @@ def draw(seed: int, ranges: ResetRanges | None, randomize: dict[str, tuple[float
             over[f"agents.init_{key}"] = (init[key] + err).tolist()
             values[f"init_{key}_err"] = err
         att = np.concatenate([rng.uniform(-ranges.tilt, ranges.tilt, (n, 2)), rng.uniform(-ranges.yaw, ranges.yaw, (n, 1))],
-                             axis=1)  # fmt: skip
+                             axis=1)
         euler = init["euler"] + att
         euler[:, 2] = (euler[:, 2] + math.pi) % (2 * math.pi) - math.pi
         over["agents.init_euler"] = euler.tolist()

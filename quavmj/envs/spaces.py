@@ -66,7 +66,7 @@ def observation_bounds(n: int, safety, offsets: np.ndarray, leader_vel: np.ndarr
         np.full(3, safety.max_distance + chi), np.full(3, vmax), np.full(3, amax),
         np.tile(np.r_[np.full(3, 2 * safety.max_distance), np.full(3, 2 * safety.max_speed)], n - 1),
         _margin_scale(safety),
-    ])  # fmt: skip
+    ])
     return np.tile(row, (n, 1))
 
 

@@ -115,7 +115,7 @@ def link_model(spec: LinkSpec, h: float) -> LinkModel:
         n0=n0, pl_clear=_clear_path_loss(r.tx_power, n0),
         capacity=0.0 if spec.capacity is None else spec.capacity * h,
         max_delay=steps_of(spec.latency + span * spec.jitter, h) + 1,
-    )  # fmt: skip
+    )
 
 
 class Links(NamedTuple):
@@ -287,4 +287,4 @@ def link_stats(L: Links, e: int, k_end: int, h: float) -> dict:
         "latency_mean_s": row["latency_sum"] / delivered * h if delivered else None,
         "latency_max_s": row["latency_max"] * h if delivered else None,
         "longest_gap_s": max(row["longest_gap"], k_end - used) * h,
-    }  # fmt: skip
+    }

@@ -29,7 +29,7 @@ BY_KEY = {
     "lost": "count", "out_of_range": "count", "stale": "count", "sent": "count", "control_calls": "count",
     "contacts": "count", "episodes": "count", "triggers_p": "count", "triggers_att": "count",
     "steps": "steps", "saturated_steps": "steps", "rotor_saturated_steps": "steps",
-}  # fmt: skip
+}
 SUFFIXES = (("_steps", "steps"), ("_s", "s"), ("_m", "m"), ("_N", "N"))
 
 

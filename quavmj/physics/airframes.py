@@ -108,7 +108,7 @@ def _from_table(data: dict, where: str, gravity: float) -> RotorAirframe:
     known = {"name", "source", "mass", "inertia", "rotors", "collision"}
     for extra, path in ((set(data) - known, where),
                         (set(rotors) - {"positions", "spin", *_POSITIVE, *_NON_NEGATIVE}, f"{where}.rotors"),
-                        (set(collision) - {"radius", "half_height"}, f"{where}.collision")):  # fmt: skip
+                        (set(collision) - {"radius", "half_height"}, f"{where}.collision")):
         if extra:
             raise ConfigError(f"{path}.{sorted(extra)[0]}", "unknown key")
     mass = _number(data, "mass", where)

@@ -122,7 +122,7 @@ def _flatten_core(quad: mjcf.RootElement) -> NDArray[np.float64]:
         elif child.tag != "inertial":
             raise RuntimeError(f"quadrotor.xml: body core holds a <{child.tag}> that the scene cannot flatten")
     users = [(el, attr, ref.tag, ref.name) for kind in ("actuator", "sensor") for el in quad.find_all(kind)
-             for attr in ("site", "objname") if isinstance(ref := getattr(el, attr, None), mjcf.Element)]  # fmt: skip
+             for attr in ("site", "objname") if isinstance(ref := getattr(el, attr, None), mjcf.Element)]
     core.remove()  # first: the moved elements keep their names
     for tag, attributes in moved:
         quad.worldbody.add(tag, **attributes)

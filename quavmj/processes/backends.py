@@ -51,12 +51,12 @@ def run_row(scenario: dict, key: str, keep_dir: str | None,
         if keep_dir is not None and Path(keep_dir).is_dir() and not any(Path(keep_dir).iterdir()):
             Path(keep_dir).rmdir()  # no half-made run directory for a run that raised
         row = {"key": key, "status": "failed", "message": f"{type(err).__name__}: {text}",
-               "metrics": {}, "worker_wall_s": time.perf_counter() - start}  # fmt: skip
+               "metrics": {}, "worker_wall_s": time.perf_counter() - start}
         if disk_full(err):  # the machine's, not the run's: the sweep stops and a re-run redoes this run
             row["environment"] = text
         return row
     return {"key": key, "status": result.status, "message": result.message,
-            "metrics": metrics_of(result.summary, sc.n), "worker_wall_s": time.perf_counter() - start}  # fmt: skip
+            "metrics": metrics_of(result.summary, sc.n), "worker_wall_s": time.perf_counter() - start}
 
 
 def _init_worker(parent: int) -> None:
@@ -135,7 +135,7 @@ def _project_wheel(tmp: Path) -> str | None:
     if not (root / "pyproject.toml").exists():
         return None
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(tmp), str(root)],
-                   check=True, capture_output=True)  # fmt: skip
+                   check=True, capture_output=True)
     wheels = sorted(tmp.glob("quavmj-*.whl"))
     return str(wheels[-1]) if wheels else None
 
@@ -214,7 +214,7 @@ class RayBackend:
                 except (ray.exceptions.WorkerCrashedError, ray.exceptions.RayTaskError) as err:
                     text = str(err).strip().splitlines()
                     yield {"key": by_ref[ref][1], "status": "failed",
-                           "message": f"{type(err).__name__}: {text[0] if text else ''}", "metrics": {}}  # fmt: skip
+                           "message": f"{type(err).__name__}: {text[0] if text else ''}", "metrics": {}}
 
     def close(self, cancel: bool = False) -> None:
         """Shut down what this backend started (a local Ray, its session folders and reaper, a built wheel);

@@ -237,7 +237,7 @@ def make_buffers(n: int) -> Buffers:
         pos=np.zeros((n, 3)), vel=np.zeros((n, 3)), quat=np.zeros((n, 4)), R=np.zeros((n, 3, 3)),
         euler=np.zeros((n, 3)), omega=np.zeros((n, 3)), thrust=np.zeros(n), torque=np.zeros((n, 3)),
         D1=np.zeros((n, 3)), D2=np.zeros((n, 3)), clipped=np.zeros(n, dtype=np.bool_),
-    )  # fmt: skip
+    )
 
 
 def make_log(rows: int, n: int, n_signals: int, n_loops: int) -> Log:
@@ -248,4 +248,4 @@ def make_log(rows: int, n: int, n_signals: int, n_loops: int) -> Log:
         torque=log_zeros((rows, n, 3)), dist_true_p=log_zeros((rows, n, 3)), dist_true_att=log_zeros((rows, n, 3)),
         clipped=log_zeros((rows, n), dtype=np.bool_), signals=log_zeros((rows, n, n_signals)),
         transmitted=log_zeros((rows, n, n_loops)),
-    )  # fmt: skip
+    )

@@ -41,7 +41,7 @@ def series(r, r0: int, r1: int) -> dict[str, np.ndarray]:
         "dist_true_p": log.dist_true_p[r0:r1], "dist_true_att": log.dist_true_att[r0:r1],
         "dist_force": log.dist_true_p[r0:r1] * r.idx.mass[None, :, None],
         "saturated": log.clipped[r0:r1],
-    }  # fmt: skip
+    }
     # Each controller loop's transmissions as the runner counts them: the controller's flags at its
     # control steps (between calls the flags are held in memory but nothing is sent).
     loops = tuple(getattr(r.controller, "loops", ()))

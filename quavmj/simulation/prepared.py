@@ -149,7 +149,7 @@ def prepare(sc: Scenario, controller: Controller | None, disturbance: dist_mod.D
         log_every=int(sc.output.log_every),
         env=Envelope(float(s.max_distance), float(s.max_speed), float(s.max_tilt), float(s.max_rate)),
         sat_count=np.zeros(n, np.int64), stop=np.full(2, -1, np.int64),
-    )  # fmt: skip
+    )
 
     chosen = pipeline.select(sc)  # the declared stages this scenario enables
     w = w.rewired(tuple(f for st in chosen for f in st.writes))

@@ -215,7 +215,7 @@ def _run_locked(r: PreparedRun, compile_s: float, lock: RunLock | None, progress
         first = min(
             ((a["first_violation_s"][g], a["agent"], g) for a in summary["agents"] for g in GROUP_STATE
              if a["first_violation_s"][g] is not None),
-        )  # fmt: skip
+        )
         status = "violated"
         message = f"constraint violated at t = {first[0]:.3f} s: agent {first[1]} group {first[2]}"
         summary["status"], summary["message"] = status, message

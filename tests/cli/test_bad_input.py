@@ -498,7 +498,7 @@ def _setup(tmp_path: Path, case_input) -> list[str]:
     else:
         argv = list(case_input)
     places = {"{out}": "{tmp}/out", "{existing_dir}": "{tmp}/existing", "{nonempty_dir}": "{tmp}/nonempty",
-              "{a_file}": "{tmp}/file"}  # fmt: skip
+              "{a_file}": "{tmp}/file"}
     filled = []
     for arg in argv:
         for key, value in places.items():
@@ -550,7 +550,7 @@ def test_console_script_prints_the_same(case_id, tmp_path):
     argv = _setup(tmp_path, case_input)
     before = _tree(tmp_path)
     proc = subprocess.run([sys.executable, "-m", "quavmj.cli", *argv], capture_output=True, text=True, cwd=tmp_path,
-                          timeout=600)  # fmt: skip
+                          timeout=600)
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.replace(str(tmp_path), "{tmp}") == PREFIX + message + "\n"
     assert proc.stdout == ""

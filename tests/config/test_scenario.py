@@ -95,7 +95,7 @@ def test_leader_kinds_are_expression_free_and_differentiated():
     t = np.linspace(0.0, 10.0, 2001)
     for table in ({"kind": "paper"}, {"kind": "hover"}, {"kind": "line"},
                   {"kind": "circle", "radius": 2.0, "omega": 0.7, "climb": 0.1},
-                  {"kind": "parametric", "const": [0, 0, 1], "terms": [{"amp": [1, 0, 0.5], "freq": 2.0}]}):  # fmt: skip
+                  {"kind": "parametric", "const": [0, 0, 1], "terms": [{"amp": [1, 0, 0.5], "freq": 2.0}]}):
         sc = load_scenario("paper", {"leader": table})
         pos, vel = evaluate(sc.leader, t)
         # the analytic derivative is the numerical one

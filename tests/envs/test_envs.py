@@ -259,7 +259,7 @@ def test_neighbours_are_observed_as_received_over_the_network():
     exact = FormationEnv("paper", {"duration": 0.5})  # without the network: every other agent, now
     obs0, _ = exact.reset()
     np.testing.assert_allclose(obs0[3, 22:25], (exact.episode.run.w.obs_pos[0] - exact.episode.run.w.obs_pos[3])
-                               - (chi[0] - chi[3]), atol=1e-12)  # fmt: skip
+                               - (chi[0] - chi[3]), atol=1e-12)
 
 
 # ---------------------------------------------------------------------------------------------- PettingZoo

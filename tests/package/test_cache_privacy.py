@@ -18,7 +18,7 @@ def _cache_dir_of_a_new_process(tmp_path: Path) -> tuple[Path, str]:
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
     env.update(XDG_CACHE_HOME=str(tmp_path / "xdg"), TMPDIR=str(tmp_path / "tmp"))
     proc = subprocess.run([sys.executable, "-c", PRINT_CACHE], capture_output=True, text=True, env=env, timeout=120,
-                          check=True)  # fmt: skip
+                          check=True)
     return Path(proc.stdout.strip()), proc.stderr
 
 

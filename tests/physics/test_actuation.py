@@ -146,7 +146,7 @@ def test_compiled_kernel_writes_the_hand_computed_commands_and_the_reference_wre
         clipped = np.zeros(3, dtype=bool)
         n = apply_kernel(d.ctrl, d.xfrc_applied, d.userdata, scene.body_id, scene.qvel_adr, scene.ctrl_adr, state.R,
                          scene.mass, scene.inertia, thrust, torque, scene.thrust_max, scene.torque_max,
-                         D1, D2, scene.wrench_mode, clipped)  # fmt: skip
+                         D1, D2, scene.wrench_mode, clipped)
         assert n == 2, actuation
         np.testing.assert_array_equal(clipped, [False, True, True])
         np.testing.assert_allclose(d.xfrc_applied[scene.body_id], _disturbance_wrench(scene), rtol=0, atol=1e-15)

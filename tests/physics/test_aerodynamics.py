@@ -76,7 +76,7 @@ def test_two_agents_flown_into_each_other_make_a_contact_event():
         "duration": 1.5, "disturbance": [], "airframe.model": "rotors", "graph.kind": "chain",
         "agents.offsets": [[0, 0, 0], [0.3, 0, 0], [3, 0, 0], [-3, 0, 0]],
         "agents.init_pos": [[-0.6, 0, 1], [0.9, 0, 1], [3, 0, 1], [-3, 0, 1]], "controller": {"kind": "se3"},
-        "output.log_every": 1})  # fmt: skip
+        "output.log_every": 1})
     run = quavmj.run(sc)
     c = run.summary["collisions"]
     assert c["count"] >= 1 and c["events"][0]["agents"] == [0, 1] and c["events"][0]["relative_speed"] > 0

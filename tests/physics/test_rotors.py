@@ -145,7 +145,7 @@ def test_rotor_forces_act_at_the_rotor_positions():
     sc = quavmj.load_scenario("hover", {"duration": 1.0, "disturbance": [], "airframe.model": "rotors",
                                         "agents.n": 1, "agents.offsets": [[0.0, 0.0, 0.0]],
                                         "agents.init_pos": [[0.3, -0.2, 1.1]], "agents.init_euler": [[0.1, -0.05, 0.2]],
-                                        "graph.kind": "chain", "output.log_every": 1})  # fmt: skip
+                                        "graph.kind": "chain", "output.log_every": 1})
     run = quavmj.run(sc, controller=HoverPD(1, sc.agents.offsets))
     assert run.status == "ok"
     sites = "".join(f'<site name="r{i}" pos="{p[0]} {p[1]} {p[2]}"/>' for i, p in enumerate(PAPER.positions))
@@ -154,7 +154,7 @@ def test_rotor_forces_act_at_the_rotor_positions():
     xml = (f'<mujoco><option timestep="0.001" integrator="RK4" gravity="0 0 -9.8"/><worldbody>'
            f'<body pos="0.3 -0.2 1.1" quat="{q0[0]} {q0[1]} {q0[2]} {q0[3]}"><freejoint/>'
            f'<inertial pos="0 0 0" mass="1.4" diaginertia="0.0211 0.0219 0.0366"/>{sites}</body></worldbody>'
-           f'<actuator>{motors}</actuator></mujoco>')  # fmt: skip
+           f'<actuator>{motors}</actuator></mujoco>')
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)
     thrusts = run.series["rotor_thrust"][:, 0]
@@ -192,7 +192,7 @@ def test_the_large_presets_hover_under_the_se3_baseline(preset):
     sc = quavmj.load_scenario("hover", {
         "duration": 6.0, "airframe.model": "rotors", "airframe.preset": preset, "disturbance": [],
         "controller": {"kind": "se3"},
-        "agents.init_pos": [[1.2, -1.0, 0.9], [-1.0, 1.2, 1.0], [2.0, -2.2, 1.0], [-2.0, 2.0, 1.2]]})  # fmt: skip
+        "agents.init_pos": [[1.2, -1.0, 0.9], [-1.0, 1.2, 1.0], [2.0, -2.2, 1.0], [-2.0, 2.0, 1.2]]})
     run = quavmj.run(sc)
     err = np.linalg.norm(run.series["pos"] - run.series["ref_pos"], axis=2)
     assert run.status == "ok", run.message
@@ -214,7 +214,7 @@ def test_a_crazyflie_hovers_under_the_se3_baseline():
             "duration": 6.0, "airframe.model": "rotors", "airframe.preset": "cf2", "disturbance": [],
             "airframe.tau_m": 0.072,
             "controller": {"kind": kind},
-            "agents.init_pos": [[1.2, -1.0, 0.9], [-1.0, 1.2, 1.0], [2.0, -2.2, 1.0], [-2.0, 2.0, 1.2]]})  # fmt: skip
+            "agents.init_pos": [[1.2, -1.0, 0.9], [-1.0, 1.2, 1.0], [2.0, -2.2, 1.0], [-2.0, 2.0, 1.2]]})
         run = quavmj.run(sc)
         err = np.linalg.norm(run.series["pos"] - run.series["ref_pos"], axis=2)
         assert run.status == "ok", run.message

@@ -44,7 +44,7 @@ class ThrustStep:
 def _vz(lag: float) -> tuple[np.ndarray, np.ndarray]:
     over = {"duration": 0.4, "disturbance": [], "agents.n": 1, "agents.offsets": [[0.0, 0.0, 0.0]],
             "agents.init_pos": [[0.0, 0.0, 1.0]], "graph.kind": "chain", "output.log_every": 1,
-            "physics.gravity": G, "airframe.command_lag": lag}  # fmt: skip
+            "physics.gravity": G, "airframe.command_lag": lag}
     sc = quavmj.load_scenario("hover", over)
     run = quavmj.run(sc, controller=ThrustStep(1))
     assert run.status == "ok", run.message

@@ -110,7 +110,7 @@ def test_kernels_compile_at_llvm_o1_and_nothing_else_does(env_opt, numba_first):
     imports = "import numba, quavmj" if numba_first else "import quavmj, numba"
     code = _LEVELS.replace("import numba, quavmj  # either order: {imports}", imports)
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120,
-                          check=True)  # fmt: skip
+                          check=True)
     user = 3 if env_opt is None else int(env_opt)
     ours = 1 if env_opt is None else int(env_opt)
     mixed = f"{ours}/{user}" if ours != user else f"{user}"  # the inner (quavmj's) compile ends first

@@ -119,7 +119,7 @@ def test_a_run_without_out_writes_to_a_printed_default(tmp_path, monkeypatch, ca
 
 EVERY_STAGE = ["--set", "airframe.model='rotors'", "--set", "airframe.preset='cf2'", "--set", "controller.kind='se3'",
                "--set", "aerodynamics.downwash=true", "--set", "network.enabled=true",
-               "--set", "network.command_link='radio'", "--set", "sensors.enabled=true"]  # fmt: skip
+               "--set", "network.command_link='radio'", "--set", "sensors.enabled=true"]
 
 
 @pytest.mark.parametrize("scenario, sets, expected", [
@@ -130,7 +130,7 @@ EVERY_STAGE = ["--set", "airframe.model='rotors'", "--set", "airframe.preset='cf
     # 60-100 s to compile on a cold cache here
     pytest.param("hover", EVERY_STAGE, {"agents[].min_margin.att1", "network.spanning_tree.lost_s",
                                         "collisions.min_distance_m"}, id="every-stage", marks=pytest.mark.slow),
-])  # fmt: skip
+])
 @pytest.mark.compile_group("baselines-then-network-loop", 2)
 def test_every_number_of_a_summary_has_a_unit(tmp_path, scenario, sets, expected):
     """Every number of a run's summary.json has a unit in its ``units`` table."""

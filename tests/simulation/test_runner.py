@@ -18,7 +18,7 @@ NPZ_KEYS = {
     "t": 1, "pos": 3, "vel": 3, "euler": 3, "omega": 3, "leader": 2, "ref_pos": 3, "thrust": 2, "torque": 3,
     "dist_true_p": 3, "dist_est_p": 3, "dist_true_att": 3, "dist_est_att": 3, "trigger_p": 2, "trigger_att": 2,
     **{f"{side}_{g}": 3 for side in ("lo", "hi") for g in ("p1", "p2", "att1", "att2")},
-}  # fmt: skip
+}
 
 
 def test_short_run_writes_what_conventions_list_and_repeats_exactly(tmp_path):
@@ -153,7 +153,7 @@ def _path_gap(integrator: str, h: float) -> tuple[float, float]:
     wre = quavmj.run("paper", overrides={**base, "physics.actuation": "wrench"})
     assert (act.summary["actuation"], wre.summary["actuation"]) == ("actuators", "wrench")
     return (float(np.abs(act.series["pos"] - wre.series["pos"]).max()),
-            float(np.abs(act.series["euler"] - wre.series["euler"]).max()))  # fmt: skip
+            float(np.abs(act.series["euler"] - wre.series["euler"]).max()))
 
 
 @pytest.mark.parametrize("integrator", ["RK4", "Euler"])

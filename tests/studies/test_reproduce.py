@@ -25,7 +25,7 @@ SHORT_REJECTED = {"errata_no_tilt_clamp"}
 
 def cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "quavmj.cli", "reproduce", *args],
-                          capture_output=True, text=True, timeout=900)  # fmt: skip
+                          capture_output=True, text=True, timeout=900)
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +63,7 @@ def test_short_command_writes_every_file(short_dir):
     # crosses its velocity constraint first, then leaves its position box (instants from its summary.json).
     both = json.loads((short_dir / "runs" / "strong_d1d2" / "summary.json").read_text())
     crossed = sorted((t, a["agent"], g) for a in both["agents"] for g, t in a["first_violation_s"].items()
-                     if t is not None)  # fmt: skip
+                     if t is not None)
     t_first, agent, group = crossed[0]
     t_box, box_agent = min((t, i) for t, i, g in crossed if g == "p1")
     assert both["status"] == "ok"
@@ -118,7 +118,7 @@ def test_report_numbers_are_computed_from_the_run_files(short_dir, tmp_path):
 
 @pytest.mark.parametrize("args, key", [(["--duration", "-1"], "duration: must be > 0 s, got -1.0"),
                                        (["--workers", "0"], "workers: must be an integer >= 1, got 0"),
-                                       (["--duration", "1.0001"], "duration: 1.0001 s is not a multiple")])  # fmt: skip
+                                       (["--duration", "1.0001"], "duration: 1.0001 s is not a multiple")])
 def test_bad_arguments_are_one_line_and_write_nothing(tmp_path, args, key):
     out = tmp_path / "out"
     proc = cli("--out", str(out), "--quiet", *args)

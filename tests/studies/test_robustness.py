@@ -20,16 +20,16 @@ REPO = Path(__file__).resolve().parents[2]
 
 LATENCY = {"name": "command latency", "key": "network.commands.latency", "unit": "ms", "to_si": 0.001,
            "values": [1, 100], "spacing": "log", "quantum": 1,
-           "set": {"network.enabled": True, "network.command_link": "radio"}}  # fmt: skip
+           "set": {"network.enabled": True, "network.command_link": "radio"}}
 # The CI form: one controller, one axis of two values, one seed, 1 s runs, no bisection -> two cells.
 STUDY = {"name": "two-cells", "base": "paper", "duration": 1.0, "settle_s": 0.5, "seeds": 1, "max_rounds": 0,
-         "controller": [{"name": "time", "set": {"controller.trigger": "time"}}], "axis": [LATENCY]}  # fmt: skip
+         "controller": [{"name": "time", "set": {"controller.trigger": "time"}}], "axis": [LATENCY]}
 # The two cells this file runs vary the neighbours' latency instead: their runs fly the loop of the
 # quick set's other network runs (tests/network/test_network.py), then in the cache, where the command
 # link's would be a loop of its own to compile in the study's worker (~30 s cold; .ci/run's study
 # from the wheel flies that one).
 NEIGHBOUR_LATENCY = {**LATENCY, "name": "neighbour latency", "key": "network.neighbours.latency",
-                     "set": {"network.enabled": True}}  # fmt: skip
+                     "set": {"network.enabled": True}}
 TWO_CELLS = {**STUDY, "axis": [NEIGHBOUR_LATENCY]}
 
 
@@ -102,7 +102,7 @@ def test_clopper_pearson_bounds_match_the_closed_forms():
 
 def test_a_seed_is_the_same_world_for_every_controller():
     spec = parse_study(_study(controller=[{"name": "time", "set": {"controller.trigger": "time"}},
-                                          {"name": "PID", "set": {"controller.kind": "pid"}}], seeds=2))  # fmt: skip
+                                          {"name": "PID", "set": {"controller.kind": "pid"}}], seeds=2))
     a = cell_overrides(spec, Cell("command latency", "time", (("command latency", 5.0),), 1))
     b = cell_overrides(spec, Cell("command latency", "PID", (("command latency", 5.0),), 1))
     c = cell_overrides(spec, Cell("command latency", "time", (("command latency", 5.0),), 0))
@@ -122,7 +122,7 @@ def test_disturbance_scale_multiplies_the_papers_amplitudes():
 def test_burst_loss_has_the_asked_long_run_loss_and_burst_length():
     spec = parse_study(_study(axis=[{"name": "bursts", "knob": "burst_loss", "values": [0, 0.2],
                                      "set": {"network.enabled": True, "network.command_link": "radio"}}],
-                              burst={"packets": 8}))  # fmt: skip
+                              burst={"packets": 8}))
     o = cell_overrides(spec, Cell("bursts", "time", (("bursts", 0.2),), 0))
     for ch in ("commands", "neighbours"):
         p_gb, p_bg = o[f"network.{ch}.loss.p_gb"], o[f"network.{ch}.loss.p_bg"]
@@ -165,7 +165,7 @@ def test_shipped_study_covers_every_axis_and_controller_of_the_issue():
 def test_bisection_rounds_add_every_seed_at_the_middle_of_each_open_bracket():
     spec = parse_study(_study(seeds=2))
     rows = [{"part": "command latency", "controller": "time", "x": x, "holds_constraints": s, "holds_tracking": s,
-             "holds_stability": s} for x, s in ((1.0, True), (1.0, True), (100.0, False), (100.0, True))]  # fmt: skip
+             "holds_stability": s} for x, s in ((1.0, True), (1.0, True), (100.0, False), (100.0, True))]
     cells = bisection_cells(spec, rows, 1)
     assert [(c.values, c.seed, c.round) for c in cells] == [((("command latency", 10.0),), j, 1) for j in (0, 1)]
 
@@ -188,7 +188,7 @@ def test_bisection_rounds_add_every_seed_at_the_middle_of_each_open_bracket():
     ({"settle_s": 2.0}, "settle_s"),
     ({"burst": {"packets": 0.5}}, "burst.packets"),
     ({"extra": 1}, "extra"),
-])  # fmt: skip
+])
 def test_bad_study_files_name_the_key(patch, where):
     with pytest.raises(ConfigError) as err:
         parse_study(_study(**patch))
@@ -309,7 +309,7 @@ def test_ray_backend_gives_the_same_rows(two_cells, tmp_path):
     assert res.executed == 2
     for r in res.rows:
         assert {k: v for k, v in r.items() if k not in ("wall_s", "worker_wall_s")} == \
-            {k: v for k, v in local[r["key"]].items() if k not in ("wall_s", "worker_wall_s")}  # fmt: skip
+            {k: v for k, v in local[r["key"]].items() if k not in ("wall_s", "worker_wall_s")}
 
 
 class _DiskFullsOnSecond:

@@ -28,13 +28,13 @@ from quavmj.studies.robustness import study
 TESTS = Path(__file__).resolve().parents[1]
 
 LATENCY = {"name": "command latency", "key": "network.commands.latency", "unit": "ms", "to_si": 0.001,
-           "values": [0, 2, 5, 10], "quantum": 1, "set": {"network.enabled": True, "network.command_link": "radio"}}  # fmt: skip
+           "values": [0, 2, 5, 10], "quantum": 1, "set": {"network.enabled": True, "network.command_link": "radio"}}
 REGIMES = {0.0: "held", 2.0: "rate crossed", 5.0: "attitude crossed", 10.0: "diverged"}
 
 
 def _regime_study(duration: float, seeds: int) -> dict:
     return {"name": "regimes", "base": "paper", "duration": duration, "settle_s": duration / 2, "seeds": seeds,
-            "max_rounds": 0, "controller": [{"name": "AETM", "set": {"controller.trigger": "aetm"}}], "axis": [LATENCY]}  # fmt: skip
+            "max_rounds": 0, "controller": [{"name": "AETM", "set": {"controller.trigger": "aetm"}}], "axis": [LATENCY]}
 
 
 def _check_regimes(table: list[dict]) -> None:
@@ -86,7 +86,7 @@ def test_the_regimes_hold_on_three_seeds_of_ten_second_runs(tmp_path):
 STOPPED = {"name": "stopped", "base": "paper", "duration": 0.3, "settle_s": 0.1, "seeds": 1, "max_rounds": 0,
            "controller": [{"name": "AETM", "set": {"controller.trigger": "aetm"}},  # the paper loop: in the cache
                           {"name": "busy", "set": {"controller.kind": "user_controller:SleepsAtReset"}}],
-           "axis": [{"name": "mass", "key": "airframe.mass", "unit": "kg", "values": [1.4]}]}  # fmt: skip
+           "axis": [{"name": "mass", "key": "airframe.mass", "unit": "kg", "values": [1.4]}]}
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
@@ -104,7 +104,7 @@ def test_a_signal_stops_a_study_within_five_seconds_while_a_worker_is_busy(tmp_p
     with err.open("w") as fh:
         proc = subprocess.Popen([str(Path(sys.executable).parent / "quavmj"), "study", "robustness", "--file",
                                  str(study_file), "--out", str(out), "--workers", "1", "--quiet"], env=env,
-                                stdout=subprocess.DEVNULL, stderr=fh)  # fmt: skip
+                                stdout=subprocess.DEVNULL, stderr=fh)
     try:
         journal = out / "rows.jsonl"
         deadline = time.monotonic() + 900  # a cold worker compiles the Python-hosted loop first

@@ -45,7 +45,7 @@ def test_a_diverging_run_holds_nothing():
 
 
 @pytest.mark.parametrize("err, holds", [(0.05, True), (0.1, True), (0.1000001, False), (3.6, False), (None, False),
-                                        (float("nan"), False)])  # fmt: skip
+                                        (float("nan"), False)])
 def test_a_run_above_the_tracking_tolerance_does_not_hold_its_tracking(err, holds):
     v = verdicts(_run("ok", max_err=err), TOL)
     assert v["holds_tracking"] is holds and v["holds_constraints"] and v["holds_stability"]
@@ -68,9 +68,9 @@ def test_the_first_crossing_is_the_earliest_group_and_nan_is_no_crossing():
 
 AXIS = {"name": "command latency", "key": "network.commands.latency", "unit": "ms", "to_si": 0.001,
         "values": [1, 2, 5, 10], "spacing": "log", "quantum": 1,
-        "set": {"network.enabled": True, "network.command_link": "radio"}}  # fmt: skip
+        "set": {"network.enabled": True, "network.command_link": "radio"}}
 SPEC = {"name": "t", "base": "paper", "duration": 1.0, "settle_s": 0.5, "seeds": 3, "max_rounds": 4,
-        "tracking_tol": TOL, "controller": [{"name": "AETM", "set": {"controller.trigger": "aetm"}}], "axis": [AXIS]}  # fmt: skip
+        "tracking_tol": TOL, "controller": [{"name": "AETM", "set": {"controller.trigger": "aetm"}}], "axis": [AXIS]}
 
 
 def _table() -> list[dict]:
@@ -86,7 +86,7 @@ def _table() -> list[dict]:
     for x, runs in per_value.items():
         for j, r in enumerate(runs):
             rows.append({"part": "command latency", "controller": "AETM", "axis": "command latency", "x": float(x),
-                         "seed": j, "round": 0, **r, **verdicts(r, TOL)})  # fmt: skip
+                         "seed": j, "round": 0, **r, **verdicts(r, TOL)})
     return rows
 
 

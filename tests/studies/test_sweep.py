@@ -54,7 +54,7 @@ def test_local_sweep_writes_one_row_per_run(tiny):
     table = pq.read_table(tiny.out_dir / "results.parquet").to_pylist()
     assert len(table) == 4 and len({r["key"] for r in table}) == 4
     assert {(r["controller.filters.eta_p"], r["controller.trigger"]) for r in table} == {
-        (0.02, "aetm"), (0.02, "fixed"), (0.05, "aetm"), (0.05, "fixed")}  # fmt: skip
+        (0.02, "aetm"), (0.02, "fixed"), (0.05, "aetm"), (0.05, "fixed")}
     for r in table:
         assert r["status"] == "ok" and r["message"] == ""
         assert r["rate_att.agent1"] == pytest.approx(r["triggers_att.agent1"] / 200)
@@ -130,7 +130,7 @@ def test_failing_runs_are_recorded_and_the_others_complete(tmp_path):
         "grid": [{"name": "case", "path": ["controller.literal_signs", "agents.init_pos"],
                   "values": [[False, PAPER_OFFSETS], [True, PAPER_OFFSETS],
                              [False, bad_start]]}],
-    }  # fmt: skip
+    }
     res = sweep(spec, tmp_path / "fail", workers=2)
     by_literal = {(r["controller.literal_signs"], r["agents.init_pos"] == str(bad_start)): r for r in res.rows}
     assert by_literal[(False, False)]["status"] == "ok"
@@ -184,7 +184,7 @@ def _cli(*args: str) -> subprocess.CompletedProcess:
 def test_cli_runs_and_resumes_a_sweep(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text('duration = 0.1\nseeds = [3, 4]\nmetrics = ["triggers_p.agent0", "min_margin.att1.min"]\n'
-                    '[[grid]]\npath = "controller.attitude.rho"\nvalues = [0.1, 0.5]\n')  # fmt: skip
+                    '[[grid]]\npath = "controller.attitude.rho"\nvalues = [0.1, 0.5]\n')
     out = tmp_path / "out"
     proc = _cli(str(path), "--out", str(out), "--workers", "2", "--keep-runs", "--limit", "3")
     assert proc.returncode == 0, proc.stderr
@@ -192,7 +192,7 @@ def test_cli_runs_and_resumes_a_sweep(tmp_path):
     table = pq.read_table(out / "results.parquet")
     assert table.num_rows == 3
     assert table.column_names == ["key", "controller.attitude.rho", "seed", "sample", "status", "message",
-                                  "triggers_p.agent0", "min_margin.att1.min"]  # fmt: skip
+                                  "triggers_p.agent0", "min_margin.att1.min"]
     keys = table.column("key").to_pylist()
     assert sorted(p.name for p in (out / "runs").iterdir()) == sorted(keys)
     assert json.loads((out / "runs" / keys[0] / "summary.json").read_text())["sim_s"] == pytest.approx(0.1)
@@ -224,7 +224,7 @@ def test_ray_backend_gives_the_same_rows(tiny, tmp_path):
 
 
 @pytest.mark.parametrize("study, cols", [("montecarlo", ["controller.trigger", "disturbance.0.ph1[0,0]"]),
-                                          ("sensitivity", ["controller.trigger", "controller.trigger_att.chi"])])  # fmt: skip
+                                          ("sensitivity", ["controller.trigger", "controller.trigger_att.chi"])])
 @pytest.mark.slow  # > 7 s here (a pipeline variant of its own to compile, or worker processes)
 def test_shipped_studies_run_on_a_small_size(study, cols, tmp_path):
     res = sweep(REPO / "experiments" / f"{study}.toml", tmp_path / study, workers=2, limit=3, duration=0.2)

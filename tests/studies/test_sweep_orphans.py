@@ -44,7 +44,7 @@ def test_killing_a_sweeps_main_process_ends_its_workers(tmp_path, backend):
     main = subprocess.Popen([sys.executable, "-m", "quavmj.cli", "sweep", str(tmp_path / "sweep.toml"), "--out",
                              str(out), "--quiet", "--workers", "2", "--keep-runs", "--backend", backend], cwd=tmp_path,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            env={**os.environ, "TMPDIR": str(tmp)})  # fmt: skip
+                            env={**os.environ, "TMPDIR": str(tmp)})
     family: list = []
     try:
         deadline = time.monotonic() + 900

@@ -20,7 +20,7 @@ _SIGNALS = (
     ("e_p", 3), ("e_v", 3), ("int_p", 3), ("acc_des", 3), ("acc_cmd", 3), ("euler_des", 3),
     ("e_att", 3), ("rate_des", 3), ("e_rate", 3), ("int_rate", 3), ("alpha_des", 3),
     ("alpha_cmd", 3), ("thrust_cmd", 1), ("sat_p", 3), ("sat_rate", 3),
-)  # fmt: skip
+)
 
 
 

@@ -24,7 +24,7 @@ _SIGNALS = (
     ("e_x", 3), ("e_v", 3), ("e_R", 3), ("e_Omega", 3), ("force_des", 3), ("thrust_cmd", 1),
     ("tilt_des", 1),
     ("omega_p", 3), ("u_p", 3), ("omega_att", 3), ("u_att", 3),
-)  # fmt: skip
+)
 
 
 

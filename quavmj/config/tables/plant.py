@@ -123,7 +123,7 @@ class Airframe:
         if self.thrust_max is not None and not self.thrust_max > 0:
             raise ConfigError("thrust_max", f"must be > 0 N, got {self.thrust_max}")
         for name, unit, strict in (("inertia", "kg m^2", True), ("torque_max", "N m", True),
-                                   ("drag_lin", "N s/m", False), ("drag_quad", "N s^2/m^2", False)):  # fmt: skip
+                                   ("drag_lin", "N s/m", False), ("drag_quad", "N s^2/m^2", False)):
             if getattr(self, name) is None:
                 continue
             arr = np.asarray(getattr(self, name), dtype=float)

@@ -147,7 +147,7 @@ class TrackingController:
             kR=J * OMEGA_R ** 2, kW=2.0 * ZETA_R * J * OMEGA_R, cpsi=np.ones(n), spsi=np.zeros(n),
             offsets=np.zeros((n, 3)), indptr=np.zeros(n + 1, np.int64), indices=np.zeros(0, np.int64),
             weights=np.zeros(0), consensus=0.0, a_min=A_MIN_REL * g, trigger_p=trig, trigger_att=trig,
-        )  # fmt: skip
+        )
         self.setpoint[...] = 0.0
         self._psi[...] = 0.0
         self._first[0] = 1

@@ -81,7 +81,7 @@ def blueprint(N: int, points: NDArray, airframe_extent: float, plots: list[Plot]
             origin=origin, name=name, time_ranges=settled if settle else None,
             axis_x=settled_axis if settle else None,
             axis_y=rrb.ScalarAxis(range=y_range) if y_range else None,
-            plot_legend=rrb.PlotLegend(rrb.components.Corner2D.RightTop, visible=legend))  # fmt: skip
+            plot_legend=rrb.PlotLegend(rrb.components.Corner2D.RightTop, visible=legend))
 
     def views(P: str, prefix: str) -> list[rrb.TimeSeriesView]:
         return [ts(f"{P}/{p.path}", title, s, p.y_range, p.legend) for p in plots if p.path.startswith(prefix)

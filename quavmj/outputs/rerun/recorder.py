@@ -88,13 +88,13 @@ from quavmj.outputs.rerun.rows import (
     held_rows,
     logged_rows,
     with_last,
-)  # fmt: skip
+)
 from quavmj.outputs.rerun.viewer import RERUN_VERSION, view
 from quavmj.outputs.rerun.world import (
     TRAIL_DT_S,
     TRAIL_UPDATE_S,
     WorldEntities,
-)  # fmt: skip
+)
 from quavmj.outputs.rundir.files import OutputWriteError
 
 __all__ = [

@@ -39,7 +39,7 @@ def make(run) -> AeroState:
     a = sc.aerodynamics
     return AeroState(np.ascontiguousarray(rotors.positions), np.array([rotors.k_f, rotors.k_d, rotors.k_z,
                      rotors.prop_radius]), float(a.ground_z), bool(a.rotor_drag), bool(a.ground_effect),
-                     bool(a.downwash), np.zeros(6))  # fmt: skip
+                     bool(a.downwash), np.zeros(6))
 
 
 @numba.njit(cache=True, inline="always")

@@ -104,7 +104,7 @@ def make(run) -> CommandState:
         log_delivered=log_zeros((rows, n, len(loops)), dtype=np.bool_),
         log_dropped=log_zeros((rows, n, len(loops)), dtype=np.int32),
         lost=np.zeros((len(loops), sc.steps, n), np.bool_),  # loop first: each loop's (steps, N) a view
-    )  # fmt: skip
+    )
 
 
 @numba.njit(cache=True, inline="always")

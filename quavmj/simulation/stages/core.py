@@ -65,7 +65,7 @@ def actuation(k, w):
     """The commands as received (``rx_*``, clipped to the limits) and the disturbance wrench into MuJoCo's arrays."""
     clipped, sat = w.clipped, w.sat_count
     apply_kernel(w.ctrl, w.xfrc_applied, w.userdata, w.body_id, w.qvel_adr, w.ctrl_adr, w.R, w.mass, w.inertia,
-                 w.rx_thrust, w.rx_torque, w.thrust_max, w.torque_max, w.D1, w.D2, w.wrench_mode, clipped)  # fmt: skip
+                 w.rx_thrust, w.rx_torque, w.thrust_max, w.torque_max, w.D1, w.D2, w.wrench_mode, clipped)
     for i in range(clipped.shape[0]):
         if clipped[i]:
             sat[i] += 1

@@ -76,7 +76,7 @@ def _lag_kernel(ctrl, xfrc, userdata, body_id, dof_adr, ctrl_adr, R, mass, inert
             oT[i, j] = c + (yT[i, j] - c) * mu
             yT[i, j] = c + (yT[i, j] - c) * d
     apply_kernel(ctrl, xfrc, userdata, body_id, dof_adr, ctrl_adr, R, mass, inertia, oF, oT, thrust_max,
-                 torque_max, D1, D2, wrench_mode, clipped)  # fmt: skip
+                 torque_max, D1, D2, wrench_mode, clipped)
     for i in range(clipped.shape[0]):
         if clipped[i]:
             sat_count[i] += 1

@@ -107,7 +107,7 @@ def make(run) -> NeighbourState:
         log_age=log_zeros((rows, e)), log_live=log_zeros((rows, e), dtype=np.bool_),
         log_tree=log_zeros((rows,), dtype=np.bool_), log_counts=log_zeros((rows, e, 3), dtype=np.int32),
         lost=np.zeros((sc.steps, e), np.bool_),
-    )  # fmt: skip
+    )
 
 
 @numba.njit(cache=True, inline="always")

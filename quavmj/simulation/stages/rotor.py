@@ -71,7 +71,7 @@ def make(run) -> RotorState:
         work=np.zeros((3, 4)), sat_steps=np.zeros((n, 4), np.int64),
         log_cmd=log_zeros((rows, n, 4)), log_thrust=log_zeros((rows, n, 4)), log_F=log_zeros((rows, n)),
         log_tau=log_zeros((rows, n, 3)),
-    )  # fmt: skip
+    )
     return st
 
 
@@ -126,7 +126,7 @@ def _actuation_kernel(k, log_every, rotor_cmd, f, rx_thrust, rx_torque, thrust, 
                 if cmd[i, r] <= EPS or cmd[i, r] >= fm - EPS:
                     sat_steps[i, r] += 1
     apply_kernel(ctrl, xfrc_applied, userdata, body_id, qvel_adr, ctrl_adr, R, mass, inertia,
-                 Fs, tau, st.no_limit_F, st.no_limit_tau, D1, D2, wrench_mode, st.unclipped)  # fmt: skip
+                 Fs, tau, st.no_limit_F, st.no_limit_tau, D1, D2, wrench_mode, st.unclipped)
     if k % log_every == 0:
         row = k // log_every
         st.log_cmd[row] = cmd

@@ -77,7 +77,7 @@ def make(run) -> SensorState:
         vadr=np.arange(n, dtype=np.int64) * 6, scratch=np.zeros((n, 3)),
         log_pos=log_zeros((rows, n, 3)), log_vel=log_zeros((rows, n, 3)), log_euler=log_zeros((rows, n, 3)),
         log_omega=log_zeros((rows, n, 3)),
-    )  # fmt: skip
+    )
 
 
 @numba.njit(cache=True, inline="always")
@@ -108,7 +108,7 @@ def _sensors_kernel(k, log_every, pos, vel, quat, R, euler, omega, obs_pos, obs_
         s = j % depth
         mocap_sample(st.hist_pos[s], st.hist_vel[s], st.hist_quat[s], st.hist_R[s], st.hist_euler[s], sg[0], sg[1],
                      sg[2], st.keys[:n], st.counters[:n], obs_pos, obs_vel, obs_quat, obs_R, obs_euler,
-                     st.qbuf, st.vbuf, st.qadr, st.vadr, st.scratch)  # fmt: skip
+                     st.qbuf, st.vbuf, st.qadr, st.vadr, st.scratch)
     if k % every_g == 0:
         gyro_sample(omega, st.bias, sg[3], sg[4], st.keys[n:], st.counters[n:], obs_omega)
     if k % log_every == 0:

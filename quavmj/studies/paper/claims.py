@@ -19,13 +19,13 @@ from quavmj.outputs.rundir.data import GROUP_LABEL, GROUPS, RunData, window
 __all__ = [
     "Claim", "PAPER_TABLE1", "METHODS", "RAMP_LAG_BOUND", "table1_rows", "paper_claims",
     "ErrataOutcome", "errata_outcome", "peak_est_err", "inter_event_times",
-]  # fmt: skip
+]
 
 #: Table 1 of the paper: method -> (n, r) over 40 s at h = 1 ms (agent 1 (QUAV 2)'s torque).
 PAPER_TABLE1 = {"time": (40000, 1.00), "fixed": (14595, 0.36), "aetm": (13419, 0.33)}
 #: (key, label, run name) in the paper's row order.
 METHODS = (("time", "Time-driven", "nominal_time"), ("fixed", "Fixed threshold", "nominal_fixed"),
-           ("aetm", "AETM", "nominal_aetm"))  # fmt: skip
+           ("aetm", "AETM", "nominal_aetm"))
 #: controllers/README.md §14 ramp-lag bound of the attitude TGESO after t_s: ḋ_max γ₂ / (γ₃ ε₀), with ḋ_max = 100·0.5 rad/s³.
 RAMP_LAG_BOUND = 100.0 * 0.5 * 3.0 / (1.5 * 80.0)
 #: Transmission loops: summary key, series key.
@@ -81,7 +81,7 @@ def table1_rows(runs: Mapping[str, RunData]) -> list[dict]:
                     "method": label, "agent": a["agent"], "quav": a["agent"] + 1, "loop": loop, "n": n, "h": h,
                     "r": n / steps if steps else float("nan"), "steps": steps,
                     "paper_n": paper[0], "paper_r": paper[1],
-                })  # fmt: skip
+                })
     return rows
 
 
@@ -181,7 +181,7 @@ def _peaking(runs) -> list[Claim]:
         "criterion: ratio ≥ 10 (controllers/README.md §14 expects > 100). Observers started from zero (controllers/README.md §5 'cold'). "
         + _violation_text(runs["eso_cold"], "the cold ESO's peaking") + "; "
         + _violation_text(runs["tgeso_cold"], "the cold TGESO"),
-    ))  # fmt: skip
+    ))
     wr = warm["eso"] / warm["tgeso"]
     out.append(Claim(
         "peaking_warm", "… from the measured initial state (warm start, the default)",
@@ -190,7 +190,7 @@ def _peaking(runs) -> list[Claim]:
         "—", bool(wr >= 10),
         "from a warm start there is no peaking for the TGESO to suppress: the advantage exists only "
         "with an initial state error (controllers/README.md §14)",
-    ))  # fmt: skip
+    ))
     ts = _saturation_time(runs["tgeso_warm"])
     t0 = ts + 1.0
     acc = {k: _rms_est_err(runs[f"{k}_warm"], "p", t0) for k in ("eso", "tgeso")}
@@ -201,7 +201,7 @@ def _peaking(runs) -> list[Claim]:
         "qualitative", _judged(runs["tgeso_warm"], t0, bool(acc["tgeso"] < acc["eso"] and not same)),
         "after t_s the gains are equal, so the two observers coincide; any difference is transient"
         if same else "",
-    ))  # fmt: skip
+    ))
     return out
 
 
@@ -223,7 +223,7 @@ def _strong(runs) -> list[Claim]:
         _judged(run, t0, bool(run.status == "ok" and run.summary["constraints_held"]
                               and mx <= 1.1 * RAMP_LAG_BOUND)),
         "criterion: flown within all constraints and error ≤ 1.1 × ḋ_max γ₂/(γ₃ε₀) = 1.1 × 1.25",
-    ))  # fmt: skip
+    ))
     both = runs["strong_d1d2"]
     fv = both.first_violation()
     exit_ = (f"first crosses the {GROUP_LABEL[fv[2]]} constraint at t = {fv[0]:.3f} s {agent_label(fv[1])}" if fv
@@ -239,7 +239,7 @@ def _strong(runs) -> list[Claim]:
         "qualitative ('good tracking performance')", bool(flown),
         "not flyable: rejecting 100 m/s² laterally needs ≈ 84° of tilt against the 30° constraint (controllers/README.md §14); "
         "a physical limit of the scenario, not of the observer",
-    ))  # fmt: skip
+    ))
     return out
 
 
@@ -258,7 +258,7 @@ def _transmissions(runs) -> list[Claim]:
         bool(a["n"] < f["n"]),
         "the ordering is the claim; the absolute rates depend on η, ρ and the trigger's units, which the paper "
         "does not give (controllers/README.md §14), and do not match its 33 % / 36 %",
-    )]  # fmt: skip
+    )]
     return out
 
 
@@ -288,9 +288,9 @@ def paper_claims(runs: Mapping[str, RunData]) -> list[Claim]:
     """Every claim of the paper's section 4, in the paper's order."""
     # The proposed controller (TGESO) in every flyable scenario; the ESO runs are comparators (peaking).
     flyable = [n for n in ("nominal_aetm", "nominal_fixed", "nominal_time", "tgeso_warm", "tgeso_cold",
-                           "strong_d2") if n in runs]  # fmt: skip
+                           "strong_d2") if n in runs]
     return [_tracking(runs), _constraints(runs, flyable), *_peaking(runs), *_strong(runs),
-            *_transmissions(runs), _zeno(runs)]  # fmt: skip
+            *_transmissions(runs), _zeno(runs)]
 
 
 # --------------------------------------------------------------------------------------------
@@ -319,7 +319,7 @@ def errata_outcome(run: RunData, reading: str, nominal: RunData | None = None, l
     """What a literal reading does, in one sentence with its numbers (all from the run's files)."""
     if run.status == "rejected":
         return ErrataOutcome(run.name, reading, run.status, f"cannot start — {run.summary['message']}",
-                             None, None, None, None, None, None, run.summary["message"])  # fmt: skip
+                             None, None, None, None, None, None, run.summary["message"])
     t = run.t
     fv = run.first_violation()
     err_p = np.abs(run["dist_true_p"] - run["dist_est_p"]).max(axis=(1, 2))

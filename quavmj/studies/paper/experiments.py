@@ -36,7 +36,7 @@ _NOMINAL_D1 = {"kind": "sinusoids", "a1": [list(r) for r in PAPER_A1], "w1": [li
 #: along the body y axis at ψ_d = 0.5 rad, (−sin ψ_d, cos ψ_d, 0), so rejecting it is a pure 22° roll.
 _PSI_D = 0.5
 STEADY_LATERAL = {"kind": "sinusoids", "a1": [-4.0 * math.sin(_PSI_D), 4.0 * math.cos(_PSI_D), 0.0],
-                  "w1": [0.0, 0.0, 0.0], "ph1": [math.pi / 2] * 3}  # fmt: skip
+                  "w1": [0.0, 0.0, 0.0], "ph1": [math.pi / 2] * 3}
 #: The same 4 m/s² along world x: mostly pitch, only ≈ 10.6° of roll (below the literal form's ≈ 15° limit).
 STEADY_X = {"kind": "sinusoids", "a1": [4.0, 0.0, 0.0], "w1": [0.0, 0.0, 0.0], "ph1": [math.pi / 2] * 3}
 
@@ -60,7 +60,7 @@ MAIN: tuple[Experiment, ...] = (
                "strong D2 (amplitude 100) with nominal D1"),
     Experiment("strong_d1d2", {"disturbance": [{"kind": "strong", "d1": True, "d2": True}]},
                "strong D1 and D2 (amplitude 100)"),
-)  # fmt: skip
+)
 
 #: Each literal reading that controllers/README.md §13 corrects, plus the controls needed to read it.
 ERRATA: tuple[Experiment, ...] = tuple(Experiment(e.name, e.overrides, e.title, literal=True) for e in (
@@ -92,4 +92,4 @@ ERRATA: tuple[Experiment, ...] = tuple(Experiment(e.name, e.overrides, e.title, 
     Experiment("errata_no_tilt_clamp", {"controller.guards.tilt_clamp": False}, "no desired-tilt clamp G1 (controllers/README.md §10): Σ_d(0) may leave the attitude box, so k_a3 = π/6 − φ_d < 0"),
     Experiment("errata_tilt_clamp_at_bound", {"controller.guards.tilt_max": 0.999 * math.pi / 6},
                "desired tilt clamped only at the constraint itself, 0.999·π/6 instead of 0.9·π/6 (G1, controllers/README.md §10)"),
-))  # fmt: skip
+))

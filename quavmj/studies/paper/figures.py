@@ -89,7 +89,7 @@ def fig_tracking(run: RunData, agent: int, path: Path, number: int) -> Path:
 
 
 def _per_agent_state(run: RunData, key: str, group: str, labels, unit: str, title: str, path: Path,
-                     scale: float = 1.0, ref: np.ndarray | None = None) -> Path:  # fmt: skip
+                     scale: float = 1.0, ref: np.ndarray | None = None) -> Path:
     fig, axs = _fig(3, 1, 9, 7.5, sharex=True)
     t, x = run.t, run[key] * scale
     lo, hi = run[f"lo_{group}"][:, 0] * scale, run[f"hi_{group}"][:, 0] * scale
@@ -111,7 +111,7 @@ def fig_estimation(runs: Mapping[str, RunData], agent: int, path: Path, number: 
     """ESO vs TGESO estimate errors |D − D̂| for one agent: rows = axes, cols = loop x start."""
     fig, axs = _fig(3, 4, 15, 8, sharex=True)
     cols = (("p", "cold", "D₁ [m/s²]"), ("p", "warm", "D₁ [m/s²]"),
-            ("att", "cold", "D₂ [rad/s²]"), ("att", "warm", "D₂ [rad/s²]"))  # fmt: skip
+            ("att", "cold", "D₂ [rad/s²]"), ("att", "warm", "D₂ [rad/s²]"))
     for c, (loop, init, unit) in enumerate(cols):
         for obs, color in (("eso", "tab:blue"), ("tgeso", "tab:red")):
             run = runs[f"{obs}_{init}"]
@@ -119,7 +119,7 @@ def fig_estimation(runs: Mapping[str, RunData], agent: int, path: Path, number: 
             err = (run[f"dist_true_{loop}"] - run[f"dist_est_{loop}"])[m, agent]
             for a in range(3):
                 axs[a, c].plot(run.t[m], err[:, a], color=color, lw=1.0,
-                               label="ESO (ε ≡ 80)" if obs == "eso" else "TGESO")  # fmt: skip
+                               label="ESO (ε ≡ 80)" if obs == "eso" else "TGESO")
         for a in range(3):
             ax = axs[a, c]
             lo, hi = ax.get_ylim()
@@ -131,7 +131,7 @@ def fig_estimation(runs: Mapping[str, RunData], agent: int, path: Path, number: 
         axs[-1, c].set_xlabel("t [s]")
     axs[0, 0].legend(fontsize=8)
     fig.suptitle(f"Fig. {number} — disturbance estimation error, ESO vs TGESO, {agent_label(agent)} "
-                 f"(first {t_max:g} s; symlog where it peaks; after t_s ≈ 2 s the two coincide)")  # fmt: skip
+                 f"(first {t_max:g} s; symlog where it peaks; after t_s ≈ 2 s the two coincide)")
     return _save(fig, path)
 
 
@@ -161,7 +161,7 @@ def fig17(strong: RunData, both: RunData, path: Path) -> Path:
     ax.axhline(RAMP_LAG_BOUND, **BOUND, label=f"ramp-lag bound ḋγ₂/(γ₃ε₀) = {RAMP_LAG_BOUND:.3g}")
     ax.set_yscale("log")
     ax.set(xlabel="t [s]", ylabel="max axis |D₂ − D̂₂| [rad/s²]",
-           title="strong D₂ alone (with nominal D₁): attitude estimate error")  # fmt: skip
+           title="strong D₂ alone (with nominal D₁): attitude estimate error")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, ncol=3)
     ax = axs[1, 0]
@@ -175,7 +175,7 @@ def fig17(strong: RunData, both: RunData, path: Path) -> Path:
         if ex is not None:
             ax.axvline(ex[0], color="k", ls=ls, lw=1.0, label=f"leaves its {what}, t = {ex[0]:.2f} s {agent_label(ex[1])}")
     ax.set(xlabel="t [s]", ylabel="D₁ of agent 0 (QUAV 1) [m/s²]",
-           title=f"strong D₁ and D₂: not flyable ({both.status}{': ' + both.summary['message'] if both.summary['message'] else ''})")  # fmt: skip
+           title=f"strong D₁ and D₂: not flyable ({both.status}{': ' + both.summary['message'] if both.summary['message'] else ''})")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=4)
     fig.suptitle("Fig. 17 — estimation under strong disturbances")
@@ -191,7 +191,7 @@ def fig18(runs: Mapping[str, RunData], path: Path, agent: int = 1) -> Path:
     z1 = min(z0 + 1.0, t_end)
     lim = np.zeros(3)
     for name, label, color, lw in (("nominal_time", "time-driven", "k", 1.6), ("nominal_aetm", "AETM", "tab:red", 1.0),
-                                   ("nominal_fixed", "fixed threshold", "tab:blue", 0.8)):  # fmt: skip
+                                   ("nominal_fixed", "fixed threshold", "tab:blue", 0.8)):
         run = runs[name]
         tau = run["torque"][:, agent]
         late = run.t >= min(1.0, 0.5 * t_end)
@@ -293,7 +293,7 @@ FIGURES = (
     "fig16_strong_estimation.png", "fig17_strong_estimation_error.png",
     "fig18_torque_quav2.png", "fig19_triggers.png",
     "fig20_trigger_raster.png", "fig21_inter_event_histogram.png",
-)  # fmt: skip
+)
 
 
 def write_all(runs: Mapping[str, RunData], out: Path) -> list[Path]:
@@ -304,11 +304,11 @@ def write_all(runs: Mapping[str, RunData], out: Path) -> list[Path]:
     paths = [fig03(nom, out / FIGURES[0]), fig04(nom, out / FIGURES[1])]
     paths += [fig_tracking(nom, i, out / FIGURES[2 + i], 5 + i) for i in range(min(n, 4))]
     paths.append(_per_agent_state(nom, "euler", "att1", ANGLES, "°", "Fig. 9 — attitude angles under state constraints",
-                                  out / FIGURES[6], scale=180 / np.pi))  # fmt: skip
+                                  out / FIGURES[6], scale=180 / np.pi))
     paths.append(_per_agent_state(nom, "vel", "p2", [f"v_{a}" for a in AXES], "m/s",
-                                  "Fig. 10 — velocity under state constraints", out / FIGURES[7], ref=nom["leader_vel"]))  # fmt: skip
+                                  "Fig. 10 — velocity under state constraints", out / FIGURES[7], ref=nom["leader_vel"]))
     paths.append(_per_agent_state(nom, "omega", "att2", RATES, "rad/s", "Fig. 11 — body rates under state constraints",
-                                  out / FIGURES[8]))  # fmt: skip
+                                  out / FIGURES[8]))
     paths += [fig_estimation(runs, i, out / FIGURES[9 + i], 12 + i) for i in range(min(n, 4))]
     paths.append(fig16(runs["strong_d2"], out / FIGURES[13]))
     paths.append(fig17(runs["strong_d2"], runs["strong_d1d2"], out / FIGURES[14]))

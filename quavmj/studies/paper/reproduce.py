@@ -65,7 +65,7 @@ def _run_one(name: str, overrides: dict[str, Any], out_dir: str, force: bool, li
         sc = load_scenario("paper", overrides)
         summary = {"status": "rejected", "message": f"rejected before running: {err}", "scenario": sc.name,
                    "n_agents": sc.n, "steps": 0, "sim_s": 0.0, "wall_s": 0.0, "constraints_held": None,
-                   "agents": []}  # fmt: skip
+                   "agents": []}
         out = prepare_out_dir(out_dir, force)
         write_atomic(out / "scenario.toml", dump_scenario(sc))
         write_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
@@ -93,7 +93,7 @@ def _validate(experiments: Sequence[Experiment]) -> None:
 
 
 def run_set(experiments: Sequence[Experiment], runs_dir: Path, *, workers: int, force: bool,
-            progress: Callable[[int], None] | None = None) -> dict[str, dict]:  # fmt: skip
+            progress: Callable[[int], None] | None = None) -> dict[str, dict]:
     """Run ``experiments`` into ``runs_dir/<name>`` on ``workers`` spawned processes."""
     summaries: dict[str, dict] = {}
     ctx = multiprocessing.get_context("spawn")
@@ -126,10 +126,10 @@ def _table1_md(rows: list[dict]) -> str:
     for r in rows:
         if r["agent"] == 1 and r["loop"] == "attitude":
             lines.append(f"| {r['method']} | {r['n']:,} | {r['h']:g} | {100 * r['r']:.1f} % | "
-                         f"{r['paper_n']:,} | {100 * r['paper_r']:.0f} % |")  # fmt: skip
+                         f"{r['paper_n']:,} | {100 * r['paper_r']:.0f} % |")
     steps = rows[0]["steps"] if rows else 0
     lines += ["", f"Run length: {steps:,} steps.", "", "## Every agent and both loops", "",
-              "| method | agent (QUAV) | loop | n | h [s] | r |", "|---|---:|---|---:|---:|---:|"]  # fmt: skip
+              "| method | agent (QUAV) | loop | n | h [s] | r |", "|---|---:|---|---:|---:|---:|"]
     for r in rows:
         lines.append(f"| {r['method']} | {r['agent']} ({r['quav']}) | {r['loop']} | {r['n']:,} | {r['h']:g} | {100 * r['r']:.1f} % |")
     return "\n".join(lines) + "\n"
@@ -174,7 +174,7 @@ def _errata_md(outcomes, summaries: Mapping[str, dict]) -> str:
         s = summaries.get(o.name, {})
         lines += [f"### `{o.name}` — {o.reading}", "",
                   f"* status: {o.status}" + (f" — {o.message}" if o.message else ""),
-                  f"* simulated: {s.get('sim_s', float('nan')):.3f} s"]  # fmt: skip
+                  f"* simulated: {s.get('sim_s', float('nan')):.3f} s"]
         if o.first_violation:
             from quavmj.outputs.rundir.data import GROUP_LABEL
 
@@ -184,7 +184,7 @@ def _errata_md(outcomes, summaries: Mapping[str, dict]) -> str:
             lines.append(f"* disturbance-estimate error first exceeds 10 at t = {o.est_blowup_at:.3f} s")
         if o.late_ptp is not None:
             lines.append(f"* late tracking error: max {1e3 * o.late_max_err:.2f} mm, peak-to-peak "
-                         f"{1e3 * o.late_ptp:.2f} mm; late max tilt {o.late_max_tilt_deg:.1f}°")  # fmt: skip
+                         f"{1e3 * o.late_ptp:.2f} mm; late max tilt {o.late_max_tilt_deg:.1f}°")
         lines.append("")
     return "\n".join(lines)
 
@@ -210,19 +210,19 @@ def _report_md(claims, rows, outcomes, summaries: Mapping[str, dict], titles: Ma
     lines += ["", "Notes:", ""]
     lines += [f"* {c.key}: {c.note}" for c in claims if c.note]
     lines += ["", "## Table 1 (agent 1 = QUAV 2, attitude/torque loop)", "",
-              "| method | n | h [s] | r | paper n | paper r |", "|---|---:|---:|---:|---:|---:|"]  # fmt: skip
+              "| method | n | h [s] | r | paper n | paper r |", "|---|---:|---:|---:|---:|---:|"]
     for r in rows:
         if r["agent"] == 1 and r["loop"] == "attitude":
             lines.append(f"| {r['method']} | {r['n']:,} | {r['h']:g} | {100 * r['r']:.1f} % | "
-                         f"{r['paper_n']:,} | {100 * r['paper_r']:.0f} % |")  # fmt: skip
+                         f"{r['paper_n']:,} | {100 * r['paper_r']:.0f} % |")
     lines += ["", "Every agent and both loops: `table1.md`, `table1.csv`.", ""]
     if outcomes:
         lines += ["## Errata (literal readings, controllers/README.md §13)", "", *_errata_rows(outcomes), "",
-                  "Details: `errata.md`.", ""]  # fmt: skip
+                  "Details: `errata.md`.", ""]
     lines += ["## Runs", "", "| run | what | status | simulated [s] | wall [s] |", "|---|---|---|---:|---:|"]
     for name, s in summaries.items():
         lines.append(f"| `{name}` | {_cell(titles.get(name, ''))} | {s['status']}"
-                     f"{' — ' + _cell(s['message']) if s['message'] else ''} | {s['sim_s']:.3f} | {s['wall_s']:.2f} |")  # fmt: skip
+                     f"{' — ' + _cell(s['message']) if s['message'] else ''} | {s['sim_s']:.3f} | {s['wall_s']:.2f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -307,7 +307,7 @@ def reproduce(
         result = write_outputs(out, errata=errata)
         wall = time.perf_counter() - start
     return ReproduceResult(result.out_dir, summaries, result.files, result.claims, result.errata, result.table1,
-                           wall, {n: s["wall_s"] for n, s in summaries.items()})  # fmt: skip
+                           wall, {n: s["wall_s"] for n, s in summaries.items()})
 
 
 # --------------------------------------------------------------------------------------------

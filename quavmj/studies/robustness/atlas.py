@@ -65,7 +65,7 @@ def grid_cells(spec: StudySpec) -> list[Cell]:
             for v2 in cross.values[1]:
                 for c in spec.controllers:
                     cells += [Cell(cross.name, c.name, ((cross.axes[0], v1), (cross.axes[1], v2)), j)
-                              for j in range(spec.seeds)]  # fmt: skip
+                              for j in range(spec.seeds)]
     return cells
 
 
@@ -84,7 +84,7 @@ def bisection_cells(spec: StudySpec, rows: list[dict], round_: int) -> list[Cell
                 if br.where != "within":
                     continue
                 v = bp.next_value(br.lo.value, br.hi.value, spacing=axis.spacing, precision=spec.precision,
-                                  quantum=axis.quantum, integer=axis.knob == "formation_size")  # fmt: skip
+                                  quantum=axis.quantum, integer=axis.knob == "formation_size")
                 if v is not None and v not in tested and v not in wanted:
                     wanted.append(v)
             for v in sorted(wanted):
@@ -97,7 +97,7 @@ def _cell_row(cell: Cell, key: str | None, message: str = "") -> dict:
     a2, y = rest[0] if rest else (None, None)
     return {"part": cell.part, "controller": cell.controller, "axis": a, "x": x, "axis2": a2, "y": y,
             "seed": cell.seed, "round": cell.round, "key": key, "status": "rejected" if key is None else None,
-            "message": message, **dict.fromkeys(VERDICTS)}  # fmt: skip
+            "message": message, **dict.fromkeys(VERDICTS)}
 
 
 def study(
@@ -178,7 +178,7 @@ def study(
                 stopped = result["environment"]
                 return False
             journal.append({"key": result["key"], "status": result["status"], "message": result["message"],
-                            "worker_wall_s": result.get("worker_wall_s"), **(result.get("metrics") or {})})  # fmt: skip
+                            "worker_wall_s": result.get("worker_wall_s"), **(result.get("metrics") or {})})
             executed += 1
             done += 1
             if progress is not None:
@@ -218,7 +218,7 @@ def study(
     for r in table:
         counts[str(r["status"])] = counts.get(str(r["status"]), 0) + 1
     result = StudyResult(out, spec, table, len({r["key"] for r in table if r["key"]}), executed, rounds, wall,
-                         n_workers, interrupted, counts)  # fmt: skip
+                         n_workers, interrupted, counts)
     if report and not interrupted:  # stopped: out quickly (the report's figures take seconds); a re-run writes it
         from quavmj.studies.robustness.report import write_report
 

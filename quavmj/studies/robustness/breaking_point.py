@@ -92,7 +92,7 @@ def converged(lo: float, hi: float, precision: float, quantum: float) -> bool:
 
 
 def next_value(lo: float, hi: float, *, spacing: str, precision: float, quantum: float,
-               integer: bool = False) -> float | None:  # fmt: skip
+               integer: bool = False) -> float | None:
     """The value to test next between ``lo`` (holds) and ``hi`` (fails), or None when converged."""
     if converged(lo, hi, precision, quantum):
         return None

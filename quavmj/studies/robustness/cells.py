@@ -47,7 +47,7 @@ def _knob(spec: StudySpec, axis: Axis, value: float) -> dict[str, Any]:
     if axis.knob == "formation_size":
         n = int(value)
         return {"agents.n": n, "agents.offsets": grid_offsets(n, float(spec.formation["spacing"])),
-                "graph.kind": spec.formation["graph"]}  # fmt: skip
+                "graph.kind": spec.formation["graph"]}
     if axis.knob == "burst_loss":
         # Gilbert-Elliott, lossless good state and lossless-never bad state: mean burst 1/p_bg
         # packets, long-run loss p_gb / (p_gb + p_bg) = value.
@@ -57,7 +57,7 @@ def _knob(spec: StudySpec, axis: Axis, value: float) -> dict[str, Any]:
         for ch in ("commands", "neighbours"):
             out.update({f"network.{ch}.loss.kind": "gilbert_elliott", f"network.{ch}.loss.p_gb": p_gb,
                         f"network.{ch}.loss.p_bg": p_bg, f"network.{ch}.loss.loss_good": 0.0,
-                        f"network.{ch}.loss.loss_bad": 1.0})  # fmt: skip
+                        f"network.{ch}.loss.loss_bad": 1.0})
         return out
     if axis.knob == "wind_speed":
         return {"airframe.drag_lin": list(spec.wind["drag_lin"]), "airframe.drag_quad": list(spec.wind["drag_quad"])}
@@ -77,7 +77,7 @@ def _disturbances(spec: StudySpec, n: int, seed: int, scale: float, wind: float 
 
     terms = [{"kind": "sinusoids", "a1": (np.array(table(PAPER_A1)) * scale).tolist(), "w1": table(PAPER_W1),
               "a2": (np.array(table(PAPER_A2)) * scale).tolist(), "w2": table(PAPER_W2),
-              "ph1": ph1.tolist(), "ph2": ph2.tolist()}]  # fmt: skip
+              "ph1": ph1.tolist(), "ph2": ph2.tolist()}]
     if wind is not None:
         terms.append({"kind": "dryden", "mean": [float(wind), 0.0, 0.0], "sigma": list(spec.wind["sigma"])})
     return terms

@@ -25,7 +25,7 @@ def _hold_curve(ax, lv: list[bp.Level], i: int, label: str, ms: float) -> None:
     ci = [bp.interval(level.held, level.n) for level in lv]
     marker, line = STYLES[i % len(STYLES)]
     ax.errorbar(xs, ys, yerr=[[y - c[0] for y, c in zip(ys, ci)], [c[1] - y for y, c in zip(ys, ci)]],
-                color=f"C{i}", marker=marker, ls=line, ms=ms, mfc="none", capsize=2, elinewidth=0.7, label=label)  # fmt: skip
+                color=f"C{i}", marker=marker, ls=line, ms=ms, mfc="none", capsize=2, elinewidth=0.7, label=label)
 
 
 def _style_axis(ax, axis: Axis, fontsize: int = 8) -> None:
@@ -54,10 +54,10 @@ def plot_axis(out: Path, spec: StudySpec, axis: Axis, rows: Sequence[dict]) -> s
         xs = [level.value for level in bp.levels(mine, "holds_stability")]
         if xs:
             bands = [spread([float(r["max_err"]) for r in rows_at(mine, x) if r.get("max_err") is not None
-                             and r["status"] != "diverged"]) for x in xs]  # fmt: skip
+                             and r["status"] != "diverged"]) for x in xs]
             marker, line = STYLES[i % len(STYLES)]
             panels[-1].plot(xs, [b[1] for b in bands], color=f"C{i}", marker=marker, ls=line, ms=5 - 0.6 * (i % 4),
-                            mfc="none", label=c.name)  # fmt: skip
+                            mfc="none", label=c.name)
             panels[-1].fill_between(xs, [b[0] for b in bands], [b[2] for b in bands], color=f"C{i}", alpha=0.15, lw=0)
     if not drawn:
         return None
@@ -102,7 +102,7 @@ def headline_figure(spec: StudySpec, rows: Sequence[dict], axes: Sequence[str], 
                 ax.set_ylabel(f"holds its {LABELS[verdict]}", fontsize=8)
     grid[0, 0].legend(fontsize=6)
     fig.suptitle(f"{spec.name}: fraction of {spec.seeds} seeds holding each verdict, {spec.duration:g} s runs",
-                 fontsize=9)  # fmt: skip
+                 fontsize=9)
     fig.tight_layout()
     return write_png_atomic(fig, path)
 
@@ -113,7 +113,7 @@ def _cross_grid(rows: Sequence[dict], part: str, controller: str, xs, ys, verdic
     for iy, y in enumerate(ys):
         for ix, x in enumerate(xs):
             sel = [r for r in rows if r["part"] == part and r["controller"] == controller and float(r["x"]) == x
-                   and float(r["y"]) == y and r.get(verdict) is not None]  # fmt: skip
+                   and float(r["y"]) == y and r.get(verdict) is not None]
             if sel:
                 held = sum(bool(r[verdict]) for r in sel)
                 grid[iy, ix] = held / len(sel)

@@ -20,7 +20,7 @@ _AT = re.compile(r"at t = ([0-9.eE+-]+) s")
 #: The fixed columns (per-loop ones are added for the loops a controller transmits).
 COLUMNS = ("fail_t", "max_err", "rms_err", *(f"margin_{g}" for g in GROUPS), *(f"first_violation_{g}" for g in GROUPS),
            "tx", "calls", "rate", "delivered", "nbr_sent", "nbr_delivered", "min_distance", "collisions",
-           "saturated_steps", "rotor_saturated_steps", "sim_s", "wall_s")  # fmt: skip
+           "saturated_steps", "rotor_saturated_steps", "sim_s", "wall_s")
 
 
 def _min(values) -> Any:

@@ -34,7 +34,7 @@ class StudyResult:
 def log_session(out: Path, wall: float, executed: int, workers: int, backend: str, interrupted: bool) -> None:
     """Append one invocation of the study to ``out/sessions.jsonl`` (atomically: the file is rewritten)."""
     line = {"finished": time.strftime("%Y-%m-%dT%H:%M:%S"), "wall_s": round(wall, 3), "runs_executed": executed,
-            "workers": workers, "backend": backend, "interrupted": interrupted}  # fmt: skip
+            "workers": workers, "backend": backend, "interrupted": interrupted}
     path = out / "sessions.jsonl"
     previous = path.read_text() if path.exists() else ""
     write_atomic(path, previous + json.dumps(line) + "\n")

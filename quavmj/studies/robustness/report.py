@@ -36,7 +36,7 @@ __all__ = ["write_report", "breaking_points", "format_breaking_point", "breaking
 def breaking_points(spec: StudySpec, rows: Sequence[dict]) -> dict[tuple[str, str, str], bp.Bracket]:
     """(axis, controller, verdict) -> its bracket, from the rows of that axis (grid and bisection)."""
     return {(a.name, c.name, v): bp.bracket(bp.levels(axis_rows(rows, a.name, c.name), v), spec.hold_fraction)
-            for a in spec.axes for c in spec.controllers for v in VERDICTS}  # fmt: skip
+            for a in spec.axes for c in spec.controllers for v in VERDICTS}
 
 
 def _span(values: list[float], unit: str = "s") -> str:
@@ -82,7 +82,7 @@ def format_breaking_point(axis: Axis, br: bp.Bracket, rows: Sequence[dict] = (),
         return f"below the range (< {fmt_value(br.hi.value)}{u}; {br.hi.held}/{br.hi.n} held there{why})"
     flag = "; holds again above" if br.non_monotone else ""
     return (f"{fmt_value(br.lo.value)}{u} ({br.lo.held}/{br.lo.n} held; fails at {fmt_value(br.hi.value)}: "
-            f"{br.hi.held}/{br.hi.n}{why}){flag}")  # fmt: skip
+            f"{br.hi.held}/{br.hi.n}{why}){flag}")
 
 
 def breaking_point_table(spec: StudySpec, rows: Sequence[dict], verdict: str) -> list[str]:
@@ -91,7 +91,7 @@ def breaking_point_table(spec: StudySpec, rows: Sequence[dict], verdict: str) ->
     md = ["| axis | " + " | ".join(c.name for c in spec.controllers) + " |", "|---|" + "---|" * len(spec.controllers)]
     for a in spec.axes:
         cells = [format_breaking_point(a, brackets[(a.name, c.name, verdict)], axis_rows(rows, a.name, c.name), verdict)
-                 if a.runs(c.name) else "(not run on this axis)" for c in spec.controllers]  # fmt: skip
+                 if a.runs(c.name) else "(not run on this axis)" for c in spec.controllers]
         md.append(f"| {a.name} [{a.unit}] | " + " | ".join(cells) + " |")
     return md
 
@@ -109,7 +109,7 @@ def _saved_table(spec: StudySpec, rows: Sequence[dict]) -> list[str]:
     if not {"AETM", "time"} <= names:
         return ["(the study has no AETM and time-driven controllers to compare)"]
     md = ["| where | value | AETM rate | time-driven rate | saved | AETM holds constraints | time-driven holds constraints |",
-          "|---|---|---|---|---|---|---|"]  # fmt: skip
+          "|---|---|---|---|---|---|---|"]
     comm = [a for a in spec.axes if any(k.startswith("network.") for k in a.keys) or a.knob == "burst_loss"]
     for axis in comm:
         for x in sorted({float(r["x"]) for r in rows if r["part"] == axis.name}):
@@ -193,7 +193,7 @@ def trigger_table(spec: StudySpec, rows: Sequence[dict]) -> list[str]:
           "can give: a loop whose events mostly come on consecutive calls fires at the step resolution (Zeno-like "
           "there); a time-driven loop does so by design.", "",
           "| controller | loop | transmissions per call | IET median [ms] | IET 5th pct [ms] | IET min [ms] | at one period | Zeno-like |",
-          "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+          "|---|---|---|---|---|---|---|---|"]
     for c in spec.controllers:
         mine = [r for r in nominal if r["controller"] == c.name]
         for loop in _loops(mine):
@@ -204,9 +204,9 @@ def trigger_table(spec: StudySpec, rows: Sequence[dict]) -> list[str]:
             rate = _med(r.get(f"rate_{loop}") for r in mine)
             every = rate is not None and rate > 1 - 1e-9
             zeno = "time-driven (every call)" if every else ("yes" if at is not None and at >= 0.5 else
-                                                            ("partly" if at is not None and at > 0 else "no"))  # fmt: skip
+                                                            ("partly" if at is not None and at > 0 else "no"))
             md.append(f"| {c.name} | {loop} | {_f3(rate)} | {_ms(med)} | {_ms(p5)} | {_ms(mn)} | "
-                      f"{'-' if at is None else f'{at:.0%}'} | {zeno} |")  # fmt: skip
+                      f"{'-' if at is None else f'{at:.0%}'} | {zeno} |")
     return md
 
 
@@ -222,7 +222,7 @@ def _designed(spec: StudySpec) -> str:
     yes = [c.name for c in spec.controllers if c.designed_for_bounds]
     no = [c.name for c in spec.controllers if not c.designed_for_bounds]
     text = ("Every controller is judged against the same constraints, the base scenario's (the paper's bounds on "
-            "position, velocity, attitude and body rate).")  # fmt: skip
+            "position, velocity, attitude and body rate).")
     if yes:
         text += f" Designed for them (barrier-Lyapunov backstepping): {', '.join(yes)}."
     if no:
@@ -291,7 +291,7 @@ def write_report(result: StudyResult) -> Path:
         "failing runs: the constraint group crossed first and when, the tracking error, the divergence time). "
         "*Below the range*: the first tested value already fails; *beyond the range*: every tested value holds.",
         "",
-    ]  # fmt: skip
+    ]
     for verdict in VERDICTS:
         md += [f"### Holds its {LABELS[verdict]}", "", *breaking_point_table(spec, rows, verdict), ""]
     n = spec.seeds
@@ -301,7 +301,7 @@ def write_report(result: StudyResult) -> Path:
            f"probability that a run holds is ≥ {bp.lower_bound(n, n):.2f} (95 %, one-sided Clopper-Pearson){also}. "
            f"A failing value with {k_min - 1}/{n} holding has a hold probability ≤ {bp.upper_bound(k_min - 1, n):.2f}. "
            "Every curve point below carries its two-sided 95 % Clopper-Pearson interval. The breaking points are "
-           "statements about these seeds' worlds, located to the bisection's precision, not exact thresholds.", ""]  # fmt: skip
+           "statements about these seeds' worlds, located to the bisection's precision, not exact thresholds.", ""]
     md += ["## Event triggers", "", *trigger_table(spec, rows), ""]
     for a in spec.axes:
         md += [f"## {a.name}", ""]
@@ -312,7 +312,7 @@ def write_report(result: StudyResult) -> Path:
                "Clopper-Pearson interval of each, and the tracking error after settling (median [10-90 %], diverged "
                "runs left out).", "",
                "| value | " + " | ".join(c.name for c in spec.controllers) + " |",
-               "|---|" + "---|" * len(spec.controllers)]  # fmt: skip
+               "|---|" + "---|" * len(spec.controllers)]
         for x in sorted({float(r["x"]) for r in rows if r["part"] == a.name}):
             cells = [_value_cell(rows_at(axis_rows(rows, a.name, c.name), x)) for c in spec.controllers]
             md.append(f"| {fmt_value(x)} {a.unit} | " + " | ".join(cells) + " |")
@@ -324,7 +324,7 @@ def write_report(result: StudyResult) -> Path:
             md += [f"### {cross.name}", "", f"![{cross.name}]({fig})" if fig else "", ""]
     md += ["## Communication saved by AETM", "",
            "Transmissions per control call (both loops, all agents), AETM against time-driven triggering (1 per call), "
-           "with the seeds holding their constraints at each level: does AETM still save, and does it still hold?", ""]  # fmt: skip
+           "with the seeds holding their constraints at each level: does AETM still save, and does it still hold?", ""]
     md += _saved_table(spec, rows) + [""]
     if rejected:
         md += ["## Rejected cells", "", "| part | controller | values | seed | why |", "|---|---|---|---|---|"]

@@ -29,7 +29,7 @@ def _small(seeds: int, duration: float):
     keep = [c for c in spec.controllers if c.name in ("AETM", "fixed", "time", "SE(3)")]
     axis = spec.axis("command latency")
     return dataclasses.replace(spec, name="scaling", duration=duration, settle_s=min(spec.settle_s, duration / 2),
-                               seeds=seeds, controllers=tuple(keep), axes=(axis,), crosses=(), max_rounds=3)  # fmt: skip
+                               seeds=seeds, controllers=tuple(keep), axes=(axis,), crosses=(), max_rounds=3)
 
 
 def bench_study(workers: int = 2, seeds: int = 4, duration: float = 10.0) -> dict:

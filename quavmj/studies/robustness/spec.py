@@ -58,7 +58,7 @@ from quavmj.studies.sweep.spec import base_table, flatten_overrides, number, rea
 __all__ = ["StudySpec", "Controller", "Axis", "Cross", "KNOBS", "load_study", "parse_study"]
 
 STUDY_KEYS = {"name", "base", "duration", "settle_s", "seeds", "sample_seed", "hold_fraction", "precision",
-              "max_rounds", "set", "tracking_tol", "controller", "axis", "cross", "wind", "burst", "formation"}  # fmt: skip
+              "max_rounds", "set", "tracking_tol", "controller", "axis", "cross", "wind", "burst", "formation"}
 AXIS_KEYS = {"name", "key", "knob", "unit", "to_si", "values", "spacing", "quantum", "set", "controllers"}
 
 #: Study knobs: one axis value that sets several scenario keys (robustness.cells._knob).
@@ -147,7 +147,7 @@ class StudySpec:
         axes = tuple(replace(a, values=_subset(a.values, 4)) for a in self.axes)
         crosses = tuple(replace(c, values=(_subset(c.values[0], 3), _subset(c.values[1], 3))) for c in self.crosses)
         return replace(self, name=f"{self.name}-quick", duration=10.0, settle_s=min(self.settle_s, 5.0),
-                       seeds=min(self.seeds, 3), axes=axes, crosses=crosses)  # fmt: skip
+                       seeds=min(self.seeds, 3), axes=axes, crosses=crosses)
 
     def to_table(self) -> dict:
         """The study as a TOML-ready table (``DIR/study.toml``): a run of the same table resumes the
@@ -161,10 +161,10 @@ class StudySpec:
             "controller": [{"name": c.name, "set": dict(c.set), "designed_for_bounds": c.designed_for_bounds}
                            for c in self.controllers],
             "axis": [], "cross": [],
-        }  # fmt: skip
+        }
         for a in self.axes:
             entry: dict[str, Any] = {"name": a.name, "unit": a.unit, "to_si": a.to_si, "values": list(a.values),
-                                     "spacing": a.spacing, "quantum": a.quantum, "set": dict(a.set)}  # fmt: skip
+                                     "spacing": a.spacing, "quantum": a.quantum, "set": dict(a.set)}
             if a.controllers:
                 entry["controllers"] = list(a.controllers)
             entry.update({"knob": a.knob} if a.knob else {"key": list(a.keys)})
@@ -230,7 +230,7 @@ def _axis(entry: Any, i: int) -> Axis:
         raise ConfigError(f"{where}.name", "missing" if name is None else "expected a non-empty string")
     if ("key" in entry) == ("knob" in entry):
         raise ConfigError(where, "expected exactly one of key (a scenario key path) and knob "
-                                 f"({', '.join(KNOBS)})")  # fmt: skip
+                                 f"({', '.join(KNOBS)})")
     keys: tuple[str, ...] = ()
     knob = None
     if "key" in entry:
@@ -354,7 +354,7 @@ def parse_study(data: dict, root: str | Path | None = None) -> StudySpec:
     crosses = tuple(_cross(e, i, by_name) for i, e in enumerate(data.get("cross", [])))
     spec = StudySpec(name, base, label, duration, settle_s, seeds, sample_seed, hold, precision, max_rounds, common,
                      controllers, axes, crosses, _table(data, "wind", WIND_DEFAULTS), _table(data, "burst", BURST_DEFAULTS),
-                     _table(data, "formation", FORMATION_DEFAULTS), tracking_tol)  # fmt: skip
+                     _table(data, "formation", FORMATION_DEFAULTS), tracking_tol)
     _check(spec)
     return spec
 

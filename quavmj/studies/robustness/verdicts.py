@@ -73,4 +73,4 @@ def failure_mode(row: Mapping[str, Any]) -> dict[str, Any]:
     """What broke in one run: ``crossed`` (group, t) or None, ``diverged_t`` [s] or None, ``max_err`` [m]."""
     diverged = row.get("status") == "diverged"
     return {"crossed": first_crossing(row), "diverged_t": _num(row.get("fail_t")) if diverged else None,
-            "max_err": tracking_error(row), "diverged": diverged}  # fmt: skip
+            "max_err": tracking_error(row), "diverged": diverged}

@@ -73,7 +73,7 @@ class SweepSpec:
     def to_table(self) -> dict:
         """The sweep as a TOML-ready table (``DIR/sweep.toml``)."""
         out: dict[str, Any] = {"name": self.name, "base": self.base_label, "count": self.count,
-                               "sample_seed": self.sample_seed}  # fmt: skip
+                               "sample_seed": self.sample_seed}
         if self.duration is not None:
             out["duration"] = self.duration
         if self.seeds is not None:
@@ -86,12 +86,12 @@ class SweepSpec:
             {"name": g.name, "path": list(g.paths) if len(g.paths) > 1 else g.paths[0],
              "values": [list(v) if len(g.paths) > 1 else v[0] for v in g.values]}
             for g in self.grid
-        ]  # fmt: skip
+        ]
         ab = {"uniform": ("low", "high"), "normal": ("mean", "std"), "lognormal": ("mean", "std")}
         out["random"] = [
             {"path": r.path, "dist": r.dist, ab[r.dist][0]: r.a, ab[r.dist][1]: r.b, "shape": list(r.shape), "mode": r.mode}
             for r in self.random
-        ]  # fmt: skip
+        ]
         for k in ("grid", "random"):
             if not out[k]:
                 del out[k]

@@ -45,7 +45,7 @@ def _get_path(table: dict, path: str) -> Any:
 
 
 def resolve_run(spec: SweepSpec, fixed: dict[str, Any], drawn: dict[str, tuple[RandomDraw, np.ndarray]],
-                seed: int | None) -> Scenario:  # fmt: skip
+                seed: int | None) -> Scenario:
     """The Scenario of one run: the base, its overrides, ``fixed`` grid values, ``drawn`` values."""
     overrides = dict(spec.base_overrides)
     overrides.update(fixed)

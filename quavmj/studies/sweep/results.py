@@ -26,7 +26,7 @@ UNITS = {
     "min_margin.att1": "rad", "min_margin.att2": "rad/s", "first_violation_s": "s",
     "rate_p": "transmissions / step", "rate_att": "transmissions / step", "triggers": "count",
     "saturated_steps": "steps", "wall_s": "s", "sim_s": "s",
-}  # fmt: skip
+}
 
 
 def unit_of(metric: str) -> str:
@@ -115,7 +115,7 @@ def _stats(values: list[float]) -> dict[str, float]:
         return {"n": 0, "mean": math.nan, "std": math.nan, "p5": math.nan, "p50": math.nan, "p95": math.nan}
     p5, p50, p95 = np.percentile(x, [5, 50, 95])
     return {"n": int(x.size), "mean": float(x.mean()), "std": float(x.std(ddof=1)) if x.size > 1 else 0.0,
-            "p5": float(p5), "p50": float(p50), "p95": float(p95)}  # fmt: skip
+            "p5": float(p5), "p50": float(p50), "p95": float(p95)}
 
 
 def aggregate(rows: Sequence[dict], metrics: Sequence[str], groups: dict[str, Sequence[str]]) -> list[dict]:
@@ -159,13 +159,13 @@ def write_aggregate(out_dir: Path, table: list[dict], rows: Sequence[dict]) -> N
     for r in rows:
         counts[r["status"]] = counts.get(r["status"], 0) + 1
     md = ["# Sweep aggregate", "", "Runs by status: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())), "",
-          "n = completed runs (ok or violated) the statistics are over; runs = all runs in the group.", ""]  # fmt: skip
+          "n = completed runs (ok or violated) the statistics are over; runs = all runs in the group.", ""]
     groups: dict[tuple, list[dict]] = {}
     for r in table:
         groups.setdefault((r["group"], r["value"]), []).append(r)
     for (g, v), items in groups.items():
         md += [f"## {g}" + (f" = {v}" if v else ""), "", "| metric | n/runs | mean | std | p5 | p50 | p95 |",
-               "|---|---|---|---|---|---|---|"]  # fmt: skip
+               "|---|---|---|---|---|---|---|"]
         for r in items:
             md.append(f"| {r['metric']} | {r['n']}/{r['runs']} | " + " | ".join(f"{r[c]:.4g}" for c in ("mean", "std", "p5", "p50", "p95")) + " |")
         md.append("")
@@ -206,7 +206,7 @@ def plot_parameter(out_dir: Path, axis: str, cols: Sequence[str], rows: Sequence
                 p5 = p50 = p95 = math.nan
             med.append(p50), lo.append(p50 - p5), hi.append(p95 - p50)
         ax.errorbar(xs, med, yerr=[lo, hi], fmt="o-" if numeric_x else "o", color="C0", capsize=3, zorder=2,
-                    label="median, p5-p95")  # fmt: skip
+                    label="median, p5-p95")
         ax.set_xlabel(axis if numeric_x else axis + " (setting)")
         ax.set_ylabel(f"{m} [{unit_of(m)}]")
         if not numeric_x:
@@ -246,7 +246,7 @@ def plot_tradeoff(out_dir: Path, rows: Sequence[dict], x: str, y: str, color_by:
             pts = [r for r in sel if bool(r.get("constraints_held", True)) == held]
             if pts:
                 ax.plot([float(r[x]) for r in pts], [float(r[y]) for r in pts], marker, ls="", color=f"C{i % 10}", ms=5,
-                        label=(", ".join(map(str, v)) or "runs") + ("" if held else " (constraint crossed)"))  # fmt: skip
+                        label=(", ".join(map(str, v)) or "runs") + ("" if held else " (constraint crossed)"))
     if y == "rate_att.agent1":
         for k, (name, rate) in enumerate(PAPER_TABLE1_RATE.items()):
             ax.axhline(rate, color="0.3", ls="--" if k == 0 else ":", lw=1, label=f"paper Table 1, {name} ({rate:.0%})")

@@ -69,7 +69,7 @@ class SweepResult:
 
 def _flat_row(run: PlannedRun, result: dict) -> dict:
     row = {"key": run.key, **run.params, "seed": run.seed, "sample": run.sample,
-           "status": result["status"], "message": result["message"]}  # fmt: skip
+           "status": result["status"], "message": result["message"]}
     row.update(dict.fromkeys(metric_names(int(run.scenario["agents"]["n"]))))  # a failed run: every metric None
     row.update(result.get("metrics") or {})
     return row

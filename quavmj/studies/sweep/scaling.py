@@ -21,7 +21,7 @@ __all__ = ["bench_sweep"]
 def _spec(runs: int, duration: float) -> dict:
     # Distinct scenarios (seed is part of the key); the paper run otherwise.
     return {"name": "bench", "base": "paper", "duration": duration, "seeds": list(range(runs)),
-            "metrics": ["max_track_err.max", "rate_att.agent1"]}  # fmt: skip
+            "metrics": ["max_track_err.max", "rate_att.agent1"]}
 
 
 def bench_sweep(runs: int = 20, duration: float = 10.0, workers: int = 2, ray: bool = False) -> dict:
