@@ -14,10 +14,13 @@ disturbance callable); everything else stays compiled, in the declared order eit
 from __future__ import annotations
 
 import time
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
+from quavmj.config.inert import InertKeyWarning
 from quavmj.config.scenario import Scenario, load_scenario
+from quavmj.config.tables.randomize import Randomize
 from quavmj.controllers.interface import Controller
 from quavmj.outputs.rundir.lock import RunLock, check_run_dir, open_run_dir
 from quavmj.outputs.units import units_table
@@ -136,6 +139,10 @@ def run(
         RecordingFailed: the recording could not be written (removed); the other files were.
     """
     sc = load_scenario(scenario, overrides)
+    if sc.randomize != Randomize():  # the environments draw it per episode; a run has no episodes
+        warnings.warn(f"randomize: the [randomize] table ({', '.join(sc.randomize.ranges())}) is drawn by the "
+                      "environments at each reset; quavmj run flies the scenario's own values", InertKeyWarning,
+                      stacklevel=2)
     if out_dir is not None:
         check_run_dir(out_dir, force)
         if sc.output.mcap:  # the mcap extra is there, before anything runs

@@ -238,3 +238,18 @@ def test_row_0_of_the_log_holds_the_initial_command():
     np.testing.assert_array_equal(s["thrust"][0], thrust)
     np.testing.assert_array_equal(s["torque"][0], torque)
     assert not np.array_equal(s["thrust"][1], thrust)  # the command moves: row 1 (step 10) would differ
+
+
+def test_a_randomize_table_is_said_to_be_the_environments_own_by_a_run():
+    """``quavmj run`` has no episodes to draw ``[randomize]`` for: it warns (one line, naming the table's keys)
+    and flies the scenario's own values, bit for bit what the run without the table flies."""
+    import warnings
+
+    from quavmj.config.inert import InertKeyWarning
+
+    with pytest.warns(InertKeyWarning, match=r"randomize: the \[randomize\] table \(mass\) is drawn by the environments"):
+        with_table = quavmj.run("paper", overrides={"duration": 0.01, "randomize.mass": [0.9, 1.1]})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", InertKeyWarning)
+        plain = quavmj.run("paper", overrides={"duration": 0.01})
+    assert np.array_equal(with_table.series["pos"], plain.series["pos"])
