@@ -19,7 +19,7 @@ and drives it through the viewer's control API (``rerun.experimental.ViewerClien
    set in the viewer, the viewer's state is read back until the page's views are the visible
    ones, and the page is saved once drawn as ``DIR/<page>.png``. With the run directory
    (``timeseries.npz``, ``scenario.toml``) each page's views are also checked against the Python
-   blueprint of that page (``quavmj.outputs.rerun.recorder.page_blueprints``).
+   blueprint of that page (``quavmj.outputs.rerun.pages.page_blueprints``).
 
 ``DIR/report.json`` holds the load time, each page with what it shows and whether the viewer
 showed its views, the viewer's own warnings and errors, and on a timeout or failure the stage
@@ -235,7 +235,7 @@ def page_blueprints_json(bp: dict) -> list[tuple[str, str, dict]]:
     """``(key, what it shows, blueprint)`` for every page of a recording's blueprint (the viewer's
     JSON form, ``ViewerClient.get_blueprint``): each agent's every tab and Controller page, each
     overview tab; each blueprint the given one with that page's tabs active and playback paused.
-    Keys as ``quavmj.outputs.rerun.recorder.page_blueprints`` names them."""
+    Keys as ``quavmj.outputs.rerun.pages.page_blueprints`` names them."""
     agents_tabs = overview = None
     for path, node in bp.items():
         c = node.get("ContainerBlueprint", {})
@@ -355,7 +355,7 @@ def _expected_pages(run_dir: Path | None) -> dict[str, list[str]] | None:
     """Each page's views from the Python blueprints (None without the run directory)."""
     if run_dir is None or not (run_dir / "timeseries.npz").is_file():
         return None
-    from quavmj.outputs.rerun.recorder import page_blueprints
+    from quavmj.outputs.rerun.pages import page_blueprints
 
     return {key: list(vis) for key, _, _, vis in page_blueprints(run_dir)}
 

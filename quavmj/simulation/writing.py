@@ -78,7 +78,7 @@ def write_outputs(result: Result, *, recording: bool = True, control_every: int 
     with ThreadPoolExecutor(max_workers=2) as pool:
         jobs = [pool.submit(write_npz_atomic, out / "timeseries.npz", {**result.series, **result.events})]
         if sc.output.record and recording:
-            from quavmj.outputs.rerun.recorder import write_recording
+            from quavmj.outputs.rerun.file import write_recording
 
             jobs.append(pool.submit(write_recording, out / "recording.rrd", result.series, decimation=sc.output.record_every,
                                     settle_s=min(sc.output.settle_s, sc.duration / 2),

@@ -16,7 +16,8 @@ from rerun.chunk import RrdReader
 from quavmj.outputs.rerun import recorder as recording
 from quavmj.outputs.rerun import viewer as recording_viewer
 from quavmj.outputs.rerun import world as recording_world
-from quavmj.outputs.rerun.recorder import QuadGeometry, held_rows, logged_rows, write_recording
+from quavmj.outputs.rerun.file import write_recording
+from quavmj.outputs.rerun.recorder import QuadGeometry, held_rows, logged_rows
 
 STAND_IN_XML = """
 <mujoco model="stand_in">

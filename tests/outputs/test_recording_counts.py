@@ -11,7 +11,7 @@ import pytest
 from rerun.chunk import RrdReader
 
 import quavmj
-from quavmj.outputs.rerun.recorder import write_recording
+from quavmj.outputs.rerun.file import write_recording
 
 LOOPS = (("p", "position"), ("att", "attitude"))
 

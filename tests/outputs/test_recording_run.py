@@ -50,7 +50,7 @@ def test_recording_of_a_diverged_run_is_valid(tmp_path):
 def test_recording_written_while_stepping_equals_the_one_written_after(tmp_path):
     from test_recording import assert_same_recording, read_rows
 
-    from quavmj.outputs.rerun.recorder import write_recording
+    from quavmj.outputs.rerun.file import write_recording
 
     res = quavmj.run("paper", overrides={"duration": 9.0, "output.record": True}, out_dir=tmp_path / "r")
     assert res.summary["recording_finish_s"] >= 0.0

@@ -87,7 +87,7 @@ def short_run(tmp_path_factory):
 
 def test_pages_are_the_saved_layouts_pages(short_run):
     """One blueprint per page, and together they are every page of the file's own blueprint."""
-    from quavmj.outputs.rerun.recorder import page_blueprints
+    from quavmj.outputs.rerun.pages import page_blueprints
 
     pages = page_blueprints(short_run)
     layout = viewer_check.layout_tabs(short_run / "recording.rrd")

@@ -72,7 +72,6 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 from numpy.typing import NDArray
-from rerun.blueprint.components import ContainerKind
 
 from quavmj.outputs.rerun.batch import Rows, Statics, send
 from quavmj.outputs.rerun.blueprint import blueprint
@@ -102,12 +101,9 @@ __all__ = [
     "GeomShape",
     "QuadGeometry",
     "Recorder",
-    "write_recording",
     "logged_rows",
     "held_rows",
     "view",
-    "page_blueprints",
-    "visible_views",
 ]
 
 #: A window's arrays: ``source(r0, r1)`` returns rows [r0, r1) of every array of the series.
@@ -386,10 +382,6 @@ class Recorder(WorldEntities, PlotEntities, NetworkEntities):
         self._flush()
 
 
-#: How an ``.rrd`` file rerun finished ends: the footer's magic and its version (4 bytes).
-RRD_FOOTER_MAGIC = b"RRF2FOOT"
-
-
 def _has_footer(path: Path) -> bool:
     """Whether ``path`` ends with rerun's footer, the last thing rerun writes (``rerun rrd verify``
     reports "Missing RRD footer" for a file whose writing failed)."""
@@ -399,6 +391,10 @@ def _has_footer(path: Path) -> bool:
             return False
         fh.seek(-12, os.SEEK_END)
         return fh.read(8) == RRD_FOOTER_MAGIC
+
+
+#: How an ``.rrd`` file rerun finished ends: the footer's magic and its version (4 bytes).
+RRD_FOOTER_MAGIC = b"RRF2FOOT"
 
 
 def _free_space_error(folder: Path) -> OSError:
@@ -413,117 +409,3 @@ def _free_space_error(folder: Path) -> OSError:
     return OSError(errno.EIO, "rerun could not finish the file (no footer: a write failed)")
 
 
-def write_recording(
-    path: str | os.PathLike,
-    series: Mapping[str, NDArray],
-    *,
-    geometry: QuadGeometry | None = None,
-    decimation: int = 10,
-    settle_s: float | None = None,
-    steps_per_row: int = 1,
-    events: Mapping[str, NDArray] | None = None,
-    control_hz: float | None = None,
-    application_id: str = "quavmj",
-    recording_id: str | None = None,
-) -> Path:
-    """Write ``series`` (the arrays of ``timeseries.npz``) to a .rrd file, atomically; return its path.
-
-    Continuous signals are logged every ``decimation``-th row (and the last); held commands at the
-    rows where they change; trigger instants and counts at every row where ``trigger_p`` /
-    ``trigger_att`` is true. A diverged run (non-finite state) is cut before its first non-finite
-    row, noted on the ``log`` entity. Everything is checked before a file is created (by the
-    :class:`Recorder`, whose one final window this is). Headless: no viewer, no network.
-    ``events`` (a run's ``transmit_<loop>`` arrays, one row per physics step) and ``steps_per_row``
-    (its ``output.log_every``) give the transmissions at their exact steps (:class:`Recorder`);
-    ``control_hz`` the time-driven rate the rate views name.
-    """
-    s, T, N = check_shapes(series)
-    # one window: the camera and the trails' time step come from the whole (finite) series
-    tx = None if events is None else (lambda k0, k1: {k: v[k0:k1] for k, v in events.items()})
-    rec = Recorder(path, N, decimation=decimation, geometry=geometry, settle_s=settle_s, steps_per_row=steps_per_row,
-                   transmissions=tx, control_hz=control_hz, application_id=application_id, recording_id=recording_id)
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    try:
-        rec.write(lambda r0, r1: {k: v[r0:r1] for k, v in s.items()}, T, final=True)
-        return rec.close()
-    except BaseException:
-        rec.abort()
-        raise
-
-
-def visible_views(bp: rrb.Blueprint) -> list[str]:
-    """The origins of the views a blueprint shows when it opens (each Tabs container shows its
-    active tab only)."""
-    out: list[str] = []
-
-    def walk(node) -> None:
-        contents = getattr(node, "contents", None)
-        if hasattr(node, "class_identifier"):  # a view
-            out.append("/" + str(node.origin).strip("/"))
-            return
-        kids = list(contents or ())
-        if getattr(node, "kind", None) == ContainerKind.Tabs and kids:
-            active = node.active_tab if isinstance(node.active_tab, int) else 0
-            kids = [kids[min(active, len(kids) - 1)]]
-        for k in kids:
-            walk(k)
-
-    walk(bp.root_container)
-    return out
-
-
-def page_blueprints(run_dir: str | os.PathLike) -> list[tuple[str, str, rrb.Blueprint, list[str]]]:
-    """One blueprint per page of a run's recording, each the saved layout with that page active:
-    ``(key, what it shows, blueprint, origins of the views it shows)`` for every agent's every tab
-    and Controller page, and each overview tab (with the network). From the run directory's
-    ``timeseries.npz`` and ``scenario.toml``: the layout is made from the arrays as the run made
-    it (its first quarter, as the runner's first window); the time-driven rate is the controller's
-    call rate, read off the steps at which anything was sent. For ``experiments/viewer_check.py``,
-    which sends each to the viewer instead of clicking a tab."""
-    from math import gcd
-
-    from quavmj.config.scenario import load_scenario
-
-    d = Path(run_dir)
-    sc = load_scenario(d / "scenario.toml")
-    with np.load(d / "timeseries.npz") as z:
-        arrays = {k: z[k] for k in z.files}
-    T = len(arrays["t"])
-    series = {k: v for k, v in arrays.items() if v.ndim and v.shape[0] == T or v.ndim == 1 and k.startswith("link_")}
-    events = {k: v for k, v in arrays.items() if k not in series and k.startswith(("transmit_", "lost_", "link_lost"))}
-    s, T, N = check_shapes(series)
-    every, h = sc.output.log_every, sc.physics.timestep
-    sent = np.flatnonzero(np.any([v.any(axis=1) for k, v in events.items() if k.startswith("transmit_")] or
-                                 [np.zeros(1, bool)], axis=0))
-    step = 0
-    for k in sent[:5000]:
-        step = gcd(step, int(k))
-    control_hz = 1.0 / (max(step, 1) * h) if len(sent) > 1 else None
-    tx = (lambda k0, k1: {k: v[k0:k1] for k, v in events.items()}) if events else None
-    rec = Recorder(d / ".page_blueprints.rrd", N, decimation=sc.output.record_every, row_dt=every * h,
-                   settle_s=min(sc.output.settle_s, sc.duration / 2), steps_per_row=every, transmissions=tx,
-                   control_hz=control_hz)
-    n = min(T, max(2, -(-T // 4)))  # the runner's first window: a quarter of the rows
-    first = {k: v[:n] if v.ndim and v.shape[0] == T else v for k, v in s.items()}
-    # the tabs, as the writer lays them out (the blueprint's own function decides what is shown)
-    probe = rec._layout(first, n)
-    agents = [c for c in probe.root_container.contents[1].contents]
-    overview = probe.root_container.contents[0].contents[1]
-    out = []
-    for i, agent in enumerate(agents):
-        for tab in agent.contents:
-            pages = list(tab.contents) if tab.kind == ContainerKind.Tabs else [None]
-            for j, pg in enumerate(pages):
-                bp = rec._layout(first, n, agent_index=i, active_tab=tab.name, page=j)
-                key = f"agent_{i}_{_slug(tab.name)}" + (f"_{_slug(pg.name)}" if pg is not None else "")
-                what = f"agent {i} / {tab.name}" + (f" / page {pg.name}" if pg is not None else "")
-                out.append((key, what, bp, visible_views(bp)))
-    if getattr(overview, "kind", None) == ContainerKind.Tabs:
-        for k, tab in enumerate(overview.contents):
-            bp = rec._layout(first, n, overview_tab=k)
-            out.append((f"overview_{k}", f"overview / {tab.name}", bp, visible_views(bp)))
-    return out
-
-
-def _slug(text: object) -> str:
-    return "".join(ch if ch.isalnum() else "_" for ch in str(text)).strip("_")
