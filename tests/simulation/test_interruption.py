@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 import quavmj.cli
-import quavmj.simulation.runner as runner
+import quavmj.simulation.writing as writing
 from quavmj.outputs.rundir.lock import LOCK_NAME
 from quavmj.processes.stop_signals import SignalInterrupt
 
@@ -38,19 +38,19 @@ def _cli(argv: list[str], capfd) -> tuple[int, str]:
 
 @pytest.mark.parametrize("when", ["after", "during"])
 def test_sigterm_while_the_npz_is_written_leaves_a_marked_rerunnable_directory(when, tmp_path, monkeypatch, capfd):
-    real = runner.write_npz_atomic
+    real = writing.write_npz_atomic
 
     def then_sigterm(path, arrays):  # the signal arrives as the npz is (or has just been) written
         if when == "after":
             real(path, arrays)
         raise SignalInterrupt(signal.SIGTERM)
 
-    monkeypatch.setattr(runner, "write_npz_atomic", then_sigterm)
+    monkeypatch.setattr(writing, "write_npz_atomic", then_sigterm)
     out = tmp_path / "run"
     code, err = _cli(["run", "--out", str(out), *SHORT], capfd)
     assert code == 130 and err.strip().splitlines()[-1] == "quavmj: interrupted by SIGTERM"
     assert _names(out) == [LOCK_NAME]  # no unmarked npz; the lock file marks a stopped run
-    monkeypatch.setattr(runner, "write_npz_atomic", real)
+    monkeypatch.setattr(writing, "write_npz_atomic", real)
     code, err = _cli(["run", "--out", str(out), *SHORT], capfd)  # the same command, no --force
     assert code == 0, err
     assert _names(out) == ["scenario.toml", "summary.json", "timeseries.npz"]
@@ -60,19 +60,19 @@ def test_a_full_disk_at_the_summary_leaves_the_directory_rerunnable(tmp_path, mo
     import errno
     import os
 
-    real = runner.write_atomic
+    real = writing.write_atomic
 
     def full_at_summary(path, data):
         if Path(path).name == "summary.json":
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         real(path, data)
 
-    monkeypatch.setattr(runner, "write_atomic", full_at_summary)
+    monkeypatch.setattr(writing, "write_atomic", full_at_summary)
     out = tmp_path / "run"
     code, err = _cli(["run", "--out", str(out), *SHORT], capfd)
     assert code == 1 and "No space left on device" in err
     assert _names(out) == [LOCK_NAME]
-    monkeypatch.setattr(runner, "write_atomic", real)
+    monkeypatch.setattr(writing, "write_atomic", real)
     code, err = _cli(["run", "--out", str(out), *SHORT], capfd)
     assert code == 0, err
 

@@ -162,12 +162,12 @@ def test_the_cgroups_limit_refuses_a_run(tmp_path, monkeypatch, capfd):
 
 
 def test_an_allocation_failure_is_one_line_naming_the_key_exit_2(tmp_path, monkeypatch, capfd):
-    from quavmj.simulation import runner
+    from quavmj.simulation import prepared
 
     def no_memory(*args, **kwargs):
         raise MemoryError("Unable to allocate 12.0 GiB for an array with shape (4000, 4, 100000)")
 
-    monkeypatch.setattr(runner, "make_log", no_memory)
+    monkeypatch.setattr(prepared, "make_log", no_memory)
     code, err = _cli(["run", "--out", str(tmp_path / "run"), *SHORT], capfd)
     assert code == 2
     assert err.startswith("quavmj: error: duration: out of memory (Unable to allocate 12.0 GiB") and err.count("\n") == 1
