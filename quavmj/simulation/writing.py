@@ -63,12 +63,13 @@ def background_recorder(r: PreparedRun, path: Path) -> BackgroundRecorder:
     return BackgroundRecorder(rec, lambda r0, r1: metrics.series(r, r0, r1), total_rows=r.log.pos.shape[0])
 
 
-def write_outputs(result: Result, *, recording: bool = True, control_every: int = 1) -> None:
+def write_outputs(result: Result, *, control_every: int, recording: bool = True) -> None:
     """Write a Result's files into ``result.out_dir``, each atomically.
 
     With ``recording`` (and ``output.record``) the recording is written from the series, beside
     the npz (both spend most of their time outside the GIL); ``run`` writes it while it steps
-    instead. summary.json comes last, as the mark of a complete run.
+    instead. summary.json comes last, as the mark of a complete run. ``control_every``: the
+    controller's period in physics steps (the MCAP export's control rate), as the run used it.
     """
     from concurrent.futures import ThreadPoolExecutor
 

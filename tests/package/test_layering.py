@@ -147,7 +147,7 @@ def test_no_module_takes_another_modules_private_names():
 def unresolved(modules: dict[str, Path]) -> list[str]:
     """``from quavmj.x import name`` where ``name`` is neither an attribute nor a submodule of ``quavmj.x``:
     an import inside a function fails only when that function runs (a moved name, a typo)."""
-    import importlib
+    import importlib.util
 
     out = []
     for mod, path in modules.items():

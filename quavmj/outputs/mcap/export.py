@@ -46,10 +46,9 @@ def run_info(sc, steps: int, keys: set[str], whole: Callable[[str], np.ndarray],
     called every ``control_every`` physics steps (the runner knows it; for a run directory,
     :func:`quavmj.simulation.controller_binding.scenario_control_every`)."""
     h = float(sc.physics.timestep)
-    every = control_every
     loops = tuple(sorted(k[len("transmit_"):] for k in keys if k.startswith("transmit_")))
     links = {"link_from", "link_to"} <= keys
-    return RunInfo(n=int(sc.n), h=h, log_every=int(sc.output.log_every), control_every=int(every), steps=int(steps),
+    return RunInfo(n=int(sc.n), h=h, log_every=int(sc.output.log_every), control_every=int(control_every), steps=int(steps),
                    loops=loops, keys=frozenset(keys),
                    link_from=np.asarray(whole("link_from"), np.int64) if links else None,
                    link_to=np.asarray(whole("link_to"), np.int64) if links else None)
